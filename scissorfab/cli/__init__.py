@@ -1,0 +1,63 @@
+"""Command line: the only code that prints or exits.
+
+Every subcommand lives in its own module with ``register(subparsers)``; a user error
+(:class:`~scissorfab.errors.ScissorfabError`) becomes one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .. import __version__
+from ..errors import ScissorfabError
+
+__all__ = ["main"]
+
+# Modules of scissorfab.cli, each defining register(subparsers).
+COMMANDS = ("simulate",)
+
+EXIT_USER_ERROR = 2
+EXIT_INTERRUPTED = 130
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but usage errors are one line and exit 2 like every other user error."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="scissorfab",
+                     description="Design planar deployable scissor structures and make them.",
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"scissorfab {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMANDS:
+        importlib.import_module(f"{__name__}.{name}").register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``scissorfab`` console script; returns the exit status."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv in (["--version"], ["-V"]):
+        # Answer without importing any subcommand (and so no CAD package).
+        print(f"scissorfab {__version__}")
+        return 0
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return EXIT_USER_ERROR
+    try:
+        return int(args.func(args) or 0)
+    except ScissorfabError as exc:
+        print(f"scissorfab {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        print(f"scissorfab {args.command}: interrupted; earlier outputs were left as they were",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED

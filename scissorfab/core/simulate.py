@@ -1,0 +1,343 @@
+"""Deployment simulation (paper §3.2): least-squares poses along t with branch safety.
+
+One solver covers open and closed structures: Levenberg-Marquardt on D^T D (Eq. 7) with
+the anchor constraint (Eq. 3) built into the unknowns. An open structure gives a square
+system that the solver drives to D = 0; a closed one is over-determined and the solution
+spreads the deflection over all connections.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import lapack
+
+from ..errors import StructureError
+from .geometry import cross2, rotation
+from .kinematics import PoseProblem, anchor_placement
+from .structure import Structure
+from .tolerance import TOL, Tolerance
+
+_PBSV = lapack.get_lapack_funcs("pbsv", (np.zeros(1),))
+
+__all__ = ["SolverOptions", "PoseSolution", "Lock", "Deployment", "solve_pose", "simulate",
+           "unit_crossings"]
+
+
+@dataclass(frozen=True, slots=True)
+class SolverOptions:
+    """Options of the pose solver.
+
+    Attributes
+    ----------
+    max_iterations : int
+        Levenberg-Marquardt iterations per pose.
+    tol : Tolerance
+    """
+
+    max_iterations: int = 60
+    tol: Tolerance = field(default=TOL)
+
+
+@dataclass(frozen=True, slots=True)
+class PoseSolution:
+    """One solved pose.
+
+    Attributes
+    ----------
+    x : ndarray, shape (n_vars,)
+        Unknowns of :class:`PoseProblem`.
+    cost : float
+        D^T D (mm^2).
+    iterations : int
+    success : bool
+        Whether the solver met its stopping test.
+    residual : ndarray, shape (C, 2)
+        Deflection vector of every connection (mm).
+    """
+
+    x: np.ndarray
+    cost: float
+    iterations: int
+    success: bool
+    residual: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class Lock:
+    """A unit whose two arms pass through each other (the paper's lock), or a jump.
+
+    Attributes
+    ----------
+    unit : int
+        Unit number, or -1 for a jump of the whole pose.
+    t : float
+        Time at which it happens.
+    kind : str
+        ``"lock"`` (beams meet) or ``"jump"`` (the pose leapt to another branch).
+    """
+
+    unit: int
+    t: float
+    kind: str = "lock"
+
+    def describe(self) -> str:
+        if self.kind == "jump":
+            return f"the pose jumps to another branch at t = {self.t:.6g}"
+        return f"unit {self.unit} locks at t = {self.t:.6g} (its arms' beams meet)"
+
+
+@dataclass(frozen=True, slots=True)
+class Deployment:
+    """A simulated deployment: a result object, in the style of scipy.optimize.
+
+    Attributes
+    ----------
+    times : ndarray, shape (K,)
+        Times reached, in increasing order. Shorter than requested after a lock.
+    angles : ndarray, shape (K, A)
+        Rotation of every arm from its t = 0 pose (rad).
+    offsets : ndarray, shape (K, A, 2)
+        Translation T of every arm: a pin p moves to R(angle) p + T.
+    deflections : ndarray, shape (K, C)
+        Distance between the two pins of every connection (mm).
+    locks : tuple of Lock
+    success : bool
+        True when every requested time was reached without a lock and every pose converged.
+    status : int
+        0 success, 1 some pose did not converge, 2 locked or jumped.
+    message : str
+    iterations : ndarray of int, shape (K,)
+    """
+
+    times: np.ndarray
+    angles: np.ndarray
+    offsets: np.ndarray
+    deflections: np.ndarray
+    locks: tuple
+    success: bool
+    status: int
+    message: str
+    iterations: np.ndarray
+
+    @property
+    def D_max(self) -> float:
+        """Largest connection deflection over all samples (mm)."""
+        return float(self.deflections.max()) if self.deflections.size else 0.0
+
+    @property
+    def D_max_t(self) -> float:
+        """Time at which :attr:`D_max` occurs."""
+        if not self.deflections.size:
+            return 0.0
+        return float(self.times[np.unravel_index(self.deflections.argmax(),
+                                                 self.deflections.shape)[0]])
+
+    @property
+    def E_conn(self) -> float:
+        """Eq. 12 read as the mean over samples of D^T D (mm^2, NOTES item 7)."""
+        return float((self.deflections ** 2).sum(axis=1).mean()) if self.times.size else 0.0
+
+    def arm_pins(self, pins: np.ndarray, k: int) -> np.ndarray:
+        """World positions of ``pins`` (A, 3, 2) at sample ``k``; shape (A, 3, 2)."""
+        return np.einsum("aij,apj->api", rotation(self.angles[k]), pins) + self.offsets[k][:, None]
+
+
+def unit_crossings(structure: Structure, arm_pins: np.ndarray) -> np.ndarray:
+    """Signed crossing of every unit's beams; shape (U, 2) for the l and r sides.
+
+    cross(l1 - o1, l2 - o2) and cross(r1 - o1, r2 - o2). A sign change means the two arms
+    of the unit passed through each other: the beams met (paper §3.1).
+    """
+    u = structure.topology.units
+    a1, a2 = arm_pins[u[:, 0]], arm_pins[u[:, 1]]
+    left = cross2(a1[:, 0] - a1[:, 1], a2[:, 0] - a2[:, 1])
+    right = cross2(a1[:, 2] - a1[:, 1], a2[:, 2] - a2[:, 1])
+    return np.stack([left, right], axis=1)
+
+
+def _lm(problem: PoseProblem, x0: np.ndarray, t: float, opts: SolverOptions) -> PoseSolution:
+    """Levenberg-Marquardt on the band-stored normal equations.
+
+    Stops when the step is below the tolerance, when the structure closes exactly, or when
+    the observed linear rate predicts that the remaining error is below the tolerance.
+    """
+    anchor = anchor_placement(problem.structure, t)
+    x = x0.copy()
+    res, gi, gj = problem.residual_and_slopes(x, t, anchor)
+    cost = float((res * res).sum())
+    scale = max(problem.length_scale, 1e-12)
+    step_tol = opts.tol.solver_step * max(1.0, scale)
+    exact_cost = len(res) * (opts.tol.solver_step * max(1.0, scale)) ** 2
+    band = problem.bandwidth
+    mu, last_step, it = 0.0, np.inf, 0
+    if cost <= exact_cost * 1e-6:
+        return PoseSolution(x, cost, 0, True, res)
+    while it < opts.max_iterations:
+        it += 1
+        ab, grad = problem.normal_equations(res, gi, gj)
+        diag_max = float(ab[band].max())
+        floor = 1e-14 * diag_max
+        rhs = -grad[problem.perm]
+        while True:
+            ab_try = ab.copy()
+            ab_try[band] += max(mu, floor)
+            _, dp, info = _PBSV(ab_try, rhs, lower=0, overwrite_ab=1)
+            if info != 0:
+                mu = max(10 * mu, 1e-10 * diag_max)
+                continue
+            dx = np.empty_like(dp)
+            dx[problem.perm] = dp
+            x_new = x + dx
+            res_new, gi_new, gj_new = problem.residual_and_slopes(x_new, t, anchor)
+            cost_new = float((res_new * res_new).sum())
+            if cost_new <= cost * (1 + 1e-12) + 1e-300:
+                break
+            mu = max(10 * mu, 1e-8 * diag_max)
+            if mu > 1e12 * diag_max:
+                return PoseSolution(x, cost, it, False, res)
+        step = float(np.abs(dx).max())
+        gain = cost - cost_new
+        x, res, gi, gj, cost = x_new, res_new, gi_new, gj_new, cost_new
+        mu = mu / 10 if mu > floor else 0.0
+        rate = step / last_step if np.isfinite(last_step) and last_step > 0 else 1.0
+        if (step <= step_tol or cost <= exact_cost
+                or (rate < 0.5 and step * rate / (1 - rate) <= step_tol)
+                or gain <= opts.tol.solver_cost * cost):
+            return PoseSolution(x, cost, it, True, res)
+        last_step = step
+    return PoseSolution(x, cost, it, False, res)
+
+
+def solve_pose(structure: Structure, t: float, *, initial: np.ndarray | None = None,
+               options: SolverOptions = SolverOptions(),
+               problem: PoseProblem | None = None) -> PoseSolution:
+    """Least-squares pose of ``structure`` at time ``t`` (Eq. 7), from ``initial``.
+
+    Without ``initial`` the solve starts from the t = 0 pose; far from t = 0 prefer
+    :func:`simulate`, whose continuation keeps the physical branch.
+    """
+    if not np.isfinite(t) or not 0.0 <= t <= 1.0:
+        raise StructureError(f"t: must lie in [0, 1], got {t!r}")
+    problem = problem or PoseProblem(structure)
+    x0 = np.zeros(problem.n_vars) if initial is None else np.asarray(initial, dtype=float)
+    if x0.shape != (problem.n_vars,):
+        raise StructureError(f"initial: must have shape ({problem.n_vars},), got {x0.shape}")
+    return _lm(problem, x0, float(t), options)
+
+
+def _check_times(times) -> np.ndarray:
+    t = np.asarray(times, dtype=float).reshape(-1)
+    if t.size == 0:
+        raise StructureError("times: need at least one time")
+    if not np.all(np.isfinite(t)) or t.min() < 0.0 or t.max() > 1.0:
+        raise StructureError("times: every time must lie in [0, 1]")
+    if np.any(np.diff(t) <= 0):
+        raise StructureError("times: must be strictly increasing")
+    return t
+
+
+def simulate(structure: Structure, *, samples: int = 101, times=None,
+             options: SolverOptions = SolverOptions(),
+             problem: PoseProblem | None = None) -> Deployment:
+    """Deploy ``structure`` from t = 0 through the requested times.
+
+    Parameters
+    ----------
+    structure : Structure
+    samples : int
+        Number of evenly spaced times in [0, 1] (ignored when ``times`` is given).
+    times : array_like, optional
+        Strictly increasing times in [0, 1].
+    options : SolverOptions
+    problem : PoseProblem, optional
+        A prepared problem for ``structure``, to skip its set-up.
+
+    Returns
+    -------
+    Deployment
+        Never raises for a lock or a failed solve: those are in ``status`` and ``locks``.
+
+    Notes
+    -----
+    Continuation along t, warm-started by extrapolating the last three poses. A step is
+    halved when a unit's beams cross (sign change of :func:`unit_crossings`), when an arm
+    turns by more than ``tol.max_rotation_step`` or when the solve fails; at the smallest
+    step a crossing is reported as a lock and a turn as a jump, and the march stops.
+    """
+    if times is None:
+        if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
+            raise StructureError(f"samples: must be an integer of at least 2, got {samples!r}")
+        times = np.linspace(0.0, 1.0, int(samples))
+    times = _check_times(times)
+    problem = problem or PoseProblem(structure)
+    tol = options.tol
+    sol = _lm(problem, np.zeros(problem.n_vars), 0.0, options)
+    ref = np.sign(unit_crossings(structure, problem.arm_pins(sol.x, 0.0)))
+    t_cur, history, locks = 0.0, [(0.0, sol.x)], []
+    reached = [(0.0, sol)] if times[0] == 0.0 else []
+    all_ok = sol.success
+    for t_goal in times[times > 0.0]:
+        dt = t_goal - t_cur
+        while t_cur < t_goal:
+            t_try = min(t_cur + dt, t_goal)
+            cand = _lm(problem, _predict(history, t_try), t_try, options)
+            sign = np.sign(unit_crossings(structure, problem.arm_pins(cand.x, t_try)))
+            flipped = (sign * ref < 0).any(axis=1)
+            turn = np.abs(cand.x[: problem.n_arms] - sol.x[: problem.n_arms]) / problem.rho
+            jumped = turn.max() > tol.max_rotation_step
+            if flipped.any() or jumped or not cand.success:
+                if t_try - t_cur > tol.min_time_step:
+                    dt = (t_try - t_cur) / 2
+                    continue
+                if flipped.any():
+                    locks = [Lock(int(u), float(t_try)) for u in np.flatnonzero(flipped)]
+                    break
+                if jumped:
+                    locks = [Lock(-1, float(t_try), "jump")]
+                    break
+            all_ok &= cand.success
+            ref = np.where(sign == 0, ref, sign)
+            sol, t_cur = cand, t_try
+            history = (history + [(t_cur, sol.x)])[-3:]
+            dt = 2 * dt
+        if locks:
+            break
+        reached.append((t_cur, sol))
+    return _deployment(problem, reached, tuple(locks), all_ok)
+
+
+def _predict(history: list, t: float) -> np.ndarray:
+    """Lagrange extrapolation through the last (up to three) solved poses."""
+    ts = [h[0] for h in history]
+    guess = np.zeros_like(history[-1][1])
+    for k, (tk, xk) in enumerate(history):
+        w = 1.0
+        for m, tm in enumerate(ts):
+            if m != k:
+                w *= (t - tm) / (tk - tm)
+        guess += w * xk
+    return guess
+
+
+def _deployment(problem: PoseProblem, reached: list, locks: tuple, converged) -> Deployment:
+    n, k = problem.n_arms, len(reached)
+    ts = np.array([t for t, _ in reached])
+    angles = np.empty((k, n))
+    offsets = np.empty((k, n, 2))
+    defl = np.empty((k, len(problem.arm_i)))
+    for m, (t, sol) in enumerate(reached):
+        theta, offs = problem.split(sol.x, t)
+        angles[m] = theta
+        # a pin p moves to R (p - c) + offs = R p + (offs - R c)
+        offsets[m] = offs - np.einsum("aij,aj->ai", rotation(theta), problem.pivots)
+        defl[m] = np.hypot(sol.residual[:, 0], sol.residual[:, 1])
+    its = np.array([sol.iterations for _, sol in reached], dtype=np.int64)
+    if locks:
+        status, message = 2, "; ".join(lock.describe() for lock in locks)
+    elif not converged:
+        status, message = 1, "some poses did not converge to the solver's tolerance"
+    else:
+        status, message = 0, "deployed through every requested time"
+    return Deployment(ts, angles, offsets, defl, locks, status == 0, status, message, its)

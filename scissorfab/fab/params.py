@@ -1,0 +1,154 @@
+"""Fabrication parameters (``[fabrication]`` of a design file), validated up front.
+
+Lengths are millimetres: ``MM = 1`` (the build123d convention), so ``6 * MM`` reads as
+what it is.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+from ..errors import FabricationError
+
+__all__ = ["MM", "FabricationParams", "PROCESSES", "PIN_KINDS"]
+
+MM = 1.0
+PROCESSES = ("print", "wood")
+PIN_KINDS = ("printed", "m3")
+
+
+@dataclass(frozen=True, slots=True)
+class FabricationParams:
+    """What a part is made of and how it is made. Defaults suit a consumer FDM printer.
+
+    Attributes
+    ----------
+    process : str
+        ``"print"`` (3D printing) or ``"wood"`` (laser, CNC or hand-cut straight arms).
+    arm_width, thickness : float
+        Width of every beam and thickness of every arm (mm).
+    pin_diameter : float
+        Diameter of the pin or bolt shank (mm).
+    hole_clearance : float
+        Radial play per side between pin and hole (mm); FDM 0.2-0.3 (NOTES).
+    layer_gap : float
+        Gap between the top (A1) and bottom (A2) layers (mm).
+    pin_kind : str
+        ``"printed"`` pins with a head on each side, or ``"m3"`` screws with nuts and washers.
+    plate : tuple of float
+        Printer build plate (width, depth) in mm.
+    kerf : float
+        Width of the cut of a laser or router (mm); outlines grow and holes shrink by kerf/2.
+    sheet : tuple of float
+        Stock sheet (width, height) for the DXF layout (mm).
+    grain : bool
+        Lay wooden parts along the sheet's grain (its x axis).
+    spacing : float
+        Distance between laid-out parts (mm).
+    square_ends : bool
+        Square-ended wooden arms for hand sawing, instead of rounded ends.
+    material : str
+        Material name for cut lists and BOMs.
+    density : float
+        Material density (g/cm^3) for the BOM's mass.
+    """
+
+    process: str = "print"
+    arm_width: float = 6.0 * MM
+    thickness: float = 3.0 * MM
+    pin_diameter: float = 3.0 * MM
+    hole_clearance: float = 0.25 * MM
+    layer_gap: float = 0.3 * MM
+    pin_kind: str = "printed"
+    plate: tuple = (220.0 * MM, 220.0 * MM)
+    kerf: float = 0.2 * MM
+    sheet: tuple = (600.0 * MM, 400.0 * MM)
+    grain: bool = True
+    spacing: float = 3.0 * MM
+    square_ends: bool = False
+    material: str = "PLA"
+    density: float = 1.24
+
+    @property
+    def hole_diameter(self) -> float:
+        """Pin hole diameter: pin_diameter + 2 * hole_clearance (mm)."""
+        return self.pin_diameter + 2.0 * self.hole_clearance
+
+    @property
+    def stack_height(self) -> float:
+        """Height of the two arm layers and the gap between them (mm)."""
+        return 2.0 * self.thickness + self.layer_gap
+
+    def problems(self) -> list:
+        """Every rule the values break, as ``key: rule`` sentences (empty when valid)."""
+        p = []
+        if self.process not in PROCESSES:
+            p.append(f"process: must be one of {', '.join(map(repr, PROCESSES))}, "
+                     f"got {self.process!r}")
+        if self.pin_kind not in PIN_KINDS:
+            p.append(f"pin_kind: must be one of {', '.join(map(repr, PIN_KINDS))}, "
+                     f"got {self.pin_kind!r}")
+        for name in ("arm_width", "thickness", "pin_diameter", "density", "spacing"):
+            v = getattr(self, name)
+            if not _number(v) or v <= 0:
+                p.append(f"{name}: must be a positive number of mm, got {v!r}")
+        for name in ("hole_clearance", "layer_gap", "kerf"):
+            v = getattr(self, name)
+            if not _number(v) or v < 0:
+                p.append(f"{name}: must be zero or a positive number of mm, got {v!r}")
+        for name in ("plate", "sheet"):
+            v = getattr(self, name)
+            if (not isinstance(v, (tuple, list)) or len(v) != 2
+                    or not all(_number(x) and x > 0 for x in v)):
+                p.append(f"{name}: must be [width, height] in mm, two positive numbers")
+        for name in ("grain", "square_ends"):
+            if not isinstance(getattr(self, name), bool):
+                p.append(f"{name}: must be true or false")
+        if not isinstance(self.material, str) or not self.material:
+            p.append("material: must be a non-empty string")
+        if p:
+            return p
+        wall = 0.8 * MM
+        if self.hole_diameter + 2 * wall > self.arm_width:
+            p.append(f"pin_diameter: a hole of {self.hole_diameter:g} mm "
+                     f"(pin {self.pin_diameter:g} + 2 x clearance {self.hole_clearance:g}) "
+                     f"plus {wall:g} mm walls needs an arm_width of at least "
+                     f"{self.hole_diameter + 2 * wall:g} mm, got {self.arm_width:g}")
+        if self.process == "wood" and self.kerf >= self.hole_diameter:
+            p.append(f"kerf: {self.kerf:g} mm is not smaller than the hole "
+                     f"({self.hole_diameter:g} mm)")
+        return p
+
+    def check(self) -> "FabricationParams":
+        """Raise :class:`FabricationError` naming the first broken rule; else ``self``."""
+        p = self.problems()
+        if p:
+            more = f" (and {len(p) - 1} more)" if len(p) > 1 else ""
+            raise FabricationError(f"fabrication.{p[0]}{more}", [f"fabrication.{x}" for x in p])
+        return self
+
+    @classmethod
+    def from_mapping(cls, values, **overrides) -> "FabricationParams":
+        """Parameters from a ``[fabrication]`` table; unknown keys are an error."""
+        values = dict(values or {})
+        values.update({k: v for k, v in overrides.items() if v is not None})
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise FabricationError(f"fabrication.{unknown[0]}: unknown key "
+                                   f"(known: {', '.join(sorted(known))})")
+        for name in ("plate", "sheet"):
+            if isinstance(values.get(name), list):
+                values[name] = tuple(values[name])
+        return cls(**values).check()
+
+    def to_dict(self) -> dict:
+        """Plain values for the structure file's ``fabrication`` object."""
+        d = asdict(self)
+        d["plate"], d["sheet"] = list(self.plate), list(self.sheet)
+        return d
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)

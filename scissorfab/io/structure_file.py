@@ -1,0 +1,314 @@
+"""Read and write ``scissorfab/structure@1`` files (FORMATS.md §2).
+
+Reading audits the whole file and reports every problem it finds; the error's message is
+one line naming the file, the key and the rule broken.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..core.geometry import Curve
+from ..core.structure import PIN_INDEX, PIN_NAMES, Structure, Topology
+from ..errors import ScissorfabError, StructureError
+from .atomic import write_text
+
+__all__ = ["FORMAT", "structure_to_dict", "structure_from_dict", "read_structure",
+           "write_structure", "dumps_structure"]
+
+FORMAT = "scissorfab/structure@1"
+
+
+def _pin_ref(index: int) -> list:
+    return [int(index) // 3, PIN_NAMES[int(index) % 3]]
+
+
+def _points(a: np.ndarray) -> list:
+    return [[float(x), float(y)] for x, y in np.asarray(a).reshape(-1, 2)]
+
+
+def _curve_dict(c: Curve) -> dict:
+    return {"points": _points(c.points), "closed": bool(c.closed)}
+
+
+def structure_to_dict(structure: Structure) -> dict:
+    """The JSON object of ``structure``, with every key of the contract."""
+    top = structure.topology
+    arms = []
+    for k in range(top.n_arms):
+        l, o, r = structure.pins[k]
+        arms.append({"id": top.ids[k], "segment": int(top.arm_segment[k]),
+                     "unit": int(top.arm_unit[k]), "arm": int(top.arm_side[k]),
+                     "layer": top.layers[k],
+                     "l": [float(l[0]), float(l[1])], "o": [float(o[0]), float(o[1])],
+                     "r": [float(r[0]), float(r[1])]})
+    out = {
+        "format": FORMAT,
+        "units": "mm",
+        "closed": bool(top.closed),
+        "source": _curve_dict(structure.source) if structure.source is not None else None,
+        "target": _curve_dict(structure.target) if structure.target is not None else None,
+        "arms": arms,
+        "connections": [[_pin_ref(i), _pin_ref(j)] for i, j in top.connections],
+        "anchor": {"a": _pin_ref(top.anchor[0]), "b": _pin_ref(top.anchor[1]),
+                   "t0": _points(structure.anchor_t0), "t1": _points(structure.anchor_t1)},
+        "envelope": [_pin_ref(p) for p in top.envelope],
+        "fabrication": _plain(dict(structure.fabrication)),
+        "metrics": _plain(dict(structure.metrics)),
+    }
+    if out["source"] is None:
+        del out["source"]
+    if out["target"] is None:
+        del out["target"]
+    return out
+
+
+def _plain(value):
+    """Mappings, arrays and numpy scalars as plain JSON values."""
+    if isinstance(value, dict) or hasattr(value, "items"):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        return float(value)
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    return value
+
+
+def dumps_structure(structure: Structure) -> str:
+    """The structure file's text: deterministic, with floats written exactly."""
+    return json.dumps(structure_to_dict(structure), indent=1, allow_nan=False) + "\n"
+
+
+def write_structure(structure: Structure, path) -> Path:
+    """Write ``structure`` to ``path`` atomically."""
+    return write_text(path, dumps_structure(structure))
+
+
+class _Audit:
+    """Collects problems with their keys (the ezdxf auditor pattern)."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self.problems: list = []
+
+    def add(self, key: str, rule: str) -> None:
+        self.problems.append(f"{self.name}: {key}: {rule}")
+
+    def raise_if_any(self) -> None:
+        if self.problems:
+            more = len(self.problems) - 1
+            msg = self.problems[0] + (f" (and {more} more problem{'s' * (more > 1)})"
+                                      if more else "")
+            raise StructureError(msg, self.problems)
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _point(audit: _Audit, key: str, v):
+    if (not isinstance(v, list) or len(v) != 2 or not all(_is_number(x) for x in v)):
+        audit.add(key, "must be [x, y] with two finite numbers")
+        return None
+    return [float(v[0]), float(v[1])]
+
+
+def _ref(audit: _Audit, key: str, v, n_arms: int):
+    if (not isinstance(v, list) or len(v) != 2 or isinstance(v[0], bool)
+            or not isinstance(v[0], int) or not isinstance(v[1], str)):
+        audit.add(key, 'must be [arm index, pin] with pin one of "l", "o", "r"')
+        return None
+    arm, pin = v
+    if pin not in PIN_INDEX:
+        audit.add(key, f'pin must be one of "l", "o", "r", got {pin!r}')
+        return None
+    if not 0 <= arm < n_arms:
+        audit.add(key, f"arm index {arm} is out of range 0..{n_arms - 1}")
+        return None
+    return 3 * arm + PIN_INDEX[pin]
+
+
+def _curve(audit: _Audit, key: str, v):
+    if v is None:
+        return None
+    if not isinstance(v, dict) or not isinstance(v.get("points"), list):
+        audit.add(key, 'must be an object with "points" and "closed"')
+        return None
+    pts = [_point(audit, f"{key}.points[{i}]", p) for i, p in enumerate(v["points"])]
+    closed = v.get("closed", False)
+    if not isinstance(closed, bool):
+        audit.add(f"{key}.closed", "must be true or false")
+        return None
+    if any(p is None for p in pts) or len(pts) < 2:
+        if len(pts) < 2:
+            audit.add(f"{key}.points", "needs at least 2 points")
+        return None
+    return Curve(np.array(pts), closed)
+
+
+def structure_from_dict(data, *, name: str = "structure") -> Structure:
+    """Build a :class:`Structure` from a parsed structure file, auditing every key."""
+    audit = _Audit(name)
+    if not isinstance(data, dict):
+        audit.add("(top level)", "must be a JSON object")
+        audit.raise_if_any()
+    fmt = data.get("format", FORMAT)
+    if fmt != FORMAT:
+        audit.add("format", f"must be {FORMAT!r}, got {fmt!r}")
+    if data.get("units", "mm") != "mm":
+        audit.add("units", 'must be "mm"')
+    for key in ("closed", "arms", "connections", "anchor"):
+        if key not in data:
+            audit.add(key, "missing required key")
+    audit.raise_if_any()
+    closed = data["closed"]
+    if not isinstance(closed, bool):
+        audit.add("closed", "must be true or false")
+    arms = data["arms"]
+    if not isinstance(arms, list) or len(arms) < 2:
+        audit.add("arms", "must be a list of at least 2 arms")
+        audit.raise_if_any()
+    n = len(arms)
+    pins = np.zeros((n, 3, 2))
+    seg, unit, side, ids = np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), [None] * n
+    described = True
+    for k, arm in enumerate(arms):
+        if not isinstance(arm, dict):
+            audit.add(f"arms[{k}]", "must be an object with l, o, r")
+            continue
+        for m, pin in enumerate(PIN_NAMES):
+            if pin not in arm:
+                audit.add(f"arms[{k}].{pin}", "missing required key")
+                continue
+            p = _point(audit, f"arms[{k}].{pin}", arm[pin])
+            if p is not None:
+                pins[k, m] = p
+        for key, dest in (("segment", seg), ("unit", unit), ("arm", side)):
+            v = arm.get(key)
+            if v is None:
+                described = False
+            elif isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                audit.add(f"arms[{k}].{key}", "must be a non-negative integer")
+            else:
+                dest[k] = v
+        if "arm" in arm and arm.get("arm") not in (1, 2):
+            audit.add(f"arms[{k}].arm", "must be 1 or 2")
+        layer = arm.get("layer")
+        if layer is not None and layer not in ("top", "bottom"):
+            audit.add(f"arms[{k}].layer", 'must be "top" or "bottom"')
+        elif layer is not None and arm.get("arm") in (1, 2) and \
+                layer != ("top" if arm["arm"] == 1 else "bottom"):
+            audit.add(f"arms[{k}].layer", 'must be "top" for arm 1 and "bottom" for arm 2')
+        if arm.get("id") is not None:
+            if not isinstance(arm["id"], str) or not arm["id"]:
+                audit.add(f"arms[{k}].id", "must be a non-empty string")
+            else:
+                ids[k] = arm["id"]
+    conns = data["connections"]
+    pairs = []
+    if not isinstance(conns, list) or not conns:
+        audit.add("connections", "must be a non-empty list of pin pairs")
+    else:
+        for c, pair in enumerate(conns):
+            if not isinstance(pair, list) or len(pair) != 2:
+                audit.add(f"connections[{c}]", "must be a pair [[arm, pin], [arm, pin]]")
+                continue
+            i = _ref(audit, f"connections[{c}][0]", pair[0], n)
+            j = _ref(audit, f"connections[{c}][1]", pair[1], n)
+            if i is not None and j is not None:
+                if i // 3 == j // 3:
+                    audit.add(f"connections[{c}]", f"joins arm {i // 3} to itself")
+                pairs.append((i, j))
+    anchor = data["anchor"]
+    a = b = None
+    t0 = t1 = None
+    if not isinstance(anchor, dict):
+        audit.add("anchor", "must be an object with a, b, t0, t1")
+    else:
+        for key in ("a", "b", "t0", "t1"):
+            if key not in anchor:
+                audit.add(f"anchor.{key}", "missing required key")
+        if "a" in anchor:
+            a = _ref(audit, "anchor.a", anchor["a"], n)
+        if "b" in anchor:
+            b = _ref(audit, "anchor.b", anchor["b"], n)
+        for key in ("t0", "t1"):
+            v = anchor.get(key)
+            if key in anchor:
+                if not isinstance(v, list) or len(v) != 2:
+                    audit.add(f"anchor.{key}", "must be two [x, y] points")
+                else:
+                    pts = [_point(audit, f"anchor.{key}[{i}]", p) for i, p in enumerate(v)]
+                    if all(p is not None for p in pts):
+                        if key == "t0":
+                            t0 = pts
+                        else:
+                            t1 = pts
+    envelope = []
+    for e, ref in enumerate(data.get("envelope", []) or []):
+        p = _ref(audit, f"envelope[{e}]", ref, n)
+        if p is not None:
+            envelope.append(p)
+    source = _curve(audit, "source", data.get("source"))
+    target = _curve(audit, "target", data.get("target"))
+    for key in ("fabrication", "metrics"):
+        if key in data and data[key] is not None and not isinstance(data[key], dict):
+            audit.add(key, "must be an object")
+    audit.raise_if_any()
+
+    connections = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    revolute = [(i // 3, j // 3) for i, j in pairs if i % 3 == 1 and j % 3 == 1]
+    units = np.array(revolute, dtype=np.int64).reshape(-1, 2)
+    if not described:
+        seg[:] = 0
+        side[:] = 1
+        for u, (i, j) in enumerate(revolute):
+            unit[i] = unit[j] = u
+            side[j] = 2
+    elif units.size:
+        # Keep A1 first in every unit, as the layers require.
+        swap = side[units[:, 0]] == 2
+        units[swap] = units[swap][:, ::-1]
+    ids = [v if v is not None else f"S{seg[k] + 1:02d}U{unit[k] + 1:02d}A{side[k]}"
+           for k, v in enumerate(ids)]
+    if len(set(ids)) != n:
+        ids = [f"{v}.{k}" for k, v in enumerate(ids)]
+    try:
+        topology = Topology(n_arms=n, connections=connections, closed=bool(closed),
+                            anchor=np.array([a, b]), envelope=np.array(envelope, dtype=np.int64),
+                            units=units, arm_segment=seg, arm_unit=unit, arm_side=side,
+                            ids=tuple(ids))
+        return Structure(topology=topology, pins=pins, anchor_t0=np.array(t0),
+                         anchor_t1=np.array(t1), source=source, target=target,
+                         fabrication=data.get("fabrication") or {},
+                         metrics=data.get("metrics") or {})
+    except ScissorfabError as exc:
+        raise StructureError(f"{name}: {exc}", [f"{name}: {p}" for p in exc.problems]) from None
+
+
+def _reject_constant(token: str):
+    raise ValueError(f"{token} is not a finite number")
+
+
+def read_structure(path) -> Structure:
+    """Read a structure file; raises :class:`StructureError` with one clear line."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise StructureError(f"{path}: file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise StructureError(f"{path}: cannot be read ({exc.__class__.__name__})") from None
+    try:
+        data = json.loads(text, parse_constant=_reject_constant)
+    except ValueError as exc:
+        raise StructureError(f"{path}: not valid JSON: {exc}") from None
+    return structure_from_dict(data, name=str(path))
