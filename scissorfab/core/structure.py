@@ -365,3 +365,9 @@ class Structure:
         return replace(self,
                        fabrication=self.fabrication if fabrication is None else fabrication,
                        metrics=self.metrics if metrics is None else metrics)
+
+    def _repr_svg_(self) -> str:
+        """SVG of the t = 0 pose, so that Jupyter shows a structure as a picture."""
+        from .drawing import structure_svg  # drawing imports this module
+
+        return structure_svg(self)
