@@ -151,7 +151,7 @@ def segments_intersect(p1, p2, q1, q2) -> np.ndarray:
     proper = (d1 * d2 < 0) & (d3 * d4 < 0)
 
     def on_segment(a, b, c, d):
-        return (np.abs(d) <= 1e-12 * (1 + np.abs(a).max())) & np.all(
+        return (np.abs(d) <= 1e-12 * (1 + np.abs(a).max(initial=0.0))) & np.all(
             (np.minimum(a, b) - 1e-12 <= c) & (c <= np.maximum(a, b) + 1e-12), axis=-1)
 
     touch = (on_segment(q1, q2, p1, d1) | on_segment(q1, q2, p2, d2)
