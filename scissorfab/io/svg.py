@@ -1,0 +1,285 @@
+"""Read one curve from an SVG file (svgelements), flattened to a polyline in millimetres.
+
+Conventions, chosen to match what the user sees in Inkscape:
+
+- **Units.** svgelements resolves every unit, the ``viewBox`` and every ``transform`` to
+  CSS pixels at 96 px per inch; we convert those to millimetres (``25.4 / 96`` mm per px).
+  An Inkscape document in mm therefore reads in mm, one in px at 96 dpi, one in inches at
+  25.4 mm per inch.
+- **Axis.** SVG's y axis points down; we negate y so the shape looks as drawn (the page's
+  top-left corner becomes the origin and the page lies at negative y).
+- **Which element.** The one whose ``id`` is ``element_id``; otherwise the first ``<path>``
+  that draws something, in document order; if there is none, the first other shape
+  (``<polygon>``, ``<polyline>``, ``<rect>``, ``<circle>``, ``<ellipse>``, ``<line>``).
+  Hidden elements (``display:none``) are ignored.
+- **Subpaths.** A shape must be one curve: an element with several subpaths (pieces that
+  start with their own ``M``) needs ``subpath`` to say which one.
+- **Closed.** A subpath is closed when it ends with ``Z``, or when its end lies within the
+  tolerance of its start (the repeated point is dropped).
+- **Flattening.** Straight segments keep their end points. Curves (quadratic and cubic
+  Béziers, elliptical arcs) are cut into ``n`` equal parameter steps, with ``n`` taken
+  from the bound ``max|B''| h^2 / 8`` on a chord's distance from the curve so that every
+  chord stays within ``tolerance / 2``. The polyline is then simplified (Douglas-Peucker
+  at ``tolerance / 2``), which removes collinear and repeated points; the result lies
+  within ``tolerance`` of the drawn curve.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from xml.etree.ElementTree import ParseError
+
+import numpy as np
+
+from ..core.geometry import Curve
+from ..errors import DesignError
+
+__all__ = ["SVGError", "PX_PER_INCH", "MM_PER_PX", "read_svg_curve", "flatten_subpaths",
+           "simplify_polyline"]
+
+PX_PER_INCH = 96.0
+MM_PER_PX = 25.4 / PX_PER_INCH
+
+
+class SVGError(DesignError):
+    """An SVG cannot give a curve. ``key`` names the design key at fault."""
+
+    def __init__(self, message: str, *, key: str = "svg"):
+        super().__init__(message)
+        self.key = key
+
+
+def _svgelements():
+    import svgelements
+
+    return svgelements
+
+
+def _tag(element) -> str:
+    values = getattr(element, "values", None) or {}
+    return str(values.get("tag") or type(element).__name__.lower())
+
+
+def _curve_steps(segment, tol: float, se) -> int:
+    """Equal parameter steps so that each chord is within ``tol`` of the curve."""
+    if isinstance(segment, se.QuadraticBezier):
+        p0, p1, p2 = (np.array(segment.start), np.array(segment.control), np.array(segment.end))
+        bound = 2.0 * np.linalg.norm(p0 - 2 * p1 + p2)
+    elif isinstance(segment, se.CubicBezier):
+        p0, p1, p2, p3 = (np.array(segment.start), np.array(segment.control1),
+                          np.array(segment.control2), np.array(segment.end))
+        # B'' is linear in the parameter, so its largest norm is at an end.
+        bound = 6.0 * max(np.linalg.norm(p0 - 2 * p1 + p2), np.linalg.norm(p1 - 2 * p2 + p3))
+    else:
+        # An arc is c + a cos(t0 + s w) + b sin(t0 + s w) (svgelements' parametrisation, an
+        # affine image of a circle), so |d2/ds2| <= w^2 sqrt(|a|^2 + |b|^2).
+        c = np.array(segment.center)
+        a, b = np.array(segment.prx) - c, np.array(segment.pry) - c
+        bound = segment.sweep ** 2 * math.hypot(np.linalg.norm(a), np.linalg.norm(b))
+    if not math.isfinite(bound):
+        raise SVGError("a curve segment has coordinates that are not finite numbers")
+    return max(1, math.ceil(math.sqrt(bound / (8.0 * tol))))
+
+
+def flatten_subpaths(path, *, tolerance: float) -> list:
+    """Polylines of a reified svgelements ``Path``, one per subpath, in its own units.
+
+    Returns
+    -------
+    list of (ndarray of shape (k, 2), bool)
+        Vertices (not yet simplified) and whether the subpath ends with ``Z``.
+    """
+    se = _svgelements()
+    out, current, closed = [], None, False
+
+    def finish():
+        if current is not None and len(current) > 1:
+            out.append((np.array(current, dtype=float), closed))
+
+    for seg in path:
+        if isinstance(seg, se.Move):
+            finish()
+            current, closed = [tuple(seg.end)], False
+            continue
+        if current is None or closed:
+            # Drawing after Z without a new M starts a subpath at the closing point.
+            finish()
+            current, closed = [tuple(seg.start)], False
+        if isinstance(seg, se.Close):
+            current.append(tuple(seg.end))
+            closed = True
+        elif isinstance(seg, se.Linear):
+            current.append(tuple(seg.end))
+        elif isinstance(seg, (se.QuadraticBezier, se.CubicBezier, se.Arc)):
+            n = _curve_steps(seg, tolerance, se)
+            current.extend(map(tuple, np.asarray(seg.npoint(np.linspace(0.0, 1.0, n + 1)[1:]),
+                                                 dtype=float)))
+        else:  # pragma: no cover - svgelements has no other segment types
+            raise SVGError(f"unsupported path segment {type(seg).__name__}")
+    finish()
+    return out
+
+
+def _chord_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = b - a
+    dd = float(d @ d)
+    rel = points - a
+    if dd == 0.0:
+        return np.linalg.norm(rel, axis=1)
+    s = np.clip(rel @ d / dd, 0.0, 1.0)
+    return np.linalg.norm(rel - s[:, None] * d, axis=1)
+
+
+def _douglas_peucker(points: np.ndarray, eps: float) -> np.ndarray:
+    """Indices kept by Douglas-Peucker on an open polyline (both ends kept)."""
+    keep = np.zeros(len(points), dtype=bool)
+    keep[[0, -1]] = True
+    stack = [(0, len(points) - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        dist = _chord_distances(points[i + 1:j], points[i], points[j])
+        k = int(np.argmax(dist))
+        if dist[k] > eps:
+            m = i + 1 + k
+            keep[m] = True
+            stack += [(i, m), (m, j)]
+    return np.flatnonzero(keep)
+
+
+def simplify_polyline(points: np.ndarray, closed: bool, eps: float) -> np.ndarray:
+    """Drop vertices within ``eps`` of the simplified polyline (collinear or repeated).
+
+    Parameters
+    ----------
+    points : ndarray, shape (n, 2)
+    closed : bool
+        For a closed curve vertex 0 survives unless it is itself within ``eps`` of the
+        chord of its neighbours.
+    eps : float
+
+    Returns
+    -------
+    ndarray, shape (k, 2), k <= n
+    """
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < 3:
+        return pts
+    if not closed:
+        return pts[_douglas_peucker(pts, eps)]
+    far = int(np.argmax(np.linalg.norm(pts - pts[0], axis=1)))
+    if far == 0:
+        return pts[:1]
+    ring = np.concatenate([pts, pts[:1]])
+    first = _douglas_peucker(ring[: far + 1], eps)
+    second = far + _douglas_peucker(ring[far:], eps)
+    kept = np.concatenate([first, second[1:-1]])
+    out = pts[kept]
+    if len(out) > 3 and _chord_distances(out[:1], out[-1], out[1])[0] <= eps:
+        out = out[1:]
+    return out
+
+
+def _select(svg, name: str, element_id, se):
+    """The element to read: by id, else the first drawing <path>, else the first shape."""
+    elements = list(svg.elements())
+    shapes = [e for e in elements if isinstance(e, se.Shape)]
+    if element_id is not None:
+        for e in elements:
+            if getattr(e, "id", None) == element_id:
+                if not isinstance(e, se.Shape):
+                    hint = (" (convert text with Path > Object to Path)"
+                            if isinstance(e, se.Text) else "")
+                    raise SVGError(f"element {element_id!r} in {name} is a <{_tag(e)}>, "
+                                   f"not a path{hint}", key="svg_id")
+                return e
+        ids = [e.id for e in shapes if getattr(e, "id", None)]
+        there = (f" (shape ids there: {', '.join(ids[:8])}{', ...' if len(ids) > 8 else ''})"
+                 if ids else " (its shapes have no ids)")
+        raise SVGError(f"no element with id {element_id!r} in {name}{there}", key="svg_id")
+    drawing = [e for e in shapes if _drawn(e, se)]
+    for e in drawing:
+        if isinstance(e, se.Path):
+            return e
+    if drawing:
+        return drawing[0]
+    if any(isinstance(e, se.Text) for e in elements):
+        raise SVGError(f"{name} holds only text and no path: convert the text to a path "
+                       "first (Inkscape: Path > Object to Path)")
+    raise SVGError(f"{name} has no path element (nor any other shape) to read")
+
+
+def _drawn(element, se) -> bool:
+    try:
+        return any(not isinstance(s, se.Move) for s in se.Path(element))
+    except (TypeError, ValueError, AttributeError):
+        return False
+
+
+def read_svg_curve(path, *, tolerance: float = 0.1, element_id: str | None = None,
+                   subpath: int | None = None, name: str | None = None) -> Curve:
+    """One curve of an SVG file, in millimetres, y up.
+
+    Parameters
+    ----------
+    path : path-like
+        The SVG file.
+    tolerance : float
+        Largest distance between the drawn curve and the returned polyline (mm).
+    element_id : str, optional
+        ``id`` of the element to read; default: the first path (see the module notes).
+    subpath : int, optional
+        Which subpath of the element (0-based); needed only when it has several.
+    name : str, optional
+        How to call the file in messages (default ``str(path)``).
+
+    Returns
+    -------
+    Curve
+        Points of shape (n, 2) in mm; not yet checked for self-crossings.
+
+    Raises
+    ------
+    SVGError
+        With ``key`` ``"svg"``, ``"svg_id"`` or ``"svg_subpath"``.
+    """
+    se = _svgelements()
+    path = Path(path)
+    name = name or str(path)
+    if not path.is_file():
+        raise SVGError(f"no such file {name} (svg paths are relative to the design file)")
+    try:
+        svg = se.SVG.parse(str(path), reify=True, ppi=PX_PER_INCH)
+    except ParseError as exc:
+        raise SVGError(f"{name} is not a readable SVG file ({exc})") from None
+    except (OSError, ValueError, TypeError, AttributeError, IndexError) as exc:
+        raise SVGError(f"{name} is not a readable SVG file "
+                       f"({exc.__class__.__name__}: {exc})") from None
+    element = _select(svg, name, element_id, se)
+    label = f"<{_tag(element)}>" + (f" {element.id!r}" if getattr(element, "id", None) else "")
+    drawn = se.Path(element)
+    drawn.reify()  # applies every transform, including the viewBox scaling
+    tol_px = tolerance / MM_PER_PX
+    pieces = flatten_subpaths(drawn, tolerance=tol_px / 2)
+    pieces = [(p, c) for p, c in pieces if np.ptp(p, axis=0).max() > 0]
+    if not pieces:
+        raise SVGError(f"{label} in {name} draws nothing", key="svg_id" if element_id else "svg")
+    if subpath is None:
+        if len(pieces) > 1:
+            raise SVGError(f"{label} in {name} has {len(pieces)} subpaths (separate pieces); "
+                           f"a shape must be one curve: choose one with svg_subpath = 0 to "
+                           f"{len(pieces) - 1}, or give one path with svg_id")
+        subpath = 0
+    elif subpath >= len(pieces):
+        raise SVGError(f"{label} in {name} has {len(pieces)} subpath"
+                       f"{'s' * (len(pieces) > 1)} (0 to {len(pieces) - 1}), got {subpath}",
+                       key="svg_subpath")
+    points, closed = pieces[subpath]
+    if len(points) > 2 and np.linalg.norm(points[-1] - points[0]) <= tol_px:
+        points, closed = points[:-1], True
+    points = simplify_polyline(points, closed, tol_px / 2)
+    mm = points * MM_PER_PX
+    mm[:, 1] = 0.0 - mm[:, 1]  # 0.0 - y: no negative zeros in the files we write
+    return Curve(mm, closed)
