@@ -16,6 +16,8 @@ __all__ = ["MM", "FabricationParams", "PROCESSES", "PIN_KINDS"]
 MM = 1.0
 PROCESSES = ("print", "wood")
 PIN_KINDS = ("printed", "m3")
+WOOD_MATERIAL = "birch plywood"
+WOOD_DENSITY = 0.68  # g/cm^3, birch plywood
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,6 +120,9 @@ class FabricationParams:
         if self.process == "wood" and self.kerf >= self.hole_diameter:
             p.append(f"kerf: {self.kerf:g} mm is not smaller than the hole "
                      f"({self.hole_diameter:g} mm)")
+        if self.process == "wood" and self.spacing < self.kerf:
+            p.append(f"spacing: {self.spacing:g} mm is smaller than the kerf "
+                     f"{self.kerf:g} mm, so neighbouring cuts would merge")
         return p
 
     def check(self) -> "FabricationParams":
@@ -141,6 +146,10 @@ class FabricationParams:
         for name in ("plate", "sheet"):
             if isinstance(values.get(name), list):
                 values[name] = tuple(values[name])
+        if values.get("process") == "wood":
+            # The print defaults (PLA at 1.24 g/cm^3) would mislabel a cut list.
+            values.setdefault("material", WOOD_MATERIAL)
+            values.setdefault("density", WOOD_DENSITY)
         return cls(**values).check()
 
     def to_dict(self) -> dict:

@@ -1,0 +1,330 @@
+"""Bill of materials for either process: arms, joint hardware, material, joints.
+
+Every count comes from the structure: one arm per arm record, one pin (or screw, nut and
+two washers) per connection, since each connection joins one top arm to one bottom arm
+through the stack of both layers (paper §7, NOTES item 1).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..core.geometry import cross2
+from ..core.structure import Structure
+from ..core.tolerance import TOL
+from ..errors import FabricationError
+from ..io.atomic import write_text
+from .cutlist import GROUP_TOL, group_parts
+from .params import MM, FabricationParams
+
+__all__ = ["M3_LENGTHS", "Hardware", "BomLine", "BomResult", "select_hardware",
+           "arm_areas", "write_bom"]
+
+# ISO 4762 M3 socket head cap screws, preferred lengths (mm).
+M3_LENGTHS = (4, 5, 6, 8, 10, 12, 16, 20, 25, 30, 35, 40, 45, 50)
+M3_NUT_HEIGHT = 4.0 * MM      # ISO 10511 nylon-insert lock nut: holds a turning joint
+M3_WASHER_THICKNESS = 0.5 * MM  # ISO 7089, 3.2 x 7 x 0.5
+WASHERS_PER_JOINT = 2           # one under the head, one under the nut
+CSV_COLUMNS = ("item", "size", "qty", "unit", "note")
+
+
+@dataclass(frozen=True, slots=True)
+class Hardware:
+    """What joins one connection.
+
+    Attributes
+    ----------
+    kind : str
+        ``"printed"`` or ``"m3"``.
+    grip : float
+        Stack height the pin passes through (mm).
+    screw_length : float or None
+        Chosen standard screw length (mm), for ``"m3"``.
+    needed : float
+        Least length that works: grip, plus washers and nut for screws (mm).
+    """
+
+    kind: str
+    grip: float
+    screw_length: float | None
+    needed: float
+
+
+@dataclass(frozen=True, slots=True)
+class BomLine:
+    """One row of the bill: ``qty`` of ``item`` of ``size``, in ``unit``."""
+
+    item: str
+    size: str
+    qty: float
+    unit: str
+    note: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class BomResult:
+    """The bill of materials, its files, and its counts as numbers.
+
+    Attributes
+    ----------
+    process : str
+    n_arms, n_distinct_arms : int
+        Arms in total, and distinct parts among them (grouped within ``tol``).
+    parts : tuple of (str, int)
+        Every part's name and quantity.
+    n_joints, n_revolute : int
+        Connections, and those that are a unit's revolute joint (o with o).
+    n_pins, n_screws, n_nuts, n_washers : int
+        Joint hardware (printed pins, or M3 screws, nuts and washers).
+    hardware : Hardware
+    volume_mm3, mass_g : float
+        Material of the arms (holes removed), and of printed pins when their volume was
+        given; mass at ``density`` g/cm^3.
+    stock_length_mm : float or None
+        Wood: length of arm_width x thickness strip, one kerf per part included.
+    n_sheets : int or None
+        Wood: sheets of the DXF layout.
+    lines : tuple of BomLine
+    table : str
+        Plain-text table for the command to print.
+    paths : tuple of Path
+        ``bom.csv`` and ``bom.md``.
+    """
+
+    process: str
+    n_arms: int
+    n_distinct_arms: int
+    parts: tuple
+    n_joints: int
+    n_revolute: int
+    n_pins: int
+    n_screws: int
+    n_nuts: int
+    n_washers: int
+    hardware: Hardware
+    volume_mm3: float
+    mass_g: float
+    stock_length_mm: float | None
+    n_sheets: int | None
+    lines: tuple
+    table: str
+    paths: tuple
+
+
+def select_hardware(params: FabricationParams) -> Hardware:
+    """Pin or screw for one joint, from the stack height of the two layers."""
+    grip = params.stack_height
+    if params.pin_kind == "printed":
+        return Hardware(kind="printed", grip=grip, screw_length=None, needed=grip)
+    if abs(params.pin_diameter - 3.0 * MM) > TOL.length:
+        raise FabricationError(f"fabrication.pin_diameter: must be 3 mm for pin_kind = \"m3\", "
+                               f"got {params.pin_diameter:g}")
+    needed = grip + WASHERS_PER_JOINT * M3_WASHER_THICKNESS + M3_NUT_HEIGHT
+    fits = [x for x in M3_LENGTHS if x >= needed]
+    if not fits:
+        raise FabricationError(f"fabrication.thickness: joints need M3 screws of at least "
+                               f"{needed:g} mm, longer than the longest stocked "
+                               f"{M3_LENGTHS[-1]} mm")
+    return Hardware(kind="m3", grip=grip, screw_length=float(fits[0]), needed=needed)
+
+
+def arm_areas(pins: np.ndarray, params: FabricationParams) -> np.ndarray:
+    """Face area of every arm, holes removed (mm^2); shape (A,).
+
+    A rounded arm is the union of two stadiums of half-width w = arm_width / 2 about its
+    beams. Turning by tau at o adds the outer sector w^2 |tau| / 2 and the two strips
+    overlap in a kite of area w^2 tan(|tau| / 2) on the inside, so
+
+        area = 2 w (b_l + b_r) + pi w^2 + w^2 |tau| / 2 - w^2 tan(|tau| / 2).
+
+    That holds while the inner corner stays on both beams and each end cap clears the
+    other beam; sharper arms are measured on manifold3d cross-sections instead. Square
+    ends (wood) give a rectangle of the bar's length. The engraved id is not subtracted.
+    """
+    pins = np.asarray(pins, dtype=float)
+    w = params.arm_width / 2
+    holes = 3 * np.pi * (params.hole_diameter / 2) ** 2
+    u = pins[:, 1] - pins[:, 0]
+    v = pins[:, 2] - pins[:, 1]
+    b_l, b_r = np.linalg.norm(u, axis=1), np.linalg.norm(v, axis=1)
+    if params.process == "wood" and params.square_ends:
+        return (b_l + b_r + 2 * w) * 2 * w - holes
+    tau = np.abs(np.arctan2(cross2(u, v), np.einsum("ij,ij->i", u, v)))
+    half = tau / 2
+    area = 2 * w * (b_l + b_r) + np.pi * w ** 2 + w ** 2 * tau / 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inner = w ** 2 * np.tan(half)
+        ok = (w * np.sin(half) <= np.minimum(b_l, b_r) * np.cos(half)) & (
+            _clearance(pins, w))
+    area = np.where(ok, area - inner, np.nan)
+    for k in np.flatnonzero(~ok):
+        area[k] = _union_area(pins[k], w)
+    return area - holes
+
+
+def _clearance(pins: np.ndarray, w: float) -> np.ndarray:
+    """Each end cap at least 2 w from the other beam, so caps add a plain half-disc."""
+    def seg_dist(p, a, b):
+        d = b - a
+        t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.einsum("ij,ij->i", d, d), 0, 1)
+        return np.linalg.norm(p - (a + t[:, None] * d), axis=1)
+    l, o, r = pins[:, 0], pins[:, 1], pins[:, 2]
+    return (seg_dist(l, o, r) >= 2 * w) & (seg_dist(r, o, l) >= 2 * w)
+
+
+def _union_area(pins: np.ndarray, w: float) -> float:
+    import manifold3d as m3d
+
+    segments = 720  # area error below (2 pi / 720)^2 / 6, about 1e-5 relative
+
+    def disc(p):
+        return m3d.CrossSection.circle(w, segments).translate((float(p[0]), float(p[1])))
+    l, o, r = (disc(p) for p in pins)
+    return float((m3d.CrossSection.batch_hull([l, o])
+                  + m3d.CrossSection.batch_hull([o, r])).area())
+
+
+def _fmt(x: float, digits: int = 2) -> str:
+    return f"{x:.{digits}f}"
+
+
+def _part_size(part, params: FabricationParams) -> tuple:
+    a, b = part.beams
+    w, t = params.arm_width, params.thickness
+    if params.process == "wood":
+        return (f"{_fmt(a + b + w)} x {_fmt(w)} x {_fmt(t)} mm",
+                "holes " + " / ".join(_fmt(x) for x in part.holes_from_end(w))
+                + " mm from one end")
+    cos_phi = np.clip((a * a + b * b - part.chord ** 2) / (2 * a * b), -1.0, 1.0)
+    return (f"beams {_fmt(a)} + {_fmt(b)} mm, bend {np.degrees(np.arccos(cos_phi)):.1f} deg, "
+            f"{_fmt(w)} x {_fmt(t)} mm", "")
+
+
+def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
+              name: str = "scissorfab", tol: float = GROUP_TOL,
+              pin_volume: float | None = None) -> BomResult:
+    """Write ``bom.csv`` and ``bom.md`` into ``out_dir`` and return the bill.
+
+    Parameters
+    ----------
+    structure : Structure
+    params : FabricationParams
+        ``params.process`` chooses the material lines; wood needs straight arms.
+    tol : float
+        Arms identical within ``tol`` mm count as one part.
+    pin_volume : float, optional
+        Volume of one printed pin (mm^3) from its solid; when given it enters the
+        material total.
+    """
+    params.check()
+    top = structure.topology
+    groups = group_parts(structure, tol=tol)
+    hw = select_hardware(params)
+    conn = top.connections
+    n_joints = int(conn.shape[0])
+    n_revolute = int(np.count_nonzero((conn[:, 0] % 3 == 1) & (conn[:, 1] % 3 == 1)))
+    lines = []
+    for part in groups.parts:
+        size, note = _part_size(part, params)
+        lines.append(BomLine(f"arm {part.name}", size, part.qty, "pcs", note))
+    lines.append(BomLine("arms", "total", groups.n_arms, "pcs",
+                         f"{groups.n_distinct} distinct part(s), grouped within {tol:g} mm"))
+    if hw.kind == "printed":
+        n_pins, n_screws, n_nuts, n_washers = n_joints, 0, 0, 0
+        what = "printed pin" if params.process == "print" else "pin (dowel, rivet or printed)"
+        lines.append(BomLine("pin", f"{what}, shank {params.pin_diameter:g} mm, grip "
+                             f"{hw.grip:g} mm", n_pins, "pcs", "one per joint, head each side"))
+    else:
+        n_pins, n_screws, n_nuts = 0, n_joints, n_joints
+        n_washers = WASHERS_PER_JOINT * n_joints
+        lines += [
+            BomLine("screw", f"M3 x {hw.screw_length:g} socket head cap screw, ISO 4762",
+                    n_screws, "pcs",
+                    f"needs >= {hw.needed:g} mm: stack {hw.grip:g} + {WASHERS_PER_JOINT} "
+                    f"washers {M3_WASHER_THICKNESS:g} + nut {M3_NUT_HEIGHT:g}"),
+            BomLine("nut", "M3 nylon-insert lock nut, ISO 10511", n_nuts, "pcs",
+                    "tighten until the joint turns freely"),
+            BomLine("washer", "M3 flat washer 3.2 x 7 x 0.5, ISO 7089", n_washers, "pcs",
+                    f"{WASHERS_PER_JOINT} per joint"),
+        ]
+    lines.append(BomLine("joints", "connections", n_joints, "pcs",
+                         f"{n_revolute} revolute (o-o), {n_joints - n_revolute} between units"))
+    areas = arm_areas(structure.pins, params)
+    volume = float(areas.sum() * params.thickness)
+    stock = sheets = None
+    if params.process == "wood":
+        from .wood import plan_wood
+
+        plan = plan_wood(structure, params, tol=tol)
+        stock = float((plan.frames.span + params.arm_width + params.kerf).sum())
+        sheets = int(plan.layout.n_sheets)
+        lines.append(BomLine("stock", f"strip {params.arm_width:g} x {params.thickness:g} mm "
+                             f"{params.material}", round(stock, 1), "mm",
+                             f"for hand cutting: parts end to end, one {params.kerf:g} mm kerf "
+                             f"each"))
+        w, h = params.sheet
+        lines.append(BomLine("sheet", f"{w:g} x {h:g} x {params.thickness:g} mm "
+                             f"{params.material}", sheets, "pcs", "for the DXF layout"))
+    pins_note = ""
+    if hw.kind == "printed" and params.process == "print":
+        if pin_volume is not None:
+            volume += float(pin_volume) * n_pins
+            pins_note = f", with {n_pins} pins"
+        else:
+            pins_note = ", pins not included"
+    mass = volume / 1000.0 * params.density
+    lines.append(BomLine("material", f"{params.material} volume{pins_note}",
+                         round(volume / 1000.0, 3), "cm3", "arms with holes removed"))
+    lines.append(BomLine("material", f"{params.material} mass at {params.density:g} g/cm3",
+                         round(mass, 2), "g", ""))
+    table = _table(lines, name, params)
+    out_dir = Path(out_dir)
+    paths = (write_text(out_dir / "bom.csv", _csv(lines)),
+             write_text(out_dir / "bom.md", _markdown(lines, name, params)))
+    return BomResult(process=params.process, n_arms=groups.n_arms,
+                     n_distinct_arms=groups.n_distinct,
+                     parts=tuple((p.name, p.qty) for p in groups.parts), n_joints=n_joints,
+                     n_revolute=n_revolute, n_pins=n_pins, n_screws=n_screws, n_nuts=n_nuts,
+                     n_washers=n_washers, hardware=hw, volume_mm3=volume, mass_g=mass,
+                     stock_length_mm=stock, n_sheets=sheets, lines=tuple(lines), table=table,
+                     paths=paths)
+
+
+def _qty(x) -> str:
+    return f"{x:g}" if isinstance(x, float) else str(x)
+
+
+def _csv(lines) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(CSV_COLUMNS)
+    for ln in lines:
+        writer.writerow([ln.item, ln.size, _qty(ln.qty), ln.unit, ln.note])
+    return buf.getvalue()
+
+
+def _table(lines, name: str, params: FabricationParams) -> str:
+    rows = [("item", "size", "qty", "note")] + [
+        (ln.item, ln.size, f"{_qty(ln.qty)} {ln.unit}", ln.note) for ln in lines]
+    widths = [max(len(r[i]) for r in rows) for i in range(3)]
+    out = [f"Bill of materials: {name} (process {params.process})"]
+    for r in rows:
+        out.append("  ".join(c.ljust(wd) for c, wd in zip(r[:3], widths)) + "  " + r[3])
+    return "\n".join(s.rstrip() for s in out)
+
+
+def _markdown(lines, name: str, params: FabricationParams) -> str:
+    out = [f"# Bill of materials: {name}", "",
+           f"Process: {params.process}. Arms {params.arm_width:g} mm wide, "
+           f"{params.thickness:g} mm thick; stack height {params.stack_height:g} mm "
+           f"(two layers and a {params.layer_gap:g} mm gap); holes "
+           f"{params.hole_diameter:g} mm.", "",
+           "| item | size | qty | unit | note |", "|---|---|---:|---|---|"]
+    out += [f"| {ln.item} | {ln.size} | {_qty(ln.qty)} | {ln.unit} | {ln.note} |"
+            for ln in lines]
+    return "\n".join(out) + "\n"

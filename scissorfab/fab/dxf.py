@@ -1,0 +1,207 @@
+"""DXF cut list of straight arms for a laser cutter or CNC router (ezdxf, R2010, mm).
+
+Layers follow the usual laser convention: CUT red (closed outlines), DRILL green (true
+circles, cut first), ENGRAVE blue (labels and grain arrows), NOTES grey (sheet border and
+title, never cut). Each arm is one closed LWPOLYLINE of lines and bulge arcs; outlines are
+offset outward and holes inward by kerf / 2 so the finished part has its nominal size.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import GeometryError
+from ..io.atomic import atomic_path
+from .params import MM, FabricationParams
+
+__all__ = ["LAYERS", "BarFrames", "bar_frames", "part_size", "bar_outline", "hole_radius",
+           "write_dxf"]
+
+# name: (AutoCAD colour index, what a laser operator does with it)
+LAYERS = {
+    "CUT": (1, "cut through: closed outlines"),
+    "DRILL": (3, "pin holes: cut or drill first"),
+    "ENGRAVE": (5, "score: part labels and grain arrows"),
+    "NOTES": (8, "sheet border and title: never cut"),
+}
+TEXT_WIDTH = 0.9      # advance of a capital in the standard font, per unit of text height
+LABEL_MARGIN = 0.5 * MM
+MIN_TEXT = 0.8 * MM
+TITLE_HEIGHT = 6.0 * MM
+
+
+@dataclass(frozen=True, slots=True)
+class BarFrames:
+    """Straight arms in their part frames: the bar axis along x.
+
+    Attributes
+    ----------
+    axis : ndarray, shape (A, 2)
+        Unit vector of every arm's axis in the structure's coordinates (l towards r).
+    x : ndarray, shape (A, 3)
+        Positions of l, o and r along the axis, measured from the first pin (mm), so
+        min(x) = 0 for every arm.
+    span : ndarray, shape (A,)
+        Distance between the outermost pins (mm).
+    """
+
+    axis: np.ndarray
+    x: np.ndarray
+    span: np.ndarray
+
+
+def bar_frames(pins: np.ndarray) -> BarFrames:
+    """Part frames of straight arms, ``pins`` of shape (A, 3, 2)."""
+    pins = np.asarray(pins, dtype=float)
+    d = pins[:, 2] - pins[:, 0]
+    n = np.linalg.norm(d, axis=1)
+    # An arm with l = r still has an axis if o lies elsewhere.
+    d = np.where((n == 0)[:, None], pins[:, 1] - pins[:, 0], d)
+    n = np.linalg.norm(d, axis=1)
+    if np.any(n == 0):
+        raise GeometryError("an arm has all three pins at one point")
+    axis = d / n[:, None]
+    s = np.einsum("akj,aj->ak", pins - pins[:, :1], axis)
+    x = s - s.min(axis=1, keepdims=True)
+    return BarFrames(axis=axis, x=x, span=x.max(axis=1))
+
+
+def part_size(span, params: FabricationParams) -> np.ndarray:
+    """Bounding boxes (L, W) of the kerf-compensated outlines; shape (A, 2)."""
+    span = np.asarray(span, dtype=float)
+    g = params.arm_width + params.kerf
+    return np.column_stack([span + g, np.full(span.shape, g)])
+
+
+def bar_outline(span: float, params: FabricationParams) -> tuple:
+    """Cut path of one bar in its part frame, as LWPOLYLINE vertices and bulges.
+
+    The frame's box is [0, span + g] x [0, g] with g = arm_width + kerf; the pins lie on
+    y = g / 2 from x = g / 2. Rounded ends are semicircles (bulge 1), so a straight arm is
+    a stadium of four vertices; square ends make a rectangle. Counter-clockwise.
+
+    Returns
+    -------
+    points : ndarray, shape (4, 2)
+    bulges : ndarray, shape (4,)
+    """
+    g = params.arm_width + params.kerf
+    R = g / 2
+    if params.square_ends:
+        pts = np.array([[0.0, 0.0], [span + g, 0.0], [span + g, g], [0.0, g]])
+        return pts, np.zeros(4)
+    pts = np.array([[R, 0.0], [R + span, 0.0], [R + span, g], [R, g]])
+    return pts, np.array([0.0, 1.0, 0.0, 1.0])
+
+
+def hole_radius(params: FabricationParams) -> float:
+    """Radius of the drawn hole: nominal hole radius less kerf / 2 (mm)."""
+    return params.hole_diameter / 2 - params.kerf / 2
+
+
+def _label_and_arrow(x: np.ndarray, params: FabricationParams, label: str):
+    """Where the label and the grain arrow go in the part frame, and the text height."""
+    g = params.arm_width + params.kerf
+    holes = np.sort(x) + g / 2
+    gaps = np.diff(holes)
+    order = np.argsort(gaps)[::-1]
+    room = gaps - params.hole_diameter - 2 * LABEL_MARGIN
+    big = int(order[0])
+    height = min(0.45 * params.arm_width, room[big] / (TEXT_WIDTH * len(label)))
+    label_at = np.array([(holes[big] + holes[big + 1]) / 2, g / 2])
+    arrow = None
+    other = int(order[1])
+    length = min(room[other], 4.0 * params.arm_width)
+    if length >= params.arm_width:
+        c = (holes[other] + holes[other + 1]) / 2
+        arrow = np.array([[c - length / 2, g / 2], [c + length / 2, g / 2]])
+    return label_at, max(height, MIN_TEXT), arrow
+
+
+def _arrow_entities(msp, to_model, shaft: np.ndarray, size: float, layer: str) -> None:
+    a, b = shaft
+    head = np.array([[b[0] - size, b[1] + size / 2], b, [b[0] - size, b[1] - size / 2]])
+    msp.add_line(tuple(to_model(a)), tuple(to_model(b)), dxfattribs={"layer": layer})
+    msp.add_lwpolyline([tuple(p) for p in to_model(head)], format="xy",
+                       dxfattribs={"layer": layer})
+
+
+def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: FabricationParams,
+              title: str) -> Path:
+    """Write the laid-out arms to ``path`` (R2010, millimetres), audited, atomically.
+
+    Parameters
+    ----------
+    pins : ndarray, shape (A, 3, 2)
+        Straight arms at t = 0.
+    ids, parts : sequence of str, length A
+        Every arm's id and the cut-list part it belongs to (engraved on it).
+    layout : Layout
+        From :func:`scissorfab.fab.nesting.nest_rectangles` on :func:`part_size`.
+    title : str
+        First line of every sheet's title.
+    """
+    import ezdxf
+    from ezdxf.enums import TextEntityAlignment
+
+    frames = bar_frames(pins)
+    doc = ezdxf.new("R2010", setup=True)
+    doc.units = ezdxf.units.MM
+    doc.header["$MEASUREMENT"] = 1
+    for name, (colour, description) in LAYERS.items():
+        layer = doc.layers.add(name, color=colour)
+        layer.description = description
+    msp = doc.modelspace()
+    g = params.arm_width + params.kerf
+    r_hole = hole_radius(params)
+    deg = np.degrees(layout.angle)
+    for k in range(len(ids)):
+        def to_model(p, k=k):
+            return layout.to_model(k, p)
+        pts, bulges = bar_outline(float(frames.span[k]), params)
+        world = to_model(pts)
+        msp.add_lwpolyline([(float(x), float(y), float(b)) for (x, y), b in zip(world, bulges)],
+                           format="xyb", close=True, dxfattribs={"layer": "CUT"})
+        centres = to_model(np.column_stack([frames.x[k] + g / 2, np.full(3, g / 2)]))
+        for c in centres:
+            msp.add_circle((float(c[0]), float(c[1])), r_hole, dxfattribs={"layer": "DRILL"})
+        label = f"{ids[k]} {parts[k]}"
+        at, height, arrow = _label_and_arrow(frames.x[k], params, label)
+        text = msp.add_text(label, height=height,
+                            dxfattribs={"layer": "ENGRAVE", "rotation": float(deg[k])})
+        text.set_placement(tuple(to_model(at)), align=TextEntityAlignment.MIDDLE_CENTER)
+        if params.grain and arrow is not None:
+            _arrow_entities(msp, to_model, arrow, 0.35 * params.arm_width, "ENGRAVE")
+    w, h = layout.sheet_size
+    for s in range(layout.n_sheets):
+        off = layout.sheet_offset(s)
+        corners = off + np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]])
+        msp.add_lwpolyline([tuple(c) for c in corners], close=True,
+                           dxfattribs={"layer": "NOTES"})
+        lines = [f"{title} - sheet {s + 1} of {layout.n_sheets}",
+                 f"{params.material} {params.thickness:g} mm, sheet {w:g} x {h:g} mm, "
+                 f"kerf {params.kerf:g} mm (outlines +kerf/2, holes -kerf/2), units mm"]
+        for i, line in enumerate(lines):
+            y = h + TITLE_HEIGHT * (0.8 + 1.6 * (len(lines) - 1 - i))
+            msp.add_text(line, height=TITLE_HEIGHT * (1.0 if i == 0 else 0.6),
+                         dxfattribs={"layer": "NOTES"}).set_placement(
+                             (float(off[0]), float(off[1] + y)))
+        if params.grain:
+            x0 = off[0] + w - 60 * MM
+            y0 = off[1] + h + TITLE_HEIGHT
+            shaft = np.array([[x0, y0], [x0 + 50 * MM, y0]])
+            _arrow_entities(msp, np.asarray, shaft, TITLE_HEIGHT, "NOTES")
+            msp.add_text("grain", height=TITLE_HEIGHT * 0.6,
+                         dxfattribs={"layer": "NOTES"}).set_placement(
+                             (float(x0), float(off[1] + h + TITLE_HEIGHT * 1.6)))
+    auditor = doc.audit()
+    if auditor.has_errors:
+        raise GeometryError(f"ezdxf audit found {len(auditor.errors)} error(s) in the cut "
+                            f"list DXF: {auditor.errors[0]}")
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        doc.saveas(tmp)
+    return path
