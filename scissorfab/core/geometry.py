@@ -103,7 +103,7 @@ def curve_problems(points: np.ndarray, closed: bool, *, tol: float = TOL.zero_ed
     if pts.ndim != 2 or pts.shape[1:] != (2,):
         return ["must be a list of [x, y] pairs"]
     if len(pts) < need:
-        return [f"a {'closed' if closed else 'open'} curve needs at least {need} vertices, "
+        return [f"{'a closed' if closed else 'an open'} curve needs at least {need} vertices, "
                 f"got {len(pts)}"]
     if not np.all(np.isfinite(pts)):
         return ["coordinates must be finite numbers (no NaN or infinity)"]
