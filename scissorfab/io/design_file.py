@@ -264,11 +264,12 @@ def _points(audit: _Audit, key: str, v):
     return np.array(v, dtype=float).reshape(-1, 2)
 
 
-def _curve_rules(audit: _Audit, key: str, pts: np.ndarray, closed: bool, note: str = ""):
+def _curve_rules(audit: _Audit, key: str, pts: np.ndarray, closed: bool, note: str = "",
+                 count_key: str | None = None):
     """Report the first rule the polyline breaks; True when it is a valid curve."""
     if len(pts) > MAX_VERTICES:
-        audit.add(key, f"{len(pts)} vertices{note}: at most {MAX_VERTICES}, since each "
-                       "vertex becomes a segment of the structure")
+        audit.add(count_key or key, f"{len(pts)} vertices{note}: at most {MAX_VERTICES}, "
+                                    "since each vertex becomes a segment of the structure")
         return False
     need = 3 if closed else 2
     if len(pts) >= need:
@@ -357,6 +358,7 @@ def _shape(audit: _Audit, which: str, table, base: Path | None):
         return None
     kind = kinds[0]
     known = KIND_KEYS[kind] + TRANSFORM_KEYS
+    count_key = None
     if kind == "points":
         _unknown_keys(audit, pre, table, known, " for a shape given by points")
         pts = _points(audit, pre + "points", table["points"])
@@ -383,8 +385,8 @@ def _shape(audit: _Audit, which: str, table, base: Path | None):
         name = table["shape"]
         if name not in PRIMITIVES:
             close = difflib.get_close_matches(str(name), PRIMITIVES, n=1)
-            hint = f"did you mean {close[0]!r}? " if close else ""
-            audit.add(pre + "shape", f"unknown shape {_show(name)}; {hint}"
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            audit.add(pre + "shape", f"unknown shape {_show(name)}{hint} "
                                      f"(known: {', '.join(PRIMITIVES)})")
             return None
         spec = PRIMITIVES[name]
@@ -414,8 +416,9 @@ def _shape(audit: _Audit, which: str, table, base: Path | None):
             return None
         pts, closed = curve.points, curve.closed
         key, note = pre + "shape", ""
+        count_key = pre + next((k for k in ("vertices", "tips") if k in spec), "shape")
     pts = _transform(audit, pre, table, pts)
-    if pts is None or not _curve_rules(audit, key, pts, closed, note):
+    if pts is None or not _curve_rules(audit, key, pts, closed, note, count_key):
         return None
     return Curve(pts, closed)
 
@@ -535,6 +538,8 @@ def _syntax_error(audit: _Audit, exc, text: str) -> None:
     else:
         where = "somewhere"
     msg = msg[:1].lower() + msg[1:]
+    if msg.startswith("cannot overwrite a value") or msg.startswith("cannot declare"):
+        msg += " (a key or table is given twice)"
     audit.add(where, f"TOML syntax error: {msg}")
 
 
