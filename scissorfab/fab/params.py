@@ -16,6 +16,8 @@ __all__ = ["MM", "FabricationParams", "PROCESSES", "PIN_KINDS"]
 MM = 1.0
 PROCESSES = ("print", "wood")
 PIN_KINDS = ("printed", "m3")
+WALL = 0.8 * MM  # least printed wall between a hole and an edge or another hole
+LIP = 0.5 * MM  # least rim of a pin head around its hole
 WOOD_MATERIAL = "birch plywood"
 WOOD_DENSITY = 0.68  # g/cm^3, birch plywood
 
@@ -54,6 +56,10 @@ class FabricationParams:
         Material name for cut lists and BOMs.
     density : float
         Material density (g/cm^3) for the BOM's mass.
+    head_diameter, head_height : float
+        Printed pins: diameter and height of the head on each side of the stack (mm).
+    engrave_depth : float
+        Depth of the arm id engraved on an arm's outer face (mm); 0 for none.
     """
 
     process: str = "print"
@@ -71,6 +77,9 @@ class FabricationParams:
     square_ends: bool = False
     material: str = "PLA"
     density: float = 1.24
+    head_diameter: float = 5.5 * MM
+    head_height: float = 1.2 * MM
+    engrave_depth: float = 0.4 * MM
 
     @property
     def hole_diameter(self) -> float:
@@ -91,11 +100,12 @@ class FabricationParams:
         if self.pin_kind not in PIN_KINDS:
             p.append(f"pin_kind: must be one of {', '.join(map(repr, PIN_KINDS))}, "
                      f"got {self.pin_kind!r}")
-        for name in ("arm_width", "thickness", "pin_diameter", "density", "spacing"):
+        for name in ("arm_width", "thickness", "pin_diameter", "density", "spacing",
+                     "head_diameter", "head_height"):
             v = getattr(self, name)
             if not _number(v) or v <= 0:
                 p.append(f"{name}: must be a positive number of mm, got {v!r}")
-        for name in ("hole_clearance", "layer_gap", "kerf"):
+        for name in ("hole_clearance", "layer_gap", "kerf", "engrave_depth"):
             v = getattr(self, name)
             if not _number(v) or v < 0:
                 p.append(f"{name}: must be zero or a positive number of mm, got {v!r}")
@@ -111,12 +121,22 @@ class FabricationParams:
             p.append("material: must be a non-empty string")
         if p:
             return p
-        wall = 0.8 * MM
+        wall = WALL
         if self.hole_diameter + 2 * wall > self.arm_width:
             p.append(f"pin_diameter: a hole of {self.hole_diameter:g} mm "
                      f"(pin {self.pin_diameter:g} + 2 x clearance {self.hole_clearance:g}) "
                      f"plus {wall:g} mm walls needs an arm_width of at least "
                      f"{self.hole_diameter + 2 * wall:g} mm, got {self.arm_width:g}")
+        if self.pin_kind == "printed" and self.head_diameter < self.hole_diameter + 2 * LIP:
+            p.append(f"head_diameter: a pin head of {self.head_diameter:g} mm does not cover "
+                     f"the {self.hole_diameter:g} mm hole with a {LIP:g} mm rim; "
+                     f"use at least {self.hole_diameter + 2 * LIP:g}")
+        if self.pin_kind == "m3" and abs(self.pin_diameter - 3.0 * MM) > 1e-9:
+            p.append(f"pin_diameter: must be 3 mm for pin_kind \"m3\", "
+                     f"got {self.pin_diameter:g}")
+        if self.engrave_depth > self.thickness / 2:
+            p.append(f"engrave_depth: {self.engrave_depth:g} mm is more than half the "
+                     f"{self.thickness:g} mm thickness")
         if self.process == "wood" and self.kerf >= self.hole_diameter:
             p.append(f"kerf: {self.kerf:g} mm is not smaller than the hole "
                      f"({self.hole_diameter:g} mm)")
@@ -124,6 +144,25 @@ class FabricationParams:
             p.append(f"spacing: {self.spacing:g} mm is smaller than the kerf "
                      f"{self.kerf:g} mm, so neighbouring cuts would merge")
         return p
+
+    def beam_problems(self, beam_lengths, ids) -> list:
+        """Beams too short for their two holes and the wall between them.
+
+        Parameters
+        ----------
+        beam_lengths : array_like, shape (A, 2)
+            b_l and b_r of every arm (mm).
+        ids : sequence of str, length A
+        """
+        need = self.hole_diameter + WALL
+        out = []
+        for k, (b_l, b_r) in enumerate(beam_lengths):
+            for name, b in (("o-l", b_l), ("o-r", b_r)):
+                if b < need:
+                    out.append(f"pin_diameter: beam {name} of arm {ids[k]} is {b:.3g} mm, "
+                               f"shorter than its {self.hole_diameter:g} mm holes' diameter "
+                               f"plus a {WALL:g} mm wall ({need:g} mm)")
+        return out
 
     def check(self) -> "FabricationParams":
         """Raise :class:`FabricationError` naming the first broken rule; else ``self``."""
