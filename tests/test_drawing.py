@@ -243,7 +243,7 @@ def test_deflection_plot_before_and_after(ring, jammed):
                       "series energy before", "series energy after"}
     text = " ".join(root.itertext())
     assert "before optimisation" in text and "after optimisation" in text
-    assert re.search(r"jump at t = |lock at t = ", text)
+    assert re.search(r"stops at t = 0\.1\d* \((jump|lock)\)", text)
     only = ET.fromstring(deflection_svg(after))
     assert {e.get("class") for e in only.iter() if "series" in (e.get("class") or "")} == {
         "series d_max after", "series energy after"}
@@ -294,3 +294,10 @@ def test_write_pictures_names_a_bad_before(ring, tmp_path):
     with pytest.raises(StructureError, match="before"):
         write_pictures(s, dep, tmp_path, before=dep)
     assert not any(tmp_path.iterdir())
+
+
+def test_deflection_plot_takes_other_legend_names(ring, jammed):
+    text = " ".join(ET.fromstring(deflection_svg(ring[1], before=jammed[1],
+                                                 labels=("straight", "angulated"))).itertext())
+    assert "straight: D_max" in text and "angulated: D_max" in text
+    assert "optimisation" not in text

@@ -53,8 +53,7 @@ def _check(structure: Structure, deployment: Deployment) -> None:
 def _not_reached(deployment: Deployment) -> str:
     if deployment.locks:
         lock = deployment.locks[0]
-        word = "jumps" if lock.kind == "jump" else "locks"
-        return f"not reached: {word} at t = {lock.t:.3g}"
+        return f"not reached: stops at t = {lock.t:.3g} ({lock.kind})"
     return f"not reached: simulated up to t = {deployment.times[-1]:.3g}"
 
 
@@ -196,7 +195,8 @@ def deployment_gif(structure: Structure, deployment: Deployment, *, frames: int 
     frames : int
         Frames of the forward half (the way back reuses the same times).
     size : int
-        Pixels of the longer side of the drawing.
+        Pixels of the longer side of the drawing (half as much again when that side is
+        more than three times the shorter one).
     supersample : int
         Draw this many times larger and reduce, for anti-aliased lines (about 1.6 times
         the file size at 2).
@@ -220,8 +220,10 @@ def deployment_gif(structure: Structure, deployment: Deployment, *, frames: int 
     ss, label_h, margin = int(supersample), 20, 8
     lo, hi = structure_bounds(structure, all_poses(structure, deployment))
     ext = np.maximum(hi - lo, 1e-9)
-    w = size if ext[0] >= ext[1] else int(np.clip(size * ext[0] / ext[1], 64, size))
-    h = size if ext[1] > ext[0] else int(np.clip(size * ext[1] / ext[0], 48, size))
+    # A long thin structure (a lazy tong) gets a longer side, to stay legible.
+    long_side = int(size * 1.5) if max(ext) > 3 * min(ext) else int(size)
+    w = long_side if ext[0] >= ext[1] else int(np.clip(long_side * ext[0] / ext[1], 64, size))
+    h = long_side if ext[1] > ext[0] else int(np.clip(long_side * ext[1] / ext[0], 48, size))
     view = View.fit(lo, hi, box=(0, 0, w * ss, h * ss), margin=margin * ss)
     font = ImageFont.load_default()
     times = gif_times(deployment, int(frames))

@@ -123,7 +123,7 @@ def _panel(box, series, key: str, ylabel: str, *, mean_key: str | None = None) -
 
 def deflection_svg(deployment: Deployment, *, before: Deployment | None = None,
                    width: float = 640.0, height: float = 480.0,
-                   title: str | None = None) -> str:
+                   title: str | None = None, labels: tuple | None = None) -> str:
     """Plot of D_max(t) and of D(t)^T D(t) with its mean E_conn, before and after.
 
     Parameters
@@ -134,6 +134,9 @@ def deflection_svg(deployment: Deployment, *, before: Deployment | None = None,
         The deployment of the unoptimised structure.
     width, height : float
         Pixels.
+    labels : (str, str), optional
+        Legend names of ``before`` and ``deployment`` (default "before optimisation" and
+        "after optimisation", or "simulated" alone).
 
     Returns
     -------
@@ -151,10 +154,12 @@ def deflection_svg(deployment: Deployment, *, before: Deployment | None = None,
         s["lock"] = None
         if dep.locks:
             lk = dep.locks[0]
-            s["lock"] = f"{'jump' if lk.kind == 'jump' else 'lock'} at t = {lk.t:.3g}"
+            s["lock"] = f"stops at t = {lk.t:.3g} ({lk.kind})"
         series.append((s, name, colour, dash))
-    label = {"before": "before optimisation",
-             "after": "after optimisation" if before is not None else "simulated"}
+    if labels is None:
+        labels = ("before optimisation",
+                  "after optimisation" if before is not None else "simulated")
+    label = dict(zip(("before", "after"), labels))
     left, right, top, gap = 80.0, 20.0, 40.0, 46.0
     bottom = 50.0 + 18.0 * len(series)
     ph = (height - top - gap - bottom) / 2
