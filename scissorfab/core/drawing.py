@@ -15,6 +15,7 @@ import numpy as np
 from ..errors import StructureError
 from .geometry import Curve, rotation
 from .structure import Structure
+from .tolerance import TOL
 
 __all__ = [
     "Style",
@@ -82,7 +83,7 @@ class View:
         """
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         left, top, width, height = (float(v) for v in box)
-        size = np.maximum(hi - lo, 1e-9)
+        size = np.maximum(hi - lo, TOL.length)
         room = np.maximum(np.array([width, height]) - 2 * margin, 1.0)
         scale = float(np.min(room / size))
         used = size * scale
@@ -118,8 +119,8 @@ def interpolated_pins(deployment, pins: np.ndarray, t: float):
     times = np.asarray(deployment.times, float)
     if times.size == 0:
         return None
-    span = max(1.0, float(times[-1] - times[0]))
-    slack = 1e-9 * span
+    # the simulator resolves no time step finer than this
+    slack = TOL.min_time_step
     if t < times[0] - slack or t > times[-1] + slack:
         return None
     if times.size == 1:
@@ -255,7 +256,7 @@ def svg_document(width: float, height: float, body: str, *, title: str | None = 
     parts = [head]
     if title:
         parts.append(f"<title>{escape(title)}</title>")
-    parts.append(f'<rect width="100%" height="100%" fill="#ffffff"/>')
+    parts.append('<rect width="100%" height="100%" fill="#ffffff"/>')
     parts.append(body)
     parts.append("</svg>\n")
     return "\n".join(parts)
@@ -298,7 +299,7 @@ def structure_svg(structure: Structure, arm_pins: np.ndarray | None = None, *,
     sets = [pose.reshape(-1, 2)] + [c.points for c in shown]
     allp = np.concatenate(sets)
     lo, hi = allp.min(axis=0), allp.max(axis=0)
-    size = np.maximum(hi - lo, 1e-9)
+    size = np.maximum(hi - lo, TOL.length)
     room = width - 2 * margin
     if height is None:
         height = float(np.clip(room * size[1] / size[0], 40.0, 4 * width)) + 2 * margin

@@ -11,6 +11,7 @@ from ..core.drawing import (STYLE, Style, View, interpolated_pins, legend_group,
 from ..core.geometry import rotation
 from ..core.simulate import Deployment
 from ..core.structure import Structure
+from ..core.tolerance import TOL
 from ..errors import StructureError
 
 __all__ = ["FIG13_TIMES", "all_poses", "with_envelope_curves", "deployment_svg", "gif_times", "deployment_gif"]
@@ -89,7 +90,7 @@ def deployment_svg(structure: Structure, deployment: Deployment, *, times=FIG13_
         raise StructureError("times: need at least one time, each in [0, 1]")
     poses = [interpolated_pins(deployment, structure.pins, t) for t in times]
     lo, hi = structure_bounds(structure, poses)
-    size = np.maximum(hi - lo, 1e-9)
+    size = np.maximum(hi - lo, TOL.length)
     column = size[0] / size[1] > _WIDE
     margin, label_h, legend_h = 10.0, 22.0, 30.0
     fw = 3 * frame_size if column else frame_size
@@ -219,7 +220,7 @@ def deployment_gif(structure: Structure, deployment: Deployment, *, frames: int 
         raise StructureError(f"supersample: must be 1, 2, 3 or 4, got {supersample!r}")
     ss, label_h, margin = int(supersample), 20, 8
     lo, hi = structure_bounds(structure, all_poses(structure, deployment))
-    ext = np.maximum(hi - lo, 1e-9)
+    ext = np.maximum(hi - lo, TOL.length)
     # A long thin structure (a lazy tong) gets a longer side, to stay legible.
     long_side = int(size * 1.5) if max(ext) > 3 * min(ext) else int(size)
     w = long_side if ext[0] >= ext[1] else int(np.clip(long_side * ext[0] / ext[1], 64, size))

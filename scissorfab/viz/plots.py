@@ -25,6 +25,7 @@ def nice_ticks(lo: float, hi: float, *, count: int = 5) -> np.ndarray:
     if not hi > lo:
         hi = lo + max(abs(lo), 1.0)
     raw = (hi - lo) / max(count, 1)
+    # the 1e-9 factors below absorb float round-off in lo / step, not a geometric tolerance
     power = 10.0 ** np.floor(np.log10(raw))
     step = power * next(m for m in (1, 2, 2.5, 5, 10) if m * power >= raw * (1 - 1e-9))
     first = np.floor(lo / step + 1e-9) * step
