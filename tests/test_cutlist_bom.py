@@ -193,9 +193,16 @@ def test_print_bom_of_the_bent_ring_counts_printed_pins(tmp_path, repo_root):
     assert (bom.n_pins, bom.n_screws, bom.n_nuts, bom.n_washers) == (n_conn, 0, 0, 0)
     assert bom.stock_length_mm is None and bom.n_sheets is None
     assert bom.mass_g == pytest.approx(bom.volume_mm3 / 1000 * params.density)
-    assert "pins not included" in bom.table
+    arms = arm_areas(ring.pins, params).sum() * params.thickness
+    pin = (np.pi * 1.5 ** 2 * params.stack_height
+           + 2 * np.pi * (params.head_diameter / 2) ** 2 * params.head_height)
+    assert bom.volume_mm3 == pytest.approx(arms + n_conn * pin, rel=1e-12)
     with_pins = write_bom(ring, params, tmp_path / "p", pin_volume=80.0)
-    assert with_pins.volume_mm3 == pytest.approx(bom.volume_mm3 + 80.0 * n_conn)
+    assert with_pins.volume_mm3 == pytest.approx(arms + 80.0 * n_conn, rel=1e-12)
+    wood = write_bom(read_structure(path.parent / "lazy-tong.structure.json"),
+                     FabricationParams(**WOOD), tmp_path / "w")
+    assert wood.volume_mm3 == pytest.approx(
+        arm_areas(lazy_tong(8).pins, FabricationParams(**WOOD)).sum() * 3.0)
 
 
 def _manifold_face(pins, w, segments=2048):

@@ -16,14 +16,13 @@ import numpy as np
 
 from ..core.geometry import cross2
 from ..core.structure import Structure
-from ..core.tolerance import TOL
 from ..errors import FabricationError
 from ..io.atomic import write_text
 from .cutlist import GROUP_TOL, group_parts
 from .params import MM, FabricationParams
 
 __all__ = ["M3_LENGTHS", "Hardware", "BomLine", "BomResult", "select_hardware",
-           "arm_areas", "write_bom"]
+           "printed_pin_volume", "arm_areas", "write_bom"]
 
 # ISO 4762 M3 socket head cap screws, preferred lengths (mm).
 M3_LENGTHS = (4, 5, 6, 8, 10, 12, 16, 20, 25, 30, 35, 40, 45, 50)
@@ -83,8 +82,8 @@ class BomResult:
         Joint hardware (printed pins, or M3 screws, nuts and washers).
     hardware : Hardware
     volume_mm3, mass_g : float
-        Material of the arms (holes removed), and of printed pins when their volume was
-        given; mass at ``density`` g/cm^3.
+        Material of the arms (holes removed) and, for prints, of the printed pins; mass
+        at ``density`` g/cm^3.
     stock_length_mm : float or None
         Wood: length of arm_width x thickness strip, one kerf per part included.
     n_sheets : int or None
@@ -121,9 +120,6 @@ def select_hardware(params: FabricationParams) -> Hardware:
     grip = params.stack_height
     if params.pin_kind == "printed":
         return Hardware(kind="printed", grip=grip, screw_length=None, needed=grip)
-    if abs(params.pin_diameter - 3.0 * MM) > TOL.length:
-        raise FabricationError(f"fabrication.pin_diameter: must be 3 mm for pin_kind = \"m3\", "
-                               f"got {params.pin_diameter:g}")
     needed = grip + WASHERS_PER_JOINT * M3_WASHER_THICKNESS + M3_NUT_HEIGHT
     fits = [x for x in M3_LENGTHS if x >= needed]
     if not fits:
@@ -131,6 +127,13 @@ def select_hardware(params: FabricationParams) -> Hardware:
                                f"{needed:g} mm, longer than the longest stocked "
                                f"{M3_LENGTHS[-1]} mm")
     return Hardware(kind="m3", grip=grip, screw_length=float(fits[0]), needed=needed)
+
+
+def printed_pin_volume(params: FabricationParams) -> float:
+    """One printed pin as modelled here: a shank through the stack and a cylindrical head
+    of ``head_diameter`` x ``head_height`` on each side (mm^3)."""
+    return float(np.pi * (params.pin_diameter / 2) ** 2 * params.stack_height
+                 + 2 * np.pi * (params.head_diameter / 2) ** 2 * params.head_height)
 
 
 def arm_areas(pins: np.ndarray, params: FabricationParams) -> np.ndarray:
@@ -218,8 +221,8 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
     tol : float
         Arms identical within ``tol`` mm count as one part.
     pin_volume : float, optional
-        Volume of one printed pin (mm^3) from its solid; when given it enters the
-        material total.
+        Volume of one printed pin (mm^3) from its solid; by default
+        :func:`printed_pin_volume`. Printed pins enter the material total.
     """
     params.check()
     top = structure.topology
@@ -237,8 +240,11 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
     if hw.kind == "printed":
         n_pins, n_screws, n_nuts, n_washers = n_joints, 0, 0, 0
         what = "printed pin" if params.process == "print" else "pin (dowel, rivet or printed)"
+        heads = (f", heads {params.head_diameter:g} x {params.head_height:g} mm"
+                 if params.process == "print" else "")
         lines.append(BomLine("pin", f"{what}, shank {params.pin_diameter:g} mm, grip "
-                             f"{hw.grip:g} mm", n_pins, "pcs", "one per joint, head each side"))
+                             f"{hw.grip:g} mm{heads}", n_pins, "pcs",
+                             "one per joint, head each side"))
     else:
         n_pins, n_screws, n_nuts = 0, n_joints, n_joints
         n_washers = WASHERS_PER_JOINT * n_joints
@@ -270,16 +276,14 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
         w, h = params.sheet
         lines.append(BomLine("sheet", f"{w:g} x {h:g} x {params.thickness:g} mm "
                              f"{params.material}", sheets, "pcs", "for the DXF layout"))
-    pins_note = ""
+    what = "arms with holes removed"
     if hw.kind == "printed" and params.process == "print":
-        if pin_volume is not None:
-            volume += float(pin_volume) * n_pins
-            pins_note = f", with {n_pins} pins"
-        else:
-            pins_note = ", pins not included"
+        one = printed_pin_volume(params) if pin_volume is None else float(pin_volume)
+        volume += one * n_pins
+        what += f", and {n_pins} pins of {one:.4g} mm3"
     mass = volume / 1000.0 * params.density
-    lines.append(BomLine("material", f"{params.material} volume{pins_note}",
-                         round(volume / 1000.0, 3), "cm3", "arms with holes removed"))
+    lines.append(BomLine("material", f"{params.material} volume",
+                         round(volume / 1000.0, 3), "cm3", what))
     lines.append(BomLine("material", f"{params.material} mass at {params.density:g} g/cm3",
                          round(mass, 2), "g", ""))
     table = _table(lines, name, params)

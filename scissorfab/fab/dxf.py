@@ -30,7 +30,7 @@ LAYERS = {
 TEXT_WIDTH = 0.9      # advance of a capital in the standard font, per unit of text height
 LABEL_MARGIN = 0.5 * MM
 MIN_TEXT = 0.8 * MM
-TITLE_HEIGHT = 6.0 * MM
+TITLE_HEIGHT = 7.0 * MM  # LibreCAD 2.2 draws a stray arc in 'sc' at 5-6 mm
 
 
 @dataclass(frozen=True, slots=True)
@@ -190,13 +190,13 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
                          dxfattribs={"layer": "NOTES"}).set_placement(
                              (float(off[0]), float(off[1] + y)))
         if params.grain:
-            x0 = off[0] + w - 60 * MM
-            y0 = off[1] + h + TITLE_HEIGHT
-            shaft = np.array([[x0, y0], [x0 + 50 * MM, y0]])
-            _arrow_entities(msp, np.asarray, shaft, TITLE_HEIGHT, "NOTES")
+            y0 = off[1] - 1.2 * TITLE_HEIGHT
+            shaft = np.array([[off[0], y0], [off[0] + 50 * MM, y0]])
+            _arrow_entities(msp, np.asarray, shaft, 0.8 * TITLE_HEIGHT, "NOTES")
             msp.add_text("grain", height=TITLE_HEIGHT * 0.6,
                          dxfattribs={"layer": "NOTES"}).set_placement(
-                             (float(x0), float(off[1] + h + TITLE_HEIGHT * 1.6)))
+                             (float(off[0] + 55 * MM), float(y0)),
+                             align=TextEntityAlignment.MIDDLE_LEFT)
     auditor = doc.audit()
     if auditor.has_errors:
         raise GeometryError(f"ezdxf audit found {len(auditor.errors)} error(s) in the cut "
