@@ -167,13 +167,23 @@ def test_every_part_carries_its_id_inside_its_outline(tmp_path):
         assert abs((at - want[0]) @ np.array([-axis[1], axis[0]])) < 1e-6 * np.hypot(*axis)
 
 
-def test_grain_arrows_run_along_each_part_and_along_the_sheet_x(tmp_path):
-    _, doc, _ = _write(tmp_path, lazy_tong(4), _params(grain=True))
+@pytest.mark.parametrize("name", ["lazy tong", "straight ring"])
+def test_grain_arrows_run_along_each_part_and_along_the_sheet_x_clear_of_holes(tmp_path, name):
+    structure = _structures()[name]
+    params = _params(grain=True)
+    _, doc, plan = _write(tmp_path, structure, params)
     shafts = _on(doc, "ENGRAVE", "LINE")
-    assert len(shafts) == 8
+    assert len(shafts) == structure.n_arms
+    centres = np.array([(c.dxf.center.x, c.dxf.center.y) for c in _on(doc, "DRILL")])
     for line in shafts:
-        d = np.array(line.dxf.end)[:2] - np.array(line.dxf.start)[:2]
-        assert d[0] > 0 and abs(d[1]) < 1e-9
+        a, b = np.array(line.dxf.start)[:2], np.array(line.dxf.end)[:2]
+        assert b[0] - a[0] >= params.arm_width and abs(b[1] - a[1]) < 1e-9
+        # Sample the shaft: no point of it within a hole.
+        pts = a + np.linspace(0, 1, 50)[:, None] * (b - a)
+        d = np.linalg.norm(pts[:, None] - centres[None], axis=2)
+        assert d.min() > params.hole_diameter / 2
+    assert not _on(_write(tmp_path / "nograin", structure, _params(grain=False))[1],
+                   "ENGRAVE", "LINE")
 
 
 def test_parts_span_several_sheets_and_stay_inside_their_borders(tmp_path):

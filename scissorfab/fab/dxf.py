@@ -103,21 +103,34 @@ def hole_radius(params: FabricationParams) -> float:
 
 
 def _label_and_arrow(x: np.ndarray, params: FabricationParams, label: str):
-    """Where the label and the grain arrow go in the part frame, and the text height."""
+    """Where the label and the grain arrow go in the part frame, and the text height.
+
+    The label goes in the longest gap between holes, the arrow in the next one; when that
+    is too short for an arrow, the arrow shares the longest gap, after the label.
+    """
     g = params.arm_width + params.kerf
     holes = np.sort(x) + g / 2
     gaps = np.diff(holes)
     order = np.argsort(gaps)[::-1]
     room = gaps - params.hole_diameter - 2 * LABEL_MARGIN
-    big = int(order[0])
+    big, other = int(order[0]), int(order[1])
+    longest = 4.0 * params.arm_width
     height = min(0.45 * params.arm_width, room[big] / (TEXT_WIDTH * len(label)))
-    label_at = np.array([(holes[big] + holes[big + 1]) / 2, g / 2])
+    start = holes[big] + params.hole_diameter / 2 + LABEL_MARGIN
+    label_at = np.array([start + room[big] / 2, g / 2])
     arrow = None
-    other = int(order[1])
-    length = min(room[other], 4.0 * params.arm_width)
-    if length >= params.arm_width:
+    if min(room[other], longest) >= params.arm_width:
+        length = min(room[other], longest)
         c = (holes[other] + holes[other + 1]) / 2
         arrow = np.array([[c - length / 2, g / 2], [c + length / 2, g / 2]])
+    else:
+        text_len = TEXT_WIDTH * height * len(label)
+        spare = room[big] - text_len - 2 * LABEL_MARGIN
+        if spare >= params.arm_width:
+            length = min(0.8 * spare, longest)
+            label_at[0] = start + text_len / 2
+            c = start + text_len + 2 * LABEL_MARGIN + spare / 2
+            arrow = np.array([[c - length / 2, g / 2], [c + length / 2, g / 2]])
     return label_at, max(height, MIN_TEXT), arrow
 
 
