@@ -49,6 +49,7 @@ KIND_KEYS = {
     "shape": ("shape",),
 }
 SVG_TOLERANCE = 0.1
+MIN_SVG_TOLERANCE = 0.001  # mm; finer flattening only makes more vertices
 
 # name -> (parameter -> (rule, default)), rules as in _check_value.
 PRIMITIVES = {
@@ -356,77 +357,93 @@ def _shape(audit: _Audit, which: str, table, base: Path | None):
             audit.add(which, 'needs points = [[x, y], ...], svg = "file.svg" or a built-in '
                              f'shape = "circle" (or one of {", ".join(PRIMITIVES)})')
         return None
-    kind = kinds[0]
-    known = KIND_KEYS[kind] + TRANSFORM_KEYS
-    count_key = None
-    if kind == "points":
-        _unknown_keys(audit, pre, table, known, " for a shape given by points")
-        pts = _points(audit, pre + "points", table["points"])
-        closed = _closed_flag(audit, pre + "closed", table, required=True)
-        if pts is None or closed is None:
-            return None
-        if len(pts) >= 3 and np.linalg.norm(pts[-1] - pts[0]) <= TOL.zero_edge:
-            if not closed:
-                audit.add(pre + "closed", "is false, but the last point repeats the first: "
-                                          "the curve is closed, so say closed = true")
-                return None
-            pts = pts[:-1]  # a closed curve's repeated first point is implied, not an edge
-        key, note = pre + "points", ""
-    elif kind == "svg":
-        _unknown_keys(audit, pre, table, known, " for a shape read from an SVG")
-        curve = _svg_curve(audit, pre, table, base)
-        closed = _closed_flag(audit, pre + "closed", table, required=False)
-        if curve is None or (closed is None and "closed" in table):
-            return None
-        pts = curve.points
-        closed = curve.closed if closed is None else closed
-        key, note = pre + "svg", " (vertices counted after flattening the SVG)"
-    else:
-        name = table["shape"]
-        if name not in PRIMITIVES:
-            close = difflib.get_close_matches(str(name), PRIMITIVES, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            audit.add(pre + "shape", f"unknown shape {_show(name)}{hint} "
-                                     f"(known: {', '.join(PRIMITIVES)})")
-            return None
-        spec = PRIMITIVES[name]
-        if "closed" in table:
-            kindword = "always closed" if name not in ("line", "arc") else "always open"
-            audit.add(pre + "closed", f"not used with shape = {name!r}: a {name} is "
-                                      f"{kindword}; remove the key")
-            return None
-        _unknown_keys(audit, pre, {k: v for k, v in table.items() if k != "closed"},
-                      known + tuple(spec), f" for shape = {name!r}")
-        params, ok = {}, True
-        for p, (rule, default) in spec.items():
-            if p not in table:
-                if default is REQUIRED:
-                    audit.add(pre + p, f"missing: shape = {name!r} needs {p}")
-                    ok = False
-                params[p] = default
-                continue
-            params[p] = _check_value(audit, pre + p, rule, table[p])
-            ok &= params[p] is not None
-        if not ok:
-            return None
-        try:
-            curve = _BUILD[name](params)
-        except DesignError as exc:
-            audit.add(pre + str(exc).split(":", 1)[0], str(exc).split(":", 1)[1].strip())
-            return None
-        pts, closed = curve.points, curve.closed
-        key, note = pre + "shape", ""
-        count_key = pre + next((k for k in ("vertices", "tips") if k in spec), "shape")
+    read = {"points": _from_points, "svg": _from_svg, "shape": _from_primitive}[kinds[0]]
+    got = read(audit, pre, table, base)
+    if got is None:
+        return None
+    pts, closed, key, note, count_key = got
     pts = _transform(audit, pre, table, pts)
     if pts is None or not _curve_rules(audit, key, pts, closed, note, count_key):
         return None
     return Curve(pts, closed)
 
 
+# Each reader returns (points, closed, key, note, count_key), or None after reporting.
+
+def _from_points(audit: _Audit, pre: str, table: dict, base):
+    _unknown_keys(audit, pre, table, KIND_KEYS["points"] + TRANSFORM_KEYS,
+                  " for a shape given by points")
+    pts = _points(audit, pre + "points", table["points"])
+    closed = _closed_flag(audit, pre + "closed", table, required=True)
+    if pts is None or closed is None:
+        return None
+    if len(pts) >= 3 and np.linalg.norm(pts[-1] - pts[0]) <= TOL.zero_edge:
+        if not closed:
+            audit.add(pre + "closed", "is false, but the last point repeats the first: "
+                                      "the curve is closed, so say closed = true")
+            return None
+        pts = pts[:-1]  # a closed curve's repeated first point is implied, not an edge
+    return pts, closed, pre + "points", "", None
+
+
+def _from_svg(audit: _Audit, pre: str, table: dict, base):
+    _unknown_keys(audit, pre, table, KIND_KEYS["svg"] + TRANSFORM_KEYS,
+                  " for a shape read from an SVG")
+    curve = _svg_curve(audit, pre, table, base)
+    closed = _closed_flag(audit, pre + "closed", table, required=False)
+    if curve is None or (closed is None and "closed" in table):
+        return None
+    # An explicit closed key overrides the path: true joins its ends, false drops the Z.
+    closed = curve.closed if closed is None else closed
+    return (curve.points, closed, pre + "svg", " (vertices counted after flattening the SVG)",
+            None)
+
+
+def _from_primitive(audit: _Audit, pre: str, table: dict, base):
+    name = table["shape"]
+    if name not in PRIMITIVES:
+        close = difflib.get_close_matches(str(name), PRIMITIVES, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        audit.add(pre + "shape", f"unknown shape {_show(name)}{hint} "
+                                 f"(known: {', '.join(PRIMITIVES)})")
+        return None
+    spec = PRIMITIVES[name]
+    if "closed" in table:
+        always = "always open" if name in ("line", "arc") else "always closed"
+        audit.add(pre + "closed", f"not used with shape = {name!r}: a {name} is {always}; "
+                                  "remove the key")
+        return None
+    _unknown_keys(audit, pre, table, KIND_KEYS["shape"] + TRANSFORM_KEYS + tuple(spec),
+                  f" for shape = {name!r}")
+    params, ok = {}, True
+    for p, (rule, default) in spec.items():
+        if p in table:
+            params[p] = _check_value(audit, pre + p, rule, table[p])
+            ok &= params[p] is not None
+        elif default is REQUIRED:
+            audit.add(pre + p, f"missing: shape = {name!r} needs {p}")
+            ok = False
+        else:
+            params[p] = default
+    if not ok:
+        return None
+    try:
+        curve = _BUILD[name](params)
+    except DesignError as exc:  # rules between parameters, e.g. a star's inner < outer
+        key, _, rule = str(exc).partition(": ")
+        audit.add(pre + key, rule)
+        return None
+    count_key = pre + next((k for k in ("vertices", "tips") if k in spec), "shape")
+    return curve.points, curve.closed, pre + "shape", "", count_key
+
+
 def _svg_curve(audit: _Audit, pre: str, table: dict, base: Path | None):
     svg = _check_value(audit, pre + "svg", "string", table["svg"])
     tol = _check_value(audit, pre + "svg_tolerance", "length",
                        table.get("svg_tolerance", SVG_TOLERANCE))
+    if tol is not None and tol < MIN_SVG_TOLERANCE:
+        audit.add(pre + "svg_tolerance", f"must be at least {MIN_SVG_TOLERANCE:g} mm, got {tol:g}")
+        tol = None
     element_id = None
     if "svg_id" in table:
         element_id = _check_value(audit, pre + "svg_id", "string", table["svg_id"])

@@ -4,8 +4,8 @@ Conventions, chosen to match what the user sees in Inkscape:
 
 - **Units.** svgelements resolves every unit, the ``viewBox`` and every ``transform`` to
   CSS pixels at 96 px per inch; we convert those to millimetres (``25.4 / 96`` mm per px).
-  An Inkscape document in mm therefore reads in mm, one in px at 96 dpi, one in inches at
-  25.4 mm per inch.
+  An Inkscape document in mm therefore reads in mm, user units without a unit (px) at
+  96 px per inch, inches at 25.4 mm.
 - **Axis.** SVG's y axis points down; we negate y so the shape looks as drawn (the page's
   top-left corner becomes the origin and the page lies at negative y).
 - **Which element.** The one whose ``id`` is ``element_id``; otherwise the first ``<path>``
@@ -21,7 +21,7 @@ Conventions, chosen to match what the user sees in Inkscape:
   from the bound ``max|B''| h^2 / 8`` on a chord's distance from the curve so that every
   chord stays within ``tolerance / 2``. The polyline is then simplified (Douglas-Peucker
   at ``tolerance / 2``), which removes collinear and repeated points; the result lies
-  within ``tolerance`` of the drawn curve.
+  within ``tolerance`` of the drawn curve. Coordinates are rounded to 1e-6 mm.
 """
 
 from __future__ import annotations
@@ -40,6 +40,9 @@ __all__ = ["SVGError", "PX_PER_INCH", "MM_PER_PX", "read_svg_curve", "flatten_su
 
 PX_PER_INCH = 96.0
 MM_PER_PX = 25.4 / PX_PER_INCH
+# svgelements turns mm and cm into px with 0.0393701 inches per mm, not 1 / 25.4; parsing
+# at this ppi makes mm, cm and px documents read exactly (in, pt, pc are then 5e-7 large).
+_PARSE_PPI = PX_PER_INCH / (25.4 * 0.0393701)
 
 
 class SVGError(DesignError):
@@ -83,7 +86,8 @@ def _curve_steps(segment, tol: float, se) -> int:
 
 
 def flatten_subpaths(path, *, tolerance: float) -> list:
-    """Polylines of a reified svgelements ``Path``, one per subpath, in its own units.
+    """Polylines of an svgelements ``Path``, one per subpath, in its own coordinates
+    (its ``transform`` is not applied).
 
     Returns
     -------
@@ -251,7 +255,10 @@ def read_svg_curve(path, *, tolerance: float = 0.1, element_id: str | None = Non
     if not path.is_file():
         raise SVGError(f"no such file {name} (svg paths are relative to the design file)")
     try:
-        svg = se.SVG.parse(str(path), reify=True, ppi=PX_PER_INCH)
+        # Not reified: svgelements evaluates an arc under a shear or an unequal scale from
+        # the wrong ellipse, so we flatten in the element's own coordinates and apply its
+        # transform (which includes the viewBox and every parent's) to the points.
+        svg = se.SVG.parse(str(path), reify=False, ppi=_PARSE_PPI)
     except ParseError as exc:
         raise SVGError(f"{name} is not a readable SVG file ({exc})") from None
     except (OSError, ValueError, TypeError, AttributeError, IndexError) as exc:
@@ -259,10 +266,17 @@ def read_svg_curve(path, *, tolerance: float = 0.1, element_id: str | None = Non
                        f"({exc.__class__.__name__}: {exc})") from None
     element = _select(svg, name, element_id, se)
     label = f"<{_tag(element)}>" + (f" {element.id!r}" if getattr(element, "id", None) else "")
-    drawn = se.Path(element)
-    drawn.reify()  # applies every transform, including the viewBox scaling
+    m = element.transform
+    linear = np.array([[m.a, m.c], [m.b, m.d]], dtype=float)
+    shift = np.array([m.e, m.f], dtype=float)
+    stretch = float(np.linalg.norm(linear, 2))  # largest singular value
     tol_px = tolerance / MM_PER_PX
-    pieces = flatten_subpaths(drawn, tolerance=tol_px / 2)
+    pieces = []
+    if stretch > 0 and math.isfinite(stretch):
+        # An affine map stretches no distance by more than ``stretch``, so a local
+        # chord error of tol / stretch stays within tol on the page.
+        local = flatten_subpaths(se.Path(element), tolerance=tol_px / 2 / stretch)
+        pieces = [(p @ linear.T + shift, c) for p, c in local]
     pieces = [(p, c) for p, c in pieces if np.ptp(p, axis=0).max() > 0]
     if not pieces:
         raise SVGError(f"{label} in {name} draws nothing", key="svg_id" if element_id else "svg")
@@ -280,6 +294,7 @@ def read_svg_curve(path, *, tolerance: float = 0.1, element_id: str | None = Non
     if len(points) > 2 and np.linalg.norm(points[-1] - points[0]) <= tol_px:
         points, closed = points[:-1], True
     points = simplify_polyline(points, closed, tol_px / 2)
-    mm = points * MM_PER_PX
-    mm[:, 1] = 0.0 - mm[:, 1]  # 0.0 - y: no negative zeros in the files we write
-    return Curve(mm, closed)
+    mm = points * np.array([MM_PER_PX, -MM_PER_PX])
+    # Rounded to 1 nm, far below any tolerance, so that unit conversions leave no
+    # 19.999999999999375 in the files we write; + 0.0 turns -0.0 into 0.0.
+    return Curve(np.round(mm, 6) + 0.0, closed)
