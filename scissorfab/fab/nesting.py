@@ -67,12 +67,10 @@ class Layout:
 
     def boxes(self) -> np.ndarray:
         """Sheet-coordinate boxes of every part, shape (N, 2, 2): lower-left, upper-right."""
-        corners = np.array([[0.0, 0.0], [1.0, 1.0]])
-        out = np.empty((len(self.sizes), 2, 2))
-        for k in range(len(self.sizes)):
-            c = self.to_sheet(k, corners * self.sizes[k])
-            out[k] = [c.min(axis=0), c.max(axis=0)]
-        return out
+        corners = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+        local = corners[None] * self.sizes[:, None, :]
+        c = np.einsum("nij,nkj->nki", rotation(self.angle), local) + self.origin[:, None]
+        return np.stack([c.min(axis=1), c.max(axis=1)], axis=1)
 
 
 def nest_rectangles(sizes, *, sheet, spacing: float, grain: bool, names=None) -> Layout:
