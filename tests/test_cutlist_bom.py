@@ -247,3 +247,14 @@ def test_wood_parameters_default_to_plywood_and_refuse_merging_cuts():
     assert FabricationParams.from_mapping({"process": "print"}).material == "PLA"
     with pytest.raises(FabricationError, match="spacing"):
         FabricationParams.from_mapping({"process": "wood", "spacing": 0.1, "kerf": 0.2})
+
+
+def test_printed_pin_volume_matches_the_print_solids_of_one_joint():
+    pins = pytest.importorskip("scissorfab.fab.pins", reason="print pin solids not built yet")
+    from scissorfab.fab.bom import printed_pin_volume
+
+    params = FabricationParams()
+    solids = pins.pin_solids(params)
+    # Polygonal circles and the shaft tip's chamfer make the solids a little smaller.
+    assert sum(m.volume() for m in solids.values()) == pytest.approx(
+        printed_pin_volume(params), rel=0.02)

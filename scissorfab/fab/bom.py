@@ -130,8 +130,12 @@ def select_hardware(params: FabricationParams) -> Hardware:
 
 
 def printed_pin_volume(params: FabricationParams) -> float:
-    """One printed pin as modelled here: a shank through the stack and a cylindrical head
-    of ``head_diameter`` x ``head_height`` on each side (mm^3)."""
+    """One printed joint: a shank through the stack and a ``head_diameter`` x
+    ``head_height`` head on each side (the pin's head below, the cap above); mm^3.
+
+    This is the pin and cap of :func:`scissorfab.fab.pins.pin_solids` without the shaft
+    tip's small chamfer.
+    """
     return float(np.pi * (params.pin_diameter / 2) ** 2 * params.stack_height
                  + 2 * np.pi * (params.head_diameter / 2) ** 2 * params.head_height)
 
@@ -239,12 +243,15 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
                          f"{groups.n_distinct} distinct part(s), grouped within {tol:g} mm"))
     if hw.kind == "printed":
         n_pins, n_screws, n_nuts, n_washers = n_joints, 0, 0, 0
-        what = "printed pin" if params.process == "print" else "pin (dowel, rivet or printed)"
-        heads = (f", heads {params.head_diameter:g} x {params.head_height:g} mm"
-                 if params.process == "print" else "")
-        lines.append(BomLine("pin", f"{what}, shank {params.pin_diameter:g} mm, grip "
-                             f"{hw.grip:g} mm{heads}", n_pins, "pcs",
-                             "one per joint, head each side"))
+        if params.process == "print":
+            lines.append(BomLine("pin", f"printed pin and cap, shank {params.pin_diameter:g} "
+                                 f"mm, grip {hw.grip:g} mm, heads {params.head_diameter:g} x "
+                                 f"{params.head_height:g} mm", n_pins, "sets",
+                                 "one per joint: pin head below, cap pressed on above"))
+        else:
+            lines.append(BomLine("pin", f"pin {params.pin_diameter:g} mm (dowel, clevis pin "
+                                 f"or rivet), grip {hw.grip:g} mm", n_pins, "pcs",
+                                 "one per joint, held on each side"))
     else:
         n_pins, n_screws, n_nuts = 0, n_joints, n_joints
         n_washers = WASHERS_PER_JOINT * n_joints
