@@ -299,6 +299,13 @@ def test_svg_subpath_picks_one_piece(tmp_path):
                                          'svg_subpath = 2'))
 
 
+def test_svg_id_of_a_layer_or_clone_takes_the_path_inside():
+    layer = read_svg_curve(FIXTURES / "transformed.svg", element_id="layer")
+    np.testing.assert_allclose(layer.points, [[100, -65], [110, -65], [110, -75]], atol=1e-9)
+    clone = read_svg_curve(FIXTURES / "transformed.svg", element_id="clone")
+    np.testing.assert_allclose(clone.points, [[105, -60], [115, -60], [115, -70]], atol=1e-9)
+
+
 def test_svg_closed_key_overrides_the_path(tmp_path):
     d = read_design(svg_design(tmp_path, 'svg = "transformed.svg"\nclosed = false'))
     assert not d.source.closed and len(d.source.points) == 4
@@ -411,6 +418,12 @@ def test_too_many_vertices_is_refused_up_front():
     pts = json.dumps([[math.cos(a), math.sin(a)] for a in np.linspace(0, 6, n)])
     e = refuse(design(source=f"points = {pts}\nclosed = true"))
     assert f"source.points: {n} vertices: at most {MAX_VERTICES}" in str(e)
+
+
+def test_utf8_byte_order_mark_and_crlf_line_ends_are_accepted(tmp_path):
+    path = tmp_path / "notepad.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + design().replace("\n", "\r\n").encode())
+    assert len(read_design(path).source.points) == 4
 
 
 def test_missing_and_unreadable_files(tmp_path):

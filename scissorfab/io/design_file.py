@@ -609,7 +609,7 @@ def read_design(path) -> Design:
     """Read and validate a design file; raises :class:`DesignError` with one clear line."""
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8")
+        text = path.read_bytes().decode("utf-8-sig")  # -sig: Notepad's byte-order mark
     except FileNotFoundError:
         raise DesignError(f"{path}: file not found") from None
     except IsADirectoryError:

@@ -8,10 +8,11 @@ Conventions, chosen to match what the user sees in Inkscape:
   96 px per inch, inches at 25.4 mm.
 - **Axis.** SVG's y axis points down; we negate y so the shape looks as drawn (the page's
   top-left corner becomes the origin and the page lies at negative y).
-- **Which element.** The one whose ``id`` is ``element_id``; otherwise the first ``<path>``
-  that draws something, in document order; if there is none, the first other shape
-  (``<polygon>``, ``<polyline>``, ``<rect>``, ``<circle>``, ``<ellipse>``, ``<line>``).
-  Hidden elements (``display:none``) are ignored.
+- **Which element.** The one whose ``id`` is ``element_id`` (for a group, layer or
+  ``<use>`` clone: the first path inside it); otherwise the first ``<path>`` that draws
+  something, in document order; if there is none, the first other shape (``<polygon>``,
+  ``<polyline>``, ``<rect>``, ``<circle>``, ``<ellipse>``, ``<line>``). Hidden elements
+  (``display:none``) and ``<defs>`` are ignored.
 - **Subpaths.** A shape must be one curve: an element with several subpaths (pieces that
   start with their own ``M``) needs ``subpath`` to say which one.
 - **Closed.** A subpath is closed when it ends with ``Z``, or when its end lies within the
@@ -192,27 +193,41 @@ def _select(svg, name: str, element_id, se):
     shapes = [e for e in elements if isinstance(e, se.Shape)]
     if element_id is not None:
         for e in elements:
-            if getattr(e, "id", None) == element_id:
-                if not isinstance(e, se.Shape):
-                    hint = (" (convert text with Path > Object to Path)"
-                            if isinstance(e, se.Text) else "")
-                    raise SVGError(f"element {element_id!r} in {name} is a <{_tag(e)}>, "
-                                   f"not a path{hint}", key="svg_id")
+            if getattr(e, "id", None) != element_id:
+                continue
+            if isinstance(e, se.Shape):
                 return e
+            if isinstance(e, (se.Group, se.Use)):
+                # A layer, group or clone: its first path, as for the whole file.
+                inner = _first_drawn([x for x in e.select() if isinstance(x, se.Shape)], se)
+                if inner is not None:
+                    return inner
+                raise SVGError(f"element {element_id!r} in {name} is a <{_tag(e)}> that "
+                               "holds no path", key="svg_id")
+            hint = (" (convert text with Path > Object to Path)"
+                    if isinstance(e, se.Text) else "")
+            raise SVGError(f"element {element_id!r} in {name} is a <{_tag(e)}>, "
+                           f"not a path{hint}", key="svg_id")
         ids = [e.id for e in shapes if getattr(e, "id", None)]
+        ids = list(dict.fromkeys(ids))
         there = (f" (shape ids there: {', '.join(ids[:8])}{', ...' if len(ids) > 8 else ''})"
                  if ids else " (its shapes have no ids)")
-        raise SVGError(f"no element with id {element_id!r} in {name}{there}", key="svg_id")
-    drawing = [e for e in shapes if _drawn(e, se)]
-    for e in drawing:
-        if isinstance(e, se.Path):
-            return e
-    if drawing:
-        return drawing[0]
+        raise SVGError(f"no visible element with id {element_id!r} in {name}{there}",
+                       key="svg_id")
+    first = _first_drawn(shapes, se)
+    if first is not None:
+        return first
     if any(isinstance(e, se.Text) for e in elements):
         raise SVGError(f"{name} holds only text and no path: convert the text to a path "
                        "first (Inkscape: Path > Object to Path)")
     raise SVGError(f"{name} has no path element (nor any other shape) to read")
+
+
+def _first_drawn(shapes: list, se):
+    """The first ``<path>`` that draws something, else the first other shape, else None."""
+    drawing = [e for e in shapes if _drawn(e, se)]
+    paths = [e for e in drawing if isinstance(e, se.Path)]
+    return (paths or drawing or [None])[0]
 
 
 def _drawn(element, se) -> bool:
