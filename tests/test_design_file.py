@@ -395,6 +395,19 @@ def test_nan_and_infinity_are_refused_everywhere(literal):
         assert "finite" in str(e) or "positive number" in str(e), str(e)
 
 
+@pytest.mark.parametrize("text, key", [
+    (design(target=f'shape = "circle"\nradius = 1{"0" * 400}'), "target.radius"),
+    (design(target=f'shape = "circle"\nradius = 5\nvertices = 1{"0" * 400}'), "target.vertices"),
+    (design(source=f"points = [[0, 0], [1{'0' * 400}, 0], [0, 9]]\nclosed = true"),
+     "source.points[1]"),
+    (design(source=SQUARE + f"offset = [1{'0' * 400}, 0]"), "source.offset"),
+    (design() + f"\n[optimize]\ntime_limit = 1{'0' * 400}\n", "optimize.time_limit"),
+])
+def test_integers_too_large_for_a_float_are_refused(text, key):
+    # TOML integers have no size limit in tomllib; float() of these overflows.
+    assert str(refuse(text)).startswith(f"<design>: {key}: ")
+
+
 def test_closed_flag_contradicting_the_points():
     e = refuse(design(source="points = [[0, 0], [40, 0], [40, 40], [0, 0]]\nclosed = false"))
     assert str(e) == ("<design>: source.closed: is false, but the last point repeats the "
@@ -458,7 +471,8 @@ def toml_value(v) -> str:
 
 
 VALUES = st.recursive(
-    st.none() | st.booleans() | st.integers(-10**6, 10**6) | st.floats(allow_nan=True)
+    st.none() | st.booleans() | st.integers(-10**6, 10**6) | st.integers()
+    | st.floats(allow_nan=True)
     | st.text(max_size=8),
     lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=4), inner,
                                                                  max_size=3),

@@ -38,6 +38,10 @@ __all__ = ["Design", "read_design", "parse_design", "MAX_VERTICES", "PRIMITIVES"
 
 #: A curve with more vertices would need thousands of units (and quadratic-time checks).
 MAX_VERTICES = 1000
+#: Coordinates farther from the origin, or shapes smaller across, are a units mistake.
+MAX_COORDINATE = 1e6
+MIN_SIZE = 0.01
+MAX_COUNT = 10**9  # any whole-number key
 OPTIMIZERS = ("fast", "paper")
 REQUIRED = object()
 
@@ -165,13 +169,21 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def _finite(v) -> bool:
+    """Finite as a float: TOML integers may be too large for one."""
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
+
+
 def _check_value(audit: _Audit, key: str, rule: str, v):
     """``v`` converted for ``rule``, or None after reporting the broken rule."""
     if rule in ("length", "nonnegative", "angle"):
         if not _is_number(v):
             audit.add(key, f"must be a number, got {_type_name(v)} ({_show(v)})")
-        elif not math.isfinite(v):
-            audit.add(key, f"must be a finite number, got {v}")
+        elif not _finite(v):
+            audit.add(key, f"must be a finite number, got {_show(v)}")
         elif rule == "length" and v <= 0:
             audit.add(key, f"must be positive, got {v:g}")
         elif rule == "nonnegative" and v < 0:
@@ -185,8 +197,8 @@ def _check_value(audit: _Audit, key: str, rule: str, v):
             audit.add(key, f"must be a whole number, got {_type_name(v)} ({_show(v)})")
         elif v < least:
             audit.add(key, f"must be at least {least}, got {v}")
-        elif rule == "samples" and v > MAX_SAMPLES:
-            audit.add(key, f"must be at most {MAX_SAMPLES}, got {v}")
+        elif v > (most := MAX_SAMPLES if rule == "samples" else MAX_COUNT):
+            audit.add(key, f"must be at most {most}, got {_show(v)}")
         else:
             return v
         return None
@@ -257,7 +269,7 @@ def _points(audit: _Audit, key: str, v):
         if not isinstance(p, list) or len(p) != 2 or not all(_is_number(x) for x in p):
             audit.add(f"{key}[{k}]", f"must be [x, y], two numbers, got {_show(p)}")
             bad = True
-        elif not all(math.isfinite(x) for x in p):
+        elif not all(_finite(x) for x in p):
             audit.add(f"{key}[{k}]", f"coordinates must be finite numbers, got {_show(p)}")
             bad = True
         if bad:
@@ -265,12 +277,27 @@ def _points(audit: _Audit, key: str, v):
     return np.array(v, dtype=float).reshape(-1, 2)
 
 
+def _too_many(n: int, note: str = "") -> str:
+    return (f"{_show(n)} vertices{note}: at most {MAX_VERTICES}, since each vertex becomes a "
+            "segment of the structure")
+
+
 def _curve_rules(audit: _Audit, key: str, pts: np.ndarray, closed: bool, note: str = "",
                  count_key: str | None = None):
     """Report the first rule the polyline breaks; True when it is a valid curve."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        reach = float(np.abs(pts).max(initial=0.0))
+        size = float(np.linalg.norm(np.ptp(pts, axis=0))) if len(pts) else 0.0
+    if not reach <= MAX_COORDINATE:
+        audit.add(key, f"coordinates reach {reach:.3g} mm: at most {MAX_COORDINATE:g} mm from "
+                       "the origin (lengths are in mm: check the units and scale)")
+        return False
+    if len(pts) > 1 and size < MIN_SIZE:
+        audit.add(key, f"the shape is only {size:.3g} mm across: at least {MIN_SIZE:g} mm "
+                       "(lengths are in mm: check the units and scale)")
+        return False
     if len(pts) > MAX_VERTICES:
-        audit.add(count_key or key, f"{len(pts)} vertices{note}: at most {MAX_VERTICES}, "
-                                    "since each vertex becomes a segment of the structure")
+        audit.add(count_key or key, _too_many(len(pts), note))
         return False
     need = 3 if closed else 2
     if len(pts) >= need:
@@ -316,7 +343,7 @@ def _transform(audit: _Audit, prefix: str, table: dict, pts: np.ndarray) -> np.n
     if "offset" in table:
         o = table["offset"]
         if (not isinstance(o, list) or len(o) != 2 or not all(_is_number(x) for x in o)
-                or not all(math.isfinite(x) for x in o)):
+                or not all(_finite(x) for x in o)):
             audit.add(prefix + "offset", f"must be [dx, dy], two finite numbers, got {_show(o)}")
             offset = None
         else:
@@ -425,6 +452,10 @@ def _from_primitive(audit: _Audit, pre: str, table: dict, base):
             ok = False
         else:
             params[p] = default
+    count_key = pre + next((k for k in ("vertices", "tips") if k in spec), "shape")
+    if ok and (n := params.get("vertices") or 2 * params.get("tips", 2)) > MAX_VERTICES:
+        audit.add(count_key, _too_many(n))  # refused before building it
+        ok = False
     if not ok:
         return None
     try:
@@ -433,7 +464,6 @@ def _from_primitive(audit: _Audit, pre: str, table: dict, base):
         key, _, rule = str(exc).partition(": ")
         audit.add(pre + key, rule)
         return None
-    count_key = pre + next((k for k in ("vertices", "tips") if k in spec), "shape")
     return curve.points, curve.closed, pre + "shape", "", count_key
 
 
@@ -453,7 +483,11 @@ def _svg_curve(audit: _Audit, pre: str, table: dict, base: Path | None):
         sub_ok = subpath is not None
     if svg is None or tol is None or not sub_ok or ("svg_id" in table and element_id is None):
         return None
-    file = Path(svg).expanduser()
+    file = Path(svg)
+    try:
+        file = file.expanduser()
+    except RuntimeError:  # ~user that does not exist: reported as a missing file
+        pass
     if not file.is_absolute() and base is not None:
         file = base / file
     try:
@@ -530,16 +564,22 @@ def _fabrication(audit: _Audit, table):
         return None
     if table is None:
         return FabricationParams()
+    before = len(audit.problems)
     known = [f.name for f in fields(FabricationParams)]
     _unknown_keys(audit, "fabrication.", table, known)
     values = {k: v for k, v in table.items() if k in known}
+    for k, v in values.items():
+        if isinstance(v, int) and not _finite(v):
+            audit.add(f"fabrication.{k}", f"must be a finite number, got {_show(v)}")
+    if len(audit.problems) > before:
+        return None
     try:
         return FabricationParams.from_mapping(values)
     except FabricationError as exc:
         for p in exc.problems:
             key, _, rule = p.partition(": ")
             audit.add(key, rule)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, ArithmeticError) as exc:
         audit.add("fabrication", f"cannot be used: {exc}")
     return None
 

@@ -39,6 +39,10 @@ from ..errors import DesignError
 __all__ = ["SVGError", "PX_PER_INCH", "MM_PER_PX", "read_svg_curve", "flatten_subpaths",
            "simplify_polyline"]
 
+# What svgelements may raise on a malformed document (beyond XML syntax errors).
+_LIBRARY_ERRORS = (OSError, ValueError, TypeError, AttributeError, IndexError, KeyError,
+                   ZeroDivisionError, OverflowError, MemoryError)
+MAX_CURVE_STEPS = 100_000
 PX_PER_INCH = 96.0
 MM_PER_PX = 25.4 / PX_PER_INCH
 # svgelements turns mm and cm into px with 0.0393701 inches per mm, not 1 / 25.4; parsing
@@ -83,7 +87,12 @@ def _curve_steps(segment, tol: float, se) -> int:
         bound = segment.sweep ** 2 * math.hypot(np.linalg.norm(a), np.linalg.norm(b))
     if not math.isfinite(bound):
         raise SVGError("a curve segment has coordinates that are not finite numbers")
-    return max(1, math.ceil(math.sqrt(bound / (8.0 * tol))))
+    steps = max(1, math.ceil(math.sqrt(bound / (8.0 * tol))))
+    if steps > MAX_CURVE_STEPS:
+        raise SVGError(f"a curve segment would need {steps:.3g} points at this tolerance "
+                       f"(at most {MAX_CURVE_STEPS}): raise svg_tolerance or check the "
+                       "drawing's size")
+    return steps
 
 
 def flatten_subpaths(path, *, tolerance: float) -> list:
@@ -187,6 +196,20 @@ def simplify_polyline(points: np.ndarray, closed: bool, eps: float) -> np.ndarra
     return out
 
 
+def _page_pieces(element, tol_px: float, se) -> list:
+    """The element's subpaths flattened in its own coordinates, then mapped to the page."""
+    m = element.transform
+    linear = np.array([[m.a, m.c], [m.b, m.d]], dtype=float)
+    shift = np.array([m.e, m.f], dtype=float)
+    stretch = float(np.linalg.norm(linear, 2))  # largest singular value
+    if not (stretch > 0 and math.isfinite(stretch)):
+        return []
+    # An affine map stretches no distance by more than ``stretch``, so a local chord error
+    # of tol / stretch stays within tol on the page.
+    local = flatten_subpaths(se.Path(element), tolerance=tol_px / 2 / stretch)
+    return [(p @ linear.T + shift, c) for p, c in local]
+
+
 def _select(svg, name: str, element_id, se):
     """The element to read: by id, else the first drawing <path>, else the first shape."""
     elements = list(svg.elements())
@@ -267,31 +290,46 @@ def read_svg_curve(path, *, tolerance: float = 0.1, element_id: str | None = Non
     se = _svgelements()
     path = Path(path)
     name = name or str(path)
-    if not path.is_file():
+    if not name.isprintable():
+        name = repr(name)
+    try:
+        kind = "file" if path.is_file() else "folder" if path.is_dir() else None
+    except (OSError, ValueError):  # a name too long, or with a NUL in it
+        kind = None
+    if kind is None:
         raise SVGError(f"no such file {name} (svg paths are relative to the design file)")
+    if kind == "folder":
+        raise SVGError(f"{name} is a folder, not an SVG file")
+    tol_px = tolerance / MM_PER_PX
     try:
         # Not reified: svgelements evaluates an arc under a shear or an unequal scale from
         # the wrong ellipse, so we flatten in the element's own coordinates and apply its
         # transform (which includes the viewBox and every parent's) to the points.
         svg = se.SVG.parse(str(path), reify=False, ppi=_PARSE_PPI)
+        if not isinstance(svg, se.SVG):
+            raise SVGError(f"{name} is not an SVG file (its root element is "
+                           f"<{_tag(svg)}>, not <svg>)")
+        element = _select(svg, name, element_id, se)
+        label = f"<{_tag(element)}>" + (f" {element.id!r}" if getattr(element, "id", None)
+                                        else "")
+        try:
+            with np.errstate(all="ignore"):
+                pieces = _page_pieces(element, tol_px, se)
+        except SVGError as exc:
+            raise SVGError(f"{label} in {name}: {exc}", key=exc.key) from None
+    except SVGError:
+        raise
     except ParseError as exc:
         raise SVGError(f"{name} is not a readable SVG file ({exc})") from None
-    except (OSError, ValueError, TypeError, AttributeError, IndexError) as exc:
+    except RecursionError:
+        raise SVGError(f"{name} is not a readable SVG file (groups nested too deep, or a "
+                       "<use> that refers to itself)") from None
+    except _LIBRARY_ERRORS as exc:
         raise SVGError(f"{name} is not a readable SVG file "
                        f"({exc.__class__.__name__}: {exc})") from None
-    element = _select(svg, name, element_id, se)
-    label = f"<{_tag(element)}>" + (f" {element.id!r}" if getattr(element, "id", None) else "")
-    m = element.transform
-    linear = np.array([[m.a, m.c], [m.b, m.d]], dtype=float)
-    shift = np.array([m.e, m.f], dtype=float)
-    stretch = float(np.linalg.norm(linear, 2))  # largest singular value
-    tol_px = tolerance / MM_PER_PX
-    pieces = []
-    if stretch > 0 and math.isfinite(stretch):
-        # An affine map stretches no distance by more than ``stretch``, so a local
-        # chord error of tol / stretch stays within tol on the page.
-        local = flatten_subpaths(se.Path(element), tolerance=tol_px / 2 / stretch)
-        pieces = [(p @ linear.T + shift, c) for p, c in local]
+    if any(not np.all(np.isfinite(p)) for p, _ in pieces):
+        raise SVGError(f"{label} in {name} has coordinates that are not finite numbers",
+                       key="svg_id" if element_id else "svg")
     pieces = [(p, c) for p, c in pieces if np.ptp(p, axis=0).max() > 0]
     if not pieces:
         raise SVGError(f"{label} in {name} draws nothing", key="svg_id" if element_id else "svg")
