@@ -5,7 +5,7 @@ exactly its expected line, exit status 2, and nothing written in the output fold
 from __future__ import annotations
 
 import importlib.util
-import tomllib
+import sys
 from pathlib import Path
 
 import pytest
@@ -13,6 +13,11 @@ import pytest
 from scissorfab.cli import main
 from scissorfab.errors import DesignError
 from scissorfab.io.design_file import read_design
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
 
 ROOT = Path(__file__).resolve().parent.parent
 BAD = ROOT / "tests" / "bad"

@@ -426,6 +426,18 @@ def test_manual_correspondence_is_checked_against_both_curves():
     assert ok.topology["correspondence"] == ((0, 0), (3, 3))
 
 
+def test_correspondence_feeds_the_core_matcher():
+    from scissorfab.core.correspondence import correspond
+
+    d = parse_design(design(target='shape = "polygon"\nvertices = 8\nradius = 90')
+                     + "\n[topology]\ncorrespondence = [[0, 1]]\n")
+    assert d.topology["correspondence"] == ((0, 1),)  # one anchor is enough
+    match = correspond(d.source, d.target, correspondence=d.topology["correspondence"])
+    assert match.n_vertices >= 8
+    auto = correspond(d.source, d.target, correspondence="auto")
+    assert auto.n_vertices >= 8
+
+
 def test_too_many_vertices_is_refused_up_front():
     n = MAX_VERTICES + 1
     pts = json.dumps([[math.cos(a), math.sin(a)] for a in np.linspace(0, 6, n)])

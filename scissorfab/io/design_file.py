@@ -526,11 +526,10 @@ def _correspondence(audit: _Audit, v, source, target):
                                      f"numbers, got {_show(p)}")
             return None
         pairs.append((p[0], p[1]))
-    both_closed = source is not None and target is not None and source.closed and target.closed
-    least = 3 if both_closed else 2
-    if len(pairs) < least:
-        audit.add(key, f"needs at least {least} pairs{' (both curves are closed)' * both_closed},"
-                       f" got {len(pairs)}")
+    if not pairs:
+        # One pair is enough: scissorfab.core.correspondence fills in the rest.
+        audit.add(key, 'needs at least one [source_vertex, target_vertex] pair, got none '
+                       '(or say "auto")')
         return None
     for side, curve, col in (("source", source, 0), ("target", target, 1)):
         if curve is None:
@@ -541,10 +540,6 @@ def _correspondence(audit: _Audit, v, source, target):
                 audit.add(f"{key}[{k}]", f"{side} vertex {p[col]} is out of range: the {side} "
                                          f"has {n} vertices, 0 to {n - 1}")
                 return None
-    dup = [k for k in range(1, len(pairs)) if pairs[k] in pairs[:k]]
-    if dup:
-        audit.add(f"{key}[{dup[0]}]", f"repeats the pair {list(pairs[dup[0]])}")
-        return None
     return tuple(pairs)
 
 
