@@ -1,0 +1,506 @@
+"""Geometry optimisation (paper §6): closed structures that stay closed while they deploy.
+
+``optimize`` minimises E = Ê_conn + λ E_shape (Eqs. 11-15) over every arm's shape. The
+default ``"fast"`` method is Gauss-Newton / Levenberg-Marquardt with variable projection:
+the poses of all K + 1 samples are re-solved exactly for each geometry (one banded system),
+and the geometry step uses the exact reduced Jacobian of :mod:`.objective`: per sample only
+the 2C - n_vars deflection directions the poses cannot absorb (four for a closed chain),
+plus the envelope pins' rows by implicit differentiation (NOTES item 8). ``"paper"`` is the
+paper's own method, BFGS on finite-difference gradients with the simulator re-run for
+every evaluation, kept only as a baseline to measure against.
+
+Every candidate is checked by the plain simulator over a dense grid; a structure that
+locks, flips, jumps, has a beam below the minimum or (open) deflects is never returned as
+valid: the best valid structure is, with ``success = False`` and a message saying why.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.optimize
+
+from ..errors import DesignError, StructureError
+from .objective import DeploymentObjective, PoseBatch
+from .simulate import simulate
+from .structure import Structure
+from .tolerance import TOL
+
+__all__ = ["OptimizeResult", "History", "Table2Row", "optimize", "measure", "table2_report",
+           "default_min_beam", "OPTIMIZERS", "DENSE_SAMPLES"]
+
+OPTIMIZERS = ("fast", "paper")
+DENSE_SAMPLES = 1001
+# Wall left around a pin hole in a beam (mm), as the fabrication checks use.
+_WALL = 0.8
+# delta of the smooth distance, relative to the median beam (NOTES item 6).
+_SMOOTHING = 1e-5
+# An open structure deflects only by solver rounding: above this (relative to L_max^arm)
+# something is wrong.
+_OPEN_DEFLECTION = 1e-9
+# Converged when E decreases by less than _FTOL (relative) in _PATIENCE iterations running:
+# the L1-like shape term then only creeps (IRLS converges linearly).
+_FTOL = 1e-5
+_PATIENCE = 3
+
+
+@dataclass(frozen=True, slots=True)
+class Table2Row:
+    """The Table 2 columns of one structure (paper §8).
+
+    Attributes
+    ----------
+    units, iterations : int
+    time_ms : float
+    L_max_arm : float
+        Largest b_l + b_r (mm).
+    E_overall : float
+        Ê_conn + λ E_shape, with the first-power E_shape (Eq. 15).
+    D_max : float
+        Largest connection deflection over the dense grid (mm).
+    E_shape : float
+        Eq. 14, first-power mean distances (mm).
+    E_conn : float
+        Ê_conn of Eq. 12 over the K + 1 samples (mm^2).
+    locks : tuple of str
+        Descriptions of locks or jumps the dense simulation met (empty when none).
+    """
+
+    units: int
+    iterations: int
+    time_ms: float
+    L_max_arm: float
+    E_overall: float
+    D_max: float
+    E_shape: float
+    E_conn: float
+    locks: tuple = ()
+
+    def to_dict(self) -> dict:
+        return {"units": self.units, "iterations": self.iterations,
+                "time_ms": round(self.time_ms, 3), "L_max_arm": self.L_max_arm,
+                "E_overall": self.E_overall, "D_max": self.D_max, "E_shape": self.E_shape,
+                "E_conn": self.E_conn, "locks": list(self.locks)}
+
+
+@dataclass(frozen=True, slots=True)
+class History:
+    """Progress of the optimiser; entry 0 is the start.
+
+    Attributes
+    ----------
+    E : ndarray, shape (n,)
+        Objective (smooth E_shape) after every iteration.
+    D_max : ndarray, shape (n,)
+        Largest deflection over the K + 1 samples (mm).
+    time_ms : ndarray, shape (n,)
+        Wall time since the start.
+    """
+
+    E: np.ndarray
+    D_max: np.ndarray
+    time_ms: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class OptimizeResult:
+    """Result of :func:`optimize`, in the style of ``scipy.optimize.OptimizeResult``.
+
+    Attributes
+    ----------
+    success : bool
+        Converged and the returned structure passed every check.
+    status : int
+        0 converged; 1 iteration or time limit reached (structure valid, not converged);
+        2 the optimised structure failed a check, the input is returned; 3 neither the
+        optimised structure nor the input is valid (do not write it).
+    message : str
+    structure : Structure
+        The best valid structure (see ``valid``).
+    valid : bool
+        Whether ``structure`` passed every check: no lock, flip or jump over the dense grid,
+        beams at least ``min_beam``, arms straight in straight mode, open structures D = 0.
+    iterations : int
+    time_ms : float
+    history : History
+    before, after : Table2Row
+        Table 2 of the input and of ``structure``.
+    optimizer : str
+    """
+
+    success: bool
+    status: int
+    message: str
+    structure: Structure
+    valid: bool
+    iterations: int
+    time_ms: float
+    history: History
+    before: Table2Row
+    after: Table2Row
+    optimizer: str
+
+
+def default_min_beam(structure: Structure) -> float:
+    """2 x (hole radius + wall): the shortest beam that keeps a wall around both holes.
+
+    The hole comes from the structure's ``fabrication`` record (``pin_diameter``,
+    ``hole_clearance``), else the fabrication defaults (3 mm pin, 0.25 mm clearance).
+    """
+    fab = structure.fabrication
+    pin = float(fab.get("pin_diameter", 3.0))
+    clearance = float(fab.get("hole_clearance", 0.25))
+    return 2.0 * ((pin + 2.0 * clearance) / 2.0 + _WALL)
+
+
+def _shape_error(pins: np.ndarray, structure: Structure, t_index: int) -> float:
+    from .geometry import point_polyline_distance
+    curve = structure.source if t_index == 0 else structure.target
+    if curve is None:
+        return 0.0
+    env = structure.topology.envelope
+    w = pins.reshape(-1, 2)[env]
+    return float(point_polyline_distance(w, curve).mean())
+
+
+def measure(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
+            dense: int = DENSE_SAMPLES, iterations: int = 0, time_ms: float = 0.0):
+    """Table 2 of ``structure`` by the plain simulator, and the dense deployment.
+
+    Ê_conn and E_shape use the K + 1 objective samples, D_max the ``dense`` grid (the
+    two grids are merged into one simulation). Returns ``(Table2Row, Deployment)``.
+    """
+    k_times = np.linspace(0.0, 1.0, samples + 1)
+    times = np.union1d(np.linspace(0.0, 1.0, dense), k_times)
+    dep = simulate(structure, times=times)
+    reached = np.isin(np.round(k_times, 12), np.round(dep.times, 12))
+    pick = np.flatnonzero(np.isin(np.round(dep.times, 12), np.round(k_times, 12)))
+    e_conn = float((dep.deflections[pick] ** 2).sum(axis=1).mean()) if pick.size else math.inf
+    e_shape = 0.0
+    for t_index, k in ((0, 0), (1, len(dep.times) - 1)):
+        if t_index == 1 and not reached[-1]:
+            e_shape = math.inf if structure.target is not None else e_shape
+            continue
+        e_shape += _shape_error(dep.arm_pins(structure.pins, k), structure, t_index)
+    if not reached.all():
+        e_conn = math.inf
+    row = Table2Row(units=structure.n_units, iterations=int(iterations),
+                    time_ms=float(time_ms), L_max_arm=structure.max_arm_length,
+                    E_overall=e_conn + weight * e_shape, D_max=dep.D_max, E_shape=e_shape,
+                    E_conn=e_conn, locks=tuple(lk.describe() for lk in dep.locks))
+    return row, dep
+
+
+def table2_report(before: Table2Row, after: Table2Row) -> dict:
+    """The ``report.json`` object: Table 2 columns for the topology and optimised results."""
+    columns = ["units", "iterations", "time_ms", "L_max_arm", "E_overall", "D_max",
+               "E_shape", "E_conn"]
+    return {"columns": columns, "topology": before.to_dict(), "optimized": after.to_dict(),
+            "units_of_measure": {"time_ms": "ms", "L_max_arm": "mm", "D_max": "mm",
+                                 "E_shape": "mm", "E_conn": "mm^2", "E_overall": "mixed"}}
+
+
+# -- validity ------------------------------------------------------------------------------
+def _problems(structure: Structure, row: Table2Row, dep, *, min_beam: float,
+              straight: bool) -> list:
+    """Every physical rule the structure breaks (empty when it is valid)."""
+    p = []
+    if dep.locks:
+        p.append("; ".join(row.locks))
+    elif not dep.success:
+        p.append(dep.message)
+    short = structure.beam_lengths.min()
+    if short < min_beam * (1 - 1e-9):
+        p.append(f"a beam of {short:.4g} mm is shorter than the minimum {min_beam:.4g} mm")
+    if straight:
+        bent = [k for k in range(structure.n_arms)
+                if not structure.arm(k).is_straight(tol=TOL.straight)]
+        if bent:
+            p.append(f"{len(bent)} arms are not straight (first: {structure.topology.ids[bent[0]]})")
+    if not structure.closed and row.D_max > _OPEN_DEFLECTION * structure.max_arm_length:
+        p.append(f"the open structure deflects by {row.D_max:.3g} mm")
+    return p
+
+
+# -- the fast method -----------------------------------------------------------------------
+def _initial_poses(obj: DeploymentObjective, g: np.ndarray, layout: Structure,
+                   dep=None) -> PoseBatch:
+    """Poses of every sample: the simulator's continuation, then (past a lock) our own.
+
+    ``dep`` may be a deployment of ``layout`` already simulated over a grid that holds the
+    objective's samples.
+    """
+    if dep is None:
+        dep = simulate(layout, times=obj.times)
+    pick = np.flatnonzero(np.isin(np.round(dep.times, 12), np.round(obj.times, 12)))
+    got = len(pick)
+    x = np.zeros((obj.n_samples, obj.n_vars))
+    x[:got] = obj.pose_from_deployment(dep.angles[pick], dep.offsets[pick])
+    for k in range(got, obj.n_samples):
+        guess = 2 * x[k - 1] - x[k - 2] if k >= 2 else x[k - 1]
+        x[k] = obj.solve_poses(g, guess[None], [k]).x[0]
+    return obj.solve_poses(g, x)
+
+
+def _layout(obj: DeploymentObjective, structure: Structure, g: np.ndarray) -> Structure:
+    v, _ = obj.local_pins(g)
+    return structure.with_pins(v + obj.pivot0[:, None])
+
+
+class _Stop(Exception):
+    pass
+
+
+def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record):
+    """Projected Levenberg-Marquardt on the variable-projection model.
+
+    Returns (g, batch, iterations, converged, reason).
+    """
+    n_samples = obj.n_samples
+    ref = obj.crossings(batch.pins[:1])[0]
+    flips = int((obj.crossings(batch.pins) != ref).sum())
+    value = obj.value(batch)["E"]
+    mu, nu = None, 2.0
+    small = 0
+    for it in range(1, max_iterations + 1):
+        if time.perf_counter() > deadline:
+            return g, batch, it - 1, False, "time limit reached"
+        f, jac = obj.least_squares_model(g, batch)
+        grad = jac.T @ f
+        hess = jac.T @ jac
+        diag = np.diag(hess).copy()
+        scale = np.maximum(diag, 1e-10 * max(diag.max(), 1e-300))
+        if mu is None:
+            mu = 1e-4
+        fixed = ((g <= lo) & (grad > 0)) | ((g >= hi) & (grad < 0))
+        free = ~fixed
+        if not free.any() or np.abs(grad[free]).max() == 0.0:
+            return g, batch, it - 1, True, "the gradient vanishes"
+        accepted = False
+        while not accepted:
+            a = hess[np.ix_(free, free)] + mu * np.diag(scale[free])
+            step = np.zeros_like(g)
+            try:
+                step[free] = -np.linalg.solve(a, grad[free])
+            except np.linalg.LinAlgError:
+                mu *= nu
+                nu *= 2
+                continue
+            g_try = np.clip(g + step, lo, hi)
+            step = g_try - g
+            pred = -(grad @ step + 0.5 * step @ hess @ step)
+            if not np.abs(step).max() > 1e-12 * max(1.0, np.abs(g).max()) or pred <= 0:
+                return g, batch, it - 1, True, "the step vanishes"
+            ok = False
+            try:
+                trial = obj.solve_poses(g_try, batch.x)
+                turn = np.abs(trial.x[:, : obj.n_arms] - batch.x[:, : obj.n_arms]) / obj.rho
+                ok = (trial.converged.all() and turn.max() <= TOL.max_rotation_step
+                      and int((obj.crossings(trial.pins) != ref).sum()) <= flips)
+            except StructureError:
+                ok = False
+            if ok:
+                v_try = obj.value(trial)["E"]
+                ratio = (value - v_try) / pred
+                if ratio > 1e-4:
+                    accepted = True
+                    gain = value - v_try
+                    g, batch, value = g_try, trial, v_try
+                    flips = int((obj.crossings(batch.pins) != ref).sum())
+                    mu *= max(1 / 3, 1 - (2 * ratio - 1) ** 3)
+                    nu = 2.0
+                    break
+            mu *= nu
+            nu *= 2
+            if mu > 1e16:
+                return g, batch, it - 1, True, "no further decrease is possible"
+        record(it, value, batch.D_max)
+        small = small + 1 if gain <= _FTOL * value else 0
+        if small >= _PATIENCE:
+            return g, batch, it, True, (f"E decreased by less than {_FTOL:g} relative in "
+                                        f"{_PATIENCE} iterations")
+    return g, batch, max_iterations, False, "iteration limit reached"
+
+
+# -- the paper's method --------------------------------------------------------------------
+def _paper_value(obj, structure, g, lo, hi):
+    """E by re-running the plain simulator for the geometry g (paper §6); inf when locked."""
+    g = np.clip(g, lo, hi)
+    layout = _layout(obj, structure, g)
+    dep = simulate(layout, times=obj.times)
+    if len(dep.times) < obj.n_samples:
+        return math.inf, dep
+    e_conn = float((dep.deflections ** 2).sum(axis=1).mean())
+    smooth = 0.0
+    for k, curve in obj._curves():
+        d, _ = obj._shape_terms(dep.arm_pins(layout.pins, k), curve)
+        smooth += float((np.sqrt(d ** 2 + obj.smoothing ** 2) - obj.smoothing).mean())
+    return e_conn + obj.weight * smooth, dep
+
+
+def _paper(obj, structure, g, lo, hi, *, max_iterations, deadline, record):
+    big = [None]
+
+    def fun(x):
+        e, dep = _paper_value(obj, structure, x, lo, hi)
+        if not math.isfinite(e):
+            # BFGS needs finite values: a locked geometry gets a large, smooth penalty.
+            if big[0] is None:
+                big[0] = 1e6
+            return big[0]
+        return e
+
+    state = {"it": 0}
+
+    def callback(intermediate_result):
+        state["it"] += 1
+        e, dep = _paper_value(obj, structure, intermediate_result.x, lo, hi)
+        record(state["it"], e, dep.D_max)
+        if time.perf_counter() > deadline:
+            raise StopIteration
+
+    res = scipy.optimize.minimize(fun, g, method="BFGS", callback=callback,
+                                  options={"maxiter": max_iterations, "gtol": 1e-12})
+    g_best = np.clip(res.x, lo, hi)
+    converged = bool(res.success)
+    reason = "converged" if converged else str(res.message)
+    if time.perf_counter() > deadline:
+        converged, reason = False, "time limit reached"
+    # The simulator's poses of the final geometry, in the objective's unknowns.
+    batch = _initial_poses(obj, g_best, _layout(obj, structure, g_best))
+    return g_best, batch, state["it"], converged, reason
+
+
+# -- entry point ---------------------------------------------------------------------------
+def _check_options(samples, weight, optimizer, max_iterations, time_limit, min_beam,
+                   progress):
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
+        raise DesignError(f"optimize.samples: must be an integer of at least 2, got {samples!r}")
+    if (isinstance(weight, bool) or not isinstance(weight, (int, float, np.floating))
+            or not math.isfinite(weight) or weight < 0):
+        raise DesignError(f"optimize.weight: must be a finite number >= 0, got {weight!r}")
+    if optimizer not in OPTIMIZERS:
+        raise DesignError(f"optimize.optimizer: must be one of "
+                          f"{', '.join(map(repr, OPTIMIZERS))}, got {optimizer!r}")
+    if max_iterations is not None and (isinstance(max_iterations, bool)
+                                       or not isinstance(max_iterations, (int, np.integer))
+                                       or max_iterations < 0):
+        raise DesignError(f"optimize.max_iterations: must be an integer >= 0, "
+                          f"got {max_iterations!r}")
+    if time_limit is not None and (isinstance(time_limit, bool)
+                                   or not isinstance(time_limit, (int, float))
+                                   or not time_limit > 0):
+        raise DesignError(f"optimize.time_limit: must be a positive number of seconds, "
+                          f"got {time_limit!r}")
+    if min_beam is not None and (isinstance(min_beam, bool)
+                                 or not isinstance(min_beam, (int, float))
+                                 or not math.isfinite(min_beam) or min_beam < 0):
+        raise DesignError(f"optimize.min_beam: must be a number of mm >= 0, got {min_beam!r}")
+    if progress is not None and not callable(progress):
+        raise DesignError("optimize.progress: must be callable as progress(iteration, E, D_max)")
+
+
+def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
+             straight_arms: bool = False, optimizer: str = "fast",
+             max_iterations: int | None = None, time_limit: float | None = None,
+             min_beam: float | None = None, progress=None) -> OptimizeResult:
+    """Optimise every arm's shape for closure during deployment and shape fit (Eq. 15).
+
+    Parameters
+    ----------
+    structure : Structure
+        Its ``source`` and ``target`` curves give E_shape (0 without them).
+    samples : int
+        K: the objective samples t_k = k / K, k = 0..K (paper: 100).
+    weight : float
+        λ of Eq. 15 (paper: 0.001).
+    straight_arms : bool
+        Every arm straight, φ = π (paper §7, woodwork); arms that are not are straightened.
+    optimizer : {"fast", "paper"}
+        ``"paper"`` is finite-difference BFGS, only for comparison.
+    max_iterations : int, optional
+        Outer iterations (default 200 for ``"fast"``, 30 for ``"paper"``).
+    time_limit : float, optional
+        Wall-clock seconds; when reached the best structure so far is checked and returned
+        with status 1 ("not converged").
+    min_beam : float, optional
+        Shortest allowed beam (mm); default :func:`default_min_beam`.
+    progress : callable, optional
+        ``progress(iteration, E, D_max)`` after every iteration (D_max over the K + 1
+        samples).
+
+    Returns
+    -------
+    OptimizeResult
+        Never raises on non-convergence or an invalid outcome: see ``status``.
+    """
+    _check_options(samples, weight, optimizer, max_iterations, time_limit, min_beam, progress)
+    t_start = time.perf_counter()
+    min_beam = default_min_beam(structure) if min_beam is None else float(min_beam)
+    if max_iterations is None:
+        max_iterations = 200 if optimizer == "fast" else 30
+    deadline = t_start + (time_limit if time_limit is not None else math.inf)
+    straight = bool(straight_arms)
+
+    before, dep0 = measure(structure, samples=samples, weight=weight)
+    input_problems = _problems(structure, before, dep0, min_beam=min_beam, straight=straight)
+    smoothing = _SMOOTHING * float(np.median(structure.beam_lengths))
+    obj = DeploymentObjective(structure, samples=samples, weight=weight,
+                              straight_arms=straight, smoothing=smoothing)
+    lo, hi = obj.bounds(min_beam)
+    g_in = obj.initial_geometry()
+    g0 = np.clip(g_in, lo, hi)
+    reshaped = straight or not np.array_equal(g0, g_in)
+    layout0 = _layout(obj, structure, g0) if reshaped else structure
+
+    hist_e, hist_d, hist_t = [], [], []
+
+    def record(it, e, d):
+        hist_e.append(float(e))
+        hist_d.append(float(d))
+        hist_t.append(1e3 * (time.perf_counter() - t_start))
+        if progress is not None:
+            progress(int(it), float(e), float(d))
+
+    batch = _initial_poses(obj, g0, layout0, None if reshaped else dep0)
+    record(0, obj.value(batch)["E"], batch.D_max)
+    if optimizer == "fast":
+        g, batch, iterations, converged, reason = _fast(
+            obj, g0, batch, lo, hi, max_iterations=max_iterations, deadline=deadline,
+            record=record)
+        candidate = structure.with_pins(batch.pins[0])
+    else:
+        g, batch, iterations, converged, reason = _paper(
+            obj, structure, g0, lo, hi, max_iterations=max_iterations, deadline=deadline,
+            record=record)
+        candidate = _layout(obj, structure, g)
+    opt_ms = 1e3 * (time.perf_counter() - t_start)
+    after, dep1 = measure(candidate, samples=samples, weight=weight,
+                          iterations=iterations, time_ms=opt_ms)
+    problems = _problems(candidate, after, dep1, min_beam=min_beam, straight=straight)
+    history = History(np.array(hist_e), np.array(hist_d), np.array(hist_t))
+    common = dict(iterations=iterations, history=history, before=before, optimizer=optimizer)
+    if not problems:
+        status = 0 if converged else 1
+        message = (f"converged ({reason}) in {iterations} iterations" if converged
+                   else f"not converged: {reason} after {iterations} iterations")
+        return OptimizeResult(success=converged, status=status, message=message,
+                              structure=candidate, valid=True, after=after,
+                              time_ms=1e3 * (time.perf_counter() - t_start), **common)
+    why = "; ".join(problems)
+    elapsed = 1e3 * (time.perf_counter() - t_start)
+    if not input_problems:
+        return OptimizeResult(success=False, status=2,
+                              message=f"the optimised structure is invalid ({why}); "
+                                      "returned the input", structure=structure, valid=True,
+                              after=replace(before, iterations=iterations, time_ms=elapsed),
+                              time_ms=elapsed, **common)
+    return OptimizeResult(success=False, status=3,
+                          message=f"no valid structure: the optimised one fails ({why}) and "
+                                  f"so does the input ({'; '.join(input_problems)})",
+                          structure=structure, valid=False,
+                          after=replace(before, iterations=iterations, time_ms=elapsed),
+                          time_ms=elapsed, **common)
