@@ -4,8 +4,19 @@ Reading audits the whole file and reports every problem it finds; the error's me
 one line, ``FILE: KEY: RULE``, and ``.problems`` holds every such line. Indices of
 vertices and edges are 0-based; edge ``k`` runs from vertex ``k`` to vertex ``k + 1``.
 
-The keys, their types and defaults are the tables below (``SHAPE_KEYS``, ``PRIMITIVES``,
-``TOPOLOGY_KEYS``, ``OPTIMIZE_KEYS``); README.md lists them for users.
+A shape (``[source]``, ``[target]``) comes from exactly one of
+
+- ``points = [[x, y], ...]`` with ``closed = true|false`` (required; a closed curve may
+  repeat its first point at the end, the repeat is dropped);
+- ``svg = "file.svg"`` (relative to the design file) with optional ``svg_id``,
+  ``svg_subpath``, ``svg_tolerance`` (mm, default 0.1) and ``closed`` (overrides the
+  path's own ``Z``); see :mod:`scissorfab.io.svg` for units and axes;
+- ``shape = "circle"`` and the parameters in ``PRIMITIVES``;
+
+and may then be moved: ``recenter`` (bounding-box centre to the origin), ``scale``,
+``rotate`` (radians) or ``rotate_degrees``, ``offset = [dx, dy]``, applied in that order
+about the origin. The other tables' keys, rules and defaults are ``TOPOLOGY_KEYS`` and
+``OPTIMIZE_KEYS`` below; ``[fabrication]`` is :class:`FabricationParams`.
 """
 
 from __future__ import annotations
@@ -196,7 +207,7 @@ def _check_value(audit: _Audit, key: str, rule: str, v):
         if isinstance(v, bool) or not isinstance(v, int):
             audit.add(key, f"must be a whole number, got {_type_name(v)} ({_show(v)})")
         elif v < least:
-            audit.add(key, f"must be at least {least}, got {v}")
+            audit.add(key, f"must be at least {least}, got {_show(v)}")
         elif v > (most := MAX_SAMPLES if rule == "samples" else MAX_COUNT):
             audit.add(key, f"must be at most {most}, got {_show(v)}")
         else:
