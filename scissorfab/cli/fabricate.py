@@ -1,0 +1,148 @@
+"""``scissorfab fabricate STRUCTURE.json --out DIR``: the files to make a structure."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+EXAMPLES = """examples:
+  scissorfab fabricate designs/lazy-tong.structure.json --out output/lazy-tong
+  scissorfab fabricate ring.structure.json --out build --arm-width 5 --pin-diameter 2.5 \\
+      --head-diameter 4.5
+  scissorfab fabricate chair.structure.json --out build --process wood --kerf 0.25
+
+print writes plate.3mf and plate.stl (plate-2.* ... when the parts need more plates),
+assembly.stl, assembly.step, clearance.json, structure.json (with the parameters in its
+fabrication record), bom.csv and bom.md. A collision during the deployment is a failure
+(exit 1, only clearance.json written) unless --allow-collisions is given.
+wood writes the DXF layout and cut list, and the BOM.
+"""
+
+SHOWN = 5
+
+# flag -> FabricationParams field, type
+OVERRIDES = (
+    ("--arm-width", "arm_width", float, "width of every beam (mm)"),
+    ("--thickness", "thickness", float, "thickness of every arm (mm)"),
+    ("--pin-diameter", "pin_diameter", float, "pin or screw shank diameter (mm)"),
+    ("--hole-clearance", "hole_clearance", float, "play per side between pin and hole (mm)"),
+    ("--layer-gap", "layer_gap", float, "gap between the two layers (mm)"),
+    ("--head-diameter", "head_diameter", float, "printed pin head diameter (mm)"),
+    ("--head-height", "head_height", float, "printed pin head height (mm)"),
+    ("--engrave-depth", "engrave_depth", float, "depth of the engraved arm ids (mm), 0 for none"),
+    ("--kerf", "kerf", float, "wood: width of the cut (mm)"),
+    ("--spacing", "spacing", float, "gap between laid-out parts (mm)"),
+    ("--material", "material", str, "material name for the BOM"),
+)
+
+
+def add_fabrication_options(p) -> None:
+    """The ``[fabrication]`` overrides shared by ``fabricate`` and ``coupon``."""
+    g = p.add_argument_group("fabrication parameters (override the structure's record)")
+    for flag, dest, kind, text in OVERRIDES:
+        g.add_argument(flag, dest=dest, type=kind, default=None, help=text)
+    g.add_argument("--pin-kind", dest="pin_kind", choices=("printed", "m3"), default=None,
+                   help="printed pins with caps, or M3 screws, washers and lock nuts")
+    g.add_argument("--plate", dest="plate", type=float, nargs=2, metavar=("W", "D"),
+                   default=None, help="printer build plate (mm)")
+    g.add_argument("--sheet", dest="sheet", type=float, nargs=2, metavar=("W", "H"),
+                   default=None, help="wood: stock sheet (mm)")
+
+
+def overrides(args) -> dict:
+    """The fabrication values given on the command line."""
+    names = [o[1] for o in OVERRIDES] + ["pin_kind", "plate", "sheet", "process"]
+    out = {n: getattr(args, n, None) for n in names}
+    for n in ("plate", "sheet"):
+        if out[n] is not None:
+            out[n] = tuple(out[n])
+    return {k: v for k, v in out.items() if v is not None}
+
+
+def register(sub) -> None:
+    p = sub.add_parser("fabricate", help="write the files to print or cut a structure",
+                       description="Make a structure: solids with pin holes and engraved ids, "
+                                   "plates, assembly, STEP and a clearance check over the "
+                                   "deployment (print), or DXF and cut list (wood); and a BOM.",
+                       epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("structure", help="a scissorfab/structure@1 JSON file")
+    p.add_argument("--out", required=True, help="output folder (created if missing)")
+    p.add_argument("--process", choices=("print", "wood"), default=None,
+                   help="3D printing or woodwork (default: the structure's record, else print)")
+    p.add_argument("--allow-collisions", action="store_true",
+                   help="build even when parts collide during the deployment")
+    p.add_argument("--samples", type=int, default=51,
+                   help="interior times of the clearance check, plus t = 0 and 1 (default 51)")
+    add_fabrication_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from ..errors import FabricationError
+    from ..fab.params import FabricationParams
+    from ..io.structure_file import read_structure
+
+    structure = read_structure(args.structure)
+    if args.samples < 0:
+        raise FabricationError(f"--samples: must be zero or more, got {args.samples}")
+    params = FabricationParams.from_mapping(dict(structure.fabrication), **overrides(args))
+    out = Path(args.out)
+    name = Path(args.structure).name.split(".")[0]
+    if params.process == "wood":
+        from ..fab.wood import write_wood_outputs
+
+        files = write_wood_outputs(structure, params, out, name=name)
+        pin_volume = None
+        print(f"{args.structure}: {structure.n_arms} arms, wood")
+        for f in files:
+            print(f"  wrote {f}")
+    else:
+        from ..fab.print_job import fabricate_print
+
+        result = fabricate_print(structure, params, out, allow_collisions=args.allow_collisions,
+                                 samples=args.samples,
+                                 progress=lambda msg: print(f"  {msg}", file=sys.stderr))
+        _report_print(args.structure, structure, params, result)
+        if not result.success:
+            return 1
+        pin_volume = result.pin_volume if params.pin_kind == "printed" else None
+    from ..fab.bom import write_bom
+
+    bom = write_bom(structure, params, out, name=name, pin_volume=pin_volume)
+    print(bom.table)
+    for f in bom.paths:
+        print(f"  wrote {f}")
+    return 0
+
+
+def _report_print(name, structure, params, result) -> None:
+    c = result.clearance
+    print(f"{name}: {structure.n_units} units, {structure.n_arms} arms, "
+          f"{result.plan.n_joints} joints ({params.pin_kind} pins)")
+    if c.min_gap is None:
+        print(f"  min gap     over {c.search_length:g} mm (no two parts come closer)")
+    else:
+        mesh = f", printed polygons {c.min_gap_mesh:.4g} mm" if c.min_gap_mesh is not None else ""
+        print(f"  min gap     {c.min_gap:.4g} mm between {c.min_gap_parts[0]} and "
+              f"{c.min_gap_parts[1]} at t = {c.min_gap_t:.4g}{mesh}")
+    print(f"  deflection  D_max {c.D_max:.3g} mm = {result.deflection_ratio:.3g} x the hole "
+          f"clearance {params.hole_clearance:g} mm")
+    for w in result.warnings:
+        print(f"  warning     {w}")
+    if c.collisions:
+        print(f"  collisions  {len(c.collisions)} colliding pair(s):")
+        for col in c.collisions[:SHOWN]:
+            print(f"    {col.describe()}")
+        if len(c.collisions) > SHOWN:
+            print(f"    ... and {len(c.collisions) - SHOWN} more in {result.files[0]}")
+    if not result.success:
+        print(f"scissorfab fabricate: error: {name}: parts collide during the deployment; "
+              f"nothing built but {result.files[0]} (use --allow-collisions to build anyway, "
+              f"or change --arm-width, --pin-diameter, --head-diameter)", file=sys.stderr)
+        return
+    print(f"  parts       {result.n_parts} to print on {result.n_plates} plate(s) of "
+          f"{params.plate[0]:g} x {params.plate[1]:g} mm")
+    for f in result.files:
+        print(f"  wrote {f}")

@@ -1,0 +1,413 @@
+"""Clearance over the deployment (issue 5 item 4): do the printed parts hit each other?
+
+Every part is a stack of prisms over z-ranges (an arm: its layer; a joint: shaft, heads,
+washers, nut), so two parts can only touch where their z-ranges overlap, and there the
+question is exactly a 2D one: the plan views intersect. An arm's plan view is the union of
+two capsules about its beams, a joint's is a disc; so every piece is a segment swept by a
+disc and the gap between two pieces is a segment–segment distance minus the two radii.
+
+At each sampled time every piece is moved by the simulated arm transforms
+(``Deployment.angles``, ``.offsets``):
+
+1. broad phase: bounding circles of all pieces at all times in one k-d tree, with the
+   samples stacked along a third axis far enough apart never to pair across samples;
+2. narrow phase: vectorised exact segment distances, for pairs whose bounding circles come
+   within ``search_length`` of each other (the bound on ``min_gap`` search, NOTES);
+3. a pair that overlaps is confirmed with a manifold3d CrossSection intersection of the
+   two placed polygons (the outlines that are actually printed); the minimum gap is
+   cross-checked with ``Manifold.min_gap`` on the two placed prisms, with a search length
+   just above it.
+
+Pairs never tested: an arm and its own joints (the pin goes through its hole) and parts
+whose z-ranges do not overlap. Arms of different layers never overlap in z; pin heads,
+caps, washers and nuts lie outside the stack of both layers, so against arms of either
+layer they are exempt by z as well, and are tested against each other (head on head).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import manifold3d as m3d
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..core.geometry import rotation
+from ..core.simulate import Deployment, simulate
+from ..core.structure import Structure
+from ..core.tolerance import TOL
+from ..errors import FabricationError
+from .params import MM, FabricationParams
+from .pins import PinPlan, plan_pins
+from .solids import arm_footprint, check_structure, circle_points
+
+__all__ = ["SEARCH_LENGTH", "AREA_TOL", "Collision", "ClearanceResult", "sample_times",
+           "segment_distances", "check_clearance"]
+
+SEARCH_LENGTH = 5.0 * MM   # gaps larger than this are not measured
+AREA_TOL = 1e-6            # mm^2: an overlap smaller than 1 um x 1 um is a touch
+
+
+@dataclass(frozen=True, slots=True)
+class Collision:
+    """Two parts that overlap during the deployment.
+
+    Attributes
+    ----------
+    a, b : str
+        Part ids (arm ids, or joint ids ``"J007"`` for a pin and its heads).
+    kind : str
+        ``"arm-arm"``, ``"arm-pin"`` or ``"pin-pin"``.
+    t : float
+        First sampled time at which they overlap.
+    t_last : float
+        Last sampled time at which they overlap.
+    depth : float
+        Largest overlap of their ideal outlines over the samples (mm).
+    samples : int
+        Number of sampled times at which they overlap.
+    area : float
+        Area of the overlap of the printed outlines at ``t`` (mm^2).
+    """
+
+    a: str
+    b: str
+    kind: str
+    t: float
+    t_last: float
+    depth: float
+    samples: int
+    area: float
+
+    def describe(self) -> str:
+        return (f"{self.a} x {self.b} ({self.kind}) from t = {self.t:.4g} to "
+                f"{self.t_last:.4g}, {self.depth:.3g} mm deep")
+
+
+@dataclass(frozen=True, slots=True)
+class ClearanceResult:
+    """Outcome of :func:`check_clearance`.
+
+    Attributes
+    ----------
+    times : ndarray, shape (K,)
+        Times checked (those the deployment reached).
+    collisions : tuple of Collision
+        Sorted by first time, deepest first, then ids.
+    min_gap : float or None
+        Smallest gap between any two parts over all times (mm), negative when parts
+        overlap; None when no two parts come within ``search_length``. Measured on the
+        ideal round outlines: the printed polygons lie inside them by at most
+        :data:`~scissorfab.fab.solids.CHORD`.
+    min_gap_parts : tuple of str or None
+        The two parts at ``min_gap``.
+    min_gap_t : float or None
+    min_gap_mesh : float or None
+        ``Manifold.min_gap`` of the two printed prisms at ``min_gap_t`` (mm), searched up
+        to ``min_gap + 1 mm``; None when ``min_gap`` is None or negative.
+    search_length : float
+    pairs_tested : int
+        Piece pairs that reached the narrow phase, over all times.
+    D_max : float
+        Largest connection deflection over the checked times (mm).
+    complete : bool
+        Whether the deployment reached every requested time.
+    deployment_message : str
+    success : bool
+        No collision and a complete deployment.
+    status : int
+        0 clear, 1 collisions, 2 deployment stopped early (clear up to there).
+    message : str
+    """
+
+    times: np.ndarray
+    collisions: tuple
+    min_gap: float | None
+    min_gap_parts: tuple | None
+    min_gap_t: float | None
+    min_gap_mesh: float | None
+    search_length: float
+    pairs_tested: int
+    D_max: float
+    complete: bool
+    deployment_message: str
+    success: bool
+    status: int
+    message: str
+
+    def __post_init__(self):
+        times = np.array(self.times, dtype=float)
+        times.setflags(write=False)
+        object.__setattr__(self, "times", times)
+
+
+def sample_times(samples: int) -> np.ndarray:
+    """``samples`` evenly spaced interior times plus t = 0 and t = 1; shape (samples + 2,)."""
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 0:
+        raise FabricationError(f"samples: must be a whole number of interior times, "
+                               f"got {samples!r}")
+    return np.linspace(0.0, 1.0, int(samples) + 2)
+
+
+def segment_distances(p1, q1, p2, q2) -> np.ndarray:
+    """Distance between segments p1–q1 and p2–q2, pairwise; inputs (..., 2), output (...).
+
+    Closest points by clamping the line parameters (Ericson, Real-Time Collision
+    Detection, 5.1.9); degenerate segments (points) and parallel ones included.
+    """
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a = np.einsum("...i,...i->...", d1, d1)
+    e = np.einsum("...i,...i->...", d2, d2)
+    b = np.einsum("...i,...i->...", d1, d2)
+    c = np.einsum("...i,...i->...", d1, r)
+    f = np.einsum("...i,...i->...", d2, r)
+    tiny = TOL.length ** 2
+    a_ok, e_ok = a > tiny, e > tiny
+    a_s, e_s = np.where(a_ok, a, 1.0), np.where(e_ok, e, 1.0)
+    denom = a * e - b * b
+    general = denom > 1e-12 * a * e
+    s = np.where(general, np.clip((b * f - c * e) / np.where(general, denom, 1.0), 0, 1), 0.0)
+    t = np.where(e_ok, (b * s + f) / e_s, 0.0)
+    s = np.where(t < 0, np.clip(-c / a_s, 0, 1), np.where(t > 1, np.clip((b - c) / a_s, 0, 1), s))
+    t = np.clip(t, 0, 1)
+    # a point against a segment, or two points
+    s = np.where(a_ok, s, 0.0)
+    t = np.where(a_ok, t, np.where(e_ok, np.clip(f / e_s, 0, 1), 0.0))
+    s = np.where(a_ok & ~e_ok, np.clip(-c / a_s, 0, 1), s)
+    gap = (p1 + s[..., None] * d1) - (p2 + t[..., None] * d2)
+    return np.hypot(gap[..., 0], gap[..., 1])
+
+
+@dataclass(frozen=True, slots=True)
+class _Pieces:
+    """Every piece (swept-disc segment over a z-range) of every part."""
+
+    ends: np.ndarray      # (E, 2) indices into the moving point table
+    radius: np.ndarray    # (E,)
+    z: np.ndarray         # (E, 2)
+    part: np.ndarray      # (E,) part number: arms 0..A-1, joints A..A+C-1
+    arm: np.ndarray       # (E,) arm number or -1
+    joint: np.ndarray     # (E,) joint number or -1
+    reach: np.ndarray     # (E,) bounding-circle radius about the segment's midpoint
+
+
+def _pieces(structure: Structure, params: FabricationParams, plan: PinPlan) -> _Pieces:
+    a, c = structure.n_arms, plan.n_joints
+    t, g = params.thickness, params.layer_gap
+    k = np.arange(a)
+    arm_ends = np.stack([3 * k + 1, 3 * k, 3 * k + 1, 3 * k + 2], axis=1).reshape(-1, 2)
+    top = np.repeat(structure.topology.arm_side == 1, 2)
+    arm_z = np.where(top[:, None], [t + g, 2 * t + g], [0.0, t])
+    z_n = len(plan.zones)
+    joint_pt = np.repeat(3 * a + np.arange(c), z_n)
+    ends = np.concatenate([arm_ends, np.stack([joint_pt, joint_pt], axis=1)])
+    radius = np.concatenate([np.full(2 * a, params.arm_width / 2),
+                             np.tile(plan.zones[:, 2], c)])
+    z = np.concatenate([arm_z, np.tile(plan.zones[:, :2], (c, 1))])
+    part = np.concatenate([np.repeat(k, 2), a + np.repeat(np.arange(c), z_n)])
+    arm = np.concatenate([np.repeat(k, 2), np.full(c * z_n, -1)])
+    joint = np.concatenate([np.full(2 * a, -1), np.repeat(np.arange(c), z_n)])
+    flat = structure.pin_positions
+    half = np.concatenate([np.hypot(*(flat[arm_ends[:, 1]] - flat[arm_ends[:, 0]]).T) / 2,
+                           np.zeros(c * z_n)])
+    return _Pieces(ends, radius, z, part, arm, joint, half + radius)
+
+
+def _point_table(structure: Structure, dep: Deployment, plan: PinPlan) -> np.ndarray:
+    """World positions of every arm pin and every joint at every sample; (K, 3A + C, 2)."""
+    rot = rotation(dep.angles.reshape(-1)).reshape(*dep.angles.shape, 2, 2)
+    pins = np.einsum("kaij,apj->kapi", rot, structure.pins) + dep.offsets[:, :, None]
+    pins = pins.reshape(len(dep.times), -1, 2)
+    conn = structure.topology.connections
+    joints = (pins[:, conn[:, 0]] + pins[:, conn[:, 1]]) / 2
+    return np.concatenate([pins, joints], axis=1)
+
+
+def _candidates(centres: np.ndarray, reach: np.ndarray, groups, search: float):
+    """Piece pairs (k, i, j) whose bounding circles come within ``search`` at sample k.
+
+    ``centres`` (K, E, 2); ``groups`` lists index arrays of pieces with similar reach, so
+    that small pieces are not queried with the largest radius of all.
+    """
+    n_k, n_e = centres.shape[:2]
+    step = 4.0 * (2 * float(reach.max()) + search) + 1.0
+    stacked = {}
+    for name, idx in groups.items():
+        if len(idx) == 0:
+            continue
+        pts = np.concatenate([centres[:, idx].reshape(-1, 2),
+                              np.repeat(np.arange(n_k) * step, len(idx))[:, None]], axis=1)
+        stacked[name] = (idx, cKDTree(pts))
+    out = []
+    names = list(stacked)
+    for ii, gi in enumerate(names):
+        for gj in names[ii:]:
+            idx_i, tree_i = stacked[gi]
+            idx_j, tree_j = stacked[gj]
+            r = float(reach[idx_i].max() + reach[idx_j].max() + search)
+            if gi == gj:
+                pairs = tree_i.query_pairs(r, output_type="ndarray")
+                u, v = pairs[:, 0], pairs[:, 1]
+            else:
+                sdm = tree_i.sparse_distance_matrix(tree_j, r, output_type="ndarray")
+                u, v = sdm["i"].astype(np.int64), sdm["j"].astype(np.int64)
+            k = u // len(idx_i)
+            out.append(np.stack([k, idx_i[u % len(idx_i)], idx_j[v % len(idx_j)]], axis=1))
+    return np.concatenate(out) if out else np.empty((0, 3), dtype=np.int64)
+
+
+def check_clearance(structure: Structure, params: FabricationParams, *, samples: int = 51,
+                    times=None, deployment: Deployment | None = None,
+                    plan: PinPlan | None = None,
+                    search_length: float = SEARCH_LENGTH) -> ClearanceResult:
+    """Check every pair of parts for interference over the deployment.
+
+    Parameters
+    ----------
+    structure : Structure
+    params : FabricationParams
+    samples : int
+        Interior sampled times; t = 0 and t = 1 are added (default 51, so 53 in all).
+    times : array_like, optional
+        Explicit increasing times in [0, 1] instead of ``samples``.
+    deployment : Deployment, optional
+        A simulation of ``structure`` at ``times`` to reuse.
+    plan : PinPlan, optional
+    search_length : float
+        Gaps above this are not measured (mm).
+
+    Returns
+    -------
+    ClearanceResult
+        Collisions are in the result, never raised.
+    """
+    check_structure(structure, params)
+    if not search_length > 0:
+        raise FabricationError(f"search_length: must be positive, got {search_length!r}")
+    plan = plan or plan_pins(structure, params)
+    if deployment is None:
+        times = sample_times(samples) if times is None else np.asarray(times, dtype=float)
+        deployment = simulate(structure, times=times)
+    requested = len(times) if times is not None else len(deployment.times)
+    dep = deployment
+    pieces = _pieces(structure, params, plan)
+    table = _point_table(structure, dep, plan)
+    p_ends = table[:, pieces.ends[:, 0]]
+    q_ends = table[:, pieces.ends[:, 1]]
+    centres = (p_ends + q_ends) / 2
+    groups = {"arms": np.flatnonzero(pieces.arm >= 0), "joints": np.flatnonzero(pieces.arm < 0)}
+    cand = _candidates(centres, pieces.reach, groups, search_length)
+    k, i, j = cand.T
+    keep = pieces.part[i] != pieces.part[j]
+    keep &= (np.minimum(pieces.z[i, 1], pieces.z[j, 1])
+             - np.maximum(pieces.z[i, 0], pieces.z[j, 0])) > TOL.length
+    own = np.zeros(len(cand), dtype=bool)
+    ji, jj = pieces.joint[i], pieces.joint[j]
+    ai, aj = pieces.arm[i], pieces.arm[j]
+    own |= (ai >= 0) & (jj >= 0) & (plan.arms[np.maximum(jj, 0)] == ai[:, None]).any(axis=1)
+    own |= (aj >= 0) & (ji >= 0) & (plan.arms[np.maximum(ji, 0)] == aj[:, None]).any(axis=1)
+    keep &= ~own
+    k, i, j = k[keep], i[keep], j[keep]
+    dist = np.hypot(*(centres[k, i] - centres[k, j]).T)
+    near = dist <= pieces.reach[i] + pieces.reach[j] + search_length
+    k, i, j = k[near], i[near], j[near]
+    gap = (segment_distances(p_ends[k, i], q_ends[k, i], p_ends[k, j], q_ends[k, j])
+           - pieces.radius[i] - pieces.radius[j])
+    found = gap <= search_length
+    k, i, j, gap = k[found], i[found], j[found], gap[found]
+    names = structure.topology.ids + plan.ids
+    shapes = _Shapes(structure, params, dep, table, pieces)
+    collisions = _collisions(k, i, j, gap, pieces, dep.times, names, shapes)
+    min_gap = parts = t_min = mesh_gap = None
+    if len(gap):
+        m = int(np.argmin(gap))
+        min_gap = float(gap[m])
+        parts = (names[pieces.part[i[m]]], names[pieces.part[j[m]]])
+        t_min = float(dep.times[k[m]])
+        if min_gap >= 0:
+            mesh_gap = shapes.mesh_gap(int(k[m]), int(i[m]), int(j[m]), min_gap + 1.0 * MM)
+    complete = len(dep.times) == requested and dep.status != 2
+    reached = (f"{len(dep.times)} sampled times from t = 0 to {dep.times[-1]:.4g}"
+               if len(dep.times) else "no sampled time")
+    if collisions:
+        status = 1
+        message = (f"{len(collisions)} colliding pair(s), first "
+                   f"{collisions[0].describe()}")
+    elif not complete:
+        status = 2
+        message = f"no collision over {reached}, but {dep.message}"
+    else:
+        status = 0
+        message = f"no collision over {reached}"
+    return ClearanceResult(times=dep.times, collisions=tuple(collisions), min_gap=min_gap,
+                           min_gap_parts=parts, min_gap_t=t_min, min_gap_mesh=mesh_gap,
+                           search_length=float(search_length), pairs_tested=int(near.sum()),
+                           D_max=dep.D_max, complete=complete,
+                           deployment_message=dep.message, success=status == 0,
+                           status=status, message=message)
+
+
+class _Shapes:
+    """Placed printed polygons of pieces, for the boolean confirmation and mesh gap."""
+
+    def __init__(self, structure, params, dep, table, pieces):
+        self.structure, self.params, self.dep = structure, params, dep
+        self.table, self.pieces = table, pieces
+        self._arm = {}
+
+    def section(self, k: int, e: int) -> m3d.CrossSection:
+        pc = self.pieces
+        a = int(pc.arm[e])
+        if a < 0:
+            x, y = self.table[k, pc.ends[e, 0]]
+            return m3d.CrossSection([circle_points((x, y), float(pc.radius[e]))])
+        if a not in self._arm:
+            self._arm[a] = arm_footprint(self.structure.pins[a], self.params)
+        c, s = np.cos(self.dep.angles[k, a]), np.sin(self.dep.angles[k, a])
+        tx, ty = self.dep.offsets[k, a]
+        return self._arm[a].transform(np.array([[c, -s, tx], [s, c, ty]]))
+
+    def overlap(self, k: int, i: int, j: int) -> float:
+        return float((self.section(k, i) ^ self.section(k, j)).area())
+
+    def mesh_gap(self, k: int, i: int, j: int, search: float) -> float:
+        solids = []
+        for e in (i, j):
+            z0, z1 = self.pieces.z[e]
+            solids.append(self.section(k, e).extrude(float(z1 - z0)).translate((0, 0, float(z0))))
+        return float(solids[0].min_gap(solids[1], search))
+
+
+def _collisions(k, i, j, gap, pieces, times, names, shapes) -> list:
+    hit = gap < 0
+    if not hit.any():
+        return []
+    k, i, j, gap = k[hit], i[hit], j[hit], gap[hit]
+    pa, pb = pieces.part[i], pieces.part[j]
+    swap = pa > pb
+    i, j = np.where(swap, j, i), np.where(swap, i, j)
+    pa, pb = np.minimum(pa, pb), np.maximum(pa, pb)
+    order = np.lexsort((gap, k, pb, pa))
+    k, i, j, gap, pa, pb = (x[order] for x in (k, i, j, gap, pa, pb))
+    starts = np.flatnonzero(np.r_[True, (pa[1:] != pa[:-1]) | (pb[1:] != pb[:-1])])
+    ends = np.r_[starts[1:], len(pa)]
+    out = []
+    for s, e in zip(starts, ends):
+        first = None
+        for m in range(s, e):
+            if m > s and k[m] == k[m - 1]:
+                continue        # one boolean per sample: the deepest piece pair comes first
+            area = shapes.overlap(int(k[m]), int(i[m]), int(j[m]))
+            if area > AREA_TOL:
+                first = (m, area)
+                break
+        if first is None:
+            continue            # the ideal outlines touch but the printed polygons do not
+        m, area = first
+        kinds = ["arm" if pieces.arm[x] >= 0 else "pin" for x in (i[m], j[m])]
+        out.append(Collision(a=names[pa[s]], b=names[pb[s]], kind="-".join(sorted(kinds)),
+                             t=float(times[k[m]]), t_last=float(times[k[s:e].max()]),
+                             depth=float(-gap[s:e].min()),
+                             samples=int(len(np.unique(k[s:e]))), area=area))
+    out.sort(key=lambda c: (c.t, -c.depth, c.a, c.b))
+    return out

@@ -1,0 +1,142 @@
+"""Lay printed parts flat on build plates: a shelf packer of rotated bounding boxes.
+
+Each part is turned about z so that its smallest bounding rectangle is axis-aligned and
+lies long side along x, then the rectangles go in rows (shelves), tallest first, each
+``spacing`` from its neighbours and ``EDGE`` from the plate's edges; a new plate starts
+when a plate is full. Rectangles that do not overlap hold parts that do not overlap.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from ..errors import FabricationError
+from .params import MM
+
+__all__ = ["EDGE", "Layout", "min_area_rotation", "lay_out"]
+
+EDGE = 5.0 * MM   # keeps skirts and brims on the plate
+
+
+@dataclass(frozen=True, slots=True)
+class Layout:
+    """Where every part lies.
+
+    Attributes
+    ----------
+    plate : ndarray of int, shape (N,)
+        Plate number of every part (0-based).
+    transforms : ndarray, shape (N, 4, 4)
+        Print frame of each part to its plate: a turn about z and a shift in x, y.
+    boxes : ndarray, shape (N, 4)
+        Each part's rectangle on its plate: x0, y0, x1, y1 (mm).
+    size : tuple of float
+        Plate width and depth (mm).
+    n_plates : int
+    """
+
+    plate: np.ndarray
+    transforms: np.ndarray
+    boxes: np.ndarray
+    size: tuple
+    n_plates: int
+
+    def __post_init__(self):
+        for name in ("plate", "transforms", "boxes"):
+            arr = np.array(getattr(self, name), copy=True)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    def on_plate(self, p: int) -> np.ndarray:
+        """Indices of the parts on plate ``p``."""
+        return np.flatnonzero(self.plate == p)
+
+
+def min_area_rotation(points: np.ndarray) -> tuple:
+    """Turn (rad) that makes the smallest bounding rectangle of ``points`` axis-aligned.
+
+    The smallest rectangle has a side on an edge of the convex hull, so only the hull's
+    edge directions are tried; the turn also puts the long side along x.
+
+    Returns
+    -------
+    (angle, width, height)
+    """
+    pts = np.asarray(points, dtype=float)
+    try:
+        hull = pts[ConvexHull(pts).vertices]
+    except Exception:          # degenerate (collinear) point set: its extent is enough
+        hull = pts
+    edges = np.roll(hull, -1, axis=0) - hull
+    angles = -np.arctan2(edges[:, 1], edges[:, 0])
+    c, s = np.cos(angles), np.sin(angles)
+    x = c[:, None] * hull[None, :, 0] - s[:, None] * hull[None, :, 1]
+    y = s[:, None] * hull[None, :, 0] + c[:, None] * hull[None, :, 1]
+    w, h = np.ptp(x, axis=1), np.ptp(y, axis=1)
+    best = int(np.argmin(w * h))
+    angle, w, h = float(angles[best]), float(w[best]), float(h[best])
+    if h > w:
+        angle, w, h = angle + math.pi / 2, h, w
+    return angle, w, h
+
+
+def _turn(angle: float) -> np.ndarray:
+    t = np.eye(4)
+    c, s = math.cos(angle), math.sin(angle)
+    t[:2, :2] = [[c, -s], [s, c]]
+    return t
+
+
+def lay_out(outlines, names, *, plate, spacing: float) -> Layout:
+    """Pack parts on as many plates of size ``plate`` as needed.
+
+    Parameters
+    ----------
+    outlines : sequence of ndarray, each (n_i, 2)
+        Plan-view points of every part in its print frame (mesh vertices will do).
+    names : sequence of str
+        Part ids, for the error naming a part that fits on no plate.
+    plate : (2,) float
+        Plate width and depth (mm).
+    spacing : float
+        Gap between parts (mm).
+    """
+    width, depth = float(plate[0]), float(plate[1])
+    room_w, room_d = width - 2 * EDGE, depth - 2 * EDGE
+    n = len(outlines)
+    turns, sizes, lows = np.zeros(n), np.zeros((n, 2)), np.zeros((n, 2))
+    for k, pts in enumerate(outlines):
+        angle, w, h = min_area_rotation(pts)
+        if w > room_w or h > room_d:
+            if h <= room_w and w <= room_d:
+                angle, w, h = angle + math.pi / 2, h, w
+            else:
+                raise FabricationError(
+                    f"fabrication.plate: part {names[k]} ({w:.1f} x {h:.1f} mm) does not fit "
+                    f"on a {width:g} x {depth:g} mm plate with {EDGE:g} mm edges")
+        c, s = math.cos(angle), math.sin(angle)
+        p = np.asarray(pts, dtype=float) @ np.array([[c, s], [-s, c]])
+        turns[k], sizes[k], lows[k] = angle, (w, h), p.min(axis=0)
+    order = np.lexsort((-sizes[:, 0], -sizes[:, 1]))
+    plate_of = np.zeros(n, dtype=np.int64)
+    boxes = np.zeros((n, 4))
+    transforms = np.zeros((n, 4, 4))
+    p, x, y, row_h = 0, EDGE, EDGE, 0.0
+    for k in order:
+        w, h = sizes[k]
+        if x + w > width - EDGE + 1e-9:          # next shelf
+            x, y, row_h = EDGE, y + row_h + spacing, 0.0
+        if y + h > depth - EDGE + 1e-9:          # next plate
+            p, x, y, row_h = p + 1, EDGE, EDGE, 0.0
+        plate_of[k] = p
+        boxes[k] = (x, y, x + w, y + h)
+        t = _turn(turns[k])
+        t[:2, 3] = (x - lows[k, 0], y - lows[k, 1])
+        transforms[k] = t
+        x += w + spacing
+        row_h = max(row_h, h)
+    return Layout(plate_of, transforms, boxes, (width, depth), int(plate_of.max()) + 1 if n else 0)

@@ -1,0 +1,74 @@
+"""Mesh outputs through trimesh: ``plate.3mf`` and ``plate.stl``, ``assembly.stl``.
+
+A 3MF holds one named object per part, in millimetres; an STL is one mesh of every part
+(slicers split it back into its shells). PrusaSlicer 2.5 has one bed per project, so
+when the parts need several plates the first is ``plate.3mf`` / ``plate.stl`` and the
+others ``plate-2.3mf`` / ``plate-2.stl`` and so on.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from ..errors import GeometryError
+from ..io.atomic import write_bytes
+from .layout import Layout
+
+__all__ = ["to_trimesh", "plate_names", "write_plates", "write_assembly_stl", "assembly_meshes"]
+
+
+def to_trimesh(solid, transform: np.ndarray | None = None, *, what: str = "part"):
+    """A manifold3d solid as a watertight :class:`trimesh.Trimesh`, optionally moved."""
+    mesh = solid.to_mesh64()
+    verts = np.asarray(mesh.vert_properties, dtype=float)[:, :3]
+    faces = np.asarray(mesh.tri_verts, dtype=np.int64)
+    if not len(faces):
+        raise GeometryError(f"{what}: the solid is empty")
+    if transform is not None:
+        verts = verts @ transform[:3, :3].T + transform[:3, 3]
+    return trimesh.Trimesh(verts, faces, process=False)
+
+
+def plate_names(n_plates: int, suffix: str) -> list:
+    """``plate.<suffix>``, then ``plate-2.<suffix>``... for ``n_plates`` plates."""
+    return [f"plate.{suffix}" if p == 0 else f"plate-{p + 1}.{suffix}" for p in range(n_plates)]
+
+
+def write_plates(parts, layout: Layout, out_dir) -> list:
+    """Write every plate as 3MF (named objects) and STL; returns the paths written.
+
+    Parameters
+    ----------
+    parts : sequence of Part
+        The printed parts, in the order ``layout`` was made for.
+    layout : Layout
+    out_dir : path
+    """
+    out_dir = Path(out_dir)
+    paths = []
+    for p, (name_3mf, name_stl) in enumerate(zip(plate_names(layout.n_plates, "3mf"),
+                                                 plate_names(layout.n_plates, "stl"))):
+        scene = trimesh.Scene()
+        meshes = []
+        for k in layout.on_plate(p):
+            mesh = to_trimesh(parts[k].solid, layout.transforms[k], what=parts[k].id)
+            scene.add_geometry(mesh, geom_name=parts[k].id, node_name=parts[k].id)
+            meshes.append(mesh)
+        paths.append(write_bytes(out_dir / name_3mf, scene.export(file_type="3mf")))
+        paths.append(write_bytes(out_dir / name_stl,
+                                 trimesh.util.concatenate(meshes).export(file_type="stl")))
+    return paths
+
+
+def assembly_meshes(parts) -> list:
+    """Every part placed in the assembly at t = 0."""
+    return [to_trimesh(p.solid, p.place, what=p.id) for p in parts]
+
+
+def write_assembly_stl(parts, path) -> Path:
+    """One STL of the assembled structure at t = 0 (both layers, joints, hardware)."""
+    mesh = trimesh.util.concatenate(assembly_meshes(parts))
+    return write_bytes(path, mesh.export(file_type="stl"))

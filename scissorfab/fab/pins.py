@@ -1,0 +1,207 @@
+"""Joints of the two-layer build (paper §7, Fig. 11): printed pins or M3 hardware.
+
+Every connection becomes one joint, through the whole stack: bottom layer (z in [0, T]),
+the layer gap, top layer (z in [T + g, 2T + g]). A printed joint is a pin (a head under
+the bottom layer and a shaft) and a cap pressed onto the shaft above the top layer, so
+the joint has a head on each side. An M3 joint is a socket head screw from the top, a
+washer on each side and a lock nut underneath; its length comes from the stack height
+(:func:`scissorfab.fab.bom.select_hardware`, shared with the bill of materials).
+
+Each joint must join one top (A1) arm to one bottom (A2) arm (NOTES item 1); the plan
+reports every joint that does not, and every arm pin used by more than one joint.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import manifold3d as m3d
+import numpy as np
+
+from ..core.structure import PIN_NAMES, Structure
+from .bom import M3_NUT_HEIGHT, M3_WASHER_THICKNESS, select_hardware
+from .params import MM, FabricationParams
+from .solids import Part, checked, circle_points, circle_segments, translation
+
+__all__ = ["M3_HEAD", "M3_WASHER_OD", "M3_NUT_FLATS", "PinPlan", "plan_pins", "pin_solids",
+           "joint_parts"]
+
+M3_HEAD = (5.5 * MM, 3.0 * MM)        # ISO 4762 socket head: diameter, height
+M3_WASHER_OD = 7.0 * MM               # ISO 7089 M3 washer, 3.2 x 7 x 0.5
+M3_WASHER_ID = 3.2 * MM
+M3_NUT_FLATS = 5.5 * MM               # ISO 10511 M3 lock nut, across flats
+TIP_CHAMFER = 0.3 * MM                # eases the pin into the cap
+
+
+@dataclass(frozen=True, slots=True)
+class PinPlan:
+    """The joints of a structure and the hardware that makes them.
+
+    Attributes
+    ----------
+    ids : tuple of str, length C
+        Joint ids ``"J001"``... in connection order.
+    arms : ndarray of int, shape (C, 2)
+        The two arms of every connection, in the connection's order.
+    top, bottom : ndarray of int, shape (C,)
+        The top-layer (A1) and bottom-layer (A2) arm of each joint; -1 when the joint
+        has no arm on that layer.
+    positions : ndarray, shape (C, 2)
+        Joint position at t = 0: the mean of the two pins it joins (mm).
+    names : tuple of str, length C
+        The pins joined, for messages: ``"S01U01A1.r-S01U02A2.l"``.
+    problems : tuple of str
+        Joints that a two-layer build cannot make.
+    kind : str
+        ``"printed"`` or ``"m3"``.
+    zones : ndarray, shape (Z, 3)
+        The z-range and radius ``(z0, z1, radius)`` of every piece of one joint in the
+        assembly (shaft, heads, washers, nut), the same for every joint (mm).
+    screw_length : float or None
+        Standard M3 screw length (mm), for ``"m3"``.
+    """
+
+    ids: tuple
+    arms: np.ndarray
+    top: np.ndarray
+    bottom: np.ndarray
+    positions: np.ndarray
+    names: tuple
+    problems: tuple
+    kind: str
+    zones: np.ndarray
+    screw_length: float | None
+
+    def __post_init__(self):
+        for name in ("arms", "top", "bottom", "positions", "zones"):
+            arr = np.array(getattr(self, name), copy=True)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.ids)
+
+    @property
+    def ok(self) -> bool:
+        """Whether every joint joins one top arm to one bottom arm, each pin once."""
+        return not self.problems
+
+
+def _zones(params: FabricationParams):
+    stack = params.stack_height
+    shaft = params.pin_diameter / 2
+    if params.pin_kind == "printed":
+        head, h = params.head_diameter / 2, params.head_height
+        return np.array([[-h, 0.0, head], [0.0, stack, shaft], [stack, stack + h, head]]), None
+    hw = select_hardware(params)
+    w = M3_WASHER_THICKNESS
+    nut_top = -w
+    nut_bottom = nut_top - M3_NUT_HEIGHT
+    tip = stack + w - hw.screw_length
+    zones = [[nut_bottom, 0.0, M3_WASHER_OD / 2],   # washer and nut (inside the washer)
+             [0.0, stack, shaft],
+             [stack, stack + w + M3_HEAD[1], max(M3_WASHER_OD, M3_HEAD[0]) / 2]]
+    if tip < nut_bottom:
+        zones.insert(0, [tip, nut_bottom, shaft])
+    return np.array(zones), float(hw.screw_length)
+
+
+def plan_pins(structure: Structure, params: FabricationParams) -> PinPlan:
+    """Check every joint's layers and choose its hardware."""
+    params.check()
+    top = structure.topology
+    conn = top.connections
+    arms = conn // 3
+    side = top.arm_side[arms]
+    ids = tuple(f"J{k + 1:03d}" for k in range(len(conn)))
+    names = tuple(f"{top.ids[i // 3]}.{PIN_NAMES[i % 3]}-{top.ids[j // 3]}.{PIN_NAMES[j % 3]}"
+                  for i, j in conn)
+    first_top = side[:, 0] == 1
+    t_arm = np.where(first_top, arms[:, 0], arms[:, 1])
+    b_arm = np.where(first_top, arms[:, 1], arms[:, 0])
+    mixed = side[:, 0] != side[:, 1]
+    problems = []
+    for k in np.flatnonzero(~mixed):
+        layer = "top" if side[k, 0] == 1 else "bottom"
+        problems.append(f"joint {ids[k]} ({names[k]}) joins two {layer}-layer arms; a pin "
+                        f"through two layers needs one top and one bottom arm")
+    t_arm = np.where(mixed, t_arm, np.where(side[:, 0] == 1, t_arm, -1))
+    b_arm = np.where(mixed, b_arm, np.where(side[:, 0] == 2, b_arm, -1))
+    used, counts = np.unique(conn.reshape(-1), return_counts=True)
+    for pin in used[counts > 1]:
+        which = [ids[k] for k in np.flatnonzero((conn == pin).any(axis=1))]
+        problems.append(f"pin {top.ids[pin // 3]}.{PIN_NAMES[pin % 3]} is in "
+                        f"{len(which)} joints ({', '.join(which)}); a two-layer joint "
+                        f"holds exactly two arms")
+    flat = structure.pin_positions
+    positions = (flat[conn[:, 0]] + flat[conn[:, 1]]) / 2
+    zones, screw = _zones(params)
+    return PinPlan(ids, arms, t_arm, b_arm, positions, names, tuple(problems),
+                   params.pin_kind, zones, screw)
+
+
+def _revolve(profile, radius: float, what: str) -> m3d.Manifold:
+    """Solid of revolution of an (r, z) profile about the z axis."""
+    n = circle_segments(radius)
+    return checked(m3d.CrossSection([np.asarray(profile, dtype=float)]).revolve(n), what)
+
+
+def pin_solids(params: FabricationParams) -> dict:
+    """One joint's solids in their own frames, keyed by kind, resting on z = 0.
+
+    Printed: ``"pin"`` (head down, shaft up through the stack and the cap) and ``"cap"``
+    (a ring whose bore is the nominal pin diameter: printed bores come out small, so it
+    grips; a drop of glue makes it permanent). M3: ``"screw"`` (shank up, head on top as
+    installed), ``"washer"`` and ``"nut"``.
+    """
+    stack = params.stack_height
+    r = params.pin_diameter / 2
+    if params.pin_kind == "printed":
+        big, h = params.head_diameter / 2, params.head_height
+        top = h + stack + h
+        c = min(TIP_CHAMFER, r / 3)
+        pin = _revolve([(0, 0), (big, 0), (big, h), (r, h), (r, top - c), (r - c, top),
+                        (0, top)], big, "printed pin")
+        cap = _revolve([(r, 0), (big, 0), (big, h), (r, h)], big, "pin cap")
+        return {"pin": pin, "cap": cap}
+    hw = select_hardware(params)
+    head_r, head_h = M3_HEAD[0] / 2, M3_HEAD[1]
+    length = hw.screw_length
+    screw = _revolve([(0, 0), (r, 0), (r, length), (head_r, length), (head_r, length + head_h),
+                      (0, length + head_h)], head_r, "M3 screw")
+    washer = _revolve([(M3_WASHER_ID / 2, 0), (M3_WASHER_OD / 2, 0),
+                       (M3_WASHER_OD / 2, M3_WASHER_THICKNESS),
+                       (M3_WASHER_ID / 2, M3_WASHER_THICKNESS)], M3_WASHER_OD / 2, "washer")
+    corner = M3_NUT_FLATS / math.sqrt(3)
+    hexagon = circle_points((0, 0), corner, n=6, start=math.pi / 6)
+    bore = m3d.CrossSection([circle_points((0, 0), r, outside=True)])
+    nut = checked((m3d.CrossSection([hexagon]) - bore).extrude(M3_NUT_HEIGHT), "M3 nut")
+    return {"screw": screw, "washer": washer, "nut": nut}
+
+
+def joint_parts(plan: PinPlan, params: FabricationParams) -> tuple:
+    """Every joint's parts, placed in the assembly at t = 0.
+
+    The same few solids serve every joint; only ``place`` differs.
+    """
+    solids = pin_solids(params)
+    stack = params.stack_height
+    parts = []
+    for ident, (x, y) in zip(plan.ids, plan.positions):
+        if plan.kind == "printed":
+            parts.append(Part(ident, "pin", solids["pin"],
+                              translation(x, y, -params.head_height)))
+            parts.append(Part(ident + "C", "cap", solids["cap"], translation(x, y, stack)))
+            continue
+        w = M3_WASHER_THICKNESS
+        parts.append(Part(ident + "S", "screw", solids["screw"],
+                          translation(x, y, stack + w - plan.screw_length), printed=False))
+        parts.append(Part(ident + "W1", "washer", solids["washer"], translation(x, y, stack),
+                          printed=False))
+        parts.append(Part(ident + "W2", "washer", solids["washer"], translation(x, y, -w),
+                          printed=False))
+        parts.append(Part(ident + "N", "nut", solids["nut"],
+                          translation(x, y, -w - M3_NUT_HEIGHT), printed=False))
+    return tuple(parts)

@@ -1,0 +1,223 @@
+"""3D-print fabrication of a structure: every output of issue 5 in one call.
+
+:func:`fabricate_print` checks the parameters and the joints, simulates the deployment,
+checks clearance over it and writes ``clearance.json``; unless a collision stops it
+(``allow_collisions=False``), it then builds every solid and writes ``plate.3mf``,
+``plate.stl`` (more plates as ``plate-2.*``...), ``assembly.stl``, ``assembly.step`` and
+``structure.json`` (the structure with these parameters in its ``fabrication`` record).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Callable, Mapping
+
+import numpy as np
+
+from ..core.simulate import simulate
+from ..core.structure import Structure
+from ..io.atomic import write_text
+from ..io.structure_file import write_structure
+from .clearance import ClearanceResult, check_clearance, sample_times
+from .layout import Layout, lay_out
+from .mesh_export import write_assembly_stl, write_plates
+from .params import FabricationParams
+from .pins import PinPlan, joint_parts, plan_pins
+from .solids import build_arms, check_structure
+from .step import write_step
+
+__all__ = ["RATIO_WARNING", "PrintResult", "clearance_report", "fabricate_print"]
+
+RATIO_WARNING = 0.5   # D_max / hole_clearance above this: the play may not absorb deflection
+
+
+@dataclass(frozen=True, slots=True)
+class PrintResult:
+    """What :func:`fabricate_print` made.
+
+    Attributes
+    ----------
+    out_dir : Path
+    files : tuple of Path
+        Every file written, ``clearance.json`` first.
+    structure : Structure
+        The input with ``params`` recorded in its ``fabrication`` object.
+    params : FabricationParams
+    clearance : ClearanceResult
+    plan : PinPlan
+    layout : Layout or None
+        None when a collision stopped the build.
+    n_parts : int
+        Parts to print.
+    n_plates : int
+    deflection_ratio : float
+        D_max / hole_clearance (inf when the clearance is 0 and the structure deflects).
+    pin_volume : float
+        Volume of one joint's printed parts (pin and cap), 0 for hardware (mm^3).
+    warnings : tuple of str
+    timings : Mapping of str to float
+        Seconds per stage.
+    success : bool
+        Outputs written and no collision (or collisions allowed).
+    status : int
+        0 built, 1 stopped by collisions.
+    message : str
+    """
+
+    out_dir: Path
+    files: tuple
+    structure: Structure
+    params: FabricationParams
+    clearance: ClearanceResult
+    plan: PinPlan
+    layout: Layout | None
+    n_parts: int
+    n_plates: int
+    deflection_ratio: float
+    pin_volume: float
+    warnings: tuple
+    timings: Mapping
+    success: bool
+    status: int
+    message: str
+
+
+def _ratio(d_max: float, clearance: float) -> float:
+    if clearance > 0:
+        return d_max / clearance
+    return math.inf if d_max > 0 else 0.0
+
+
+def clearance_report(clearance: ClearanceResult, params: FabricationParams, plan: PinPlan,
+                     warnings=()) -> dict:
+    """The ``clearance.json`` object."""
+    ratio = _ratio(clearance.D_max, params.hole_clearance)
+    times = clearance.times
+    return {
+        "format": "scissorfab/clearance@1",
+        "units": "mm",
+        "success": bool(clearance.success),
+        "status": int(clearance.status),
+        "message": clearance.message,
+        "samples": int(len(times)),
+        "t_first": float(times[0]) if len(times) else None,
+        "t_last": float(times[-1]) if len(times) else None,
+        "deployment_complete": bool(clearance.complete),
+        "deployment": clearance.deployment_message,
+        "collisions": [{"a": c.a, "b": c.b, "kind": c.kind, "t": c.t, "t_last": c.t_last,
+                        "depth": c.depth, "samples": c.samples, "overlap_area": c.area}
+                       for c in clearance.collisions],
+        "min_gap": clearance.min_gap,
+        "min_gap_parts": list(clearance.min_gap_parts) if clearance.min_gap_parts else None,
+        "min_gap_t": clearance.min_gap_t,
+        "min_gap_mesh": clearance.min_gap_mesh,
+        "search_length": clearance.search_length,
+        "D_max": clearance.D_max,
+        "hole_clearance": params.hole_clearance,
+        "deflection_ratio": ratio if math.isfinite(ratio) else None,
+        "deflection_warning": bool(ratio > RATIO_WARNING),
+        "joint_problems": list(plan.problems),
+        "warnings": list(warnings),
+    }
+
+
+def fabricate_print(structure: Structure, params: FabricationParams, out_dir, *,
+                    allow_collisions: bool = False, samples: int = 51,
+                    progress: Callable[[str], None] | None = None) -> PrintResult:
+    """Make every 3D-print output of ``structure`` in ``out_dir``.
+
+    Parameters
+    ----------
+    structure : Structure
+    params : FabricationParams
+    out_dir : path
+    allow_collisions : bool
+        Build even when parts collide during the deployment.
+    samples : int
+        Interior times of the clearance check; t = 0 and t = 1 are added.
+    progress : callable, optional
+        Called with a short description of each stage as it starts.
+
+    Returns
+    -------
+    PrintResult
+        A collision is reported in the result (``status`` 1), not raised; invalid
+        parameters raise :class:`~scissorfab.errors.FabricationError`.
+    """
+    say = progress or (lambda _msg: None)
+    out_dir = Path(out_dir)
+    timings = {}
+    clock = time.perf_counter()
+
+    def lap(name):
+        nonlocal clock
+        now = time.perf_counter()
+        timings[name] = now - clock
+        clock = now
+
+    check_structure(structure, params)
+    plan = plan_pins(structure, params)
+    say(f"simulating and checking clearance at {samples + 2} times")
+    times = sample_times(samples)
+    dep = simulate(structure, times=times)
+    clearance = check_clearance(structure, params, times=times, deployment=dep, plan=plan)
+    lap("clearance")
+    ratio = _ratio(clearance.D_max, params.hole_clearance)
+    warnings = list(plan.problems)
+    if ratio > RATIO_WARNING:
+        warnings.append(f"deflection: D_max {clearance.D_max:.3g} mm is {ratio:.3g} x the "
+                        f"hole clearance {params.hole_clearance:g} mm (above "
+                        f"{RATIO_WARNING:g}): the pin play may not absorb it")
+    if not clearance.complete:
+        warnings.append(f"deployment: {clearance.deployment_message}; clearance was checked "
+                        f"up to t = {clearance.times[-1]:.4g} only")
+    if clearance.collisions and allow_collisions:
+        warnings.append(f"collisions: {len(clearance.collisions)} colliding pair(s) allowed")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    report_path = out_dir / "clearance.json"
+
+    def report():
+        return json.dumps(clearance_report(clearance, params, plan, warnings), indent=1) + "\n"
+
+    files = [write_text(report_path, report())]
+    recorded = structure.with_records(fabrication=params.to_dict())
+    if clearance.collisions and not allow_collisions:
+        return PrintResult(out_dir, tuple(files), recorded, params, clearance, plan, None, 0, 0,
+                           ratio, 0.0, tuple(warnings), MappingProxyType(timings), False, 1,
+                           f"not built: {clearance.message}")
+    say(f"building {structure.n_arms} arms and {plan.n_joints} joints")
+    arms = build_arms(structure, params)
+    joints = joint_parts(plan, params)
+    blank = [p.id for p in arms if not p.label]
+    if blank:
+        warnings.append(f"engraving: {len(blank)} arm(s) too small for a legible id "
+                        f"({', '.join(blank[:3])}{'...' if len(blank) > 3 else ''})")
+    parts = arms + joints
+    printed = [p for p in parts if p.printed]
+    pin_volume = float(sum(p.volume for p in joints[:2] if p.printed)) if joints else 0.0
+    lap("solids")
+    say(f"laying {len(printed)} parts on {params.plate[0]:g} x {params.plate[1]:g} mm plates")
+    outlines = [np.asarray(p.solid.to_mesh64().vert_properties)[:, :2] for p in printed]
+    layout = lay_out(outlines, [p.id for p in printed], plate=params.plate,
+                     spacing=params.spacing)
+    files += write_plates(printed, layout, out_dir)
+    lap("plates")
+    say("writing assembly.stl")
+    files.append(write_assembly_stl(parts, out_dir / "assembly.stl"))
+    lap("assembly_stl")
+    say("writing assembly.step (OpenCASCADE)")
+    files.append(write_step(structure, params, plan, out_dir / "assembly.step"))
+    lap("step")
+    files.append(write_structure(recorded, out_dir / "structure.json"))
+    write_text(report_path, report())          # with the warnings found while building
+    lap("records")
+    message = (f"{len(printed)} parts on {layout.n_plates} plate(s); "
+               f"{clearance.message}")
+    return PrintResult(out_dir, tuple(files), recorded, params, clearance, plan, layout,
+                       len(printed), layout.n_plates, ratio, pin_volume, tuple(warnings),
+                       MappingProxyType(timings), True, 0, message)

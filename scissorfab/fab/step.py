@@ -1,0 +1,152 @@
+"""``assembly.step``: the structure at t = 0 as B-rep solids, one named solid per part.
+
+build123d (OpenCASCADE) costs about 2 s and 400 MB to import (NOTES), so it is imported
+here only, inside :func:`write_step`. Arm outlines are exact lines and arcs, and the pin
+holes exact circles of ``hole_diameter``; the engraved ids are left to the mesh files.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..core.structure import Structure
+from ..errors import GeometryError
+from ..io.atomic import atomic_path
+from .bom import M3_NUT_HEIGHT, M3_WASHER_THICKNESS
+from .params import FabricationParams
+from .pins import M3_HEAD, M3_NUT_FLATS, M3_WASHER_ID, M3_WASHER_OD, PinPlan
+
+__all__ = ["arm_outline_edges", "write_step"]
+
+
+def _unit(v):
+    return v / np.hypot(*v)
+
+
+def _perp(v):
+    return np.array([-v[1], v[0]])
+
+
+def arm_outline_edges(pins, half_width: float):
+    """The arm outline as exact pieces, when it has the plain shape; else None.
+
+    Plain shape: two end caps, one outer arc at o and one inner corner where the inner
+    sides of the beams meet, which holds unless the arm is bent so sharply that an end
+    cap reaches the other beam.
+
+    Returns
+    -------
+    list of tuple or None
+        ``("line", p, q)`` and ``("arc", p, mid, q)`` pieces (points (2,)), in order
+        around the outline.
+    """
+    l, o, r = (np.asarray(p, dtype=float) for p in pins)
+    h = float(half_width)
+    d1, d2 = _unit(l - o), _unit(r - o)
+    b1, b2 = np.hypot(*(l - o)), np.hypot(*(r - o))
+    cross = d1[0] * d2[1] - d1[1] * d2[0]
+    turn = math.pi - math.atan2(abs(cross), float(d1 @ d2))   # pi - phi
+    if h * turn < 1e-6:                     # straight: one slot from l to r
+        n = _perp(_unit(r - l))
+        return [("line", l + h * n, r + h * n), ("arc", r + h * n, r + h * _unit(r - l), r - h * n),
+                ("line", r - h * n, l - h * n), ("arc", l - h * n, l - h * _unit(r - l), l + h * n)]
+    s = 1.0 if cross > 0 else -1.0
+    n1, n2 = s * _perp(d1), -s * _perp(d2)  # towards the inside of the bend
+    q = o + h * (n1 + n2) / (1.0 + n1 @ n2)
+    if (q - o) @ d1 >= b1 or (q - o) @ d2 >= b2:
+        return None
+    for p, a, b in ((l, o, r), (r, o, l)):
+        t = np.clip((p - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+        if np.hypot(*(p - a - t * (b - a))) < 2 * h:
+            return None
+    m = _unit(n1 + n2)
+    return [("line", q, l + h * n1), ("arc", l + h * n1, l + h * d1, l - h * n1),
+            ("line", l - h * n1, o - h * n1), ("arc", o - h * n1, o - h * m, o - h * n2),
+            ("line", o - h * n2, r - h * n2), ("arc", r - h * n2, r + h * d2, r + h * n2),
+            ("line", r + h * n2, q)]
+
+
+def _arm_face(bd, pins, params: FabricationParams):
+    h = params.arm_width / 2
+    pieces = arm_outline_edges(pins, h)
+
+    def v(p):
+        return bd.Vector(float(p[0]), float(p[1]), 0.0)
+
+    if pieces is not None:
+        edges = [bd.Edge.make_line(v(p[1]), v(p[2])) if p[0] == "line"
+                 else bd.Edge.make_three_point_arc(v(p[1]), v(p[2]), v(p[3])) for p in pieces]
+        outline = bd.Face(bd.Wire(edges))
+    else:                                   # sharply bent: unite the two slots
+        outline = None
+        for end in (pins[0], pins[2]):
+            d = end - pins[1]
+            c = (end + pins[1]) / 2
+            slot = (bd.Pos(float(c[0]), float(c[1])) * bd.Rot(0, 0, math.degrees(math.atan2(d[1], d[0])))
+                    * bd.SlotCenterToCenter(float(np.hypot(*d)), 2 * h))
+            outline = slot if outline is None else outline + slot
+        outline = outline.faces()[0] if len(outline.faces()) == 1 else None
+        if outline is None:
+            raise GeometryError("step: the two beams of a sharply bent arm did not unite")
+    r = params.hole_diameter / 2
+    holes = [bd.Wire([bd.Edge.make_circle(r, bd.Plane.XY.move(bd.Location((float(p[0]),
+                                                                            float(p[1]), 0.0))))])
+             for p in pins]
+    return bd.Face(outline.outer_wire(), holes)
+
+
+def _joint_solids(bd, params: FabricationParams, plan: PinPlan) -> dict:
+    def cyl(radius, z0, z1):
+        return bd.Solid.make_cylinder(radius, z1 - z0, bd.Plane.XY.offset(z0))
+
+    stack, r = params.stack_height, params.pin_diameter / 2
+    if plan.kind == "printed":
+        big, h = params.head_diameter / 2, params.head_height
+        pin = cyl(big, -h, 0.0).fuse(cyl(r, 0.0, stack + h)).clean()
+        cap = cyl(big, stack, stack + h).cut(cyl(r, stack, stack + h))
+        return {"": pin, "C": cap}
+    w = M3_WASHER_THICKNESS
+    low = stack + w - plan.screw_length
+    screw = cyl(r, low, stack + w).fuse(cyl(M3_HEAD[0] / 2, stack + w,
+                                            stack + w + M3_HEAD[1])).clean()
+    washer = cyl(M3_WASHER_OD / 2, 0.0, w).cut(cyl(M3_WASHER_ID / 2, 0.0, w))
+    hexagon = bd.RegularPolygon(M3_NUT_FLATS / math.sqrt(3), 6)
+    nut = (bd.Solid.extrude(hexagon.faces()[0], (0, 0, M3_NUT_HEIGHT))
+           .cut(cyl(r, 0.0, M3_NUT_HEIGHT)).moved(bd.Location((0, 0, -w - M3_NUT_HEIGHT))))
+    return {"S": screw, "W1": washer.moved(bd.Location((0, 0, stack))),
+            "W2": washer.moved(bd.Location((0, 0, -w))), "N": nut}
+
+
+def write_step(structure: Structure, params: FabricationParams, plan: PinPlan, path) -> Path:
+    """Write the assembly at t = 0 to ``path`` as STEP (AP214, millimetres).
+
+    Top-layer (A1) arms occupy z in [T + g, 2T + g], bottom ones [0, T]; every joint's
+    pin (and cap) or screw, washers and nut goes through both, as in ``assembly.stl``.
+    """
+    import build123d as bd
+
+    t, g = params.thickness, params.layer_gap
+    top = structure.topology
+    solids = []
+    for k in range(structure.n_arms):
+        face = _arm_face(bd, structure.pins[k], params)
+        z = t + g if top.arm_side[k] == 1 else 0.0
+        solid = bd.Solid.extrude(face, (0, 0, t)).moved(bd.Location((0, 0, z)))
+        solid.label = top.ids[k]
+        solids.append(solid)
+    kinds = _joint_solids(bd, params, plan)
+    for ident, (x, y) in zip(plan.ids, plan.positions):
+        for suffix, shape in kinds.items():
+            placed = shape.moved(bd.Location((float(x), float(y), 0.0)))
+            placed.label = ident + suffix
+            solids.append(placed)
+    bad = [s.label for s in solids if not s.is_valid]
+    if bad:
+        raise GeometryError(f"step: OpenCASCADE built invalid solids for {', '.join(bad[:5])}")
+    with atomic_path(path) as tmp:
+        if not bd.export_step(bd.Compound(children=solids), str(tmp), unit=bd.Unit.MM):
+            raise GeometryError(f"step: OpenCASCADE could not write {path}")
+    return Path(path)
