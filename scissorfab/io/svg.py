@@ -17,10 +17,13 @@ Conventions, chosen to match what the user sees in Inkscape:
   start with their own ``M``) needs ``subpath`` to say which one.
 - **Closed.** A subpath is closed when it ends with ``Z``, or when its end lies within the
   tolerance of its start (the repeated point is dropped).
-- **Flattening.** Straight segments keep their end points. Curves (quadratic and cubic
-  Béziers, elliptical arcs) are cut into ``n`` equal parameter steps, with ``n`` taken
-  from the bound ``max|B''| h^2 / 8`` on a chord's distance from the curve so that every
-  chord stays within ``tolerance / 2``. The polyline is then simplified (Douglas-Peucker
+- **Flattening.** Each element is flattened in its own coordinates and its whole
+  transform (parents and viewBox included) is then applied to the points, with the
+  tolerance divided by the transform's largest stretch; svgelements' own reification
+  evaluates arcs under a shear from the wrong ellipse. Straight segments keep their end
+  points. Curves (quadratic and cubic Béziers, elliptical arcs) are cut into ``n`` equal
+  parameter steps, with ``n`` taken from the bound ``max|B''| h^2 / 8`` on a chord's
+  distance from the curve so that every chord stays within ``tolerance / 2``. The polyline is then simplified (Douglas-Peucker
   at ``tolerance / 2``), which removes collinear and repeated points; the result lies
   within ``tolerance`` of the drawn curve. Coordinates are rounded to 1e-6 mm.
 """
