@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import shutil
 from pathlib import Path
 
@@ -505,7 +506,8 @@ def _has_none(v) -> bool:
     return False
 
 
-@settings(max_examples=300, deadline=None)
+# SCISSORFAB_FUZZ_EXAMPLES=5000 for a long run on demand.
+@settings(max_examples=int(os.environ.get("SCISSORFAB_FUZZ_EXAMPLES", "300")), deadline=None)
 @given(table=st.sampled_from(["source", "topology", "optimize", "fabrication", "top"]),
        key=st.sampled_from(SHAPE_KEYS + sorted(TOPOLOGY_KEYS) + sorted(OPTIMIZE_KEYS)
                            + [f.name for f in dataclasses.fields(FabricationParams)]),
