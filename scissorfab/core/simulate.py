@@ -75,7 +75,8 @@ class Lock:
     t : float
         Time at which it happens.
     kind : str
-        ``"lock"`` (beams meet) or ``"jump"`` (the pose leapt to another branch).
+        ``"lock"`` (the unit's beams meet) or ``"jump"`` (the pose would leap to another
+        branch: the unit flips from far away, or an arm turns too far in one step).
     """
 
     unit: int
@@ -83,8 +84,11 @@ class Lock:
     kind: str = "lock"
 
     def describe(self) -> str:
-        if self.kind == "jump":
+        if self.kind == "jump" and self.unit < 0:
             return f"the pose jumps to another branch at t = {self.t:.6g}"
+        if self.kind == "jump":
+            return (f"the structure jams at t = {self.t:.6g}: unit {self.unit} would flip "
+                    "(the least-squares pose leaves its branch)")
         return f"unit {self.unit} locks at t = {self.t:.6g} (its arms' beams meet)"
 
 
@@ -274,7 +278,9 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
     problem = problem or PoseProblem(structure)
     tol = options.tol
     sol = _lm(problem, np.zeros(problem.n_vars), 0.0, options)
-    ref = np.sign(unit_crossings(structure, problem.arm_pins(sol.x, 0.0)))
+    crossing0 = unit_crossings(structure, problem.arm_pins(sol.x, 0.0))
+    ref = np.sign(crossing0)
+    start_crossing = np.abs(crossing0)
     t_cur, history, locks = 0.0, [(0.0, sol.x)], []
     reached = [(0.0, sol)] if times[0] == 0.0 else []
     all_ok = sol.success
@@ -292,7 +298,13 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
                     dt = (t_try - t_cur) / 2
                     continue
                 if flipped.any():
-                    locks = [Lock(int(u), float(t_try)) for u in np.flatnonzero(flipped)]
+                    # Beams that met were nearly aligned just before; a sign change from
+                    # far away means the least-squares pose left its branch (a jam).
+                    before = np.abs(unit_crossings(structure, problem.arm_pins(sol.x, t_cur)))
+                    met = (before <= 0.05 * start_crossing).any(axis=1) & flipped
+                    kind = np.where(met, "lock", "jump")
+                    locks = [Lock(int(u), float(t_try), str(kind[u]))
+                             for u in np.flatnonzero(flipped)]
                     break
                 if jumped:
                     locks = [Lock(-1, float(t_try), "jump")]

@@ -294,8 +294,9 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
         raise StructureError(f"{name}: {exc}", [f"{name}: {p}" for p in exc.problems]) from None
 
 
-def _reject_constant(token: str):
-    raise ValueError(f"{token} is not a finite number")
+def _nonfinite(token: str) -> float:
+    # JSON has no NaN or Infinity; parse them anyway so the audit can name the key.
+    return float(token.replace("Infinity", "inf"))
 
 
 def read_structure(path) -> Structure:
@@ -308,7 +309,7 @@ def read_structure(path) -> Structure:
     except (OSError, UnicodeDecodeError) as exc:
         raise StructureError(f"{path}: cannot be read ({exc.__class__.__name__})") from None
     try:
-        data = json.loads(text, parse_constant=_reject_constant)
+        data = json.loads(text, parse_constant=_nonfinite)
     except ValueError as exc:
         raise StructureError(f"{path}: not valid JSON: {exc}") from None
     return structure_from_dict(data, name=str(path))

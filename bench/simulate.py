@@ -1,0 +1,81 @@
+"""Benchmark: deployment of a closed ring of 100 units over 101 samples (issue #2).
+
+Prints states per second for scissorfab's solver and for scipy.optimize.least_squares
+(trf with the same analytic sparse Jacobian, the same unknowns, the same warm start and
+xtol = ftol = gtol = 1e-12) solving the same poses in the same run, and their ratio.
+least_squares needs seconds per 100-unit pose (its sparse path is LSMR, which converges
+slowly on these ill-conditioned normal equations), so it solves only the first
+``--baseline-states`` samples of the same warm-started march; its rate is states over time.
+
+    python bench/simulate.py [--units 100] [--samples 101] [--repeat 5] [--baseline-states 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from scissorfab.core import PoseProblem, simulate
+from scissorfab.core.examples import hoberman_ring
+
+
+def baseline(problem: PoseProblem, times: np.ndarray, tol: float):
+    """least_squares per sample, warm-started from the previous solution."""
+    x = np.zeros(problem.n_vars)
+    worst = 0.0
+    for t in times:
+        sol = least_squares(problem.residual, x, jac=problem.jacobian, args=(t,),
+                            method="trf", tr_solver="lsmr", xtol=tol, ftol=tol, gtol=tol)
+        x = sol.x
+        worst = max(worst, float(np.abs(sol.fun).max()))
+    return worst
+
+
+def best_of(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def run(structure, label: str, samples: int, repeat: int, baseline_states: int) -> None:
+    problem = PoseProblem(structure)
+    times = np.linspace(0.0, 1.0, samples)
+    dep = simulate(structure, times=times, problem=problem)
+    ours = best_of(lambda: simulate(structure, times=times, problem=problem), repeat)
+    sub = times[1: baseline_states + 1]
+    t0 = time.perf_counter()
+    worst = baseline(problem, sub, 1e-12)
+    theirs = (time.perf_counter() - t0) / len(sub) * samples
+    print(f"{label}: {structure.n_units} units, {structure.n_arms} arms, "
+          f"{problem.n_vars} unknowns, band {problem.bandwidth}")
+    print(f"  scissorfab     {samples / ours:9.0f} states/s  ({ours * 1e3:7.1f} ms, "
+          f"D_max {dep.D_max:.3g} mm, {dep.iterations.mean():.2f} it/state, {dep.message})")
+    print(f"  least_squares  {samples / theirs:9.2f} states/s  ({theirs / samples * 1e3:7.1f} "
+          f"ms/state over {len(sub)} states, D_max {worst:.3g} mm)")
+    print(f"  speed-up       {theirs / ours:9.1f}x")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--units", type=int, default=100)
+    ap.add_argument("--samples", type=int, default=101)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--baseline-states", type=int, default=3)
+    args = ap.parse_args()
+    n = args.units
+    # Joint radii chosen so the arms stay about 60 mm long whatever n is.
+    r0 = 40.0 / np.sin(np.pi / n) * np.sin(np.pi / 12)
+    run(hoberman_ring(n, beam=30.0, radii=(r0 * 0.6, r0)), "Hoberman ring (mobile)",
+        args.samples, args.repeat, args.baseline_states)
+    run(hoberman_ring(n, beam=30.0, radii=(r0 * 0.6, r0 * 0.62), straight=True),
+        "straight-arm ring (over-constrained)", args.samples, args.repeat, args.baseline_states)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,201 @@
+"""Deployment simulator (paper §3.2): golden mechanisms with known motion."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scissorfab.core import PoseProblem, simulate
+from scissorfab.core.examples import (hoberman_pins, hoberman_ring, lazy_tong, lazy_tong_pins,
+                                      unit_structure)
+from scissorfab.core.geometry import cross2
+from scissorfab.core.kinematics import anchor_placement
+from scissorfab.core.units import isogonal_unit, parallel_unit, symmetric_unit, unit_kinds
+from scissorfab.errors import StructureError
+
+
+def test_hoberman_ring_of_angulated_units_deploys_without_deflection():
+    ring = hoberman_ring(12, beam=30.0, radii=(40.0, 100.0))
+    dep = simulate(ring, samples=101)
+    assert dep.success and not dep.locks
+    assert dep.D_max < 1e-8
+    assert dep.E_conn < 1e-16
+
+
+def test_hoberman_ring_follows_its_closed_form():
+    ring = hoberman_ring(8, beam=30.0, radii=(35.0, 70.0))
+    dep = simulate(ring, samples=11)
+    final = dep.arm_pins(ring.pins, len(dep.times) - 1)
+    exact = hoberman_pins(8, 30.0, 70.0).reshape(-1, 3, 2)
+    assert np.abs(final - exact).max() < 1e-8
+
+
+def test_same_ring_with_straight_arms_has_clear_deflection():
+    ring = hoberman_ring(12, beam=30.0, radii=(40.0, 60.0), straight=True)
+    dep = simulate(ring, samples=51)
+    assert dep.D_max > 0.1
+
+
+def test_straight_ring_jam_is_reported_not_passed_through():
+    ring = hoberman_ring(12, beam=30.0, radii=(40.0, 60.0), straight=True)
+    dep = simulate(ring, samples=51)
+    assert not dep.success and dep.status == 2
+    assert dep.locks and dep.locks[0].kind == "jump"
+    assert "jams" in dep.message
+    assert 0.3 < dep.locks[0].t < 0.8
+    # The march stops there: no sample beyond it.
+    assert dep.times.max() < dep.locks[0].t
+
+
+def test_unit_whose_right_beams_meet_locks_at_the_predicted_time():
+    from scissorfab.core.units import generalised_unit
+
+    # Right-side beam angle = opening + phi1 - phi2 = opening - 0.5: it closes at 0.5.
+    unit = generalised_unit(30.0, np.pi - 0.5, 30.0, 30.0, np.pi, 30.0, opening=1.0)
+    u0, u1, u_lock = (60 * np.sin(a / 2) for a in (1.0, 0.3, 0.5))
+    structure = unit_structure(unit, left_line=u1)
+    dep = simulate(structure, samples=101)
+    assert dep.status == 2 and [lk.kind for lk in dep.locks] == ["lock"]
+    assert dep.locks[0].unit == 0
+    assert dep.locks[0].t == pytest.approx((u0 - u_lock) / (u0 - u1), abs=1e-4)
+    assert "locks" in dep.message
+
+
+def test_open_lazy_tong_matches_closed_form_pins():
+    tong = lazy_tong(6, half=30.0, lines=(40.0, 20.0))
+    dep = simulate(tong, samples=21)
+    assert dep.success and dep.D_max < 1e-9
+    for k, t in enumerate(dep.times):
+        u = (1 - t) * 40.0 + t * 20.0
+        exact = lazy_tong_pins(6, 30.0, u).reshape(-1, 3, 2)
+        assert np.abs(dep.arm_pins(tong.pins, k) - exact).max() < 1e-8
+
+
+def test_anchor_motion_is_as_formats_states():
+    tong = lazy_tong(3)
+    a0, a1 = tong.anchor_t0, tong.anchor_t1
+    mid = anchor_placement(tong, 0.5)
+    assert np.allclose(mid.mean(0), (a0.mean(0) + a1.mean(0)) / 2)
+    u = np.hypot(*(mid[1] - mid[0]))
+    assert u == pytest.approx(0.5 * np.hypot(*(a0[1] - a0[0])) + 0.5 * np.hypot(*(a1[1] - a1[0])))
+    assert np.allclose(anchor_placement(tong, 0.0), a0)
+    assert np.allclose(anchor_placement(tong, 1.0), a1)
+
+
+def test_anchor_direction_turns_the_shorter_way():
+    from scissorfab.core.assembly import assemble
+
+    tong = lazy_tong(2)
+    # Rotate the t = 1 anchor by 350 degrees: the shorter way is -10 degrees.
+    c, s = np.cos(np.radians(350)), np.sin(np.radians(350))
+    t1 = tong.anchor_t0 @ np.array([[c, s], [-s, c]])
+    turned = assemble([tong.pins.reshape(-1, 2, 3, 2)], closed=False, anchor_t1=t1)
+    half = anchor_placement(turned, 0.5)
+    d0, dh = tong.anchor_t0[1] - tong.anchor_t0[0], half[1] - half[0]
+    angle = np.degrees(np.arctan2(cross2(d0, dh), d0 @ dh))
+    assert angle == pytest.approx(-5.0)
+
+
+@pytest.mark.parametrize("make", [lambda: hoberman_ring(10, radii=(40.0, 80.0)),
+                                  lambda: hoberman_ring(10, radii=(40.0, 60.0), straight=True),
+                                  lambda: lazy_tong(5)])
+def test_analytic_jacobian_equals_finite_differences(make):
+    structure = make()
+    prob = PoseProblem(structure)
+    rng = np.random.default_rng(7)
+    x = rng.normal(scale=0.3, size=prob.n_vars)
+    t = 0.37
+    jac = prob.jacobian(x, t).toarray()
+    h = 1e-6
+    fd = np.empty_like(jac)
+    for k in range(prob.n_vars):
+        e = np.zeros(prob.n_vars)
+        e[k] = h
+        fd[:, k] = (prob.residual(x + e, t) - prob.residual(x - e, t)) / (2 * h)
+    assert np.abs(jac - fd).max() < 1e-6 * max(1.0, np.abs(jac).max())
+
+
+def test_normal_equations_match_the_sparse_jacobian():
+    structure = hoberman_ring(9, radii=(40.0, 70.0), straight=True)
+    prob = PoseProblem(structure)
+    x = np.random.default_rng(1).normal(scale=0.2, size=prob.n_vars)
+    res, gi, gj = prob.residual_and_slopes(x, 0.3)
+    ab, grad = prob.normal_equations(res, gi, gj)
+    jac = prob.jacobian(x, 0.3).toarray()
+    full = (jac.T @ jac)[np.ix_(prob.perm, prob.perm)]
+    band = prob.bandwidth
+    for d in range(band + 1):
+        assert np.allclose(ab[band - d, d:], np.diagonal(full, d))
+    assert np.allclose(grad, jac.T @ res.reshape(-1))
+
+
+def _line_angle(p, q):
+    d = q - p
+    return np.arctan2(d[..., 1], d[..., 0])
+
+
+def _unit_lines(structure, dep):
+    pins = np.stack([dep.arm_pins(structure.pins, k) for k in range(len(dep.times))])
+    left = pins[:, 1, 0] - pins[:, 0, 0]
+    right = pins[:, 1, 2] - pins[:, 0, 2]
+    return left, right
+
+
+def test_parallel_unit_keeps_its_unit_lines_parallel():
+    unit = parallel_unit(20.0, 30.0, 40.0, 60.0, opening=1.2)
+    assert "parallel" in unit_kinds(unit)
+    structure = unit_structure(unit, left_line=unit.left_line * 1.6)
+    dep = simulate(structure, samples=41)
+    assert dep.success
+    left, right = _unit_lines(structure, dep)
+    sin = cross2(left, right) / np.linalg.norm(left, axis=1) / np.linalg.norm(right, axis=1)
+    assert np.abs(sin).max() < 1e-9
+    assert np.ptp(np.linalg.norm(left, axis=1)) > 5.0  # it really moved
+
+
+def test_isogonal_unit_keeps_the_angle_between_unit_lines():
+    unit = isogonal_unit(25.0, 35.0, 2.7, 2.7, opening=1.0)
+    assert "isogonal" in unit_kinds(unit)
+    structure = unit_structure(unit, left_line=unit.left_line * 0.6)
+    dep = simulate(structure, samples=41)
+    assert dep.success
+    left, right = _unit_lines(structure, dep)
+    angle = np.arctan2(cross2(left, right), np.einsum("ij,ij->i", left, right))
+    assert np.ptp(angle) < 1e-9
+    assert abs(angle[0]) > 0.1
+
+
+def test_symmetric_unit_keeps_its_unit_lines_equal():
+    unit = symmetric_unit(25.0, 35.0, 2.8, opening=1.0)
+    assert "symmetric" in unit_kinds(unit)
+    structure = unit_structure(unit, left_line=unit.left_line * 0.5)
+    dep = simulate(structure, samples=41)
+    assert dep.success
+    left, right = _unit_lines(structure, dep)
+    assert np.abs(np.linalg.norm(left, axis=1) - np.linalg.norm(right, axis=1)).max() < 1e-9
+    angle = np.arctan2(cross2(left, right), np.einsum("ij,ij->i", left, right))
+    assert np.ptp(angle) > 0.05  # its unit-line angle does change
+
+
+def test_unit_constructors_validate_their_defining_constraint():
+    with pytest.raises(StructureError, match="b1l\\*b2r"):
+        parallel_unit(20.0, 30.0, 40.0, 50.0, opening=1.0)
+    with pytest.raises(StructureError, match="b1l"):
+        symmetric_unit(-1.0, 30.0, 3.0, opening=1.0)
+    assert "parallel" not in unit_kinds(isogonal_unit(20.0, 30.0, 2.5, 2.5, opening=1.0))
+
+
+def test_simulate_validates_its_inputs():
+    tong = lazy_tong(2)
+    with pytest.raises(StructureError, match="samples"):
+        simulate(tong, samples=1)
+    with pytest.raises(StructureError, match="times"):
+        simulate(tong, times=[0.5, 0.2])
+    with pytest.raises(StructureError, match="times"):
+        simulate(tong, times=[0.0, 1.5])
+
+
+def test_simulate_can_start_after_zero_and_reports_requested_times():
+    dep = simulate(lazy_tong(3), times=[0.25, 0.5, 1.0])
+    assert np.allclose(dep.times, [0.25, 0.5, 1.0])
+    assert dep.deflections.shape[0] == 3
