@@ -91,7 +91,7 @@ def _turn(angle: float) -> np.ndarray:
     return t
 
 
-def lay_out(outlines, names, *, plate, spacing: float) -> Layout:
+def lay_out(outlines, names, *, plate, spacing: float, headings=None) -> Layout:
     """Pack parts on as many plates of size ``plate`` as needed.
 
     Parameters
@@ -104,6 +104,9 @@ def lay_out(outlines, names, *, plate, spacing: float) -> Layout:
         Plate width and depth (mm).
     spacing : float
         Gap between parts (mm).
+    headings : sequence of float, optional
+        Direction of each part's engraved text (rad); of the two turns that give the
+        same rectangle, the one that keeps the text reading left to right is used.
     """
     width, depth = float(plate[0]), float(plate[1])
     room_w, room_d = width - 2 * EDGE, depth - 2 * EDGE
@@ -118,6 +121,8 @@ def lay_out(outlines, names, *, plate, spacing: float) -> Layout:
                 raise FabricationError(
                     f"fabrication.plate: part {names[k]} ({w:.1f} x {h:.1f} mm) does not fit "
                     f"on a {width:g} x {depth:g} mm plate with {EDGE:g} mm edges")
+        if headings is not None and math.cos(angle + headings[k]) < -1e-9:
+            angle += math.pi
         c, s = math.cos(angle), math.sin(angle)
         p = np.asarray(pts, dtype=float) @ np.array([[c, s], [-s, c]])
         turns[k], sizes[k], lows[k] = angle, (w, h), p.min(axis=0)

@@ -204,7 +204,7 @@ def fabricate_print(structure: Structure, params: FabricationParams, out_dir, *,
     say(f"laying {len(printed)} parts on {params.plate[0]:g} x {params.plate[1]:g} mm plates")
     outlines = [np.asarray(p.solid.to_mesh64().vert_properties)[:, :2] for p in printed]
     layout = lay_out(outlines, [p.id for p in printed], plate=params.plate,
-                     spacing=params.spacing)
+                     spacing=params.spacing, headings=[p.text_angle for p in printed])
     files += write_plates(printed, layout, out_dir)
     lap("plates")
     say("writing assembly.stl")

@@ -59,6 +59,9 @@ class Part:
         Whether it goes on the build plate (hardware is bought).
     label : str
         The engraved text, or ``""`` when none was engraved.
+    text_angle : float
+        Direction of the text's baseline in the print frame (rad), so that a layout can
+        keep it readable.
     """
 
     id: str
@@ -67,6 +70,7 @@ class Part:
     place: np.ndarray
     printed: bool = True
     label: str = ""
+    text_angle: float = 0.0
 
     def __post_init__(self):
         place = np.array(self.place, dtype=float)
@@ -199,20 +203,21 @@ def arm_solid(pins, params: FabricationParams, *, label: str = "", what: str = "
 
     Returns
     -------
-    (manifold3d.Manifold, str)
-        The solid and the text actually engraved (``""`` when it did not fit).
+    (manifold3d.Manifold, str, float)
+        The solid, the text actually engraved (``""`` when it did not fit) and the
+        direction of its baseline (rad).
     """
     footprint = arm_footprint(pins, params)
     frame = label_frame(pins, label, params) if params.engrave_depth > 0 else None
     if frame is None:
-        return checked(footprint.extrude(params.thickness), what), ""
+        return checked(footprint.extrude(params.thickness), what), "", 0.0
     height, centre, angle = frame
     rects = text_polygons(label, height=height, stroke=TEXT_STROKE, centre=centre, angle=angle)
     text = m3d.CrossSection(list(rects), m3d.FillRule.Positive)
     if not (text - footprint).is_empty():
-        return checked(footprint.extrude(params.thickness), what), ""
+        return checked(footprint.extrude(params.thickness), what), "", 0.0
     solid = pocketed_prism(footprint, text, params.thickness, params.engrave_depth)
-    return checked(solid, f"{what}: engraving"), label
+    return checked(solid, f"{what}: engraving"), label, angle
 
 
 def pocketed_prism(footprint: m3d.CrossSection, pocket: m3d.CrossSection, height: float,
@@ -277,14 +282,14 @@ def arm_part(structure: Structure, k: int, params: FabricationParams) -> Part:
     ident = top.ids[k]
     pins = structure.pins[k]
     if top.arm_side[k] == 1:
-        solid, text = arm_solid(pins, params, label=ident, what=f"arm {ident}")
+        solid, text, angle = arm_solid(pins, params, label=ident, what=f"arm {ident}")
         place = translation(z=params.thickness + params.layer_gap)
     else:
         # built mirrored and turned over in place: the engraved face ends up underneath
-        solid, text = arm_solid(pins * np.array([1.0, -1.0]), params, label=ident,
+        solid, text, angle = arm_solid(pins * np.array([1.0, -1.0]), params, label=ident,
                                 what=f"arm {ident}")
         place = turn_over(params.thickness)
-    return Part(ident, "arm", solid, place, True, text)
+    return Part(ident, "arm", solid, place, True, text, angle)
 
 
 def check_structure(structure: Structure, params: FabricationParams) -> FabricationParams:
