@@ -1,0 +1,285 @@
+"""The whole job as one Python call: design -> optimise -> simulate -> fabricate -> pictures.
+
+This is the edge of the package: it reads and writes files, but never prints; progress
+goes to an optional callback, and the CLI decides what to show.
+
+    >>> import scissorfab
+    >>> result = scissorfab.build("designs/circle-star.toml")      # doctest: +SKIP
+    >>> result.metrics["D_max"], result.paths                       # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Callable, Mapping
+
+from .errors import ScissorfabError
+
+__all__ = ["DesignOutcome", "Result", "BuildError", "design_structure", "build",
+           "default_design_path", "DENSE_SAMPLES"]
+
+#: Dense grid on which D_max is reported (issue #4: at least 1,001 samples).
+DENSE_SAMPLES = 1001
+
+
+class BuildError(ScissorfabError):
+    """The pipeline ran, but its result must not be written (for example it locks)."""
+
+
+@dataclass(frozen=True, slots=True)
+class DesignOutcome:
+    """A designed (and possibly optimised) structure with its Table 2 report.
+
+    Attributes
+    ----------
+    structure : Structure
+        The structure to write, with ``metrics`` and ``fabrication`` filled.
+    topology : Structure
+        The structure as topology construction made it.
+    construction : Construction
+    optimization : OptimizeResult or None
+        None with ``optimize=False``.
+    deployment, topology_deployment : Deployment
+        Dense simulations of ``structure`` and of ``topology``.
+    report : Mapping
+        The ``report.json`` object (Table 2 columns for both results).
+    messages : tuple of str
+    """
+
+    structure: object
+    topology: object
+    construction: object
+    optimization: object
+    deployment: object
+    topology_deployment: object
+    report: Mapping
+    messages: tuple = ()
+
+
+@dataclass(frozen=True, slots=True)
+class Result:
+    """What :func:`build` made.
+
+    Attributes
+    ----------
+    name : str
+    out_dir : Path
+    structure : Structure
+    outcome : DesignOutcome
+    metrics : Mapping
+        D_max (dense grid), E_shape, E_conn, units, arms, collisions.
+    paths : tuple of Path
+        Every file written.
+    fabrication : object
+        The print or wood result (``PrintResult`` or list of paths).
+    bom : BomResult
+    """
+
+    name: str
+    out_dir: Path
+    structure: object
+    outcome: DesignOutcome
+    metrics: Mapping
+    paths: tuple
+    fabrication: object = None
+    bom: object = None
+    warnings: tuple = field(default_factory=tuple)
+
+
+def default_design_path() -> Path:
+    """The design that ``scissorfab build`` builds when given none."""
+    return Path(__file__).resolve().parent / "data" / "default.toml"
+
+
+def _load(design):
+    from .io.design_file import Design, read_design
+
+    if isinstance(design, Design):
+        return design
+    return read_design(design if design is not None else default_design_path())
+
+
+def design_structure(design, *, optimize: bool = True, optimizer: str | None = None,
+                     progress: Callable | None = None) -> DesignOutcome:
+    """Topology construction (§5), then geometry optimisation (§6), verified densely.
+
+    Parameters
+    ----------
+    design : Design or path
+    optimize : bool
+        Run the optimiser (open structures skip it: they deploy with D = 0).
+    optimizer : {"fast", "paper"}, optional
+        Overrides ``[optimize] optimizer``.
+    progress : callable, optional
+        ``progress(stage, info)`` with ``info`` a dict (iteration, E, D_max for the optimiser).
+
+    Raises
+    ------
+    BuildError
+        When neither the optimised nor the constructed structure is valid.
+    """
+    from .core.optimize import measure, optimize as run_optimizer, table2_report
+    from .core.topology import construct
+
+    design = _load(design)
+    say = progress or (lambda stage, info=None: None)
+    opts = dict(design.optimize)
+    top = dict(design.topology)
+    say("topology", {"name": design.name})
+    t0 = time.perf_counter()
+    con = construct(design.source, design.target, correspondence=top.get("correspondence", "auto"),
+                    u0=top.get("u0"), e0=top.get("e0"), ratio=top.get("ratio", 2.0))
+    build_ms = (time.perf_counter() - t0) * 1e3
+    samples, weight = int(opts.get("samples", 100)), float(opts.get("weight", 1e-3))
+    fab = design.fabrication.to_dict()
+    structure0 = con.structure.with_records(fabrication=fab)
+    say("simulate", {"samples": DENSE_SAMPLES})
+    before, dep0 = measure(structure0, samples=samples, weight=weight, dense=DENSE_SAMPLES,
+                           time_ms=build_ms)
+    messages = list(con.messages)
+    result = None
+    straight = bool(opts.get("straight_arms", False))
+    if optimize or straight:
+        say("optimize", {"units": structure0.n_units})
+        result = run_optimizer(
+            structure0, samples=samples, weight=weight, straight_arms=straight,
+            optimizer=optimizer or opts.get("optimizer", "fast"),
+            max_iterations=opts.get("max_iterations"), time_limit=opts.get("time_limit"),
+            progress=lambda it, e, d: say("iteration", {"iteration": it, "E": e, "D_max": d}))
+        messages.append(result.message)
+        if not result.valid:
+            raise BuildError(f"{design.name}: the optimiser could not produce a valid "
+                             f"structure: {result.message}")
+        structure, after = result.structure, result.after
+        _, dep = measure(structure, samples=samples, weight=weight, dense=DENSE_SAMPLES)
+    else:
+        structure, after, dep = structure0, before, dep0
+        if dep0.locks:
+            raise BuildError(f"{design.name}: the constructed structure does not deploy: "
+                             f"{dep0.message}")
+    metrics = {"D_max": after.D_max, "D_max_t": dep.D_max_t, "E_shape": after.E_shape,
+               "E_conn": after.E_conn, "E_overall": after.E_overall,
+               "L_max_arm": after.L_max_arm, "units": structure.n_units,
+               "arms": structure.n_arms, "dense_samples": DENSE_SAMPLES,
+               "target_scale": con.target_scale}
+    structure = structure.with_records(fabrication=fab, metrics=metrics)
+    report = dict(table2_report(before, after))
+    report["name"] = design.name
+    report["optimized_run"] = result is not None
+    if result is not None:
+        report["optimizer"] = {"name": result.optimizer, "success": result.success,
+                               "status": result.status, "message": result.message}
+    report["messages"] = messages
+    return DesignOutcome(structure=structure, topology=structure0, construction=con,
+                         optimization=result, deployment=dep, topology_deployment=dep0,
+                         report=report, messages=tuple(messages))
+
+
+def build(design=None, *, out=None, process: str | None = None, optimize: bool = True,
+          samples: int = 51, allow_collisions: bool = False, pictures: bool = True,
+          progress: Callable | None = None) -> Result:
+    """Run the whole job and write every output into ``out`` (default ``output/<name>/``).
+
+    Parameters
+    ----------
+    design : Design, path or None
+        None builds the default design shipped in the package.
+    out : path, optional
+    process : {"print", "wood"}, optional
+        Overrides ``[fabrication] process``.
+    optimize : bool
+    samples : int
+        Interior times of the clearance check (print).
+    allow_collisions : bool
+    pictures : bool
+        Write deployment.svg/.gif, deflection.svg and viewer.html.
+    progress : callable, optional
+        ``progress(stage, info)``.
+    """
+    from .fab.params import FabricationParams
+
+    design = _load(design)
+    say = progress or (lambda stage, info=None: None)
+    if process is not None and process != design.fabrication.process:
+        # A process switch takes that process's own material defaults (PLA, plywood).
+        params = FabricationParams.from_mapping(
+            {k: v for k, v in design.fabrication.to_dict().items()
+             if k not in ("material", "density")}, process=process)
+        design = replace(design, fabrication=params)
+    out_dir = Path(out) if out is not None else Path("output") / design.name
+    outcome = design_structure(design, optimize=optimize, progress=progress)
+    # Everything is made in a staging folder beside out_dir and moved in at the end, so an
+    # interrupted or failed build leaves the previous outputs as they were.
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial",
+                                  dir=out_dir.parent))
+    try:
+        structure, fab_result, bom, collisions, files, warnings = _make_outputs(
+            design, outcome, stage, samples=samples, allow_collisions=allow_collisions,
+            pictures=pictures, say=say)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        paths = []
+        for f in dict.fromkeys(Path(f) for f in files):
+            dest = out_dir / Path(f).relative_to(stage)
+            os.replace(f, dest)
+            paths.append(dest)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    metrics = dict(structure.metrics)
+    metrics["collisions"] = collisions
+    return Result(name=design.name, out_dir=out_dir, structure=structure, outcome=outcome,
+                  metrics=metrics, paths=tuple(dict.fromkeys(paths)), fabrication=fab_result,
+                  bom=bom, warnings=tuple(warnings))
+
+
+def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, pictures, say):
+    """Write every output of ``outcome`` into ``out_dir``; returns what was made."""
+    from .fab.bom import write_bom
+    from .io.atomic import write_text
+    from .io.structure_file import write_structure
+
+    params = design.fabrication
+    structure = outcome.structure
+    paths, warnings = [], list(outcome.messages)
+    collisions, pin_volume = None, None
+    say("fabricate", {"process": params.process, "arms": structure.n_arms})
+    if params.process == "wood":
+        from .fab.wood import write_wood_outputs
+
+        fab_result = write_wood_outputs(structure, params, out_dir, name=design.name)
+        paths += list(fab_result)
+    else:
+        from .fab.print_job import fabricate_print
+
+        fab_result = fabricate_print(structure, params, out_dir, samples=samples,
+                                     allow_collisions=allow_collisions,
+                                     progress=lambda s: say("fabricate", {"stage": s}))
+        if not fab_result.success:
+            raise BuildError(f"{design.name}: {fab_result.message} (pass --allow-collisions "
+                             "to build anyway)")
+        paths += list(fab_result.files)
+        warnings += list(fab_result.warnings)
+        collisions = len(fab_result.clearance.collisions)
+        pin_volume = fab_result.pin_volume
+        structure = fab_result.structure.with_records(metrics=structure.metrics)
+    bom = write_bom(structure, params, out_dir, name=design.name, pin_volume=pin_volume)
+    paths += list(bom.paths)
+    if pictures:
+        from .viz import write_pictures
+
+        say("pictures", {})
+        before = None
+        if outcome.optimization is not None:
+            before = (outcome.topology, outcome.topology_deployment)
+        paths += list(write_pictures(structure, outcome.deployment, out_dir, before=before,
+                                     title=design.name))
+    paths.append(write_structure(structure, out_dir / "structure.json"))
+    paths.append(write_text(out_dir / "report.json",
+                            json.dumps(outcome.report, indent=1, default=float) + "\n"))
+    return structure, fab_result, bom, collisions, paths, warnings
