@@ -16,7 +16,7 @@ from ..errors import ScissorfabError
 __all__ = ["main"]
 
 # Modules of scissorfab.cli, each defining register(subparsers).
-COMMANDS = ("simulate", "fabricate", "coupon")
+COMMANDS = ("simulate", "fabricate", "coupon", "build")
 
 EXIT_USER_ERROR = 2
 EXIT_INTERRUPTED = 130
