@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 
 from .. import __version__
@@ -40,6 +41,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _interrupt_on_sigterm() -> None:
+    """Treat SIGTERM like Ctrl-C, so temporary files are removed on the way out."""
+    try:
+        signal.signal(signal.SIGTERM, _raise_interrupt)
+    except ValueError:  # not the main thread (e.g. called from a test runner's worker)
+        pass
+
+
 def main(argv=None) -> int:
     """Entry point of the ``scissorfab`` console script; returns the exit status."""
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -49,6 +62,7 @@ def main(argv=None) -> int:
         return 0
     parser = build_parser()
     args = parser.parse_args(argv)
+    _interrupt_on_sigterm()
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USER_ERROR
