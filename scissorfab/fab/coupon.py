@@ -21,7 +21,7 @@ from .layout import lay_out
 from .mesh_export import to_trimesh
 from .params import MM, WALL, FabricationParams
 from .pins import pin_solids
-from .solids import (TEXT_STROKE, Part, capsule_points, checked, circle_points,
+from .solids import (SIMPLIFY, TEXT_STROKE, Part, capsule_points, checked, circle_points,
                      pocketed_prism, translation)
 
 __all__ = ["COUPON_STEP", "CouponResult", "coupon_clearances", "coupon_parts", "write_coupon"]
@@ -90,8 +90,8 @@ def coupon_parts(params: FabricationParams, *, steps: int = 5,
     rects = np.concatenate([text_polygons(s, height=height, stroke=TEXT_STROKE,
                                           centre=(x + r_max + WALL + text_len / 2, 0.0))
                             for s, x in zip(labels, xs)])
-    text = m3d.CrossSection(list(rects), m3d.FillRule.Positive)
-    footprint = bar - holes
+    text = m3d.CrossSection(list(rects), m3d.FillRule.Positive).simplify(SIMPLIFY)
+    footprint = (bar - holes).simplify(SIMPLIFY)
     if not (text - footprint).is_empty():
         raise FabricationError("fabrication.arm_width: the coupon's labels do not fit on it")
     solid = checked(pocketed_prism(footprint, text, params.thickness,

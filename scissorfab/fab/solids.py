@@ -38,6 +38,7 @@ __all__ = ["CHORD", "MIN_TEXT_HEIGHT", "Part", "circle_segments", "circle_points
 CHORD = 0.01 * MM            # largest gap between a true arc and its polygon
 MIN_TEXT_HEIGHT = 1.5 * MM   # below this an engraved id is not legible on FDM prints
 TEXT_STROKE = 0.5 * MM       # about one nozzle width and a bit
+SIMPLIFY = 1e-6 * MM         # Clipper leaves vertices nanometres apart; slicers choke on them
 
 
 @dataclass(frozen=True, slots=True)
@@ -162,7 +163,7 @@ def _holes(pins, params: FabricationParams) -> m3d.CrossSection:
 
 def arm_footprint(pins, params: FabricationParams) -> m3d.CrossSection:
     """Outline minus the three pin holes, in the plane of ``pins``."""
-    return arm_outline(pins, params.arm_width / 2) - _holes(pins, params)
+    return (arm_outline(pins, params.arm_width / 2) - _holes(pins, params)).simplify(SIMPLIFY)
 
 
 def label_frame(pins, text: str, params: FabricationParams):
@@ -213,7 +214,7 @@ def arm_solid(pins, params: FabricationParams, *, label: str = "", what: str = "
         return checked(footprint.extrude(params.thickness), what), "", 0.0
     height, centre, angle = frame
     rects = text_polygons(label, height=height, stroke=TEXT_STROKE, centre=centre, angle=angle)
-    text = m3d.CrossSection(list(rects), m3d.FillRule.Positive)
+    text = m3d.CrossSection(list(rects), m3d.FillRule.Positive).simplify(SIMPLIFY)
     if not (text - footprint).is_empty():
         return checked(footprint.extrude(params.thickness), what), "", 0.0
     solid = pocketed_prism(footprint, text, params.thickness, params.engrave_depth)

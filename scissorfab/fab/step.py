@@ -7,6 +7,7 @@ holes exact circles of ``hole_diameter``; the engraved ids are left to the mesh 
 
 from __future__ import annotations
 
+import copy
 import math
 from pathlib import Path
 
@@ -140,7 +141,8 @@ def write_step(structure: Structure, params: FabricationParams, plan: PinPlan, p
     kinds = _joint_solids(bd, params, plan)
     for ident, (x, y) in zip(plan.ids, plan.positions):
         for suffix, shape in kinds.items():
-            placed = shape.moved(bd.Location((float(x), float(y), 0.0)))
+            # a copy of its own: instances of one shape would share one name in the file
+            placed = copy.deepcopy(shape).moved(bd.Location((float(x), float(y), 0.0)))
             placed.label = ident + suffix
             solids.append(placed)
     bad = [s.label for s in solids if not s.is_valid]
