@@ -237,3 +237,28 @@ def test_coupon_command_writes_a_named_printable_coupon(tmp_path, capsys):
     assert "0.20, 0.25, 0.30, 0.35, 0.40" in capsys.readouterr().out
     assert set(_objects(tmp_path / "coupon.3mf")) == {"coupon", "pin", "cap"}
     assert all(m.is_watertight for m in _objects(tmp_path / "coupon.3mf").values())
+
+
+def test_step_arms_have_the_volume_of_the_printed_arms(tmp_path):
+    build123d = pytest.importorskip("build123d")
+    from scissorfab.core.examples import unit_structure
+    from scissorfab.core.structure import Arm, ScissorUnit
+    from scissorfab.fab.pins import plan_pins
+    from scissorfab.fab.solids import arm_solid
+    from scissorfab.fab.step import arm_outline_edges, write_step
+
+    # a 150 degree bend (plain outline) and a 15 degree one (the slots are united)
+    unit = ScissorUnit(Arm.from_beams(30, np.radians(150), 30, heading=0.3),
+                       Arm.from_beams(20, np.radians(15), 20, heading=2.0, bend=-1))
+    structure = unit_structure(unit, left_line=20.0)
+    assert arm_outline_edges(structure.pins[0], 3.0) is not None
+    assert arm_outline_edges(structure.pins[1], 3.0) is None
+    params = FabricationParams(engrave_depth=0.0)
+    path = write_step(structure, params, plan_pins(structure, params), tmp_path / "a.step")
+    shape = build123d.import_step(str(path))
+    volumes = {c.label: c.volume for c in shape.children}
+    for k, ident in enumerate(structure.topology.ids):
+        mesh, _, _ = arm_solid(structure.pins[k], params)
+        # exact arcs hold a little more than inscribed polygons
+        assert volumes[ident] == pytest.approx(mesh.volume(), rel=2e-3)
+        assert volumes[ident] >= mesh.volume()

@@ -80,7 +80,7 @@ def _arm_face(bd, pins, params: FabricationParams):
     if pieces is not None:
         edges = [bd.Edge.make_line(v(p[1]), v(p[2])) if p[0] == "line"
                  else bd.Edge.make_three_point_arc(v(p[1]), v(p[2]), v(p[3])) for p in pieces]
-        outline = bd.Face(bd.Wire(edges))
+        outline = bd.Wire(edges)
     else:                                   # sharply bent: unite the two slots
         outline = None
         for end in (pins[0], pins[2]):
@@ -89,14 +89,14 @@ def _arm_face(bd, pins, params: FabricationParams):
             slot = (bd.Pos(float(c[0]), float(c[1])) * bd.Rot(0, 0, math.degrees(math.atan2(d[1], d[0])))
                     * bd.SlotCenterToCenter(float(np.hypot(*d)), 2 * h))
             outline = slot if outline is None else outline + slot
-        outline = outline.faces()[0] if len(outline.faces()) == 1 else None
-        if outline is None:
+        if len(outline.faces()) != 1:
             raise GeometryError("step: the two beams of a sharply bent arm did not unite")
+        outline = outline.faces()[0].outer_wire()
     r = params.hole_diameter / 2
     holes = [bd.Wire([bd.Edge.make_circle(r, bd.Plane.XY.move(bd.Location((float(p[0]),
                                                                             float(p[1]), 0.0))))])
              for p in pins]
-    return bd.Face(outline.outer_wire(), holes)
+    return bd.Face(outline, holes)
 
 
 def _joint_solids(bd, params: FabricationParams, plan: PinPlan) -> dict:
@@ -139,15 +139,16 @@ def write_step(structure: Structure, params: FabricationParams, plan: PinPlan, p
         solid.label = top.ids[k]
         solids.append(solid)
     kinds = _joint_solids(bd, params, plan)
+    bad = [s.label for s in solids if not s.is_valid]
+    bad += [f"joint part {k or 'pin'}" for k, s in kinds.items() if not s.is_valid]
+    if bad:
+        raise GeometryError(f"step: OpenCASCADE built invalid solids for {', '.join(bad[:5])}")
     for ident, (x, y) in zip(plan.ids, plan.positions):
         for suffix, shape in kinds.items():
             # a copy of its own: instances of one shape would share one name in the file
             placed = copy.deepcopy(shape).moved(bd.Location((float(x), float(y), 0.0)))
             placed.label = ident + suffix
             solids.append(placed)
-    bad = [s.label for s in solids if not s.is_valid]
-    if bad:
-        raise GeometryError(f"step: OpenCASCADE built invalid solids for {', '.join(bad[:5])}")
     with atomic_path(path) as tmp:
         if not bd.export_step(bd.Compound(children=solids), str(tmp), unit=bd.Unit.MM):
             raise GeometryError(f"step: OpenCASCADE could not write {path}")

@@ -1,0 +1,54 @@
+"""Benchmark: 3D-print fabrication of a 100-unit ring (issue 5 targets).
+
+Prints the time for every output (target <= 20 s) and for the clearance check over 53
+sampled times (target <= 5 s), with the time of each stage.
+
+    python bench/fabricate.py [--units 100] [--samples 51] [--pin-kind printed|m3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+
+from scissorfab.core.examples import hoberman_ring
+from scissorfab.core.simulate import simulate
+from scissorfab.fab.clearance import check_clearance, sample_times
+from scissorfab.fab.params import FabricationParams
+from scissorfab.fab.print_job import fabricate_print
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--units", type=int, default=100)
+    ap.add_argument("--samples", type=int, default=51, help="interior times (plus t = 0, 1)")
+    ap.add_argument("--pin-kind", default="printed", choices=("printed", "m3"))
+    args = ap.parse_args()
+    structure = hoberman_ring(args.units, radii=(400.0, 900.0))
+    params = FabricationParams(pin_kind=args.pin_kind)
+    times = sample_times(args.samples)
+    print(f"hoberman_ring({args.units}, radii=(400, 900)): {structure.n_arms} arms, "
+          f"{len(structure.topology.connections)} joints, {args.pin_kind} pins")
+
+    t0 = time.perf_counter()
+    dep = simulate(structure, times=times)
+    t1 = time.perf_counter()
+    result = check_clearance(structure, params, times=times, deployment=dep)
+    t2 = time.perf_counter()
+    print(f"clearance check, {len(times)} samples: {t2 - t0:.2f} s "
+          f"(simulate {t1 - t0:.2f} s, check {t2 - t1:.2f} s; target <= 5 s); "
+          f"{result.pairs_tested} piece pairs in the narrow phase; {result.message}")
+
+    with tempfile.TemporaryDirectory() as out:
+        t0 = time.perf_counter()
+        job = fabricate_print(structure, params, out, samples=args.samples)
+        total = time.perf_counter() - t0
+    stages = ", ".join(f"{k} {v:.2f} s" for k, v in job.timings.items())
+    print(f"all outputs: {total:.2f} s (target <= 20 s): {stages}")
+    print(f"  {job.n_parts} printed parts on {job.n_plates} plates, {len(job.files)} files; "
+          f"{job.message}")
+
+
+if __name__ == "__main__":
+    main()
