@@ -35,7 +35,7 @@ from .kinematics import PoseProblem, anchor_placement
 from .structure import Structure
 from .tolerance import TOL
 
-__all__ = ["DeploymentObjective", "PoseBatch", "nearest_on_polyline"]
+__all__ = ["DeploymentObjective", "PoseBatch", "LeastSquaresModel", "nearest_on_polyline"]
 
 _PBTRF = lapack.get_lapack_funcs("pbtrf", (np.zeros(1),))
 _PBTRS = lapack.get_lapack_funcs("pbtrs", (np.zeros(1),))
@@ -50,7 +50,7 @@ _CONSTANT = [((1, 1), 1.0), ((2, 2), 1.0), ((4, 4), 1.0), ((5, 5), 1.0), ((1, 4)
 
 
 def nearest_on_polyline(points: np.ndarray, curve_points: np.ndarray, closed: bool):
-    """Distance and nearest point of every point on a polyline.
+    """Distance, nearest point and nearest feature of every point on a polyline.
 
     Parameters
     ----------
@@ -62,18 +62,22 @@ def nearest_on_polyline(points: np.ndarray, curve_points: np.ndarray, closed: bo
     -------
     dist : ndarray, shape (k,)
     near : ndarray, shape (k, 2)
+    at_vertex : ndarray of bool, shape (k,)
+        The nearest point is a vertex (an end of its edge), not inside an edge.
     """
     p = np.asarray(curve_points, dtype=float)
     q = np.roll(p, -1, axis=0) if closed else p[1:]
     a, d = p[: len(q)], q - p[: len(q)]
     dd = np.einsum("ij,ij->i", d, d)
     rel = points[:, None, :] - a[None]
-    s = np.clip(np.einsum("kij,ij->ki", rel, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    raw = np.einsum("kij,ij->ki", rel, d) / np.where(dd > 0, dd, 1.0)
+    s = np.clip(raw, 0.0, 1.0)
     near = a[None] + s[..., None] * d[None]
     dist = np.linalg.norm(points[:, None, :] - near, axis=2)
     best = dist.argmin(axis=1)
     rows = np.arange(len(points))
-    return dist[rows, best], near[rows, best]
+    sb = s[rows, best]
+    return dist[rows, best], near[rows, best], (sb <= 0.0) | (sb >= 1.0)
 
 
 def _rot(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -122,6 +126,24 @@ class PoseBatch:
     def D_max(self) -> float:
         """Largest connection deflection over the samples (mm)."""
         return float(np.sqrt((self.residual ** 2).sum(axis=2)).max())
+
+
+@dataclass(frozen=True, slots=True)
+class LeastSquaresModel:
+    """E ~ 0.5 |f + jac dg|^2 + const near a geometry.
+
+    Attributes
+    ----------
+    f : ndarray, shape (M,)
+    jac : ndarray, shape (M, n_geo)
+    shape_maps : tuple of (k, start, pick (E, 2, 2), dw (E, 2, n_geo))
+        For every shape sample k: where its rows start, the weighted map from an envelope
+        pin's displacement to its two rows, and the pins' total derivative.
+    """
+
+    f: np.ndarray
+    jac: np.ndarray
+    shape_maps: tuple
 
 
 class DeploymentObjective:
@@ -428,11 +450,10 @@ class DeploymentObjective:
 
     # -- objective -----------------------------------------------------------------------
     def _shape_terms(self, pins_t: np.ndarray, curve):
-        """Distances d (E,), unit normals n (E, 2) of the envelope pins to ``curve``."""
+        """Envelope pins' distances d (E,), offsets w - near (E, 2), vertex flags (E,)."""
         w = pins_t[self.env_arm, self.env_pin]
-        d, near = nearest_on_polyline(w, curve.points, curve.closed)
-        n = (w - near) / np.where(d > 0, d, 1.0)[:, None]
-        return d, n
+        d, near, at_vertex = nearest_on_polyline(w, curve.points, curve.closed)
+        return d, w - near, at_vertex
 
     def _curves(self):
         s = self.structure
@@ -448,7 +469,7 @@ class DeploymentObjective:
         e_conn = float(batch.cost.mean())
         first, smooth = 0.0, 0.0
         for k, curve in self._curves():
-            d, _ = self._shape_terms(batch.pins[k], curve)
+            d = self._shape_terms(batch.pins[k], curve)[0]
             first += float(d.mean())
             smooth += float((np.sqrt(d ** 2 + self.smoothing ** 2) - self.smoothing).mean())
         return {"E": e_conn + self.weight * smooth, "E_conn": e_conn,
@@ -508,45 +529,78 @@ class DeploymentObjective:
         if factor is None:
             raise StructureError("structure: the pose Jacobian is singular (a locked pose)")
         y = np.broadcast_to(self._probes, (len(idx),) + self._probes.shape).copy()
-        for _ in range(2):
-            z = self._solve(factor, self._apply_jpt(blocks, y))
-            y = y - self._apply_jp(blocks, z)
+        z = self._solve(factor, self._apply_jpt(blocks, y))
+        y = y - self._apply_jp(blocks, z)
         q, _ = np.linalg.qr(y.reshape(len(idx), 2 * self.n_conn, self.n_defl))
         return q
 
-    def least_squares_model(self, g: np.ndarray, batch: PoseBatch):
-        """Residual F (M,) and Jacobian J (M, n_geo) with E ~ 0.5 |F + J dg|^2 + const.
+    def least_squares_model(self, g: np.ndarray, batch: PoseBatch) -> "LeastSquaresModel":
+        """Gauss-Newton model of E at solved poses: E ~ 0.5 |F + J dg|^2 + const.
 
         Rows: sqrt(2/S) N_k^T D_k for every sample (variable projection), then the envelope
-        pins with IRLS weights sqrt(weight / (E s)), s = sqrt(d^2 + delta^2), a quadratic
-        majoriser of h along the normal. J^T F is the exact gradient of E.
+        pins with IRLS weights sqrt(weight / (E s)), s = sqrt(d^2 + delta^2). J^T F is the
+        exact gradient of E.
         """
         v, dv = self.local_pins(g)
         s_count = self.n_samples
         idx = np.arange(s_count)
-        f_parts, j_parts = [], []
+        f_parts, j_parts, maps = [], [], []
         basis = self.deflection_basis(v, batch)
         if basis is not None:
             gi, gj = self._geometry_blocks(dv, batch.x, idx)
             nb = basis.reshape(s_count, self.n_conn, 2, self.n_defl)
-            ri = np.einsum("sckm,scpk->smcp", nb, gi, optimize=True).reshape(s_count * self.n_defl,
-                                                              self.n_conn, -1)
-            rj = np.einsum("sckm,scpk->smcp", nb, gj, optimize=True).reshape(s_count * self.n_defl,
-                                                              self.n_conn, -1)
-            jac = self._scatter_geo(ri, rj, s_count * self.n_defl)
-            fr = np.einsum("sckm,sck->sm", nb, batch.residual).reshape(-1)
+            lead = s_count * self.n_defl
+            ri = np.einsum("sckm,scpk->smcp", nb, gi, optimize=True).reshape(lead,
+                                                                             self.n_conn, -1)
+            rj = np.einsum("sckm,scpk->smcp", nb, gj, optimize=True).reshape(lead,
+                                                                             self.n_conn, -1)
             c = np.sqrt(2.0 / s_count)
-            f_parts.append(c * fr)
-            j_parts.append(c * jac)
+            f_parts.append(c * np.einsum("sckm,sck->sm", nb, batch.residual).reshape(-1))
+            j_parts.append(c * self._scatter_geo(ri, rj, lead))
+        start = sum(len(f) for f in f_parts)
         for k, curve in self._curves():
-            d, jd = self.shape_rows(v, dv, batch, k, curve)
-            s = np.sqrt(d ** 2 + self.smoothing ** 2)
-            c = np.sqrt(self.weight / (len(d) * s))
-            f_parts.append(c * d)
-            j_parts.append(c[:, None] * jd)
+            d, off, at_vertex = self._shape_terms(batch.pins[k], curve)
+            dw = self.envelope_jacobian(v, dv, batch, k)  # (E, 2, n_geo)
+            # IRLS: h(d) <= const + |r|^2 / (2 s) majorises the smooth distance. Inside an
+            # edge r is the normal offset (distance to the edge's line); at a vertex it is
+            # the whole offset, since the distance to a point grows quadratically sideways
+            # and a normal-only model would not see it. Rows (B r, B dw): B = I at a
+            # vertex; inside an edge B's first row is the unit normal, its second zero.
+            nrm = off / np.where(d > 0, d, 1.0)[:, None]
+            pick = np.where(at_vertex[:, None, None], np.eye(2)[None],
+                            np.stack([nrm, np.zeros_like(nrm)], axis=1))
+            c = np.sqrt(self.weight / (len(d) * np.sqrt(d ** 2 + self.smoothing ** 2)))
+            pick = c[:, None, None] * pick
+            f_parts.append(np.einsum("eij,ej->ei", pick, off).reshape(-1))
+            j_parts.append(np.einsum("eij,ejg->eig", pick, dw).reshape(-1, self.n_geo))
+            maps.append((k, start, pick, dw))
+            start += 2 * len(d)
         if not f_parts:
-            return np.zeros(0), np.zeros((0, self.n_geo))
-        return np.concatenate(f_parts), np.concatenate(j_parts)
+            return LeastSquaresModel(np.zeros(0), np.zeros((0, self.n_geo)), ())
+        return LeastSquaresModel(np.concatenate(f_parts), np.concatenate(j_parts),
+                                 tuple(maps))
+
+    def shape_curvature(self, g: np.ndarray, batch: PoseBatch, model: "LeastSquaresModel",
+                        step: np.ndarray, *, h: float = 0.1) -> np.ndarray:
+        """Second directional derivative of the model's rows along ``step`` (M,).
+
+        Only the envelope rows: the deployed pins move far from linearly with the
+        geometry, which limits Gauss-Newton steps, while the deflection rows stay linear
+        over them. Finite difference along the step (geodesic acceleration, Transtrum and
+        Sethna 2012), with the poses of the two shape samples re-solved at g + h step.
+        """
+        out = np.zeros(len(model.f))
+        if not model.shape_maps:
+            return out
+        idx = np.array([k for k, *_ in model.shape_maps])
+        moved = self.solve_poses(g + h * step, batch.x[idx], idx)
+        for row, (k, start, pick, dw) in enumerate(model.shape_maps):
+            ea, ep = self.env_arm, self.env_pin
+            w0 = batch.pins[k][ea, ep]
+            w1 = moved.pins[row][ea, ep]
+            wvv = 2.0 / h * ((w1 - w0) / h - np.einsum("eig,g->ei", dw, step))
+            out[start: start + 2 * len(ea)] = np.einsum("eij,ej->ei", pick, wvv).reshape(-1)
+        return out
 
     def _exact_hessian_diag(self, res, wi, wj):
         """Second-order part of the pose Hessian: only the rotations, (S, A)."""
@@ -558,15 +612,14 @@ class DeploymentObjective:
         return np.bincount(tgt.reshape(-1), weights=np.concatenate([a, b], axis=1).reshape(-1),
                            minlength=s_count * n).reshape(s_count, n)
 
-    def shape_rows(self, v, dv, batch: PoseBatch, k: int, curve):
-        """Distances d (E,) of the envelope pins at sample k and their total dd/dg (E, n_geo).
+    def envelope_jacobian(self, v, dv, batch: PoseBatch, k: int, *, chunk: int = 256):
+        """Total derivative of the envelope pins at sample k: dw/dg, (E, 2, n_geo).
 
-        Implicit differentiation: dx/dg = -H^-1 H_xg with the exact Hessian of 0.5 |D|^2,
-        applied through one adjoint solve per envelope pin.
+        Implicit differentiation of the pose optimality: dx/dg = -H^-1 H_xg with the exact
+        Hessian of 0.5 |D|^2, applied by adjoint solves, one per pin coordinate.
         """
         idx = np.array([k])
         x = batch.x[k: k + 1]
-        d, nrm = self._shape_terms(batch.pins[k], curve)
         res, wi, wj = self._residual(v, x, idx)
         blocks = self._blocks(wi, wj)
         ab, _ = self._normal(*self._slopes(wi, wj), res, self._exact_hessian_diag(res, wi, wj))
@@ -574,44 +627,46 @@ class DeploymentObjective:
         if factor is None:
             raise StructureError("structure: the pose Hessian is singular (a locked pose)")
         theta = x[0, : self.n_arms] / self.rho
-        ea, ep = self.env_arm, self.env_pin
-        n_env = len(ea)
-        w_rot = _rot(theta[ea], v[ea, ep])
-        # b_e = (dw_e/dx)^T n_e: rotation entry and, for free arms, the translation.
-        rhs = np.zeros((1, self.n_vars, n_env))
-        rhs[0, ea, np.arange(n_env)] = (_perp(w_rot) * nrm).sum(axis=1) / self.rho[ea]
+        gi, gj = self._geometry_blocks(dv, x, idx)  # (1, C, P, 2)
+        # Mixed second derivatives r . d^2 r / ds dg of every connection.
+        si = np.einsum("ck,cpk->cp", res[0], _perp(gi[0])) / self.rho[self.arm_i, None]
+        sj = np.einsum("ck,cpk->cp", res[0], _perp(gj[0])) / self.rho[self.arm_j, None]
         tcol = -np.ones(self.n_arms, dtype=np.int64)
         tcol[self.free] = self.n_arms + 2 * np.arange(self.free.sum())
-        freee = tcol[ea] >= 0
-        rhs[0, tcol[ea][freee], np.flatnonzero(freee)] = nrm[freee, 0]
-        rhs[0, tcol[ea][freee] + 1, np.flatnonzero(freee)] = nrm[freee, 1]
-        z = self._solve(factor, rhs)  # (1, n, E)
-        jz = self._apply_jp(blocks, z)[0]  # (C, 2, E)
-        gi, gj = self._geometry_blocks(dv, x, idx)  # (1, C, P, 2)
-        ti = np.einsum("cke,cpk->ecp", jz, gi[0], optimize=True)
-        tj = np.einsum("cke,cpk->ecp", jz, gj[0], optimize=True)
-        # Mixed second derivatives r . d^2 r / ds dg.
-        rot_i = _perp(gi[0]) / self.rho[self.arm_i, None, None]
-        rot_j = _perp(gj[0]) / self.rho[self.arm_j, None, None]
-        si = np.einsum("ck,cpk->cp", res[0], rot_i)
-        sj = np.einsum("ck,cpk->cp", res[0], rot_j)
-        zi, zj = z[0, self.arm_i].T, z[0, self.arm_j].T  # (E, C)
-        ti = ti + zi[:, :, None] * si[None]
-        tj = tj + zj[:, :, None] * sj[None]
-        coupling = self._scatter_geo(ti, tj, n_env)
-        direct = np.zeros((n_env, self.n_geo))
-        dw = _rot(theta[ea, None], dv[ea, ep])  # (E, P, 2)
-        rows = np.arange(n_env)[:, None]
-        direct[rows, self._geo_cols[ea]] = (dw * nrm[:, None]).sum(axis=2)
-        return d, direct - coupling
+        n_env = len(self.env_arm)
+        out = np.zeros((n_env, 2, self.n_geo))
+        for lo_ in range(0, n_env, chunk):
+            sel = np.arange(lo_, min(lo_ + chunk, n_env))
+            ea, ep = self.env_arm[sel], self.env_pin[sel]
+            m = len(sel)
+            w_rot = _rot(theta[ea], v[ea, ep])
+            # b = (dw/dx)^T e_c for both coordinates c: rotation and translation entries.
+            rhs = np.zeros((1, self.n_vars, m, 2))
+            rhs[0, ea, np.arange(m)] = _perp(w_rot) / self.rho[ea, None]
+            free_ = tcol[ea] >= 0
+            fi = np.flatnonzero(free_)
+            rhs[0, tcol[ea][fi], fi, 0] = 1.0
+            rhs[0, tcol[ea][fi] + 1, fi, 1] = 1.0
+            z = self._solve(factor, rhs.reshape(1, self.n_vars, 2 * m))  # (1, n, 2m)
+            jz = self._apply_jp(blocks, z)[0]  # (C, 2, 2m)
+            ti = np.einsum("cke,cpk->ecp", jz, gi[0], optimize=True)
+            tj = np.einsum("cke,cpk->ecp", jz, gj[0], optimize=True)
+            ti += z[0, self.arm_i].T[:, :, None] * si[None]
+            tj += z[0, self.arm_j].T[:, :, None] * sj[None]
+            coupling = self._scatter_geo(ti, tj, 2 * m).reshape(m, 2, self.n_geo)
+            direct = np.zeros((m, 2, self.n_geo))
+            dw = _rot(theta[ea, None], dv[ea, ep])  # (m, P, 2)
+            cols = self._geo_cols[ea]
+            rows = np.arange(m)[:, None]
+            direct[rows, 0, cols] = dw[..., 0]
+            direct[rows, 1, cols] = dw[..., 1]
+            out[sel] = direct - coupling
+        return out
 
     def gradient(self, g: np.ndarray, batch: PoseBatch) -> np.ndarray:
         """Exact dE/dg at solved poses (n_geo,)."""
-        f, j = self.least_squares_model(g, batch)
-        if not len(f):
-            return np.zeros(self.n_geo)
-        grad = j.T @ f
-        return grad
+        model = self.least_squares_model(g, batch)
+        return model.jac.T @ model.f
 
     # -- validity ------------------------------------------------------------------------
     def crossings(self, pins: np.ndarray) -> np.ndarray:

@@ -21,9 +21,11 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
+import scipy.linalg
 import scipy.optimize
 
 from ..errors import DesignError, StructureError
+from .metrics import shape_error
 from .objective import DeploymentObjective, PoseBatch
 from .simulate import simulate
 from .structure import Structure
@@ -34,6 +36,8 @@ __all__ = ["OptimizeResult", "History", "Table2Row", "optimize", "measure", "tab
 
 OPTIMIZERS = ("fast", "paper")
 DENSE_SAMPLES = 1001
+# Times of the dense and the objective grids are merged after rounding to this many digits.
+_TIME_DIGITS = 12
 # Wall left around a pin hole in a beam (mm), as the fabrication checks use.
 _WALL = 0.8
 # delta of the smooth distance, relative to the median beam (NOTES item 6).
@@ -45,6 +49,9 @@ _OPEN_DEFLECTION = 1e-9
 # the L1-like shape term then only creeps (IRLS converges linearly).
 _FTOL = 1e-5
 _PATIENCE = 3
+# The paper's baseline: forward-difference step (mm) and the value of a locked geometry.
+_PAPER_STEP = 1e-6
+_LOCKED_PENALTY = 1e6
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,10 +87,14 @@ class Table2Row:
     locks: tuple = ()
 
     def to_dict(self) -> dict:
+        """Plain JSON values; a measure the simulation could not reach is None."""
+        def num(v):
+            return float(v) if math.isfinite(v) else None
         return {"units": self.units, "iterations": self.iterations,
-                "time_ms": round(self.time_ms, 3), "L_max_arm": self.L_max_arm,
-                "E_overall": self.E_overall, "D_max": self.D_max, "E_shape": self.E_shape,
-                "E_conn": self.E_conn, "locks": list(self.locks)}
+                "time_ms": round(self.time_ms, 3), "L_max_arm": num(self.L_max_arm),
+                "E_overall": num(self.E_overall), "D_max": num(self.D_max),
+                "E_shape": num(self.E_shape), "E_conn": num(self.E_conn),
+                "locks": list(self.locks)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -156,16 +167,6 @@ def default_min_beam(structure: Structure) -> float:
     return 2.0 * ((pin + 2.0 * clearance) / 2.0 + _WALL)
 
 
-def _shape_error(pins: np.ndarray, structure: Structure, t_index: int) -> float:
-    from .geometry import point_polyline_distance
-    curve = structure.source if t_index == 0 else structure.target
-    if curve is None:
-        return 0.0
-    env = structure.topology.envelope
-    w = pins.reshape(-1, 2)[env]
-    return float(point_polyline_distance(w, curve).mean())
-
-
 def measure(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
             dense: int = DENSE_SAMPLES, iterations: int = 0, time_ms: float = 0.0):
     """Table 2 of ``structure`` by the plain simulator, and the dense deployment.
@@ -174,17 +175,18 @@ def measure(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     two grids are merged into one simulation). Returns ``(Table2Row, Deployment)``.
     """
     k_times = np.linspace(0.0, 1.0, samples + 1)
-    times = np.union1d(np.linspace(0.0, 1.0, dense), k_times)
+    times = np.unique(np.round(np.concatenate([np.linspace(0.0, 1.0, dense), k_times]),
+                               _TIME_DIGITS))
     dep = simulate(structure, times=times)
-    reached = np.isin(np.round(k_times, 12), np.round(dep.times, 12))
-    pick = np.flatnonzero(np.isin(np.round(dep.times, 12), np.round(k_times, 12)))
+    reached = np.isin(np.round(k_times, _TIME_DIGITS), dep.times)
+    pick = np.flatnonzero(np.isin(dep.times, np.round(k_times, _TIME_DIGITS)))
     e_conn = float((dep.deflections[pick] ** 2).sum(axis=1).mean()) if pick.size else math.inf
     e_shape = 0.0
-    for t_index, k in ((0, 0), (1, len(dep.times) - 1)):
-        if t_index == 1 and not reached[-1]:
-            e_shape = math.inf if structure.target is not None else e_shape
-            continue
-        e_shape += _shape_error(dep.arm_pins(structure.pins, k), structure, t_index)
+    for curve, k, ok in ((structure.source, 0, reached[0]),
+                         (structure.target, len(dep.times) - 1, reached[-1])):
+        if curve is not None:
+            e_shape += (shape_error(structure, dep.arm_pins(structure.pins, k), curve)
+                        if ok else math.inf)
     if not reached.all():
         e_conn = math.inf
     row = Table2Row(units=structure.n_units, iterations=int(iterations),
@@ -235,7 +237,8 @@ def _initial_poses(obj: DeploymentObjective, g: np.ndarray, layout: Structure,
     """
     if dep is None:
         dep = simulate(layout, times=obj.times)
-    pick = np.flatnonzero(np.isin(np.round(dep.times, 12), np.round(obj.times, 12)))
+    pick = np.flatnonzero(np.isin(np.round(dep.times, _TIME_DIGITS),
+                                  np.round(obj.times, _TIME_DIGITS)))
     got = len(pick)
     x = np.zeros((obj.n_samples, obj.n_vars))
     x[:got] = obj.pose_from_deployment(dep.angles[pick], dep.offsets[pick])
@@ -250,79 +253,147 @@ def _layout(obj: DeploymentObjective, structure: Structure, g: np.ndarray) -> St
     return structure.with_pins(v + obj.pivot0[:, None])
 
 
-class _Stop(Exception):
-    pass
+class _Model:
+    """The Gauss-Newton model 0.5 |F + J dg|^2 and its damped, bounded steps.
+
+    Marquardt scaling D = diag(J^T J). With fewer rows than free columns (large
+    structures), the step comes from the M x M system (J~ J~^T + mu I) instead of the
+    n x n one: the same step (push-through identity), at a fraction of the cost.
+    """
+
+    def __init__(self, lsq):
+        self.lsq = lsq
+        self.f, self.jac = lsq.f, lsq.jac
+        self.grad = self.jac.T @ self.f
+        diag = np.einsum("ij,ij->j", self.jac, self.jac)
+        self.scale = np.sqrt(np.maximum(diag, 1e-10 * max(diag.max(), 1e-300)))
+        self._gram = {}
+        self._factor = (None, None)
+
+    def _system(self, free: np.ndarray):
+        key = free.tobytes()
+        if key not in self._gram:
+            jf = self.jac[:, free] / self.scale[free]
+            wide = jf.shape[0] < jf.shape[1]
+            self._gram = {key: (jf, wide, jf @ jf.T if wide else jf.T @ jf)}
+        return key, self._gram[key]
+
+    def step(self, mu: float, free: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """Damped Gauss-Newton step for residual ``f`` on the ``free`` columns."""
+        key, (jf, wide, gram) = self._system(free)
+        if self._factor[0] != (mu, key):
+            a = gram + mu * np.eye(len(gram))
+            self._factor = ((mu, key), scipy.linalg.cho_factor(a, check_finite=False))
+        c = self._factor[1]
+        if wide:
+            y = -(jf.T @ scipy.linalg.cho_solve(c, f, check_finite=False))
+        else:
+            y = -scipy.linalg.cho_solve(c, jf.T @ f, check_finite=False)
+        out = np.zeros(len(self.scale))
+        out[free] = y / self.scale[free]
+        return out
+
+    def bounded_step(self, mu, g, lo, hi, free):
+        """Projected step: variables that would leave their bounds stop there.
+
+        Returns the step and the columns it left free.
+        """
+        free = free.copy()
+        pinned = np.zeros_like(free)
+        shift = np.zeros(len(g))
+        for _ in range(8):
+            f = self.f + self.jac @ shift if pinned.any() else self.f
+            step = self.step(mu, free, f)
+            step[pinned] = shift[pinned]
+            out = free & ((g + step < lo) | (g + step > hi))
+            if not out.any():
+                return step, free
+            shift[out] = np.clip(g[out] + step[out], lo[out], hi[out]) - g[out]
+            pinned |= out
+            free &= ~out
+            if not free.any():
+                break
+        return np.clip(g + step, lo, hi) - g, free
+
+    def predicted(self, step: np.ndarray) -> float:
+        """Decrease of E the model predicts for ``step``."""
+        js = self.jac @ step
+        return float(-(self.grad @ step + 0.5 * js @ js))
+
+
+# Geodesic acceleration: the second-order correction must stay below this fraction of the
+# first-order step (Transtrum and Sethna's alpha), else the step is too long for the model.
+_ACCELERATION = 0.75
 
 
 def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record):
-    """Projected Levenberg-Marquardt on the variable-projection model.
-
-    Returns (g, batch, iterations, converged, reason).
+    """Projected Levenberg-Marquardt with geodesic acceleration on the variable-projection
+    model (objective.py). Returns (g, batch, iterations, converged, reason).
     """
-    n_samples = obj.n_samples
     ref = obj.crossings(batch.pins[:1])[0]
     flips = int((obj.crossings(batch.pins) != ref).sum())
     value = obj.value(batch)["E"]
-    mu, nu = None, 2.0
-    small = 0
+    mu, nu, small = 1e-4, 2.0, 0
     for it in range(1, max_iterations + 1):
         if time.perf_counter() > deadline:
             return g, batch, it - 1, False, "time limit reached"
-        f, jac = obj.least_squares_model(g, batch)
-        grad = jac.T @ f
-        hess = jac.T @ jac
-        diag = np.diag(hess).copy()
-        scale = np.maximum(diag, 1e-10 * max(diag.max(), 1e-300))
-        if mu is None:
-            mu = 1e-4
-        fixed = ((g <= lo) & (grad > 0)) | ((g >= hi) & (grad < 0))
-        free = ~fixed
+        model = _Model(obj.least_squares_model(g, batch))
+        grad = model.grad
+        free = ~(((g <= lo) & (grad > 0)) | ((g >= hi) & (grad < 0)))
         if not free.any() or np.abs(grad[free]).max() == 0.0:
-            return g, batch, it - 1, True, "the gradient vanishes"
-        accepted = False
-        while not accepted:
-            a = hess[np.ix_(free, free)] + mu * np.diag(scale[free])
-            step = np.zeros_like(g)
-            try:
-                step[free] = -np.linalg.solve(a, grad[free])
-            except np.linalg.LinAlgError:
-                mu *= nu
-                nu *= 2
-                continue
-            g_try = np.clip(g + step, lo, hi)
-            step = g_try - g
-            pred = -(grad @ step + 0.5 * step @ hess @ step)
-            if not np.abs(step).max() > 1e-12 * max(1.0, np.abs(g).max()) or pred <= 0:
-                return g, batch, it - 1, True, "the step vanishes"
-            ok = False
-            try:
-                trial = obj.solve_poses(g_try, batch.x)
-                turn = np.abs(trial.x[:, : obj.n_arms] - batch.x[:, : obj.n_arms]) / obj.rho
-                ok = (trial.converged.all() and turn.max() <= TOL.max_rotation_step
-                      and int((obj.crossings(trial.pins) != ref).sum()) <= flips)
-            except StructureError:
-                ok = False
-            if ok:
-                v_try = obj.value(trial)["E"]
-                ratio = (value - v_try) / pred
-                if ratio > 1e-4:
-                    accepted = True
-                    gain = value - v_try
-                    g, batch, value = g_try, trial, v_try
-                    flips = int((obj.crossings(batch.pins) != ref).sum())
-                    mu *= max(1 / 3, 1 - (2 * ratio - 1) ** 3)
-                    nu = 2.0
-                    break
+            return g, batch, it - 1, True, "the projected gradient vanishes"
+        while True:
+            step, free_now = model.bounded_step(mu, g, lo, hi, free)
+            accepted, trial, ratio = False, None, np.nan
+            # The gain is judged against the first-order step's prediction: the correction
+            # only bends the path so that the model's prediction holds further out.
+            pred = model.predicted(step)
+            if pred > 0:
+                rvv = obj.shape_curvature(g, batch, model.lsq, step)
+                if np.any(rvv):
+                    second = model.step(mu, free_now, rvv)
+                    size = np.linalg.norm(model.scale * step)
+                    if 2 * np.linalg.norm(model.scale * second) <= _ACCELERATION * size:
+                        step = np.clip(g + step + 0.5 * second, lo, hi) - g
+                    else:
+                        pred = 0.0
+            if pred > 0:
+                g_try = np.clip(g + step, lo, hi)
+                trial = _trial(obj, g_try, batch, ref, flips)
+                if trial is not None:
+                    v_try = obj.value(trial)["E"]
+                    ratio = (value - v_try) / pred
+                    accepted = ratio > 1e-4
+            if accepted:
+                gain = value - v_try
+                g, batch, value = g_try, trial, v_try
+                flips = int((obj.crossings(batch.pins) != ref).sum())
+                mu *= max(1 / 3, 1 - (2 * ratio - 1) ** 3)
+                nu = 2.0
+                break
             mu *= nu
             nu *= 2
-            if mu > 1e16:
-                return g, batch, it - 1, True, "no further decrease is possible"
+            if mu > 1e12:
+                return g, batch, it - 1, True, "no step decreases E further"
         record(it, value, batch.D_max)
         small = small + 1 if gain <= _FTOL * value else 0
         if small >= _PATIENCE:
             return g, batch, it, True, (f"E decreased by less than {_FTOL:g} relative in "
                                         f"{_PATIENCE} iterations")
     return g, batch, max_iterations, False, "iteration limit reached"
+
+
+def _trial(obj, g_try, batch, ref, flips):
+    """Poses for a trial geometry, or None when they fail, jump or flip another unit."""
+    try:
+        trial = obj.solve_poses(g_try, batch.x)
+    except StructureError:
+        return None
+    turn = np.abs(trial.x[:, : obj.n_arms] - batch.x[:, : obj.n_arms]) / obj.rho
+    if (not trial.converged.all() or turn.max() > TOL.max_rotation_step
+            or int((obj.crossings(trial.pins) != ref).sum()) > flips):
+        return None
+    return trial
 
 
 # -- the paper's method --------------------------------------------------------------------
@@ -336,40 +407,43 @@ def _paper_value(obj, structure, g, lo, hi):
     e_conn = float((dep.deflections ** 2).sum(axis=1).mean())
     smooth = 0.0
     for k, curve in obj._curves():
-        d, _ = obj._shape_terms(dep.arm_pins(layout.pins, k), curve)
+        d = obj._shape_terms(dep.arm_pins(layout.pins, k), curve)[0]
         smooth += float((np.sqrt(d ** 2 + obj.smoothing ** 2) - obj.smoothing).mean())
     return e_conn + obj.weight * smooth, dep
 
 
 def _paper(obj, structure, g, lo, hi, *, max_iterations, deadline, record):
-    big = [None]
+    """BFGS with finite-difference gradients on E re-simulated for every geometry."""
+    seen = {}
 
     def fun(x):
         e, dep = _paper_value(obj, structure, x, lo, hi)
-        if not math.isfinite(e):
-            # BFGS needs finite values: a locked geometry gets a large, smooth penalty.
-            if big[0] is None:
-                big[0] = 1e6
-            return big[0]
-        return e
+        seen.clear()
+        seen[x.tobytes()] = (e, dep.D_max)
+        # BFGS needs finite values: a locked geometry gets a large penalty instead.
+        return e if math.isfinite(e) else _LOCKED_PENALTY
 
     state = {"it": 0}
 
     def callback(intermediate_result):
         state["it"] += 1
-        e, dep = _paper_value(obj, structure, intermediate_result.x, lo, hi)
-        record(state["it"], e, dep.D_max)
+        x = intermediate_result.x
+        hit = seen.get(x.tobytes())
+        if hit is None:
+            e, dep = _paper_value(obj, structure, x, lo, hi)
+            hit = (e, dep.D_max)
+        record(state["it"], *hit)
         if time.perf_counter() > deadline:
             raise StopIteration
 
     res = scipy.optimize.minimize(fun, g, method="BFGS", callback=callback,
-                                  options={"maxiter": max_iterations, "gtol": 1e-12})
+                                  options={"maxiter": max_iterations, "gtol": 1e-12,
+                                           "eps": _PAPER_STEP})
     g_best = np.clip(res.x, lo, hi)
     converged = bool(res.success)
     reason = "converged" if converged else str(res.message)
     if time.perf_counter() > deadline:
         converged, reason = False, "time limit reached"
-    # The simulator's poses of the final geometry, in the objective's unknowns.
     batch = _initial_poses(obj, g_best, _layout(obj, structure, g_best))
     return g_best, batch, state["it"], converged, reason
 
@@ -477,21 +551,20 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
             obj, structure, g0, lo, hi, max_iterations=max_iterations, deadline=deadline,
             record=record)
         candidate = _layout(obj, structure, g)
-    opt_ms = 1e3 * (time.perf_counter() - t_start)
-    after, dep1 = measure(candidate, samples=samples, weight=weight,
-                          iterations=iterations, time_ms=opt_ms)
+    after, dep1 = measure(candidate, samples=samples, weight=weight, iterations=iterations)
     problems = _problems(candidate, after, dep1, min_beam=min_beam, straight=straight)
     history = History(np.array(hist_e), np.array(hist_d), np.array(hist_t))
     common = dict(iterations=iterations, history=history, before=before, optimizer=optimizer)
+    elapsed = 1e3 * (time.perf_counter() - t_start)
     if not problems:
         status = 0 if converged else 1
         message = (f"converged ({reason}) in {iterations} iterations" if converged
                    else f"not converged: {reason} after {iterations} iterations")
         return OptimizeResult(success=converged, status=status, message=message,
-                              structure=candidate, valid=True, after=after,
-                              time_ms=1e3 * (time.perf_counter() - t_start), **common)
+                              structure=candidate, valid=True,
+                              after=replace(after, time_ms=elapsed), time_ms=elapsed,
+                              **common)
     why = "; ".join(problems)
-    elapsed = 1e3 * (time.perf_counter() - t_start)
     if not input_problems:
         return OptimizeResult(success=False, status=2,
                               message=f"the optimised structure is invalid ({why}); "

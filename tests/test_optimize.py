@@ -1,0 +1,229 @@
+"""Geometry optimisation (paper §6, issue 4): exact derivatives, validity, straight arms."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import scissorfab.core.optimize as optimize_module
+from scissorfab.core.examples import hoberman_pins, hoberman_ring, lazy_tong, lazy_tong_pins
+from scissorfab.core.geometry import Curve
+from scissorfab.core.objective import DeploymentObjective
+from scissorfab.core.optimize import measure, optimize, table2_report
+from scissorfab.core.simulate import simulate
+from scissorfab.errors import DesignError
+
+
+def _bump(pins: np.ndarray, amplitude: float, wavelength: float) -> np.ndarray:
+    """A smooth deformation of the plane applied to every pin: joined pins stay joined."""
+    x, y = pins[..., 0], pins[..., 1]
+    k = 2 * np.pi / wavelength
+    return pins + amplitude * np.stack([np.sin(1.3 * k * y + 0.4), np.cos(0.9 * k * x + 1.1)],
+                                       axis=-1)
+
+
+def perturbed_ring(n=12, *, amplitude=0.5, radii=(40.0, 100.0), straight=False):
+    """A Hoberman ring bent by a smooth deformation: closed at t = 0 but no longer mobile.
+
+    Its shapes are the exact ring's envelope polylines at t = 0 and t = 1.
+    """
+    exact = hoberman_ring(n, radii=radii)
+    env = exact.topology.envelope
+    source = Curve(exact.pins.reshape(-1, 2)[env], True)
+    target = Curve(hoberman_pins(n, 30.0, radii[1]).reshape(-1, 2)[env], True)
+    ring = hoberman_ring(n, radii=radii, straight=straight)
+    bent = ring.with_pins(_bump(ring.pins, amplitude, 2 * radii[0]))
+    return replace(bent, source=source, target=target)
+
+
+def _edge_midpoint_polygon(points: np.ndarray) -> Curve:
+    """Vertices between consecutive points, pushed out 2 %: the points then lie near edge
+    middles, where the distance to the curve is smooth."""
+    mid = (points + np.roll(points, -1, axis=0)) / 2
+    c = points.mean(axis=0)
+    return Curve(c + 1.02 * (mid - c), True)
+
+
+def _polished(obj, g, x):
+    batch = obj.solve_poses(g, x)
+    for _ in range(3):
+        batch = obj.solve_poses(g, batch.x)
+    return batch
+
+
+@pytest.mark.parametrize("straight, weight", [(False, 1e-4), (True, 0.1)])
+def test_objective_gradient_matches_central_differences(straight, weight):
+    ring = perturbed_ring(8, amplitude=0.3, radii=(40.0, 45.0), straight=straight)
+    ring = replace(ring, source=_edge_midpoint_polygon(ring.source.points),
+                   target=_edge_midpoint_polygon(ring.target.points))
+    obj = DeploymentObjective(ring, samples=10, weight=weight, straight_arms=straight,
+                              smoothing=1e-3)
+    g = obj.initial_geometry()
+    v, _ = obj.local_pins(g)
+    layout = ring.with_pins(v + obj.pivot0[:, None])
+    dep = simulate(layout, times=obj.times)
+    assert dep.success
+    batch = _polished(obj, g, obj.pose_from_deployment(dep.angles, dep.offsets))
+    parts = obj.value(batch)
+    # both terms weigh in: deflection and shape within a factor of 10 of each other
+    assert 0.1 < parts["E_conn"] / (obj.weight * parts["E_shape_smooth"]) < 10
+    grad = obj.gradient(g, batch)
+    h = 1e-4
+    fd = np.empty_like(g)
+    for i in range(len(g)):
+        step = np.zeros_like(g)
+        step[i] = h
+        up = obj.value(_polished(obj, g + step, batch.x))["E"]
+        down = obj.value(_polished(obj, g - step, batch.x))["E"]
+        fd[i] = (up - down) / (2 * h)
+    assert np.abs(grad - fd).max() <= 1e-6 * np.abs(fd).max()
+
+
+def test_gradient_of_deflection_term_alone_is_exact_on_unsmoothed_shapes():
+    # The shapes here have the pins on their vertices (kinks): weight 0 isolates E_conn.
+    ring = perturbed_ring(8, amplitude=0.3, radii=(40.0, 45.0))
+    obj = DeploymentObjective(ring, samples=8, weight=0.0, straight_arms=False,
+                              smoothing=1e-3)
+    g = obj.initial_geometry()
+    dep = simulate(ring, times=obj.times)
+    batch = _polished(obj, g, obj.pose_from_deployment(dep.angles, dep.offsets))
+    grad = obj.gradient(g, batch)
+    rng = np.random.default_rng(3)
+    direction = rng.standard_normal(len(g))
+    h = 1e-4
+    up = obj.value(_polished(obj, g + h * direction, batch.x))["E"]
+    down = obj.value(_polished(obj, g - h * direction, batch.x))["E"]
+    assert grad @ direction == pytest.approx((up - down) / (2 * h), rel=1e-7)
+
+
+def test_optimised_closed_ring_is_confirmed_by_the_plain_simulator():
+    ring = perturbed_ring(12)
+    result = optimize(ring)
+    assert result.valid and result.status in (0, 1)
+    check = simulate(result.structure, samples=1001)
+    assert check.success and not check.locks
+    target = 1e-4 * result.structure.max_arm_length
+    assert check.D_max <= target < result.before.D_max
+    assert result.after.D_max == pytest.approx(check.D_max, rel=1e-6, abs=1e-9)
+    assert result.after.E_shape < result.before.E_shape
+    assert result.after.E_overall < result.before.E_overall
+    # the history starts at the input and ends at the result, decreasing
+    assert np.all(np.diff(result.history.E) < 0)
+    assert len(result.history.E) == result.iterations + 1
+
+
+def test_straight_arm_mode_keeps_every_arm_exactly_straight():
+    ring = perturbed_ring(8, amplitude=0.3, radii=(40.0, 45.0), straight=True)
+    bent_input = sum(not ring.arm(k).is_straight(tol=1e-9) for k in range(ring.n_arms))
+    assert bent_input > 0  # the deformation bent them: the optimiser must straighten
+    result = optimize(ring, straight_arms=True, samples=20)
+    assert result.valid
+    out = result.structure
+    l, o, r = out.pins[:, 0], out.pins[:, 1], out.pins[:, 2]
+    d = r - l
+    off_line = np.abs(d[:, 0] * (o - l)[:, 1] - d[:, 1] * (o - l)[:, 0]) / np.hypot(*d.T)
+    assert off_line.max() <= 1e-9
+    # o lies between l and r: phi = pi, not a folded arm
+    assert np.all(((o - l) * d).sum(axis=1) > 0) and np.all(((r - o) * d).sum(axis=1) > 0)
+    assert result.after.E_overall < result.before.E_overall
+
+
+def test_jamming_ring_is_never_returned_as_valid():
+    ring = hoberman_ring(12, straight=True, radii=(40.0, 60.0))
+    assert simulate(ring, samples=1001).locks  # the input jams half way
+    env = ring.topology.envelope
+    ring = replace(ring, source=Curve(ring.pins.reshape(-1, 2)[env], True))
+    result = optimize(ring, samples=20, max_iterations=10)
+    if result.valid:
+        check = simulate(result.structure, samples=1001)
+        assert check.success and not check.locks
+    else:
+        assert result.status == 3 and not result.success
+        assert "jam" in result.message or "lock" in result.message
+
+
+def test_an_invalid_optimum_falls_back_to_the_valid_input(monkeypatch):
+    ring = perturbed_ring(12)
+    jamming = hoberman_ring(12, straight=True, radii=(40.0, 60.0))
+    real_fast = optimize_module._fast
+
+    def fast_that_breaks_the_ring(obj, g, batch, lo, hi, **kw):
+        g, batch, it, ok, why = real_fast(obj, g, batch, lo, hi, **kw)
+        pins = np.broadcast_to(jamming.pins, batch.pins.shape)
+        return g, replace(batch, pins=pins), it, ok, why
+
+    monkeypatch.setattr(optimize_module, "_fast", fast_that_breaks_the_ring)
+    result = optimize(ring, samples=20)
+    assert result.status == 2 and not result.success and result.valid
+    assert result.structure is ring
+    assert "returned the input" in result.message
+
+
+def test_open_structure_keeps_zero_deflection_and_fits_its_shapes_better():
+    tong = lazy_tong(8)
+    env = tong.topology.envelope
+    source = Curve(tong.pins.reshape(-1, 2)[env] + [0.0, 1.0], False)
+    target = Curve(lazy_tong_pins(8, 30.0, 20.0).reshape(-1, 2)[env] + [0.0, -1.0], False)
+    bent = replace(tong.with_pins(_bump(tong.pins, 0.3, 80.0)), source=source, target=target)
+    result = optimize(bent)
+    assert result.valid
+    check = simulate(result.structure, samples=1001)
+    assert check.success and check.D_max <= 1e-9 * result.structure.max_arm_length
+    assert result.after.E_shape < 0.5 * result.before.E_shape
+
+
+def test_beams_stay_above_the_minimum():
+    ring = perturbed_ring(12)
+    shortest = float(ring.beam_lengths.min())
+    result = optimize(ring, min_beam=shortest, samples=20)
+    assert result.valid
+    assert result.structure.beam_lengths.min() >= shortest * (1 - 1e-9)
+
+
+def test_progress_and_time_limit_report_honestly():
+    ring = perturbed_ring(12)
+    seen = []
+    result = optimize(ring, time_limit=1e-6, samples=20,
+                      progress=lambda i, e, d: seen.append((i, e, d)))
+    assert result.status == 1 and not result.success and result.valid
+    assert "not converged" in result.message and "time limit" in result.message
+    assert seen and seen[0][0] == 0 and seen[0][1] == pytest.approx(result.history.E[0])
+
+
+def test_paper_baseline_decreases_the_same_objective():
+    ring = perturbed_ring(8, amplitude=0.3, radii=(40.0, 45.0))
+    result = optimize(ring, optimizer="paper", samples=10, max_iterations=2)
+    assert result.optimizer == "paper" and result.valid and result.iterations == 2
+    assert result.history.E[-1] < result.history.E[0]
+    assert result.status == 1  # capped, honestly not converged
+
+
+def test_structure_without_shapes_only_closes():
+    ring = replace(perturbed_ring(12), source=None, target=None)
+    result = optimize(ring, samples=20)
+    assert result.valid and result.after.E_shape == 0.0
+    assert result.after.E_conn < 1e-3 * result.before.E_conn
+
+
+@pytest.mark.parametrize("key, value", [("samples", 1), ("samples", 2.5), ("weight", -1.0),
+                                        ("weight", math.nan), ("optimizer", "newton"),
+                                        ("max_iterations", -1), ("time_limit", 0),
+                                        ("min_beam", -2.0), ("progress", 3)])
+def test_bad_options_name_the_key(key, value):
+    with pytest.raises(DesignError, match=f"optimize.{key}"):
+        optimize(hoberman_ring(6, radii=(40.0, 60.0)), **{key: value})
+
+
+def test_table2_report_has_the_paper_columns_and_plain_json_values():
+    ring = hoberman_ring(12, straight=True, radii=(40.0, 60.0))
+    row, dep = measure(ring)
+    assert dep.locks and not math.isfinite(row.E_conn)
+    report = table2_report(row, row)
+    assert report["columns"] == ["units", "iterations", "time_ms", "L_max_arm", "E_overall",
+                                 "D_max", "E_shape", "E_conn"]
+    for side in ("topology", "optimized"):
+        assert set(report["columns"]) <= set(report[side])
+        assert report[side]["E_conn"] is None and report[side]["locks"]
