@@ -6,6 +6,7 @@ import json
 import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -262,3 +263,45 @@ def test_step_arms_have_the_volume_of_the_printed_arms(tmp_path):
         # exact arcs hold a little more than inscribed polygons
         assert volumes[ident] == pytest.approx(mesh.volume(), rel=2e-3)
         assert volumes[ident] >= mesh.volume()
+
+
+def test_layout_keeps_parts_apart_on_the_plate_and_refuses_a_part_too_big():
+    from scissorfab.errors import FabricationError
+    from scissorfab.fab.layout import EDGE, lay_out
+
+    rng = np.random.default_rng(3)
+    outlines, dims = [], []
+    for _ in range(60):
+        w, h, turn = rng.uniform(2, 40), rng.uniform(2, 12), rng.uniform(0, np.pi)
+        dims.append(w * h)
+        rect = np.array([[0, 0], [w, 0], [w, h], [0, h]]) - [w / 2, h / 2]
+        c, s = np.cos(turn), np.sin(turn)
+        outlines.append(rect @ np.array([[c, s], [-s, c]]) + rng.uniform(-50, 50, 2))
+    layout = lay_out(outlines, [f"p{k}" for k in range(60)], plate=(100, 80), spacing=2.0)
+    assert layout.n_plates >= 2
+    for p in range(layout.n_plates):
+        idx = layout.on_plate(p)
+        placed = [outlines[k] @ layout.transforms[k][:2, :2].T + layout.transforms[k][:2, 3]
+                  for k in idx]
+        lo = np.array([q.min(axis=0) for q in placed])
+        hi = np.array([q.max(axis=0) for q in placed])
+        assert (lo >= EDGE - 1e-9).all() and (hi <= np.array([100, 80]) - EDGE + 1e-9).all()
+        # each rectangle turned square to the plate: its box is no bigger than itself
+        assert np.allclose(np.prod(hi - lo, axis=1), np.array(dims)[idx])
+        g = 2 - 1e-9
+        sep = ((hi[:, None, 0] + g <= lo[None, :, 0]) | (hi[None, :, 0] + g <= lo[:, None, 0])
+               | (hi[:, None, 1] + g <= lo[None, :, 1]) | (hi[None, :, 1] + g <= lo[:, None, 1]))
+        np.fill_diagonal(sep, True)
+        assert sep.all()
+    with pytest.raises(FabricationError, match=r"^fabrication\.plate: part big \(120\.0 x"):
+        lay_out([np.array([[0, 0], [120, 0], [120, 5], [0, 5]])], ["big"], plate=(100, 80),
+                spacing=2.0)
+
+
+def test_fabrication_modules_leave_build123d_unimported_until_step():
+    code = ("import sys, scissorfab.fab.print_job, scissorfab.fab.coupon, scissorfab.cli.fabricate;"
+            "print('build123d' in sys.modules, 'OCP' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False", "False"]
