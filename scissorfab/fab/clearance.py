@@ -229,7 +229,8 @@ def _candidates(centres: np.ndarray, reach: np.ndarray, groups, search: float):
     ``centres`` (K, E, 2); ``groups`` lists index arrays of pieces with similar reach, so
     that small pieces are not queried with the largest radius of all.
     """
-    n_k, n_e = centres.shape[:2]
+    n_k = centres.shape[0]
+    # samples sit this far apart along a third axis: farther than any query radius
     step = 4.0 * (2 * float(reach.max()) + search) + 1.0
     stacked = {}
     for name, idx in groups.items():
@@ -284,7 +285,7 @@ def check_clearance(structure: Structure, params: FabricationParams, *, samples:
     check_structure(structure, params)
     if not search_length > 0:
         raise FabricationError(f"search_length: must be positive, got {search_length!r}")
-    plan = plan or plan_pins(structure, params)
+    plan = plan if plan is not None else plan_pins(structure, params)
     if deployment is None:
         times = sample_times(samples) if times is None else np.asarray(times, dtype=float)
         deployment = simulate(structure, times=times)
