@@ -150,6 +150,7 @@ def write_step(structure: Structure, params: FabricationParams, plan: PinPlan, p
             placed.label = ident + suffix
             solids.append(placed)
     with atomic_path(path) as tmp:
-        if not bd.export_step(bd.Compound(children=solids), str(tmp), unit=bd.Unit.MM):
+        if not bd.export_step(bd.Compound(children=solids), str(tmp), unit=bd.Unit.MM,
+                              write_pcurves=False):
             raise GeometryError(f"step: OpenCASCADE could not write {path}")
     return Path(path)
