@@ -3,6 +3,7 @@
 build123d (OpenCASCADE) costs about 2 s and 400 MB to import (NOTES), so it is imported
 here only, inside :func:`write_step`. Arm outlines are exact lines and arcs, and the pin
 holes exact circles of ``hole_diameter``; the engraved ids are left to the mesh files.
+The file carries no pcurves (readers rebuild them), which makes it a third faster to write.
 """
 
 from __future__ import annotations
