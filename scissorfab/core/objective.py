@@ -136,9 +136,9 @@ class LeastSquaresModel:
     ----------
     f : ndarray, shape (M,)
     jac : ndarray, shape (M, n_geo)
-    shape_maps : tuple of (k, start, pick (E, 2, 2), dw (E, 2, n_geo))
-        For every shape sample k: where its rows start, the weighted map from an envelope
-        pin's displacement to its two rows, and the pins' total derivative.
+    shape_maps : tuple of (k, start, pin (R,), weighted (R, 2))
+        For every shape sample k: where its R rows start, the envelope pin of each row and
+        the weighted direction that maps the pin's displacement to the row.
     """
 
     f: np.ndarray
@@ -209,6 +209,9 @@ class DeploymentObjective:
         self._coord_eps = 8 * np.finfo(float).eps * (np.abs(pins).max() + problem.length_scale)
         self._geo_cols = (self.n_per_arm * np.arange(n_arms)[:, None]
                           + np.arange(self.n_per_arm)[None])
+        tcol = -np.ones(n_arms, dtype=np.int64)
+        tcol[self.free] = n_arms + 2 * np.arange(int(self.free.sum()))
+        self._tcol = tcol
 
     # -- geometry ------------------------------------------------------------------------
     def initial_geometry(self, pins: np.ndarray | None = None) -> np.ndarray:
@@ -222,14 +225,17 @@ class DeploymentObjective:
                                 (dl * dr).sum(axis=1)), 2 * np.pi)
         return np.stack([b_l, b_r, psi * self.ell], axis=1).reshape(-1)
 
-    def bounds(self, min_beam: float):
-        """Lower and upper bounds of g: beams at least ``min_beam``, bends inside (0, 2 pi)."""
-        lo = np.full((self.n_arms, self.n_per_arm), float(min_beam))
+    def bounds(self, floor: np.ndarray):
+        """Lower and upper bounds of g: beams at least ``floor`` (A, 2) mm, bends inside
+        (0, 2 pi) by a margin (or where the input already has them)."""
+        g0 = self.initial_geometry().reshape(self.n_arms, self.n_per_arm)
+        lo = np.full((self.n_arms, self.n_per_arm), -np.inf)
         hi = np.full((self.n_arms, self.n_per_arm), np.inf)
+        lo[:, :2] = floor
         if not self.straight:
-            margin = 0.05
-            lo[:, 2] = margin * self.ell
-            hi[:, 2] = (2 * np.pi - margin) * self.ell
+            margin = 0.05 * self.ell
+            lo[:, 2] = np.minimum(margin, g0[:, 2])
+            hi[:, 2] = np.maximum(2 * np.pi * self.ell - margin, g0[:, 2])
         return lo.reshape(-1), hi.reshape(-1)
 
     def beams(self, g: np.ndarray) -> np.ndarray:
@@ -560,21 +566,24 @@ class DeploymentObjective:
         start = sum(len(f) for f in f_parts)
         for k, curve in self._curves():
             d, off, at_vertex = self._shape_terms(batch.pins[k], curve)
-            dw = self.envelope_jacobian(v, dv, batch, k)  # (E, 2, n_geo)
             # IRLS: h(d) <= const + |r|^2 / (2 s) majorises the smooth distance. Inside an
-            # edge r is the normal offset (distance to the edge's line); at a vertex it is
-            # the whole offset, since the distance to a point grows quadratically sideways
-            # and a normal-only model would not see it. Rows (B r, B dw): B = I at a
-            # vertex; inside an edge B's first row is the unit normal, its second zero.
+            # edge r is the normal offset (distance to the edge's line): one row along the
+            # normal. At a vertex r is the whole offset (two rows along x and y): the
+            # distance to a point grows quadratically sideways, which a normal-only row
+            # would not see.
             nrm = off / np.where(d > 0, d, 1.0)[:, None]
-            pick = np.where(at_vertex[:, None, None], np.eye(2)[None],
-                            np.stack([nrm, np.zeros_like(nrm)], axis=1))
-            c = np.sqrt(self.weight / (len(d) * np.sqrt(d ** 2 + self.smoothing ** 2)))
-            pick = c[:, None, None] * pick
-            f_parts.append(np.einsum("eij,ej->ei", pick, off).reshape(-1))
-            j_parts.append(np.einsum("eij,ejg->eig", pick, dw).reshape(-1, self.n_geo))
-            maps.append((k, start, pick, dw))
-            start += 2 * len(d)
+            two = np.flatnonzero(at_vertex)
+            pin = np.concatenate([np.arange(len(d)), two])
+            direction = np.concatenate([np.where(at_vertex[:, None], [1.0, 0.0], nrm),
+                                        np.tile([0.0, 1.0], (len(two), 1))])
+            order = np.argsort(pin, kind="stable")
+            pin, direction = pin[order], direction[order]
+            c = np.sqrt(self.weight / (len(d) * np.sqrt(d ** 2 + self.smoothing ** 2)))[pin]
+            rows = self.envelope_rows(v, dv, batch, k, pin, direction)
+            f_parts.append(c * (off[pin] * direction).sum(axis=1))
+            j_parts.append(c[:, None] * rows)
+            maps.append((k, start, pin, c[:, None] * direction))
+            start += len(pin)
         if not f_parts:
             return LeastSquaresModel(np.zeros(0), np.zeros((0, self.n_geo)), ())
         return LeastSquaresModel(np.concatenate(f_parts), np.concatenate(j_parts),
@@ -594,12 +603,12 @@ class DeploymentObjective:
             return out
         idx = np.array([k for k, *_ in model.shape_maps])
         moved = self.solve_poses(g + h * step, batch.x[idx], idx)
-        for row, (k, start, pick, dw) in enumerate(model.shape_maps):
-            ea, ep = self.env_arm, self.env_pin
-            w0 = batch.pins[k][ea, ep]
-            w1 = moved.pins[row][ea, ep]
-            wvv = 2.0 / h * ((w1 - w0) / h - np.einsum("eig,g->ei", dw, step))
-            out[start: start + 2 * len(ea)] = np.einsum("eij,ej->ei", pick, wvv).reshape(-1)
+        jvp = model.jac @ step
+        for row, (k, start, pin, weighted) in enumerate(model.shape_maps):
+            ea, ep = self.env_arm[pin], self.env_pin[pin]
+            moved_rows = (weighted * (moved.pins[row][ea, ep] - batch.pins[k][ea, ep])).sum(1)
+            stop = start + len(pin)
+            out[start: stop] = 2.0 / h * (moved_rows / h - jvp[start: stop])
         return out
 
     def _exact_hessian_diag(self, res, wi, wj):
@@ -612,56 +621,63 @@ class DeploymentObjective:
         return np.bincount(tgt.reshape(-1), weights=np.concatenate([a, b], axis=1).reshape(-1),
                            minlength=s_count * n).reshape(s_count, n)
 
-    def envelope_jacobian(self, v, dv, batch: PoseBatch, k: int, *, chunk: int = 256):
-        """Total derivative of the envelope pins at sample k: dw/dg, (E, 2, n_geo).
+    def envelope_rows(self, v, dv, batch: PoseBatch, k: int, pin: np.ndarray,
+                      direction: np.ndarray) -> np.ndarray:
+        """Total derivatives d(u_r . w_pin_r)/dg of envelope pins at sample k; (R, n_geo).
 
-        Implicit differentiation of the pose optimality: dx/dg = -H^-1 H_xg with the exact
-        Hessian of 0.5 |D|^2, applied by adjoint solves, one per pin coordinate.
+        ``pin`` (R,) indexes the envelope, ``direction`` (R, 2) are the unit vectors u_r.
+        Implicit differentiation of the pose optimality, dx/dg = -H^-1 H_xg with the exact
+        Hessian of 0.5 |D|^2, applied by one adjoint solve per row; H_xg is assembled as
+        a sparse matrix so a row costs O(connections).
         """
         idx = np.array([k])
         x = batch.x[k: k + 1]
         res, wi, wj = self._residual(v, x, idx)
-        blocks = self._blocks(wi, wj)
         ab, _ = self._normal(*self._slopes(wi, wj), res, self._exact_hessian_diag(res, wi, wj))
         factor, _ = self._factor(ab)
         if factor is None:
             raise StructureError("structure: the pose Hessian is singular (a locked pose)")
         theta = x[0, : self.n_arms] / self.rho
-        gi, gj = self._geometry_blocks(dv, x, idx)  # (1, C, P, 2)
-        # Mixed second derivatives r . d^2 r / ds dg of every connection.
-        si = np.einsum("ck,cpk->cp", res[0], _perp(gi[0])) / self.rho[self.arm_i, None]
-        sj = np.einsum("ck,cpk->cp", res[0], _perp(gj[0])) / self.rho[self.arm_j, None]
-        tcol = -np.ones(self.n_arms, dtype=np.int64)
-        tcol[self.free] = self.n_arms + 2 * np.arange(self.free.sum())
-        n_env = len(self.env_arm)
-        out = np.zeros((n_env, 2, self.n_geo))
-        for lo_ in range(0, n_env, chunk):
-            sel = np.arange(lo_, min(lo_ + chunk, n_env))
-            ea, ep = self.env_arm[sel], self.env_pin[sel]
-            m = len(sel)
-            w_rot = _rot(theta[ea], v[ea, ep])
-            # b = (dw/dx)^T e_c for both coordinates c: rotation and translation entries.
-            rhs = np.zeros((1, self.n_vars, m, 2))
-            rhs[0, ea, np.arange(m)] = _perp(w_rot) / self.rho[ea, None]
-            free_ = tcol[ea] >= 0
-            fi = np.flatnonzero(free_)
-            rhs[0, tcol[ea][fi], fi, 0] = 1.0
-            rhs[0, tcol[ea][fi] + 1, fi, 1] = 1.0
-            z = self._solve(factor, rhs.reshape(1, self.n_vars, 2 * m))  # (1, n, 2m)
-            jz = self._apply_jp(blocks, z)[0]  # (C, 2, 2m)
-            ti = np.einsum("cke,cpk->ecp", jz, gi[0], optimize=True)
-            tj = np.einsum("cke,cpk->ecp", jz, gj[0], optimize=True)
-            ti += z[0, self.arm_i].T[:, :, None] * si[None]
-            tj += z[0, self.arm_j].T[:, :, None] * sj[None]
-            coupling = self._scatter_geo(ti, tj, 2 * m).reshape(m, 2, self.n_geo)
-            direct = np.zeros((m, 2, self.n_geo))
-            dw = _rot(theta[ea, None], dv[ea, ep])  # (m, P, 2)
-            cols = self._geo_cols[ea]
-            rows = np.arange(m)[:, None]
-            direct[rows, 0, cols] = dw[..., 0]
-            direct[rows, 1, cols] = dw[..., 1]
-            out[sel] = direct - coupling
+        h_xg = self._mixed_hessian(res[0], wi[0], wj[0], dv, theta)
+        ea, ep = self.env_arm[pin], self.env_pin[pin]
+        n_rows = len(pin)
+        w_rot = _rot(theta[ea], v[ea, ep])
+        # b_r = (dw/dx)^T u_r: the rotation entry and, for free arms, the translation.
+        rhs = np.zeros((1, self.n_vars, n_rows))
+        rows = np.arange(n_rows)
+        rhs[0, ea, rows] = (_perp(w_rot) * direction).sum(axis=1) / self.rho[ea]
+        tcol = self._tcol[ea]
+        fr = np.flatnonzero(tcol >= 0)
+        rhs[0, tcol[fr], fr] = direction[fr, 0]
+        rhs[0, tcol[fr] + 1, fr] = direction[fr, 1]
+        z = self._solve(factor, rhs)[0]  # (n, R)
+        out = -(h_xg.T @ z).T
+        dw = _rot(theta[ea, None], dv[ea, ep])  # (R, P, 2)
+        out[rows[:, None], self._geo_cols[ea]] += (dw * direction[:, None]).sum(axis=2)
         return out
+
+    def _mixed_hessian(self, res, wi, wj, dv, theta):
+        """Sparse H_xg = J_x^T J_g + sum r . d^2 r / dx dg of one sample, (n_vars, n_geo)."""
+        import scipy.sparse as sp
+        c = self.n_conn
+        npa = self.n_per_arm
+        gi = _rot(theta[self.arm_i, None], dv[self.arm_i, self.pin_i])  # (C, P, 2)
+        gj = -_rot(theta[self.arm_j, None], dv[self.arm_j, self.pin_j])
+        blocks = self._blocks(wi[None], wj[None])[0]  # (C, 2, 6)
+        # J_x^T J_g per connection: (6 pose columns) x (P geometry columns of arm i, of j).
+        vi = np.einsum("ckq,cpk->cqp", blocks, gi)
+        vj = np.einsum("ckq,cpk->cqp", blocks, gj)
+        # Second order: only the rotations carry it, r . perp(dD/dg) / rho.
+        vi[:, 0] += np.einsum("ck,cpk->cp", res, _perp(gi)) / self.rho[self.arm_i, None]
+        vj[:, 3] += np.einsum("ck,cpk->cp", res, _perp(gj)) / self.rho[self.arm_j, None]
+        rows = np.broadcast_to(self.cols[:, :, None], (c, 6, npa))
+        ci = np.broadcast_to(self._geo_cols[self.arm_i][:, None, :], (c, 6, npa))
+        cj = np.broadcast_to(self._geo_cols[self.arm_j][:, None, :], (c, 6, npa))
+        r = np.concatenate([rows, rows]).reshape(-1)
+        col = np.concatenate([ci, cj]).reshape(-1)
+        val = np.concatenate([vi, vj]).reshape(-1)
+        ok = r >= 0
+        return sp.csr_matrix((val[ok], (r[ok], col[ok])), shape=(self.n_vars, self.n_geo))
 
     def gradient(self, g: np.ndarray, batch: PoseBatch) -> np.ndarray:
         """Exact dE/dg at solved poses (n_geo,)."""

@@ -47,7 +47,7 @@ _SMOOTHING = 1e-5
 _OPEN_DEFLECTION = 1e-9
 # Converged when E decreases by less than _FTOL (relative) in _PATIENCE iterations running:
 # the L1-like shape term then only creeps (IRLS converges linearly).
-_FTOL = 1e-5
+_FTOL = 1e-4
 _PATIENCE = 3
 # The paper's baseline: forward-difference step (mm) and the value of a locked geometry.
 _PAPER_STEP = 1e-6
@@ -133,7 +133,8 @@ class OptimizeResult:
         The best valid structure (see ``valid``).
     valid : bool
         Whether ``structure`` passed every check: no lock, flip or jump over the dense grid,
-        beams at least ``min_beam``, arms straight in straight mode, open structures D = 0.
+        beams at least ``min_beam`` (a beam the input has shorter: at least its input
+        length), arms straight in straight mode, open structures D = 0.
     iterations : int
     time_ms : float
     history : History
@@ -206,17 +207,24 @@ def table2_report(before: Table2Row, after: Table2Row) -> dict:
 
 
 # -- validity ------------------------------------------------------------------------------
-def _problems(structure: Structure, row: Table2Row, dep, *, min_beam: float,
+def _problems(structure: Structure, row: Table2Row, dep, *, floor: np.ndarray,
               straight: bool) -> list:
-    """Every physical rule the structure breaks (empty when it is valid)."""
+    """Every physical rule the structure breaks (empty when it is valid).
+
+    ``floor`` (A, 2) is the shortest length each beam may have (mm).
+    """
     p = []
     if dep.locks:
-        p.append("; ".join(row.locks))
+        first = dep.locks[0].describe()
+        more = f" (and {len(dep.locks) - 1} more units)" if len(dep.locks) > 1 else ""
+        p.append(first + more)
     elif not dep.success:
         p.append(dep.message)
-    short = structure.beam_lengths.min()
-    if short < min_beam * (1 - 1e-9):
-        p.append(f"a beam of {short:.4g} mm is shorter than the minimum {min_beam:.4g} mm")
+    short = structure.beam_lengths < floor * (1 - 1e-9)
+    if short.any():
+        k = int(np.argwhere(short)[0, 0])
+        p.append(f"beam lengths: {int(short.sum())} beams are shorter than allowed (arm "
+                 f"{structure.topology.ids[k]}: {structure.beam_lengths[k].min():.4g} mm)")
     if straight:
         bent = [k for k in range(structure.n_arms)
                 if not structure.arm(k).is_straight(tol=TOL.straight)]
@@ -501,7 +509,8 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         Wall-clock seconds; when reached the best structure so far is checked and returned
         with status 1 ("not converged").
     min_beam : float, optional
-        Shortest allowed beam (mm); default :func:`default_min_beam`.
+        Shortest allowed beam (mm); default :func:`default_min_beam`. A beam the input
+        already has shorter is never shortened (the message counts them).
     progress : callable, optional
         ``progress(iteration, E, D_max)`` after every iteration (D_max over the K + 1
         samples).
@@ -520,11 +529,14 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     straight = bool(straight_arms)
 
     before, dep0 = measure(structure, samples=samples, weight=weight)
-    input_problems = _problems(structure, before, dep0, min_beam=min_beam, straight=straight)
+    # Beams the input already has shorter than the minimum are not shortened further.
+    floor = np.minimum(min_beam, structure.beam_lengths)
+    n_short = int((structure.beam_lengths < min_beam).sum())
+    input_problems = _problems(structure, before, dep0, floor=floor, straight=straight)
     smoothing = _SMOOTHING * float(np.median(structure.beam_lengths))
     obj = DeploymentObjective(structure, samples=samples, weight=weight,
                               straight_arms=straight, smoothing=smoothing)
-    lo, hi = obj.bounds(min_beam)
+    lo, hi = obj.bounds(floor)
     g_in = obj.initial_geometry()
     g0 = np.clip(g_in, lo, hi)
     reshaped = straight or not np.array_equal(g0, g_in)
@@ -552,7 +564,7 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
             record=record)
         candidate = _layout(obj, structure, g)
     after, dep1 = measure(candidate, samples=samples, weight=weight, iterations=iterations)
-    problems = _problems(candidate, after, dep1, min_beam=min_beam, straight=straight)
+    problems = _problems(candidate, after, dep1, floor=floor, straight=straight)
     history = History(np.array(hist_e), np.array(hist_d), np.array(hist_t))
     common = dict(iterations=iterations, history=history, before=before, optimizer=optimizer)
     elapsed = 1e3 * (time.perf_counter() - t_start)
@@ -560,6 +572,9 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         status = 0 if converged else 1
         message = (f"converged ({reason}) in {iterations} iterations" if converged
                    else f"not converged: {reason} after {iterations} iterations")
+        if n_short:
+            message += (f"; note: {n_short} beams of the input are shorter than the "
+                        f"minimum {min_beam:.4g} mm and were kept at least as long")
         return OptimizeResult(success=converged, status=status, message=message,
                               structure=candidate, valid=True,
                               after=replace(after, time_ms=elapsed), time_ms=elapsed,

@@ -1,0 +1,170 @@
+"""Benchmark: geometry optimisation (issue #4). Prints figures, asserts nothing.
+
+Sections (each can be run alone):
+
+* ``designs``  every closed design in ``designs/``: topology construction, then the fast
+  optimiser with the design's ``[optimize]`` options. Prints the Table 2 columns before
+  and after, whether D_max (dense, 1,001 samples) <= 1e-4 x L_max^arm and whether E_shape
+  is no worse than the topology's, and the wall time.
+* ``ring70``   wall time of a closed structure of 70 units (a Hoberman ring bent by a smooth
+  deformation, so that it no longer closes while it deploys).
+* ``paper``    the same closed structure of ``--paper-units`` units optimised by
+  ``optimizer="paper"`` (finite-difference BFGS, ``--paper-iterations`` cap) and by the
+  fast method: time for the fast method to reach the baseline's final E, and the ratio.
+* ``scaling``  time per outer iteration of the fast method for bent rings of 25 ... 400
+  units.
+
+    python bench/optimize.py [designs ring70 paper scaling] [--paper-units 24]
+        [--paper-iterations 20] [--scaling-iterations 6] [--only NAME]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from scissorfab.core.examples import hoberman_pins, hoberman_ring
+from scissorfab.core.geometry import Curve
+from scissorfab.core.optimize import default_min_beam, optimize
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def bent_ring(n: int, *, amplitude: float = 0.5, beam: float = 30.0):
+    """A Hoberman ring of n units deformed smoothly (closed at t = 0, not mobile).
+
+    Joint radii scale with n so that units keep their proportions; the shapes are the
+    exact ring's envelope polylines at t = 0 and t = 1.
+    """
+    m = beam / np.sin(np.pi / n)
+    radii = (0.345 * m, 0.86 * m)
+    exact = hoberman_ring(n, beam=beam, radii=radii)
+    env = exact.topology.envelope
+    source = Curve(exact.pins.reshape(-1, 2)[env], True)
+    target = Curve(hoberman_pins(n, beam, radii[1]).reshape(-1, 2)[env], True)
+    pins = exact.pins
+    k = 2 * np.pi / (2 * radii[0])
+    x, y = pins[..., 0], pins[..., 1]
+    bent = pins + amplitude * np.stack([np.sin(1.3 * k * y + 0.4), np.cos(0.9 * k * x + 1.1)],
+                                       axis=-1)
+    return replace(exact.with_pins(bent), source=source, target=target)
+
+
+def row_text(label, row) -> str:
+    def f(v):
+        return "   n/a   " if v is None or not np.isfinite(v) else f"{v:9.3e}"
+    return (f"  {label:<9} units {row.units:4d}  iters {row.iterations:4d}  "
+            f"time {row.time_ms:9.0f} ms  L_max {row.L_max_arm:7.2f}  E {f(row.E_overall)}  "
+            f"D_max {f(row.D_max)}  E_shape {f(row.E_shape)}  E_conn {f(row.E_conn)}")
+
+
+def section_designs(args) -> None:
+    from scissorfab.core.topology import construct
+    from scissorfab.io.design_file import read_design
+
+    print("== closed designs: topology, then optimize (fast), dense check over 1,001 samples")
+    for path in sorted((ROOT / "designs").glob("*.toml")):
+        if args.only and args.only not in path.stem:
+            continue
+        design = read_design(path)
+        if not design.source.closed:
+            continue
+        t0 = time.perf_counter()
+        built = construct(design.source, design.target, **dict(design.topology))
+        topo_ms = 1e3 * (time.perf_counter() - t0)
+        structure = built.structure.with_records(fabrication=design.fabrication.to_dict())
+        opts = dict(design.optimize)
+        t0 = time.perf_counter()
+        result = optimize(structure, **opts)
+        wall = time.perf_counter() - t0
+        before = replace(result.before, time_ms=topo_ms)
+        after = result.after
+        goal = 1e-4 * after.L_max_arm
+        print(f"{path.stem}: {structure.n_units} units, min beam "
+              f"{default_min_beam(structure):.2f} mm, options {opts}")
+        print(row_text("topology", before))
+        print(row_text("optimized", after))
+        print(f"  D_max {after.D_max:.3e} <= 1e-4 L_max = {goal:.3e}: "
+              f"{'yes' if after.D_max <= goal else 'NO'};  E_shape {after.E_shape:.4f} <= "
+              f"{before.E_shape:.4f}: {'yes' if after.E_shape <= before.E_shape else 'NO'};  "
+              f"valid {result.valid};  status {result.status}: {result.message}")
+        print(f"  wall time {wall:.2f} s")
+
+
+def section_ring70(args) -> None:
+    print("== closed structure of 70 units (bent Hoberman ring), fast optimiser")
+    ring = bent_ring(70)
+    t0 = time.perf_counter()
+    result = optimize(ring)
+    wall = time.perf_counter() - t0
+    print(row_text("input", result.before))
+    print(row_text("optimized", result.after))
+    print(f"  status {result.status}: {result.message}")
+    print(f"  wall time {wall:.2f} s (target <= 10 s)")
+
+
+def _time_to_reach(history, value):
+    hit = np.flatnonzero(history.E <= value)
+    return None if hit.size == 0 else float(history.time_ms[hit[0]])
+
+
+def section_paper(args) -> None:
+    n = args.paper_units
+    print(f"== fast vs paper (finite-difference BFGS, cap {args.paper_iterations} "
+          f"iterations) on a bent ring of {n} units")
+    ring = bent_ring(n)
+    paper = optimize(ring, optimizer="paper", max_iterations=args.paper_iterations)
+    fast = optimize(ring)
+    e_paper = float(paper.history.E[-1])
+    t_paper = float(paper.history.time_ms[-1])
+    t_fast = _time_to_reach(fast.history, e_paper)
+    print(f"  paper: {paper.iterations} iterations, final E {e_paper:.6e} after "
+          f"{t_paper / 1e3:.1f} s ({paper.message})")
+    print(f"  fast:  {fast.iterations} iterations, final E {fast.history.E[-1]:.6e} after "
+          f"{fast.history.time_ms[-1] / 1e3:.2f} s ({fast.message})")
+    print(row_text("paper", paper.after))
+    print(row_text("fast", fast.after))
+    if t_fast is None:
+        print("  the fast method did not reach the baseline's final E")
+    else:
+        print(f"  fast reaches E <= {e_paper:.6e} after {t_fast / 1e3:.3f} s: "
+              f"{t_paper / t_fast:.0f}x less time (target >= 50x)")
+
+
+def section_scaling(args) -> None:
+    its = args.scaling_iterations
+    print(f"== scaling: time per outer iteration ({its} iterations, bent rings)")
+    print(f"  {'units':>6} {'arms':>6} {'unknowns/sample':>16} {'s/iteration':>12} "
+          f"{'per unit (ms)':>14}")
+    for n in (25, 50, 100, 200, 400):
+        ring = bent_ring(n)
+        result = optimize(ring, max_iterations=its)
+        h = result.history
+        done = len(h.E) - 1
+        per = (h.time_ms[-1] - h.time_ms[0]) / max(done, 1) / 1e3
+        print(f"  {n:>6} {ring.n_arms:>6} {3 * ring.n_arms - 4:>16} {per:>12.3f} "
+              f"{1e3 * per / n:>14.2f}")
+
+
+SECTIONS = {"designs": section_designs, "ring70": section_ring70, "paper": section_paper,
+            "scaling": section_scaling}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("sections", nargs="*", default=list(SECTIONS), choices=list(SECTIONS))
+    ap.add_argument("--paper-units", type=int, default=24)
+    ap.add_argument("--paper-iterations", type=int, default=20)
+    ap.add_argument("--scaling-iterations", type=int, default=6)
+    ap.add_argument("--only", default="", help="run only designs whose name contains this")
+    args = ap.parse_args()
+    for name in args.sections or list(SECTIONS):
+        SECTIONS[name](args)
+
+
+if __name__ == "__main__":
+    main()
