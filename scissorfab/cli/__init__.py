@@ -17,7 +17,7 @@ from ..errors import ScissorfabError
 __all__ = ["main"]
 
 # Modules of scissorfab.cli, each defining register(subparsers).
-COMMANDS = ("simulate", "fabricate", "coupon", "build")
+COMMANDS = ("simulate", "fabricate", "coupon", "build", "design")
 
 EXIT_USER_ERROR = 2
 EXIT_INTERRUPTED = 130
