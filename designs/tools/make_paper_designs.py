@@ -368,9 +368,9 @@ class Sizing:
                (default: the target's centre).
 
     The values were chosen by building each design over a grid of (shrink, u0, e0) with
-    scissorfab's topology construction and keeping, among those that deploy without a lock
-    and meet issue 3's envelope bar without scaling the target, the one with the longest arms
-    for its size. With these unit proportions the longest arm is 3-12 % of the deployed
+    scissorfab's topology construction and keeping, among those that deploy without a lock,
+    meet issue 3's envelope bar and need no scaling of the target (even with the target 10 %
+    smaller, for a margin), the one with the longest arms for its size. With these unit proportions the longest arm is 3-12 % of the deployed
     diagonal, so the diagonal is set to 800 mm (or less where Table 2's L_max^arm is reached
     sooner) to keep the shapes a few hundred millimetres across.
     """
@@ -384,17 +384,17 @@ class Sizing:
 
 
 SIZING = {
-    "line-mickey": Sizing(shrink=0.3, u0=1.0, e0=0.15, at=(0.0, -100.0)),
+    "line-mickey": Sizing(shrink=0.4, u0=0.6, e0=0.15, at=(0.0, -100.0)),
     "duck-bird": Sizing(shrink=0.6, u0=0.4, e0=0.3),
-    "mushroom-heart": Sizing(shrink=0.6, u0=0.4, e0=0.3),
-    "circle-house": Sizing(shrink=0.3, u0=0.8, e0=0.3, ratio=3.0),
-    "airplane-car": Sizing(shrink=0.6, u0=0.4, e0=0.3),
-    "capricorn-libra": Sizing(diagonal=440.0, shrink=0.4, u0=0.6, e0=0.25),
-    "s-g": Sizing(shrink=0.5, u0=0.6, e0=0.35),
+    "mushroom-heart": Sizing(shrink=0.6, u0=0.3, e0=0.3),
+    "circle-house": Sizing(shrink=0.3, u0=0.8, e0=0.15),
+    "airplane-car": Sizing(shrink=0.6, u0=0.3, e0=0.15),
+    "capricorn-libra": Sizing(diagonal=440.0, shrink=0.4, u0=0.5, e0=0.3),
+    "s-g": Sizing(shrink=0.5, u0=0.5, e0=0.3),
     "circle-star": Sizing(shrink=0.45, u0=0.4, e0=0.15, at=(0.0, 0.0)),
-    "square-car": Sizing(shrink=0.45, u0=0.6, e0=0.3),
+    "square-car": Sizing(shrink=0.4, u0=0.6, e0=0.15),
     "line-chair": Sizing(diagonal=None, shrink=0.15, u0=1.2, e0=0.1, at=(200.0, 430.0)),
-    "line-star-shelf": Sizing(diagonal=None, shrink=0.4, u0=0.6, e0=0.35, at=(0.0, 0.0)),
+    "line-star-shelf": Sizing(diagonal=None, shrink=0.4, u0=0.5, e0=0.15, at=(0.0, 0.0)),
 }
 
 

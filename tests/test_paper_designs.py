@@ -1,0 +1,143 @@
+"""The example designs in designs/: they read, their curves are simple, they can deploy.
+
+Every ``designs/*.toml`` must read and give simple curves whose matched edges can deploy
+(as given, or after the construction scales the target). The paper's examples (Figs.
+13-15, written by designs/tools/make_paper_designs.py) must need no scaling, the script
+must reproduce the committed files, and the simulator, driven only by the anchor, must
+carry each one from its source to its target: open structures exactly and without a lock,
+closed ones without a lock (their deflection is the optimiser's job).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from scissorfab.core.correspondence import correspond
+from scissorfab.core.geometry import curve_problems
+from scissorfab.core.metrics import coverage, shape_error
+from scissorfab.core.simulate import simulate
+from scissorfab.core.topology import construct
+from scissorfab.io.design_file import read_design
+
+ROOT = Path(__file__).resolve().parent.parent
+DESIGNS = ROOT / "designs"
+TOOLS = DESIGNS / "tools"
+ALL = sorted(DESIGNS.glob("*.toml"))
+# Issue 3's bar, as fractions of the shape's bounding-box diagonal.
+SHAPE_BAR, COVER_BAR = 0.02, 0.05
+EXACT = 1e-6  # mm: open structures deploy with no deflection
+
+
+def _generator():
+    spec = importlib.util.spec_from_file_location("make_paper_designs",
+                                                  TOOLS / "make_paper_designs.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("make_paper_designs", module)
+    spec.loader.exec_module(module)
+    return module
+
+
+PAPER = {d.name: d for d in _generator().designs()}
+
+
+def _paper(path: Path) -> bool:
+    return read_design(path).name in PAPER
+
+
+def _build(design, *, scale_target=True):
+    top = dict(design.topology)
+    keys = {k: top[k] for k in ("u0", "e0") if top.get(k) is not None}
+    return construct(design.source, design.target, correspondence=top["correspondence"],
+                     ratio=top["ratio"], scale_target=scale_target, **keys)
+
+
+def _matched_edges(points: np.ndarray, closed: bool) -> np.ndarray:
+    nxt = np.roll(points, -1, axis=0) if closed else points[1:]
+    return np.linalg.norm(nxt - points[: len(nxt)], axis=1)
+
+
+def test_every_paper_figure_has_a_design():
+    names = {read_design(p).name for p in ALL}
+    wanted = {"line-mickey", "duck-bird", "mushroom-heart", "circle-house", "airplane-car",
+              "capricorn-libra", "s-g", "circle-star", "square-car", "line-chair",
+              "line-star-shelf"}
+    assert wanted <= names
+
+
+@pytest.mark.parametrize("path", ALL, ids=lambda p: p.stem)
+def test_design_reads_with_simple_curves(path):
+    d = read_design(path)
+    assert d.name
+    for curve in (d.source, d.target):
+        assert curve_problems(curve.points, curve.closed) == []
+
+
+@pytest.mark.parametrize("path", ALL, ids=lambda p: p.stem)
+def test_pair_is_feasible_or_scalable(path):
+    d = read_design(path)
+    match = correspond(d.source, d.target, correspondence=d.topology["correspondence"])
+    l0 = _matched_edges(match.source_points, match.closed)
+    l1 = _matched_edges(match.target_points, match.closed)
+    assert np.all(l0 > 0) and np.all(l1 > 0)
+    if _paper(path):
+        # Traced to be feasible as drawn: every source edge shorter than its target edge.
+        assert np.max(l0 / l1) < 1.0
+        assert _build(d, scale_target=False).target_scale == 1.0
+    else:
+        assert _build(d).target_scale >= 1.0
+
+
+def test_generator_reproduces_the_committed_files(tmp_path):
+    assert _generator().main(["--out", str(tmp_path)]) == 0
+    made = sorted(tmp_path.glob("*.toml"))
+    assert [p.name for p in made] == sorted(f"{n}.toml" for n in PAPER)
+    for p in made:
+        assert p.read_text() == (DESIGNS / p.name).read_text(), p.name
+
+
+def test_open_source_to_closed_target_meets_at_the_cut():
+    """Line -> Mickey: the line's two ends both map to the target's vertex 0."""
+    d = read_design(DESIGNS / "line-mickey.toml")
+    c = _build(d)
+    assert not c.structure.topology.closed
+    dep = simulate(c.structure, samples=11)
+    pins = dep.arm_pins(c.structure.pins, len(dep.times) - 1)
+    env = pins.reshape(-1, 2)[c.structure.topology.envelope]
+    gap = np.linalg.norm(env[0] - env[-1])
+    assert gap <= 0.02 * d.target.diagonal
+
+
+def _deploy_and_check(path, *, exact: bool):
+    d = read_design(path)
+    c = _build(d)
+    s = c.structure
+    dep = simulate(s, samples=101)
+    assert dep.locks == ()
+    assert dep.success
+    if exact:
+        assert dep.D_max <= EXACT
+    last = len(dep.times) - 1
+    for k, curve in ((0, c.source), (last, c.target)):
+        pins = dep.arm_pins(s.pins, k)
+        assert shape_error(s, pins, curve) <= SHAPE_BAR * curve.diagonal
+        assert coverage(s, pins, curve) <= COVER_BAR * curve.diagonal
+
+
+OPEN = [p for p in ALL if not (read_design(p).source.closed and read_design(p).target.closed)]
+CLOSED = [p for p in ALL if p not in OPEN]
+
+
+@pytest.mark.parametrize("path", OPEN, ids=lambda p: p.stem)
+def test_open_design_deploys_exactly_without_lock(path):
+    _deploy_and_check(path, exact=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", CLOSED, ids=lambda p: p.stem)
+def test_closed_design_deploys_without_lock(path):
+    _deploy_and_check(path, exact=False)
