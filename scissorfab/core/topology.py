@@ -398,7 +398,8 @@ def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e
         Scale a too-small target up to the smallest feasible size (else refuse it).
     side : "auto", "right" or "left"
         Which side of the matched curves (in their order) the structure's body lies on;
-        ``"auto"`` builds both and keeps the one with fewer units.
+        ``"auto"`` builds both and keeps the one that needs the least scaling of the
+        target, then the one with fewer units.
     anchor : "auto" or int
         Closed structures: the matched vertex whose joint line is the anchor (X11's left
         unit line); ``"auto"`` picks one whose deployment does not lock (module notes).
@@ -445,9 +446,10 @@ def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e
         candidates.append((name, built, u0_used, notes))
     if not candidates:
         raise errors[0]
+    # Within the tolerances first, then the target as given (least scaling), then fewer units.
     name, built, u0_used, notes = min(
-        candidates, key=lambda c: (not c[1].quality["within"], int(c[1].counts.sum()),
-                                   c[1].quality["score"]))
+        candidates, key=lambda c: (not c[1].quality["within"], round(c[1].scale, 6),
+                                   int(c[1].counts.sum()), c[1].quality["score"]))
     messages = list(notes)
     if corr.closed:
         built, note = _place_anchor(built, anchor)
