@@ -186,6 +186,39 @@ class DeploymentObjective(BatchedPoses):
         """Least-squares poses of samples ``idx`` (default all) for geometry g, from x0."""
         return self.solve(self.local_pins(g)[0], x0, idx, max_iterations=max_iterations)
 
+    def predict_poses(self, g: np.ndarray, batch: PoseBatch, step: np.ndarray) -> np.ndarray:
+        """First-order poses (S, n_vars) for geometry g + step: x - H^-1 H_xg step.
+
+        A warm start for re-solving after a geometry step: long chains have soft pose
+        modes, along which the old poses are a poor start.
+        """
+        v, dv = self.local_pins(g)
+        idx = np.arange(self.n_samples)
+        res, wi, wj = self._residual(v, batch.x, idx)
+        gi, gj = self._geometry_blocks(dv, batch.x, idx)  # (S, C, P, 2)
+        per_arm = step.reshape(self.n_arms, self.n_per_arm)
+        du_i = np.einsum("scpk,cp->sck", gi, per_arm[self.arm_i])
+        du_j = np.einsum("scpk,cp->sck", gj, per_arm[self.arm_j])
+        ab, rhs = self._normal(*self._slopes(wi, wj), du_i + du_j,
+                               self._exact_hessian_diag(res, wi, wj))
+        # Mixed second derivatives of r . r / 2 act on the rotations only.
+        off = self.n_arms * idx[:, None]
+        mi = (res * _perp(du_i)).sum(-1)
+        mj = (res * _perp(du_j)).sum(-1)
+        mixed = np.bincount(
+            np.concatenate([self.arm_i[None] + off, self.arm_j[None] + off], 1).reshape(-1),
+            weights=np.concatenate([mi / self.rho[self.arm_i], mj / self.rho[self.arm_j]],
+                                   1).reshape(-1),
+            minlength=self.n_samples * self.n_arms).reshape(self.n_samples, self.n_arms)
+        rhs[:, : self.n_arms] += mixed
+        band = self.problem.bandwidth
+        dmax = np.abs(ab[band]).reshape(self.n_samples, -1).max(axis=1)
+        ab[band] += np.repeat(1e-10 * dmax, self.n_vars)
+        factor, _ = self._factor(ab)
+        if factor is None:
+            return batch.x
+        return batch.x - self._solve(factor, rhs)
+
     # -- objective -----------------------------------------------------------------------
     def _shape_terms(self, pins_t: np.ndarray, curve):
         """Envelope pins' distances d (E,), offsets w - near (E, 2), vertex flags (E,)."""
@@ -336,10 +369,23 @@ class DeploymentObjective(BatchedPoses):
         idx = np.array([k])
         x = batch.x[k: k + 1]
         res, wi, wj = self._residual(v, x, idx)
-        ab, _ = self._normal(*self._slopes(wi, wj), res, self._exact_hessian_diag(res, wi, wj))
-        factor, _ = self._factor(ab)
+        slopes, second = self._slopes(wi, wj), self._exact_hessian_diag(res, wi, wj)
+        ab, _ = self._normal(*slopes, res, second)
+        band = self.problem.bandwidth
+        dmax = float(np.abs(ab[band]).max())
+        factor, _ = self._factor(ab.copy())
+        shift = 1e-12 * dmax
+        # A pose at (or within rounding of) a degenerate minimum: its exact Hessian is only
+        # semi-definite. The smallest shift that factors it changes the derivative by
+        # about that shift's relative size.
+        while factor is None and shift <= 1e-4 * dmax:
+            trial = ab.copy()
+            trial[band] += shift
+            factor, _ = self._factor(trial)
+            shift *= 100
         if factor is None:
-            raise StructureError("structure: the pose Hessian is singular (a locked pose)")
+            raise StructureError("structure: the pose Hessian is not positive definite "
+                                 "(the pose is not a minimum of D^T D)")
         theta = x[0, : self.n_arms] / self.rho
         h_xg = self._mixed_hessian(res[0], wi[0], wj[0], dv, theta)
         ea, ep = self.env_arm[pin], self.env_pin[pin]

@@ -345,7 +345,10 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record):
     for it in range(1, max_iterations + 1):
         if time.perf_counter() > deadline:
             return g, batch, it - 1, False, "time limit reached"
-        model = _Model(obj.least_squares_model(g, batch))
+        try:
+            model = _Model(obj.least_squares_model(g, batch))
+        except StructureError as err:
+            return g, batch, it - 1, False, f"stopped: {err}"
         grad = model.grad
         free = ~(((g <= lo) & (grad > 0)) | ((g >= hi) & (grad < 0)))
         if not free.any() or np.abs(grad[free]).max() == 0.0:
@@ -367,7 +370,8 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record):
                         pred = 0.0
             if pred > 0:
                 g_try = np.clip(g + step, lo, hi)
-                trial = _trial(obj, g_try, batch, ref, flips)
+                trial = _trial(obj, g_try, batch, obj.predict_poses(g, batch, g_try - g),
+                               ref, flips)
                 if trial is not None:
                     v_try = obj.value(trial)["E"]
                     ratio = (value - v_try) / pred
@@ -391,10 +395,11 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record):
     return g, batch, max_iterations, False, "iteration limit reached"
 
 
-def _trial(obj, g_try, batch, ref, flips):
-    """Poses for a trial geometry, or None when they fail, jump or flip another unit."""
+def _trial(obj, g_try, batch, start, ref, flips):
+    """Poses for a trial geometry (from ``start``), or None when they fail, jump or flip
+    another unit."""
     try:
-        trial = obj.solve_poses(g_try, batch.x)
+        trial = obj.solve_poses(g_try, start)
     except StructureError:
         return None
     turn = np.abs(trial.x[:, : obj.n_arms] - batch.x[:, : obj.n_arms]) / obj.rho
