@@ -160,9 +160,14 @@ def test_convex_to_concave_change_deploys_exactly():
 
 
 def test_closed_reflex_and_concave_change_closes_at_both_ends():
-    arrow = Curve(np.array([[0.0, 0.0], [60.0, 0.0], [60.0, 60.0], [30.0, 25.0],
-                            [0.0, 60.0]]), True)                   # one reflex vertex
-    con = construct(arrow, shapes.regular_polygon(5, 110.0))
+    # a house whose roof apex (convex) becomes a notch (reflex) of a bigger square
+    house = Curve(np.array([[0.0, 0.0], [60.0, 0.0], [60.0, 50.0], [30.0, 70.0],
+                            [0.0, 50.0]]), True)
+    notch = Curve(np.array([[0.0, 0.0], [130.0, 0.0], [130.0, 130.0], [65.0, 100.0],
+                            [0.0, 130.0]]), True)
+    con = construct(house, notch, correspondence=[[k, k] for k in range(5)])
+    th0, th1 = _corner_thetas(con)
+    assert (np.sign(th0) * np.sign(th1) < 0).any()
     dep = simulate(con.structure, samples=21)
     assert not dep.locks, dep.message
     assert dep.deflections[0].max() <= EXACT and dep.deflections[-1].max() <= EXACT
@@ -251,3 +256,24 @@ def test_metrics_shape_error_is_the_mean_and_coverage_sees_a_missing_part():
     longer = Curve(np.array([[0.0, 0.0], [120.0, 0.0], [240.0, 0.0]]), False)
     assert coverage(s, s.pins, s.source) < 1.0
     assert math.isclose(coverage(s, s.pins, longer), 120.0, rel_tol=1e-3)
+
+
+def test_dense_curves_are_simplified_and_measured_against_the_users_shapes():
+    src, tgt = shapes.ellipse(80.0, 50.0, n=240), shapes.circle(180.0, n=300)
+    con = construct(src, tgt)
+    assert any(m.startswith("source simplified from 240") for m in con.messages)
+    assert any(m.startswith("target simplified from 300") for m in con.messages)
+    s = con.structure
+    np.testing.assert_array_equal(s.source.points, src.points)   # the user's shape
+    assert len(s.target.points) == 300 and con.target_scale == 1.0
+    assert len(con.source.points) < 240                          # the matched curve as used
+    assert con.quality["coverage_ratio"] <= 0.025 and con.quality["shape_ratio"] <= 0.01
+    assert coverage(s, s.pins, src) <= 0.025 * src.diagonal
+
+
+def test_manual_correspondence_keeps_every_vertex():
+    src = shapes.circle(50.0, n=40)
+    tgt = shapes.circle(100.0, n=40)
+    con = construct(src, tgt, correspondence=[[k, k] for k in range(40)])
+    assert not any("simplified" in m for m in con.messages)
+    assert len(con.source.points) == 40

@@ -32,7 +32,7 @@ import numpy as np
 from ..errors import TopologyError
 from .geometry import Curve, cross2
 
-__all__ = ["Correspondence", "correspond", "turning_angles", "DEFAULT_WEIGHTS"]
+__all__ = ["Correspondence", "correspond", "simplify", "turning_angles", "DEFAULT_WEIGHTS"]
 
 #: stretch, bend, short-edge weights of the automatic correspondence.
 DEFAULT_WEIGHTS = (1.0, 0.1, 1.0)
@@ -112,6 +112,61 @@ def turning_angles(points: np.ndarray, closed: bool) -> np.ndarray:
         d_in, d_out = p[1:-1] - p[:-2], p[2:] - p[1:-1]
         out[1:-1] = np.arctan2(cross2(d_in, d_out), np.einsum("ij,ij->i", d_in, d_out))
     return out
+
+
+def _douglas_peucker(points: np.ndarray, tol: float) -> np.ndarray:
+    """Indices kept by Douglas-Peucker on an open polyline (ends always kept)."""
+    keep = np.zeros(len(points), dtype=bool)
+    keep[[0, -1]] = True
+    stack = [(0, len(points) - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j <= i + 1:
+            continue
+        a, b = points[i], points[j]
+        d = b - a
+        rel = points[i + 1:j] - a
+        dd = float(d @ d)
+        if dd > 0:
+            s = np.clip(rel @ d / dd, 0.0, 1.0)
+            dist = np.linalg.norm(rel - s[:, None] * d, axis=1)
+        else:
+            dist = np.linalg.norm(rel, axis=1)
+        k = int(np.argmax(dist))
+        if dist[k] > tol:
+            m = i + 1 + k
+            keep[m] = True
+            stack.extend([(i, m), (m, j)])
+    return np.flatnonzero(keep)
+
+
+def simplify(curve: Curve, tolerance: float) -> tuple:
+    """Drop vertices that move the curve by at most ``tolerance`` mm (Douglas-Peucker).
+
+    Returns ``(curve, kept)`` with ``kept`` the original indices of the vertices kept. A
+    closed curve is split at vertex 0 and the vertex farthest from it and keeps at least
+    three vertices; an open one keeps its ends.
+    """
+    p = curve.points
+    if tolerance <= 0 or len(p) <= (3 if curve.closed else 2):
+        return curve, np.arange(len(p))
+    if not curve.closed:
+        kept = _douglas_peucker(p, tolerance)
+    else:
+        far = int(np.argmax(np.linalg.norm(p - p[0], axis=1)))
+        first = _douglas_peucker(p[: far + 1], tolerance)
+        second = _douglas_peucker(np.concatenate([p[far:], p[:1]]), tolerance)[1:-1] + far
+        kept = np.concatenate([first, second])
+        if len(kept) < 3:
+            # A sliver: keep the vertex farthest from the chord 0-far as the third.
+            d = p[far] - p[0]
+            off = np.abs(cross2(p - p[0], np.broadcast_to(d, p.shape)))
+            kept = np.unique(np.concatenate([kept, [int(np.argmax(off))]]))
+    kept = np.sort(kept)
+    out = Curve(p[kept], curve.closed)
+    if out.problems():
+        return curve, np.arange(len(p))
+    return out, kept
 
 
 # -- a chain as the dynamic programme sees it ----------------------------------------------

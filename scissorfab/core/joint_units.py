@@ -74,14 +74,15 @@ def solve_joint_units(u0, u1, e0, theta0, theta1) -> JointSolution:
     Notes
     -----
     The paper's four equations (b1l = b2r at t = 0 and t = 1, b1l and b1r the same in both
-    states) are distances, so they have two roots: the arm and its mirror image. The
-    mirror is congruent but no rigid motion reaches it, and near a straight arm the two
-    roots merge and a quadratic loses half its digits. So we solve in the arm's own frame
-    (origin p1l, x along the chord to p1r): rigidity is the same joint position there in
-    both states, and symmetry puts the joint on the trapezoid's axis in each state, which
-    is a line in that frame. The joint is where the two lines cross: one linear solve,
-    the root of the four equations that keeps the arm's bend, and the nearer of the two
-    to the trapezoid's centre whenever the mirror is not admissible anyway.
+    states) are distances, so they have two roots (§5.2.1 keeps the one nearer the
+    trapezoid's centre). One of them is the arm's mirror image: congruent, but no rigid
+    motion reaches it, so a structure built with it does not deploy into its constructed
+    state; and near a straight arm the two roots merge and a quadratic loses half its
+    digits. So we solve in the arm's own frame (origin p1l, x along the chord to p1r):
+    rigidity is the same joint position there in both states, and symmetry puts the
+    joint on the trapezoid's axis in each state, which is a line in that frame. The joint
+    is where the two lines cross: one linear solve giving the root of the four equations
+    that keeps the arm's bend. ``tests/test_topology.py`` checks the four equations.
     """
     theta0 = np.asarray(theta0, dtype=float)
     theta1 = np.asarray(theta1, dtype=float)

@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..errors import StructureError
 from .geometry import Curve, point_polyline_distance
@@ -21,6 +22,8 @@ __all__ = ["envelope_points", "envelope_curve", "shape_error", "e_shape", "cover
 
 #: Points per curve (at least) at which :func:`coverage` measures the distance.
 COVERAGE_SAMPLES = 2000
+#: :func:`coverage` may exceed the exact distance by this fraction of the curve's diagonal.
+COVERAGE_SLACK = 1e-4
 
 
 def _check_pins(structure: Structure, arm_pins) -> np.ndarray:
@@ -77,12 +80,39 @@ def coverage(structure: Structure, arm_pins, curve: Curve, *,
     """Largest distance from ``curve`` to the polyline through the envelope pins (mm).
 
     The curve is sampled at its vertices and at least ``samples`` points spread evenly
-    along its length.
+    along its length; each distance is exact or at most ``COVERAGE_SLACK`` x the
+    diagonal too large, never too small.
     """
     spacing = curve.length / max(int(samples), 1)
     pts = curve.sample(spacing)
     env = envelope_curve(structure, arm_pins)
-    # Chunks keep the (points x edges) distance table small for structures of many units.
-    step = max(1, int(2_000_000 // max(len(env.points), 1)))
-    return float(max(point_polyline_distance(pts[k:k + step], env).max()
-                     for k in range(0, len(pts), step)))
+    return float(_distance_to_polyline(pts, env, 2 * COVERAGE_SLACK * curve.diagonal).max())
+
+
+def _distance_to_polyline(points: np.ndarray, polyline: Curve, step: float) -> np.ndarray:
+    """Distance from points to a long polyline, exact or at most ``step / 2`` too large.
+
+    The polyline is sampled every ``step`` at most; the nearest sample (a k-d tree) names
+    an edge whose distance is within step / 2 of the least, and the exact distance to
+    that edge and its two neighbours is returned. That keeps the cost near-linear where
+    the full (points x edges) table grows with the square of the unit count.
+    """
+    e = polyline.edges
+    a, d = e[:, 0], e[:, 1] - e[:, 0]
+    length = np.linalg.norm(d, axis=1)
+    count = np.maximum(np.ceil(length / max(step, 1e-12)).astype(np.int64), 1)
+    seg = np.repeat(np.arange(len(e)), count)
+    start = np.concatenate([[0], np.cumsum(count)[:-1]])
+    frac = (np.arange(count.sum()) - np.repeat(start, count)) / np.repeat(count, count)
+    samples = a[seg] + frac[:, None] * d[seg]
+    _, nearest = cKDTree(samples).query(points)
+    best = np.full(len(points), np.inf)
+    m = len(e)
+    for shift in (-1, 0, 1):
+        k = seg[nearest] + shift
+        k = np.mod(k, m) if polyline.closed else np.clip(k, 0, m - 1)
+        dd = np.einsum("ij,ij->i", d[k], d[k])
+        rel = points - a[k]
+        s = np.clip(np.einsum("ij,ij->i", rel, d[k]) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(rel - s[:, None] * d[k], axis=1))
+    return best

@@ -24,12 +24,10 @@ reported in ``Construction.messages``:
 * when e0 is not given, each joint unit takes the top side from ``E0_CHOICES`` x u0 that
   keeps it farthest from locking (its beams meeting) in both states, preferring e0 = u0.
 
-A closed structure only closes exactly at t = 0 and t = 1; in between its least-squares
-deployment (Eq. 7) spreads the misfit over the joints, and long lazy-tong segments amplify
-joint deflections so much that this pose can drift until a unit flips (a jam), which
-depends on where the anchor drives the ring. With ``anchor="auto"`` the ring is numbered
-from the first matched vertex, in a spread-out order, whose anchor passes a coarse
-deployment check (:func:`.simulate.simulate`, ``ANCHOR_CHECK_SAMPLES`` samples).
+A closed structure only closes exactly at t = 0 and t = 1; with ``anchor="auto"`` it is
+numbered from a matched vertex whose least-squares deployment does not lock
+(:mod:`.anchoring`), trying the other side of the curves too when every anchor tried
+locks.
 """
 
 from __future__ import annotations
@@ -42,15 +40,15 @@ import numpy as np
 
 from ..errors import TopologyError
 from .assembly import assemble
-from .correspondence import Correspondence, correspond
+from .correspondence import Correspondence, correspond, simplify as simplify_curve
 from .geometry import Curve
-from .joint_units import joint_health, joint_unit_pins, solve_joint_units, trapezoid_frame
+from .joint_units import joint_health, joint_unit_pins, solve_joint_units
 from .metrics import coverage, shape_error
-from .parallel_units import MIN_IDEAL_COUNT, ideal_count, parallel_pins, solve_parallel
-from .segments import SegmentAxes, edge_frames, pin_offsets, solve_axes
-from .simulate import SolverOptions, simulate
+from .layout import MAX_SCALE, MatchedPair, layout
+from .parallel_units import parallel_pins, solve_parallel
+from .segments import SegmentAxes
+from .anchoring import choose_anchor
 from .structure import Structure
-from .tolerance import Tolerance
 
 __all__ = ["Construction", "construct", "DEFAULT_FRACTION", "E0_CHOICES", "MAX_UNITS",
            "MAX_SCALE"]
@@ -61,18 +59,11 @@ DEFAULT_FRACTION = 0.2
 E0_CHOICES = (1.0, 0.75, 0.5, 1.5, 0.25)
 #: A joint unit this far from locking keeps e0 = u0 (|sin| of its beams' angle).
 HEALTHY = 0.35
+#: Default Douglas-Peucker tolerance for automatic correspondences (x the diagonal).
+SIMPLIFY = 0.005
 #: A construction needing more units than this is refused (raise u0 to get fewer).
 MAX_UNITS = 5000
-#: Largest automatic scaling of the target.
-MAX_SCALE = 100.0
 _MAX_HALVINGS = 8
-#: Closed structures: anchors tried, and samples of the coarse deployment check of each.
-ANCHOR_TRIES = 12
-ANCHOR_CHECK_SAMPLES = 21
-# The check only needs to find a lock, not to resolve its time finely.
-_CHECK_OPTIONS = SolverOptions(tol=Tolerance(min_time_step=1e-3))
-#: Largest deflection (mm) at t = 1 for the deployment to count as reaching the target.
-CLOSURE = 1e-6
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,7 +79,10 @@ class Construction:
     target_scale : float
         Factor applied to the target (about its bounding-box centre) to make it feasible.
     source, target : Curve
-        The matched shapes as used (the target scaled), as in ``structure``.
+        The matched curves as used (K vertices; the target scaled). ``structure.source``
+        and ``structure.target`` are the user's shapes (the target scaled the same way),
+        which the metrics compare with; they differ only where ``simplify`` dropped
+        vertices.
     correspondence : Correspondence
         The vertex correspondence (before scaling and before any reversal for the side).
     u0, u1 : float
@@ -118,45 +112,6 @@ class Construction:
     messages: tuple = ()
 
 
-@dataclass(frozen=True, slots=True)
-class _Matched:
-    """Matched vertices in the order the structure runs (its body on their right)."""
-
-    source: np.ndarray
-    target: np.ndarray
-    closed: bool
-    source_loop: bool
-    target_loop: bool
-
-    def reversed(self) -> "_Matched":
-        if self.closed:
-            s = np.roll(self.source[::-1], 1, axis=0)
-            t = np.roll(self.target[::-1], 1, axis=0)
-        else:
-            s, t = self.source[::-1], self.target[::-1]
-        return _Matched(s.copy(), t.copy(), self.closed, self.source_loop, self.target_loop)
-
-    @property
-    def n_segments(self) -> int:
-        return len(self.source) if self.closed else len(self.source) - 1
-
-    def next_vertex(self, j):
-        return (np.asarray(j) + 1) % len(self.source) if self.closed else np.asarray(j) + 1
-
-    def curve(self, points, loop) -> Curve:
-        if self.closed or loop:
-            return Curve(points[:-1] if loop else points, closed=True)
-        return Curve(points, closed=False)
-
-    def scaled_target(self, scale: float) -> np.ndarray:
-        lo, hi = self.target.min(0), self.target.max(0)
-        centre = (lo + hi) / 2
-        return centre + scale * (self.target - centre)
-
-    def edge_name(self, j: int) -> str:
-        return f"edge {j} (matched vertex {j} to {int(self.next_vertex(j))})"
-
-
 def _positive(name: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
         raise TopologyError(f"{name}: must be a positive number, got {value!r}")
@@ -164,93 +119,6 @@ def _positive(name: str, value) -> float:
     if not math.isfinite(v) or v <= 0:
         raise TopologyError(f"{name}: must be a positive number, got {value!r}")
     return v
-
-
-# -- the two states ----------------------------------------------------------------------
-@dataclass(frozen=True, slots=True)
-class _Layout:
-    scale: float
-    frames: tuple          # Frames at t = 0 and t = 1
-    pins: tuple            # joint-line envelope pins P at t = 0 and t = 1, each (K, 2)
-    axes: tuple            # SegmentAxes at t = 0 and t = 1
-
-
-def _source_state(match: _Matched, e_f: np.ndarray, e_l: np.ndarray):
-    frames = edge_frames(match.source, closed=match.closed, loop=match.source_loop)
-    s = pin_offsets(frames, e_f, e_l, closed=match.closed, loop=match.source_loop)
-    pins = match.source + s[:, None] * frames.b
-    axes = solve_axes(frames, pins, lambda a, b: (e_f, e_l), closed=match.closed)
-    return frames, pins, axes
-
-
-def _target_state(match: _Matched, u0, u1, e_f, e_l, axes0: SegmentAxes, scale: float):
-    """State t = 1 with the target scaled by ``scale``: the top sides follow Eq. 9."""
-    pts = match.scaled_target(scale)
-    frames = edge_frames(pts, closed=match.closed, loop=match.target_loop)
-    th0_f, th0_l = axes0.theta_first, axes0.theta_last
-
-    def top_sides(th_f, th_l):
-        return (solve_joint_units(u0, u1, e_f, th0_f, th_f).e1,
-                solve_joint_units(u0, u1, e_l, th0_l, th_l).e1)
-
-    j = np.arange(match.n_segments)
-    _, _, th1_f = trapezoid_frame(frames.b[j], frames.n)
-    _, _, th1_l = trapezoid_frame(frames.n, frames.b[match.next_vertex(j)])
-    s = pin_offsets(frames, *top_sides(th1_f, th1_l), closed=match.closed,
-                    loop=match.target_loop)
-    pins = pts + s[:, None] * frames.b
-    return frames, pins, solve_axes(frames, pins, top_sides, closed=match.closed)
-
-
-def _units_that_fit(match, u0, u1, e_f, e_l, axes0, scale) -> np.ndarray:
-    axes1 = _target_state(match, u0, u1, e_f, e_l, axes0, scale)[2]
-    n = ideal_count(axes0.span, axes1.span, u0, u1)
-    return np.where(np.isfinite(n), n, 0.0)
-
-
-def _layout(match: _Matched, u0, u1, e_f, e_l, *, scale_target: bool) -> _Layout:
-    """Both states, with the target scaled up just enough for every segment to deploy."""
-    f0, p0, axes0 = _source_state(match, e_f, e_l)
-    short = np.flatnonzero(axes0.span <= 0)
-    if short.size:
-        j = int(short[0])
-        raise TopologyError(
-            f"{match.edge_name(j)}: the source edge ({f0.lengths[j]:.4g} mm) is "
-            f"{-axes0.span[j]:.3g} mm too short for the joint units at its ends "
-            f"(u0 = {u0:.4g} mm, e0 up to {max(e_f[j], e_l[j]):.4g} mm); lower u0 and e0")
-    n1 = _units_that_fit(match, u0, u1, e_f, e_l, axes0, 1.0)
-    scale = 1.0
-    if np.any(n1 < MIN_IDEAL_COUNT):
-        j = int(np.argmin(n1))
-        if not scale_target:
-            raise TopologyError(
-                f"{match.edge_name(j)}: the target edge is too short to deploy from the "
-                f"source edge ({n1[j]:.3g} parallel units fit, at least {MIN_IDEAL_COUNT} "
-                f"are needed); scale the target up by {_needed_scale(match, u0, u1, e_f, e_l, axes0):.4g}")
-        scale = _needed_scale(match, u0, u1, e_f, e_l, axes0)
-    f1, p1, axes1 = _target_state(match, u0, u1, e_f, e_l, axes0, scale)
-    return _Layout(scale, (f0, f1), (p0, p1), (axes0, axes1))
-
-
-def _needed_scale(match, u0, u1, e_f, e_l, axes0) -> float:
-    """Smallest target scale >= 1 with N >= MIN_IDEAL_COUNT on every segment (bisection)."""
-    def fits(scale):
-        return bool(np.all(_units_that_fit(match, u0, u1, e_f, e_l, axes0, scale)
-                           >= MIN_IDEAL_COUNT))
-
-    lo, hi = 1.0, 2.0
-    while not fits(hi):
-        lo, hi = hi, 2 * hi
-        if hi > MAX_SCALE:
-            n = _units_that_fit(match, u0, u1, e_f, e_l, axes0, MAX_SCALE)
-            j = int(np.argmin(n))
-            raise TopologyError(
-                f"{match.edge_name(j)}: even with the target scaled by {MAX_SCALE:g} its "
-                f"edge is too short to deploy from the source edge")
-    while hi - lo > 1e-7 * hi:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if fits(mid) else (mid, hi)
-    return hi
 
 
 # -- one construction ---------------------------------------------------------------------
@@ -265,7 +133,7 @@ def _choose_top_sides(match, u0, u1, *, scale_target: bool):
     m = match.n_segments
     e_f = np.full(m, u0)
     e_l = np.full(m, u0)
-    lay = _layout(match, u0, u1, e_f, e_l, scale_target=scale_target)
+    lay = layout(match, u0, u1, e_f, e_l, scale_target=scale_target)
     a0, a1 = lay.axes
     best_f = np.full(m, -1.0)
     best_l = np.full(m, -1.0)
@@ -291,8 +159,9 @@ class _Built:
     counts: np.ndarray
     e0: np.ndarray
     quality: dict
-    source: Curve
+    source: Curve          # the user's shapes (target scaled): what the structure follows
     target: Curve
+    matched: tuple         # the matched curves as used (target scaled)
     segments: tuple        # per-segment unit pins at t = 0 and at t = 1
 
     def starting_at(self, k: int) -> "_Built":
@@ -302,17 +171,18 @@ class _Built:
         structure = assemble(seg0, closed=True, anchor_t1=p1[[0, 1], 0],
                              source=self.source, target=self.target)
         return _Built(structure, p1, self.scale, np.roll(self.counts, -k),
-                      np.roll(self.e0, -k, axis=0), self.quality, self.source, self.target,
-                      (tuple(seg0), tuple(seg1)))
+                      np.roll(self.e0, -k, axis=0), dict(self.quality), self.source,
+                      self.target, self.matched, (tuple(seg0), tuple(seg1)))
 
 
-def _build(match: _Matched, u0: float, u1: float, e0, *, scale_target: bool) -> _Built:
+def _build(match: MatchedPair, shapes: tuple, u0: float, u1: float, e0, *,
+           scale_target: bool) -> _Built:
     m = match.n_segments
     if e0 is None:
         e_f, e_l = _choose_top_sides(match, u0, u1, scale_target=scale_target)
     else:
         e_f, e_l = np.full(m, e0), np.full(m, e0)
-    lay = _layout(match, u0, u1, e_f, e_l, scale_target=scale_target)
+    lay = layout(match, u0, u1, e_f, e_l, scale_target=scale_target)
     a0, a1 = lay.axes
     joints = _joint_solutions(u0, u1, e_f, e_l, a0, a1)
     for which, sol, th0, th1 in (("first", joints[0], a0.theta_first, a1.theta_first),
@@ -332,8 +202,10 @@ def _build(match: _Matched, u0: float, u1: float, e0, *, scale_target: bool) -> 
                             f"than {MAX_UNITS}); raise u0")
     seg0 = _segment_pins(a0, lay.pins[0], joints, par, u0, state=0, closed=match.closed)
     seg1 = _segment_pins(a1, lay.pins[1], joints, par, u1, state=1, closed=match.closed)
-    src = match.curve(match.source, match.source_loop)
-    tgt = match.curve(match.scaled_target(lay.scale), match.target_loop)
+    src = shapes[0]
+    tgt = Curve(match.scale_about_centre(shapes[1].points, lay.scale), shapes[1].closed)
+    matched = (match.curve(match.source, match.source_loop),
+               match.curve(match.scaled_target(lay.scale), match.target_loop))
     p1 = np.concatenate(seg1).reshape(-1, 3, 2)
     structure = assemble(seg0, closed=match.closed, anchor_t1=p1[[0, 1], 0], source=src,
                          target=tgt)
@@ -342,7 +214,7 @@ def _build(match: _Matched, u0: float, u1: float, e0, *, scale_target: bool) -> 
                  float(joint_health(joints[1], u0, u1, a0.theta_last, a1.theta_last).min()))
     quality["joint_health"] = health
     return _Built(structure, p1, lay.scale, counts, np.stack([e_f, e_l], axis=1), quality,
-                  src, tgt, (tuple(seg0), tuple(seg1)))
+                  src, tgt, matched, (tuple(seg0), tuple(seg1)))
 
 
 def _segment_pins(axes: SegmentAxes, pins: np.ndarray, joints, par, u: float, *, state: int,
@@ -379,7 +251,8 @@ def _quality(structure: Structure, pins_t1: np.ndarray, source: Curve, target: C
 # -- public entry --------------------------------------------------------------------------
 def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e0=None,
               ratio=2.0, scale_target: bool = True, side: str = "auto", anchor="auto",
-              shape_tolerance: float = 0.01, coverage_tolerance: float = 0.025) -> Construction:
+              simplify: float = SIMPLIFY, shape_tolerance: float = 0.01,
+              coverage_tolerance: float = 0.025) -> Construction:
     """Build a scissor structure whose envelope is ``source`` at t = 0 and ``target`` at t = 1.
 
     Parameters
@@ -404,9 +277,17 @@ def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e
         Closed structures: the matched vertex whose joint line is the anchor (X11's left
         unit line); ``"auto"`` picks one whose deployment does not lock (module notes).
         Open structures always start at the first matched vertex.
+    simplify : float
+        With ``correspondence="auto"``, vertices that move a curve by at most this fraction
+        of its bounding-box diagonal are dropped first (Douglas-Peucker): a densely
+        flattened curve (an SVG, a fine circle) would otherwise have very short edges,
+        and u0 = 0.2 L_min would need thousands of units. 0 keeps every vertex; manual
+        correspondences always do, since their pairs name vertices.
     shape_tolerance, coverage_tolerance : float
         Targets for the default unit size, as fractions of each shape's bounding-box
-        diagonal: E_shape (Eq. 13) and the coverage distance, in both states.
+        diagonal: E_shape (Eq. 13) and the coverage distance, in both states. They are
+        measured against the user's shapes (the target scaled), which the structure
+        records as its ``source`` and ``target``.
 
     Returns
     -------
@@ -431,15 +312,35 @@ def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e
     if not (anchor == "auto" or (isinstance(anchor, (int, np.integer))
                                  and not isinstance(anchor, bool) and anchor >= 0)):
         raise TopologyError(f'anchor: must be "auto" or a matched vertex number, got {anchor!r}')
-    corr = correspond(source, target, correspondence=correspondence)
-    base = _Matched(np.array(corr.source_points), np.array(corr.target_points), corr.closed,
-                    corr.source_loop, corr.target_loop)
+    if isinstance(simplify, bool) or not isinstance(simplify, (int, float, np.floating)) \
+            or not math.isfinite(simplify) or not 0.0 <= simplify < 0.1:
+        raise TopologyError(f"simplify: must be a fraction of the diagonal in [0, 0.1), got "
+                            f"{simplify!r}")
+    for name, curve in (("source", source), ("target", target)):
+        problems = curve.problems()
+        if problems:
+            raise TopologyError(f"{name}: {problems[0]}")
+    used, messages = [], []
+    for name, curve in (("source", source), ("target", target)):
+        if isinstance(correspondence, str) and simplify > 0:
+            tol_mm = simplify * curve.diagonal
+            simple, kept = simplify_curve(curve, tol_mm)
+            if len(kept) < len(curve.points):
+                messages.append(f"{name} simplified from {len(curve.points)} to {len(kept)} "
+                                f"vertices (within {tol_mm:.3g} mm)")
+            curve = simple
+        used.append(curve)
+    corr = correspond(*used, correspondence=correspondence)
+    lo, hi = target.points.min(0), target.points.max(0)
+    base = MatchedPair(np.array(corr.source_points), np.array(corr.target_points), corr.closed,
+                       corr.source_loop, corr.target_loop, (lo + hi) / 2)
     options = {"right": [("right", base)], "left": [("left", base.reversed())]}
     options["auto"] = options["right"] + options["left"]
     candidates, errors = [], []
     for name, match in options[side]:
         try:
-            built, u0_used, notes = _adapt(match, lam, user_u0, user_e0, tol, scale_target)
+            built, u0_used, notes = _adapt(match, (source, target), lam, user_u0, user_e0,
+                                           tol, scale_target)
         except TopologyError as exc:
             errors.append(exc)
             continue
@@ -447,16 +348,18 @@ def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e
     if not candidates:
         raise errors[0]
     # Within the tolerances first, then the target as given (least scaling), then fewer units.
-    name, built, u0_used, notes = min(
-        candidates, key=lambda c: (not c[1].quality["within"], round(c[1].scale, 6),
+    candidates.sort(key=lambda c: (not c[1].quality["within"], round(c[1].scale, 6),
                                    int(c[1].counts.sum()), c[1].quality["score"]))
-    messages = list(notes)
     if corr.closed:
-        built, note = _place_anchor(built, anchor)
-        messages.extend(note)
-    elif anchor not in ("auto", 0):
-        raise TopologyError("anchor: an open structure is driven from its first matched "
-                            "vertex (anchor 0)")
+        name, built, u0_used, notes, anchor_notes = _anchored(candidates, anchor)
+        messages.extend(notes)
+        messages.extend(anchor_notes)
+    else:
+        if anchor not in ("auto", 0):
+            raise TopologyError("anchor: an open structure is driven from its first matched "
+                                "vertex (anchor 0)")
+        name, built, u0_used, notes = candidates[0]
+        messages.extend(notes)
     if built.scale > 1.0:
         messages.append(f"target scaled by {built.scale:.6g} about its bounding-box centre "
                         "so that every segment can deploy")
@@ -468,23 +371,22 @@ def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e
                         f"{q['shape_ratio']:.2%} and coverage up to {q['coverage_ratio']:.2%} "
                         "of the diagonal")
     return Construction(structure=built.structure, pins_t1=built.pins_t1,
-                        target_scale=built.scale, source=built.source, target=built.target,
+                        target_scale=built.scale, source=built.matched[0],
+                        target=built.matched[1],
                         correspondence=corr, u0=u0_used, u1=u0_used / lam, e0=built.e0,
                         counts=built.counts, quality=q, messages=tuple(messages))
 
 
-def _adapt(match: _Matched, lam, user_u0, user_e0, tol, scale_target):
+def _adapt(match: MatchedPair, shapes: tuple, lam, user_u0, user_e0, tol, scale_target):
     """Build with the given unit size, or with the default halved while it misses."""
     tol_e, tol_c = tol
-    q = np.roll(match.source, -1, axis=0) if match.closed else match.source[1:]
-    l_min = float(np.linalg.norm(q - match.source[: len(q)], axis=1).min())
-    u_default = DEFAULT_FRACTION * l_min
+    u_default = DEFAULT_FRACTION * match.shortest_source_edge
     u0 = user_u0 if user_u0 is not None else u_default
     tries = 1 if user_u0 is not None else _MAX_HALVINGS + 1
     best, first_error = None, None
     for _ in range(tries):
         try:
-            built = _build(match, u0, u0 / lam, user_e0, scale_target=scale_target)
+            built = _build(match, shapes, u0, u0 / lam, user_e0, scale_target=scale_target)
         except TopologyError as exc:
             first_error = first_error or exc
             if str(exc).startswith("u0:"):
@@ -514,49 +416,28 @@ def _adapt(match: _Matched, lam, user_u0, user_e0, tol, scale_target):
     return built, u0, tuple(notes)
 
 
-def _spread_order(k: int) -> list:
-    """0, then the other indices of range(k) in a low-discrepancy (golden ratio) order."""
-    order = [0]
-    seen = {0}
-    for i in range(1, 8 * k):
-        j = int(((i * 0.6180339887498949) % 1.0) * k)
-        if j not in seen:
-            seen.add(j)
-            order.append(j)
-        if len(order) == k:
-            break
-    return order + [j for j in range(k) if j not in seen]
-
-
-def _place_anchor(built: _Built, anchor):
-    """Number a closed ring from the requested vertex, or from one that deploys."""
-    k_all = len(built.counts)
-    if anchor != "auto":
-        if anchor >= k_all:
-            raise TopologyError(f"anchor: matched vertex {anchor} is out of range "
-                                f"(0 to {k_all - 1})")
-        return (built.starting_at(int(anchor)) if anchor else built), []
-    best = None
-    for tried, k in enumerate(_spread_order(k_all)[:ANCHOR_TRIES], start=1):
-        cand = built.starting_at(k) if k else built
-        dep = simulate(cand.structure, samples=ANCHOR_CHECK_SAMPLES, options=_CHECK_OPTIONS)
-        reach = float(dep.locks[0].t) if dep.locks else 1.0
-        # Reaching t = 1 on another branch leaves the ring open there.
-        closes = bool(dep.times[-1] == 1.0 and dep.deflections[-1].max() <= CLOSURE)
-        if not dep.locks and not closes:
-            reach = 0.999
-        cand.quality["lsq_reach"] = reach
-        cand.quality["lsq_D_max"] = dep.D_max
-        if not dep.locks and closes:
-            note = [] if k == 0 else [
-                f"anchor on matched vertex {k}: from vertex 0 the least-squares deployment "
-                + ("does not reach the target" if best[2] >= 0.999 else
-                   f"locks at t = {best[2]:.3g}")]
-            return cand, [n for n in note if n]
-        if best is None or reach > best[2]:
-            best = (cand, k, reach, dep)
-    cand, k, reach, dep = best
-    what = ("misses the target state" if reach >= 0.999 else f"locks at t = {reach:.3g}")
-    return cand, [f"the least-squares deployment of this closed structure {what} from "
-                  f"every one of the {min(ANCHOR_TRIES, k_all)} anchors tried (best: "
-                  f"matched vertex {k}); geometry optimisation must remove that"]
+def _anchored(candidates: list, anchor):
+    """The first candidate (in preference order) with an anchor that deploys."""
+    fallback = None
+    for name, built, u0_used, notes in candidates:
+        k_all = len(built.counts)
+        if anchor != "auto":
+            if anchor >= k_all:
+                raise TopologyError(f"anchor: matched vertex {anchor} is out of range "
+                                    f"(0 to {k_all - 1})")
+            return name, built.starting_at(int(anchor)), u0_used, notes, []
+        k, checks = choose_anchor(lambda j: built.starting_at(j).structure, k_all)
+        chosen = built.starting_at(k) if k else built
+        chosen.quality["lsq_reach"] = next(c.reach for c in checks if c.vertex == k)
+        chosen.quality["lsq_D_max"] = next(c.D_max for c in checks if c.vertex == k)
+        if checks[-1].deploys:
+            said = [] if k == 0 else [f"anchor on matched vertex {k}: from vertex 0 the "
+                                      f"least-squares deployment {checks[0].describe()}"]
+            return name, chosen, u0_used, notes, said
+        if fallback is None:
+            fallback = (name, chosen, u0_used, notes, [
+                f"the least-squares deployment of this closed structure "
+                f"{next(c for c in checks if c.vertex == k).describe()} from the best of "
+                f"the {len(checks)} anchors tried (matched vertex {k}); geometry "
+                "optimisation must remove that"])
+    return fallback
