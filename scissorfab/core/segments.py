@@ -27,6 +27,7 @@ __all__ = ["Frames", "edge_frames", "SegmentAxes", "solve_axes", "pin_offsets", 
            "PIN_SHIFT"]
 
 _TILT_ITERATIONS = 60
+_MAX_TILT = np.pi / 3
 #: A joint line's envelope pin moves along its bisector by at most this times e.
 PIN_SHIFT = 0.5
 
@@ -158,6 +159,9 @@ def solve_axes(frames: Frames, pins: np.ndarray, top_sides, *, closed: bool) -> 
         q_b = p_b - e_l[:, None] * t_l
         gap = q_b - q_a
         new = np.arctan2(cross2(frames.d, gap), np.einsum("ij,ij->i", frames.d, gap))
+        # Past a third of a turn the joint units overlap (span < 0, refused below); the
+        # clip keeps the trapezoid frames defined meanwhile.
+        new = np.clip(new, -_MAX_TILT, _MAX_TILT)
         step = np.abs(new - tilt).max()
         tilt = new
         if step <= 1e-15:
@@ -172,7 +176,7 @@ def solve_axes(frames: Frames, pins: np.ndarray, top_sides, *, closed: bool) -> 
     q_b = p_b - e_l[:, None] * t_l
     span = np.einsum("ij,ij->i", q_b - q_a, d)
     # A gap pointing backwards along the edge means the joint units overlap.
-    span = np.where(np.abs(tilt) < np.pi / 3, span, -np.abs(span))
+    span = np.where(np.abs(tilt) < _MAX_TILT, span, -np.abs(span))
     return SegmentAxes(tilt=tilt, d=d, n=n, q_a=q_a, q_b=q_b, e_first=e_f, e_last=e_l,
                        theta_first=th_f, theta_last=th_l, frame_first=(t_f, m_f),
                        frame_last=(t_l, m_l), span=span, converged=converged)

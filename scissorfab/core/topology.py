@@ -15,14 +15,21 @@ open structure driven by its anchor line passes through both constructed states 
 and no unit locks in between, provided every unit has the same handedness in both states
 and every arm the same bend, which the construction ensures.
 
-Defaults follow the paper (u0 = e0 = 0.2 L_min, u0 = 2 u1) with two adaptations, each
+Defaults follow the paper (u0 = e0 = 0.2 L_min, u0 = 2 u1) with these adaptations, each
 reported in ``Construction.messages``:
 
+* with an automatic correspondence, curves are first simplified (Douglas-Peucker within
+  ``simplify`` x their diagonal): a densely flattened curve has tiny edges, and
+  u0 = 0.2 L_min would need thousands of units;
 * u0 (and a default e0) is halved while the envelope misses ``shape_tolerance`` or
   ``coverage_tolerance`` in either state, or while the joint units do not fit on the
   shortest edges: the envelope's distance from the curve scales with u0;
 * when e0 is not given, each joint unit takes the top side from ``E0_CHOICES`` x u0 that
-  keeps it farthest from locking (its beams meeting) in both states, preferring e0 = u0.
+  keeps it farthest from locking (its beams meeting) in both states, preferring e0 = u0;
+* a joint line's envelope pin moves along its bisector so that the envelope stays on the
+  edges (:func:`.segments.pin_offsets`), and each segment's parallel units are the nearer
+  of floor(N) and ceil(N) rather than the paper's n* = ceil(N)
+  (:func:`.parallel_units.choose_count`): both keep the envelope closer to the curve.
 
 A closed structure only closes exactly at t = 0 and t = 1; with ``anchor="auto"`` it is
 numbered from a matched vertex whose least-squares deployment does not lock
@@ -39,15 +46,16 @@ from typing import Mapping
 import numpy as np
 
 from ..errors import TopologyError
+from .anchoring import choose_anchor
 from .assembly import assemble
-from .correspondence import Correspondence, correspond, simplify as simplify_curve
+from .correspondence import Correspondence, correspond
+from .correspondence import simplify as simplify_curve
 from .geometry import Curve
 from .joint_units import joint_health, joint_unit_pins, solve_joint_units
-from .metrics import coverage, shape_error
 from .layout import MAX_SCALE, MatchedPair, layout
+from .metrics import coverage, shape_error
 from .parallel_units import parallel_pins, solve_parallel
 from .segments import SegmentAxes
-from .anchoring import choose_anchor
 from .structure import Structure
 
 __all__ = ["Construction", "construct", "DEFAULT_FRACTION", "E0_CHOICES", "MAX_UNITS",
@@ -73,7 +81,8 @@ class Construction:
     Attributes
     ----------
     structure : Structure
-        Pins at t = 0, anchor placements at t = 0 and t = 1, matched shapes.
+        Pins at t = 0, anchor placements at t = 0 and t = 1, and the user's shapes (the
+        target scaled by ``target_scale``).
     pins_t1 : ndarray, shape (A, 3, 2)
         Every arm's pins in the constructed deployed state (t = 1).
     target_scale : float
