@@ -76,7 +76,7 @@ def test_joint_unit_top_side_at_t1_is_eq9_as_corrected():
 def test_joint_unit_says_why_it_cannot_turn_that_far():
     # a sharp convex corner at t = 0 that must become a deep reflex one
     sol = solve_joint_units(10.0, 5.0, np.array([10.0]), np.array([1.5]), np.array([-1.4]))
-    assert not sol.ok[0] and "flip" in sol.reason[0]
+    assert not sol.ok[0] and "flip" in sol.why(0)
 
 
 @pytest.mark.parametrize("n_ideal", [1.6, 2.4, 3.5, 7.2])

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["JointSolution", "solve_joint_units", "joint_health", "joint_unit_pins",
+__all__ = ["JointSolution", "REASONS", "solve_joint_units", "joint_health", "joint_unit_pins",
            "trapezoid_frame"]
 
 
@@ -41,8 +41,8 @@ class JointSolution:
         Arm chord |p1l p1r| = |p2l p2r| (Eq. 8, mm).
     ok : ndarray of bool, shape (J,)
         The unit exists and keeps its handedness between the two states.
-    reason : tuple of str, length J
-        Empty where ``ok``, else why not.
+    failed : ndarray of bool, shape (J, 4)
+        Which condition fails, in the order of ``REASONS`` (see :meth:`why`).
     """
 
     e0: np.ndarray
@@ -51,7 +51,18 @@ class JointSolution:
     z1: np.ndarray
     d: np.ndarray
     ok: np.ndarray
-    reason: tuple
+    failed: np.ndarray
+
+    def why(self, j: int) -> str:
+        """Why unit ``j`` does not exist ("" when it does)."""
+        hit = np.flatnonzero(self.failed[j])
+        return REASONS[int(hit[0])] if hit.size else ""
+
+
+REASONS = ("the arm chord is shorter than the unit line at t = 1 (Eq. 9 has no real root)",
+           "the top side would vanish at t = 1",
+           "no revolute joint keeps both arms rigid",
+           "the revolute joint would flip the unit between the two states")
 
 
 def _handedness(e, u, theta, z):
@@ -120,22 +131,9 @@ def solve_joint_units(u0, u1, e0, theta0, theta1) -> JointSolution:
     keeps = (hand0 * hand1 > 0)
     positive = (e1 > 0) & (e0 > 0)
     ok = real & positive & solvable & keeps
-    reasons = []
-    for r, po, so, ke in zip(np.ravel(real), np.ravel(positive), np.ravel(solvable),
-                             np.ravel(keeps)):
-        if not r:
-            reasons.append("the arm chord is shorter than the unit line at t = 1 (Eq. 9 "
-                           "has no real root)")
-        elif not po:
-            reasons.append("the top side would vanish at t = 1")
-        elif not so:
-            reasons.append("no revolute joint keeps both arms rigid")
-        elif not ke:
-            reasons.append("the revolute joint would flip the unit between the two states")
-        else:
-            reasons.append("")
     return JointSolution(e0=np.array(e0), e1=e1, z0=np.where(solvable, z0, 0.0),
-                         z1=np.where(solvable, z1, 0.0), d=d, ok=ok, reason=tuple(reasons))
+                         z1=np.where(solvable, z1, 0.0), d=d, ok=ok,
+                         failed=np.stack([~real, ~positive, ~solvable, ~keeps], axis=-1))
 
 
 def joint_health(sol: JointSolution, u0, u1, theta0, theta1) -> np.ndarray:

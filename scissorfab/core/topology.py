@@ -203,7 +203,7 @@ def _build(match: MatchedPair, shapes: tuple, u0: float, u1: float, e0, *,
             raise TopologyError(
                 f"matched vertex {v}: no symmetric joint unit turns its unit lines from "
                 f"{math.degrees(th0[j]):.1f} to {math.degrees(th1[j]):.1f} degrees with "
-                f"u0 = {u0:.4g} mm, e0 = {sol.e0[j]:.4g} mm: {sol.reason[j]}")
+                f"u0 = {u0:.4g} mm, e0 = {sol.e0[j]:.4g} mm: {sol.why(j)}")
     par = solve_parallel(a0.span, a1.span, u0, u1)
     counts = par.count + 2
     if counts.sum() > MAX_UNITS:
