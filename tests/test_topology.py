@@ -277,3 +277,19 @@ def test_manual_correspondence_keeps_every_vertex():
     con = construct(src, tgt, correspondence=[[k, k] for k in range(40)])
     assert not any("simplified" in m for m in con.messages)
     assert len(con.source.points) == 40
+
+
+@pytest.mark.parametrize("closed_target", [True, False])
+def test_open_closed_pairs_have_both_end_lines_meet_on_the_closed_curve(closed_target):
+    line = Curve(np.array([[0.0, 0.0], [40.0, 0.0], [80.0, 0.0], [120.0, 0.0]]), False)
+    ring = shapes.star(5, 120.0, 60.0)
+    con = construct(line, ring) if closed_target else construct(Curve(ring.points / 3, True),
+                                                                 line)
+    s = con.structure
+    assert not s.closed
+    pins = con.pins_t1 if closed_target else s.pins         # the state on the closed curve
+    u = s.topology.units
+    # the first unit's left line and the last unit's right line are one line there
+    assert np.linalg.norm(pins[u[0, 0], 0] - pins[u[-1, 1], 2]) < 1e-9
+    assert np.linalg.norm(pins[u[0, 1], 0] - pins[u[-1, 0], 2]) < 1e-9
+    _deploys_exactly(con, samples=21)
