@@ -214,11 +214,11 @@ def design_line_mickey() -> Design:
     src, tgt = _line_to(head, True, spacing=55.0)
     return Design("line-mickey", """\
 Paper Fig. 13a (Table 2 row 13a): a straight line deploys into Mickey Mouse's head.
-Source: an open straight line of K+1 collinear vertices whose edges are half the matched
+Source: an open straight line of K+1 collinear vertices whose edges are 0.4 of the matched
 target edges. Target: the outline of the union of a head circle (r 100 mm) and two ear
 circles (r 50 mm, centres 125 mm away at 45 and 135 degrees), traced as circle arcs that
-meet at the two concave notches, about 34 mm per edge; cut at the chin, where both ends of
-the line meet.""", src, False, tgt, True)
+meet at the two concave notches, 17 edges; cut at the chin, where both ends of the line
+meet.""", src, False, tgt, True)
 
 
 def design_duck_bird() -> Design:
@@ -327,7 +327,7 @@ def design_line_chair() -> Design:
     src, tgt = _line_to(chair(), False, spacing=1e9)
     return Design("line-chair", """\
 Paper Fig. 15a (Table 2 row 15a, L_max^arm 200 mm): a short line deploys into a chair.
-Source: an open straight line, one vertex per chair vertex, each edge half its target edge.
+Source: an open straight line, one vertex per chair vertex, each edge 3/4 of its target edge.
 Target: the side profile of a cantilever chair as one open polyline: backrest top at
 850 mm, seat rear at 430 mm, seat front, front foot, and the floor runner back under the
 seat. Straight arms for woodwork (paper Sec. 7); two such structures joined by cross bars
@@ -393,8 +393,10 @@ SIZING = {
     "s-g": Sizing(shrink=0.5, u0=0.5, e0=0.3),
     "circle-star": Sizing(shrink=0.45, u0=0.4, e0=0.15, at=(0.0, 0.0)),
     "square-car": Sizing(shrink=0.4, u0=0.6, e0=0.15),
-    "line-chair": Sizing(diagonal=None, shrink=0.15, u0=1.2, e0=0.1, at=(200.0, 430.0)),
-    "line-star-shelf": Sizing(diagonal=None, shrink=0.4, u0=0.5, e0=0.15, at=(0.0, 0.0)),
+    # The wood pair is sized for the straight-arm optimisation (paper Sec. 7), which fails or
+    # jams on more compact lines: see designs/README.md.
+    "line-chair": Sizing(diagonal=None, shrink=0.75, u0=0.15, e0=0.1, at=(200.0, 430.0)),
+    "line-star-shelf": Sizing(diagonal=None, shrink=0.5, u0=0.5, e0=0.1, at=(0.0, 0.0)),
 }
 
 
@@ -410,7 +412,12 @@ def finish(d: Design, sizing: Sizing) -> Design:
     topology = {"u0": round(sizing.u0 * l_min, 2), "e0": round(sizing.e0 * l_min, 2)}
     if sizing.ratio != 2.0:
         topology["ratio"] = sizing.ratio
-    return Design(d.name, d.header, src, d.source_closed, tgt, d.target_closed,
+    note = (f"Sizes above are as traced; the pair is scaled by {size:.4g}, so the deployed "
+            f"shape's\nbounding-box diagonal is {np.linalg.norm(tgt.max(0) - tgt.min(0)):.0f} mm; "
+            f"every source edge is at most {sizing.shrink:g} of its target edge;\n"
+            f"u0 = {sizing.u0:g} and e0 = {sizing.e0:g} x the shortest source edge "
+            f"(make_paper_designs.py, SIZING).")
+    return Design(d.name, d.header + "\n" + note, src, d.source_closed, tgt, d.target_closed,
                   {"topology": topology, **d.tables})
 
 

@@ -32,23 +32,39 @@ def _num(v, fmt="{:.3g}"):
 
 
 def measure_design(path: Path, *, optimise: bool) -> dict:
-    from scissorfab.pipeline import design_structure
+    from scissorfab.core.optimize import measure
+    from scissorfab.core.topology import construct
+    from scissorfab.io.design_file import read_design
+    from scissorfab.pipeline import DENSE_SAMPLES, BuildError, design_structure
 
+    d = read_design(path)
+    top, opt = dict(d.topology), dict(d.optimize)
     t0 = time.perf_counter()
-    out = design_structure(path, optimize=optimise)
-    wall = time.perf_counter() - t0
-    con, rep = out.construction, out.report
-    return {"name": rep["name"], "file": path.name,
-            "source": "closed" if con.source.closed else "open",
-            "target": "closed" if con.target.closed else "open",
-            "vertices": int(con.correspondence.n_vertices), "arms": out.topology.n_arms,
-            "build_ms": rep["topology"]["time_ms"], "target_scale": float(con.target_scale),
-            "E_shape_t0": float(con.quality["E_shape_t0"]),
-            "E_shape_t1": float(con.quality["E_shape_t1"]),
-            "diagonal_t1": float(con.quality["diagonal_t1"]),
-            "top": rep["topology"],
-            "opt": rep["optimized"] if rep["optimized_run"] else None,
-            "optimizer": rep.get("optimizer"), "wall_s": wall}
+    con = construct(d.source, d.target, correspondence=top["correspondence"],
+                    u0=top.get("u0"), e0=top.get("e0"), ratio=top["ratio"])
+    build_ms = 1000 * (time.perf_counter() - t0)
+    before, _ = measure(con.structure, samples=opt["samples"], weight=opt["weight"],
+                        dense=DENSE_SAMPLES, time_ms=build_ms)
+    row = {"name": d.name, "file": path.name,
+           "source": "closed" if d.source.closed else "open",
+           "target": "closed" if d.target.closed else "open",
+           "vertices": int(con.correspondence.n_vertices), "arms": con.structure.topology.n_arms,
+           "build_ms": build_ms, "target_scale": float(con.target_scale),
+           "E_shape_t0": float(con.quality["E_shape_t0"]),
+           "E_shape_t1": float(con.quality["E_shape_t1"]),
+           "diagonal_t1": float(con.quality["diagonal_t1"]),
+           "straight_arms": bool(opt["straight_arms"]), "top": before.to_dict(), "opt": None}
+    if optimise:
+        t0 = time.perf_counter()
+        try:
+            out = design_structure(path, optimize=True)
+        except BuildError as exc:
+            row["opt_error"] = str(exc)
+        else:
+            row["opt"] = out.report["optimized"]
+            row["optimizer"] = out.report.get("optimizer")
+        row["opt_wall_s"] = time.perf_counter() - t0
+    return row
 
 
 def table(rows: list) -> str:
@@ -65,7 +81,13 @@ def table(rows: list) -> str:
             f"{r['E_shape_t0']:.2f} / {r['E_shape_t1']:.2f} | {_num(t['E_shape'], '{:.2f}')} | "
             f"{_num(t['D_max'])} | {_num(t['E_conn'])} | {len(t['locks'])} | "
             + (f"{_num(o['D_max'])} | {_num(o['E_shape'], '{:.2f}')} | "
-               f"{o['time_ms'] / 1000:.1f} |" if o else "not run | not run | not run |"))
+               f"{o['time_ms'] / 1000:.1f} |" if o else
+               "failed (see below) | - | - |" if "opt_error" in r else
+               "not run | not run | not run |"))
+    failed = [r for r in rows if "opt_error" in r]
+    if failed:
+        lines.append("")
+        lines += [f"- `{r['file']}`: {r['opt_error']}" for r in failed]
     return "\n".join(lines)
 
 
