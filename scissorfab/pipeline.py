@@ -10,19 +10,21 @@ goes to an optional callback, and the CLI decides what to show.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
+import signal
 import tempfile
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Mapping
 
-from .errors import ScissorfabError
+from .errors import FabricationError, ScissorfabError
 
-__all__ = ["DesignOutcome", "Result", "BuildError", "design_structure", "build",
-           "default_design_path", "DENSE_SAMPLES"]
+__all__ = ["DesignOutcome", "Result", "BuildError", "construct_design", "design_structure",
+           "build", "default_design_path", "DENSE_SAMPLES"]
 
 #: Dense grid on which D_max is reported (issue #4: at least 1,001 samples).
 DENSE_SAMPLES = 1001
@@ -105,6 +107,44 @@ def _load(design):
     return read_design(design if design is not None else default_design_path())
 
 
+#: Core option names that are ``[topology]`` keys of the design file.
+_TOPOLOGY_OPTIONS = ("u0", "e0", "ratio", "correspondence", "anchor")
+
+
+def construct_design(design):
+    """Topology construction (paper §5) of a design with its ``[topology]`` options.
+
+    Raises
+    ------
+    TopologyError
+        As :func:`scissorfab.core.topology.construct`, its message led by the design file
+        and the design key (``topology.u0``, ...), like every other design error.
+    """
+    from .core.topology import construct
+    from .errors import TopologyError
+
+    design = _load(design)
+    top = dict(design.topology)
+    try:
+        return construct(design.source, design.target,
+                         correspondence=top.get("correspondence", "auto"), u0=top.get("u0"),
+                         e0=top.get("e0"), ratio=top.get("ratio", 2.0))
+    except TopologyError as exc:
+        def name(problem: str) -> str:
+            key = problem.split(":", 1)[0].split("[", 1)[0]
+            if key in _TOPOLOGY_OPTIONS:
+                problem = "topology." + problem
+            elif key.startswith("edge "):
+                # a matched edge the target cannot deploy to, or the source cannot hold
+                problem = ("target: " if "the target" in problem else "source: ") + problem
+            if key == "u0" and top.get("u0") is None and "units" in problem:
+                problem += (" (u0 defaults to 0.2 x the shortest source edge: set a larger "
+                            "[topology] u0, or lengthen the shortest edges)")
+            return f"{design.path or '<design>'}: {problem}"
+
+        raise TopologyError(name(str(exc)), [name(p) for p in exc.problems]) from None
+
+
 def design_structure(design, *, optimize: bool = True, optimizer: str | None = None,
                      progress: Callable | None = None) -> DesignOutcome:
     """Topology construction (§5), then geometry optimisation (§6), verified densely.
@@ -125,16 +165,13 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
         When neither the optimised nor the constructed structure is valid.
     """
     from .core.optimize import measure, optimize as run_optimizer, table2_report
-    from .core.topology import construct
 
     design = _load(design)
     say = progress or (lambda stage, info=None: None)
     opts = dict(design.optimize)
-    top = dict(design.topology)
     say("topology", {"name": design.name})
     t0 = time.perf_counter()
-    con = construct(design.source, design.target, correspondence=top.get("correspondence", "auto"),
-                    u0=top.get("u0"), e0=top.get("e0"), ratio=top.get("ratio", 2.0))
+    con = construct_design(design)
     build_ms = (time.perf_counter() - t0) * 1e3
     samples, weight = int(opts.get("samples", 100)), float(opts.get("weight", 1e-3))
     fab = design.fabrication.to_dict()
@@ -217,25 +254,73 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
     # Everything is made in a staging folder beside out_dir and moved in at the end, so an
     # interrupted or failed build leaves the previous outputs as they were.
     out_dir.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial",
-                                  dir=out_dir.parent))
+    stage = None
     try:
-        structure, fab_result, bom, collisions, files, warnings = _make_outputs(
-            design, outcome, stage, samples=samples, allow_collisions=allow_collisions,
-            pictures=pictures, say=say)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        paths = []
-        for f in dict.fromkeys(Path(f) for f in files):
-            dest = out_dir / Path(f).relative_to(stage)
-            os.replace(f, dest)
-            paths.append(dest)
+        stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial",
+                                      dir=out_dir.parent))
+        try:
+            structure, fab_result, bom, collisions, files, warnings = _make_outputs(
+                design, outcome, stage, samples=samples, allow_collisions=allow_collisions,
+                pictures=pictures, say=say)
+        except FabricationError as exc:
+            raise _named(design, exc) from None
+        # Moving in is not interrupted half-way: a signal waits until every file is in.
+        with _signals_held():
+            out_dir.mkdir(parents=True, exist_ok=True)
+            paths = []
+            for f in dict.fromkeys(Path(f) for f in files):
+                dest = out_dir / Path(f).relative_to(stage)
+                os.replace(f, dest)
+                paths.append(dest)
+            _remove_stale_plates(out_dir, paths)
     finally:
-        shutil.rmtree(stage, ignore_errors=True)
+        with _signals_held():
+            if stage is not None:
+                shutil.rmtree(stage, ignore_errors=True)
     metrics = dict(structure.metrics)
     metrics["collisions"] = collisions
     return Result(name=design.name, out_dir=out_dir, structure=structure, outcome=outcome,
                   metrics=metrics, paths=tuple(dict.fromkeys(paths)), fabrication=fab_result,
                   bom=bom, warnings=tuple(warnings))
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """Hold SIGINT and SIGTERM back while files are moved in or staging is removed.
+
+    A signal that arrives meanwhile is delivered when the block ends. Where signals cannot
+    be masked (Windows, or outside the main thread) the block runs unprotected.
+    """
+    held = {signal.SIGINT, getattr(signal, "SIGTERM", signal.SIGINT)}
+    try:
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    except (AttributeError, ValueError, OSError):
+        old = None
+    try:
+        yield
+    finally:
+        if old is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _remove_stale_plates(out_dir: Path, written) -> None:
+    """Plates an earlier build made beyond this build's plates would be printed twice
+    (the rule of :func:`scissorfab.fab.mesh_export.write_plates`)."""
+    n = sum(1 for p in written if Path(p).suffix == ".3mf" and Path(p).name.startswith("plate"))
+    if not n:
+        return
+    for stale in out_dir.glob("plate-*.*"):
+        number = stale.stem.partition("-")[2]
+        if stale.suffix in (".3mf", ".stl") and number.isdigit() and int(number) > n:
+            stale.unlink()
+
+
+def _named(design, exc):
+    """A fabrication error of a design's parameters, led by the design file."""
+    where = str(design.path) if design.path is not None else design.name
+    if str(exc).startswith(where):
+        return exc
+    return type(exc)(f"{where}: {exc}", [f"{where}: {p}" for p in exc.problems])
 
 
 def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, pictures, say):

@@ -47,18 +47,16 @@ def optimise_geometry(structure, design):
 def run(args) -> int:
     from ..core.metrics import coverage, shape_error
     from ..core.simulate import simulate
-    from ..core.topology import construct
     from ..errors import DesignError
     from ..io.design_file import read_design
     from ..io.structure_file import write_structure
+    from ..pipeline import construct_design
 
     if args.samples is not None and args.samples < 2:
         raise DesignError(f"--samples: must be at least 2, got {args.samples}")
     design = read_design(args.design)
-    top = design.topology
     start = time.perf_counter()
-    con = construct(design.source, design.target, correspondence=top["correspondence"],
-                    u0=top["u0"], e0=top["e0"], ratio=top["ratio"])
+    con = construct_design(design)
     build_s = time.perf_counter() - start
     structure = con.structure.with_records(fabrication=design.fabrication.to_dict())
     messages = list(con.messages)

@@ -59,6 +59,23 @@ def overrides(args) -> dict:
     return {k: v for k, v in out.items() if v is not None}
 
 
+def _params(path, record: dict, flags: dict):
+    """The structure's fabrication record with the flags applied; a bad value is named by
+    its flag when a flag gave it, else by the file and its key."""
+    from ..errors import FabricationError
+    from ..fab.params import FabricationParams
+
+    try:
+        return FabricationParams.from_mapping(record, **flags)
+    except FabricationError as exc:
+        key, _, rule = str(exc).partition(": ")
+        name = key.removeprefix("fabrication.")
+        if name in flags:
+            flag = {dest: f for f, dest, *_ in OVERRIDES}.get(name, "--" + name.replace("_", "-"))
+            raise FabricationError(f"{flag}: {rule}") from None
+        raise FabricationError(f"{path}: {exc}", [f"{path}: {p}" for p in exc.problems]) from None
+
+
 def register(sub) -> None:
     p = sub.add_parser("fabricate", help="write the files to print or cut a structure",
                        description="Make a structure: solids with pin holes and engraved ids, "
@@ -81,19 +98,23 @@ def run(args) -> int:
     from pathlib import Path
 
     from ..errors import FabricationError
-    from ..fab.params import FabricationParams
     from ..io.structure_file import read_structure
 
     structure = read_structure(args.structure)
     if args.samples < 0:
         raise FabricationError(f"--samples: must be zero or more, got {args.samples}")
-    params = FabricationParams.from_mapping(dict(structure.fabrication), **overrides(args))
+    params = _params(args.structure, dict(structure.fabrication), overrides(args))
     out = Path(args.out)
     name = Path(args.structure).name.split(".")[0]
     if params.process == "wood":
         from ..fab.wood import write_wood_outputs
 
-        files = write_wood_outputs(structure, params, out, name=name)
+        try:
+            files = write_wood_outputs(structure, params, out, name=name)
+        except FabricationError as exc:
+            if str(exc).startswith("arms:"):  # the structure's arms, not a parameter
+                raise FabricationError(f"{args.structure}: {exc}") from None
+            raise
         pin_volume = None
         print(f"{args.structure}: {structure.n_arms} arms, wood")
         for f in files:

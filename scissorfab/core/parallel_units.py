@@ -55,7 +55,9 @@ def ideal_count(span0, span1, u0, u1) -> np.ndarray:
     """N = sqrt((L1^2 - L0^2) / (u0^2 - u1^2)); NaN where L1 <= L0 (the §5.2 n* unrounded)."""
     span0, span1 = np.asarray(span0, float), np.asarray(span1, float)
     num = span1 ** 2 - span0 ** 2
-    ok = (num > 0) & (span0 > 0)
+    # Both spans must be positive: a negative L1 (joint units overlapping on a short target
+    # edge) would otherwise pass through its square.
+    ok = (num > 0) & (span0 > 0) & (span1 > 0)
     return np.where(ok, np.sqrt(np.where(ok, num, 1.0) / (u0 ** 2 - u1 ** 2)), np.nan)
 
 

@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import FabricationError
 from .font import CELL_HEIGHT, text_polygons, text_width
 from .layout import lay_out
-from .mesh_export import to_trimesh
+from .mesh_export import threemf_bytes, to_trimesh
 from .params import MM, WALL, FabricationParams
 from .pins import pin_solids
 from .solids import (SIMPLIFY, TEXT_STROKE, Part, capsule_points, checked, circle_points,
@@ -121,7 +121,7 @@ def write_coupon(params: FabricationParams, out_dir, *, steps: int = 5,
         scene.add_geometry(mesh, geom_name=p.id, node_name=p.id)
         meshes.append(mesh)
     out_dir = Path(out_dir)
-    files = (write_bytes(out_dir / "coupon.3mf", scene.export(file_type="3mf")),
+    files = (write_bytes(out_dir / "coupon.3mf", threemf_bytes(scene)),
              write_bytes(out_dir / "coupon.stl",
                          trimesh.util.concatenate(meshes).export(file_type="stl")))
     clear = coupon_clearances(params.hole_clearance, steps=steps, step=step)

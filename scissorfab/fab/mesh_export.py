@@ -8,6 +8,11 @@ others ``plate-2.3mf`` / ``plate-2.stl`` and so on.
 
 from __future__ import annotations
 
+import hashlib
+import io
+import re
+import uuid
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +22,13 @@ from ..errors import GeometryError
 from ..io.atomic import write_bytes
 from .layout import Layout
 
-__all__ = ["to_trimesh", "plate_names", "write_plates", "write_assembly_stl", "assembly_meshes"]
+__all__ = ["to_trimesh", "plate_names", "write_plates", "write_assembly_stl", "assembly_meshes",
+           "threemf_bytes"]
+
+_UUID = re.compile(rb'UUID="[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}"')
+_UUID_NAMESPACE = uuid.UUID("5c1550f0-fab0-4e1d-9c3a-2d9a3a6f0e01")
+# trimesh writes every member with this date: no build time in the file.
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
 def to_trimesh(solid, transform: np.ndarray | None = None, *, what: str = "part"):
@@ -30,6 +41,30 @@ def to_trimesh(solid, transform: np.ndarray | None = None, *, what: str = "part"
     if transform is not None:
         verts = verts @ transform[:3, :3].T + transform[:3, 3]
     return trimesh.Trimesh(verts, faces, process=False)
+
+
+def threemf_bytes(scene) -> bytes:
+    """The 3MF of a trimesh ``scene``, the same bytes for the same parts.
+
+    trimesh gives every object, build and item a random ``p:UUID``; the 3MF production
+    extension needs them unique within the file, not random. Each is replaced by a
+    name-based UUID of the model's content and the UUID's place in it.
+    """
+    raw = zipfile.ZipFile(io.BytesIO(scene.export(file_type="3mf",
+                                                  compression=zipfile.ZIP_STORED)))
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w") as z:
+        for info in raw.infolist():
+            data = raw.read(info)
+            if info.filename.endswith(".model"):
+                digest = hashlib.sha256(_UUID.sub(b'UUID=""', data)).hexdigest()
+                count = iter(range(len(data)))
+                data = _UUID.sub(lambda m: b'UUID="%s"' % str(uuid.uuid5(
+                    _UUID_NAMESPACE, f"{digest}/{next(count)}")).encode(), data)
+            member = zipfile.ZipInfo(info.filename, date_time=_ZIP_DATE)
+            member.compress_type = zipfile.ZIP_DEFLATED
+            z.writestr(member, data, compresslevel=5)
+    return out.getvalue()
 
 
 def plate_names(n_plates: int, suffix: str) -> list:
@@ -62,7 +97,7 @@ def write_plates(parts, layout: Layout, out_dir) -> list:
             mesh = to_trimesh(parts[k].solid, layout.transforms[k], what=parts[k].id)
             scene.add_geometry(mesh, geom_name=parts[k].id, node_name=parts[k].id)
             meshes.append(mesh)
-        paths.append(write_bytes(out_dir / name_3mf, scene.export(file_type="3mf")))
+        paths.append(write_bytes(out_dir / name_3mf, threemf_bytes(scene)))
         paths.append(write_bytes(out_dir / name_stl,
                                  trimesh.util.concatenate(meshes).export(file_type="stl")))
     return paths

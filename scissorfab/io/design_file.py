@@ -115,7 +115,39 @@ def _correspondence(audit: Audit, v, source, target):
                 audit.add(f"{key}[{k}]", f"{side} vertex {p[col]} is out of range: the {side} "
                                          f"has {n} vertices, 0 to {n - 1}")
                 return None
+    if source is not None and target is not None and not _pairs_once(audit, key, pairs,
+                                                                    source, target):
+        return None
     return tuple(pairs)
+
+
+def _pairs_once(audit: Audit, key: str, pairs: list, source, target) -> bool:
+    """Each vertex is paired once; only a closed curve's cut vertex may meet both ends of
+    an open curve. (A pair given twice is harmless: the matcher reads it once.)"""
+    distinct = list(dict.fromkeys(pairs))
+    curves = (source, target)
+    for col, side in ((0, "source"), (1, "target")):
+        curve, other = curves[col], curves[1 - col]
+        n = len(curve.points) + (curve.closed and not other.closed)
+        if len(distinct) > n:
+            audit.add(key, f"{len(distinct)} different pairs, but the {side} has only "
+                           f"{len(curve.points)} vertices: each vertex is paired at most once")
+            return False
+    seen: dict = {}
+    for p in distinct:
+        k = pairs.index(p)
+        for col, side in ((0, "source"), (1, "target")):
+            curve, other = curves[col], curves[1 - col]
+            q = seen.get((col, p[col]))
+            ends = {0, len(other.points) - 1}
+            if q is not None and not (curve.closed and not other.closed
+                                      and {q[1 - col], p[1 - col]} == ends):
+                audit.add(f"{key}[{k}]", f"{side} vertex {p[col]} is already paired, in "
+                                         f"{list(q)}: each vertex is paired with one vertex "
+                                         "of the other curve")
+                return False
+            seen[(col, p[col])] = p
+    return True
 
 
 def _optimize(audit: Audit, table) -> dict:

@@ -263,6 +263,8 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
         if key in data and data[key] is not None and not isinstance(data[key], dict):
             audit.add(key, "must be an object")
     audit.raise_if_any()
+    _check_linkage(audit, n, pairs, a)
+    audit.raise_if_any()
 
     connections = np.array(pairs, dtype=np.int64).reshape(-1, 2)
     revolute = [(i // 3, j // 3) for i, j in pairs if i % 3 == 1 and j % 3 == 1]
@@ -292,6 +294,41 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
                          metrics=data.get("metrics") or {})
     except ScissorfabError as exc:
         raise StructureError(f"{name}: {exc}", [f"{name}: {p}" for p in exc.problems]) from None
+
+
+def _check_linkage(audit: _Audit, n: int, pairs: list, anchor_pin: int) -> None:
+    """Every arm is one of the two arms of one scissor unit, and joined to the anchor.
+
+    The revolute joints (``o`` with ``o``) make the units; an index slip that drops or
+    doubles one, or leaves an arm joined to nothing, makes a file the simulator cannot
+    deploy as the designer meant.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    # A joint listed twice is the Topology audit's to report, not a second unit.
+    ends = np.unique(np.sort(np.array(pairs, dtype=np.int64).reshape(-1, 2), axis=1), axis=0)
+    revolute = ends[(ends[:, 0] % 3 == 1) & (ends[:, 1] % 3 == 1)] // 3
+    partners = np.bincount(revolute.ravel(), minlength=n)
+    for k in np.flatnonzero(partners != 1)[:1]:
+        if partners[k] == 0:
+            audit.add(f"arms[{k}].o", "is joined to no other arm's o: every arm is one of "
+                                      "the two arms of a scissor unit (a connection "
+                                      f"[[{k}, \"o\"], [partner, \"o\"]])")
+        else:
+            others = sorted(int(x) for x in revolute[(revolute == k).any(axis=1)].ravel()
+                            if x != k)
+            audit.add(f"arms[{k}].o", f"is joined to the o of {partners[k]} arms "
+                                      f"({', '.join(map(str, others))}): an arm belongs to "
+                                      "exactly one scissor unit")
+    arms = ends // 3
+    graph = coo_matrix((np.ones(len(arms)), (arms[:, 0], arms[:, 1])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    apart = np.flatnonzero(labels != labels[anchor_pin // 3])
+    if apart.size:
+        audit.add("connections", f"arm {int(apart[0])} is not joined to the anchor arms, "
+                                 "directly or through other arms"
+                                 + (f" ({apart.size} arms are not)" if apart.size > 1 else ""))
 
 
 def _nonfinite(token: str) -> float:

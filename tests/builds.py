@@ -1,0 +1,66 @@
+"""Whole builds in a subprocess, shared by tests/test_determinism.py and tests/test_interrupt.py.
+
+The design is tests/fixtures/square-ring.toml, built with ``--no-optimize
+--allow-collisions``: a closed structure of 24 units that goes through every stage
+(topology, dense simulation, print fabrication with STEP, BOM, pictures) in seconds.
+:func:`reference_build` builds it once per test session and hands out the folder.
+"""
+
+from __future__ import annotations
+
+import atexit
+import functools
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+DESIGN = ROOT / "tests" / "fixtures" / "square-ring.toml"
+BUILD_ARGS = ("--no-optimize", "--allow-collisions")
+
+
+def build_command(out: Path) -> list:
+    return [sys.executable, "-m", "scissorfab", "build", str(DESIGN), "--out", str(out),
+            *BUILD_ARGS]
+
+
+def _default_sigint() -> None:
+    # A child started from a shell's background job inherits SIGINT ignored, and Python
+    # then never raises KeyboardInterrupt; the test needs the user's Ctrl-C behaviour.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def start_build(out: Path, *, hash_seed: str = "0", stderr=subprocess.PIPE) -> subprocess.Popen:
+    """``scissorfab build`` of the fixture into ``out``, running."""
+    env = dict(os.environ, PYTHONHASHSEED=hash_seed)
+    return subprocess.Popen(build_command(out), cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                            stderr=stderr, text=True, preexec_fn=_default_sigint)
+
+
+def run_build(out: Path, *, hash_seed: str = "0") -> subprocess.CompletedProcess:
+    """``scissorfab build`` of the fixture into ``out``, to completion."""
+    env = dict(os.environ, PYTHONHASHSEED=hash_seed)
+    return subprocess.run(build_command(out), cwd=ROOT, env=env, capture_output=True,
+                          text=True, timeout=900, preexec_fn=_default_sigint)
+
+
+def file_bytes(folder: Path) -> dict:
+    """Every file under ``folder`` (relative path -> bytes)."""
+    return {str(p.relative_to(folder)): p.read_bytes()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@functools.lru_cache(maxsize=None)
+def reference_build() -> Path:
+    """The fixture built once (hash seed 0); do not modify the folder, copy it."""
+    folder = Path(tempfile.mkdtemp(prefix="scissorfab-build-"))
+    atexit.register(shutil.rmtree, folder, True)
+    out = folder / "out"
+    done = run_build(out)
+    if done.returncode != 0:
+        raise AssertionError(f"the reference build failed ({done.returncode}):\n{done.stderr}")
+    return out

@@ -1,0 +1,68 @@
+"""Determinism (issue 8): the same design and version give the same files, byte for byte,
+apart from timestamps and timings.
+
+The fixture is built twice in separate processes with different hash seeds, so that an
+output depending on set or dict order of strings, on the time or on a random draw shows
+up as a difference. The STEP header's FILE_NAME carries the time of writing, and
+report.json the measured times (``time_ms``): those are masked, and nothing else.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+
+from builds import file_bytes, reference_build, run_build
+
+pytestmark = pytest.mark.skipif(not hasattr(__import__("os"), "fork"),
+                                reason="builds run in POSIX subprocesses")
+
+STEP_TIME = re.compile(rb"(FILE_NAME\('[^']*',)'[0-9T:\-]+'")
+
+
+def _without_timings(value):
+    if isinstance(value, dict):
+        return {k: _without_timings(v) for k, v in value.items() if k != "time_ms"}
+    if isinstance(value, list):
+        return [_without_timings(v) for v in value]
+    return value
+
+
+def _comparable(name: str, data: bytes):
+    if name.endswith(".step"):
+        return STEP_TIME.sub(rb"\1'<time>'", data)
+    if name == "report.json":
+        return _without_timings(json.loads(data))
+    return data
+
+
+@pytest.fixture(scope="module")
+def two_builds(tmp_path_factory):
+    first = file_bytes(reference_build())
+    out = tmp_path_factory.mktemp("second") / "out"
+    done = run_build(out, hash_seed="1")
+    assert done.returncode == 0, done.stderr
+    return first, file_bytes(out)
+
+
+def test_two_builds_write_the_same_files(two_builds):
+    first, second = two_builds
+    assert sorted(first) == sorted(second)
+    assert {"structure.json", "plate.3mf", "plate.stl", "assembly.stl", "assembly.step"} \
+        <= set(first)
+
+
+@pytest.mark.parametrize("name", ["structure.json", "plate.3mf", "plate.stl", "assembly.stl"])
+def test_structure_file_and_meshes_are_byte_identical(two_builds, name):
+    first, second = two_builds
+    assert first[name] == second[name]
+
+
+def test_every_other_output_is_identical_apart_from_timestamps(two_builds):
+    first, second = two_builds
+    differ = [n for n in first if _comparable(n, first[n]) != _comparable(n, second[n])]
+    assert differ == []
+    # The masks hide what they should and no more: the STEP files differ only there.
+    assert STEP_TIME.search(first["assembly.step"])

@@ -1,0 +1,66 @@
+"""Interrupted builds (issue 8): SIGINT or SIGTERM in the middle of ``scissorfab build``
+leaves the previous outputs as they were, byte for byte, and no partial file anywhere.
+
+The previous outputs are the fixture's reference build (tests/builds.py), each file
+marked so that a replaced one shows. A second build into the same folder is started and
+signalled as soon as its staging folder (``.out.*.partial`` beside ``out``) appears, that
+is while it fabricates.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import time
+
+import pytest
+
+from builds import file_bytes, reference_build, start_build
+
+pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="POSIX signals")
+
+EXIT_INTERRUPTED = 130
+#: Longest wait for the second build to start fabricating (s); not a timing assertion.
+WAIT = 600
+
+
+def _wait_for_staging(proc: subprocess.Popen, parent) -> list:
+    deadline = time.monotonic() + WAIT
+    while time.monotonic() < deadline:
+        staging = list(parent.glob(".out.*.partial"))
+        if staging:
+            return staging
+        if proc.poll() is not None:
+            pytest.fail(f"the build ended ({proc.returncode}) before it fabricated:\n"
+                        f"{proc.stderr.read()}")
+        time.sleep(0.01)
+    proc.kill()
+    pytest.fail("the build did not start fabricating")
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupted_build_keeps_the_previous_outputs(tmp_path, signum):
+    out = tmp_path / "out"
+    shutil.copytree(reference_build(), out)
+    # Builds are deterministic, so a new file would look like the old one: mark the old
+    # ones, so that a file the interrupted build replaced shows.
+    for f in out.iterdir():
+        f.write_bytes(f.read_bytes() + b"\nprevious build\n")
+    (out / "notes.txt").write_text("the user's own file\n")
+    before = file_bytes(out)
+    proc = start_build(out)
+    staging = _wait_for_staging(proc, tmp_path)
+    proc.send_signal(signum)
+    stdout, stderr = proc.communicate(timeout=WAIT)
+
+    assert proc.returncode == EXIT_INTERRUPTED, stderr
+    assert "interrupted" in stderr.splitlines()[-1]
+    assert "Traceback" not in stderr
+    assert file_bytes(out) == before
+    assert not any(p.exists() for p in staging)
+    leftovers = [p for p in tmp_path.rglob("*")
+                 if p.name.startswith(".") or p.suffix in (".partial", ".tmp")]
+    assert leftovers == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
