@@ -263,13 +263,16 @@ def design_airplane_car() -> Design:
     c = car(1.25)
     src, tgt = matched(airplane(), True, c, True, [(300, 0)], [(188.9, 31.2)],
                        spacing=40.0)
+    # Vertex 0 carries the anchor unit; from the nose the unoptimised ring locks near
+    # t = 0.7 (the construction's anchor search moves it to vertex 10, which works).
+    src, tgt = np.roll(src, -10, axis=0), np.roll(tgt, -10, axis=0)
     return Design("airplane-car", """\
 Paper Fig. 13e (Table 2 row 13e): an airplane becomes a car (both closed).
 Source: top view of an airliner pointing right (nose, swept wings, tailplane), a polygon.
 Target: side view of a car facing right (bonnet, windscreen, roof, boot; 340 x 190 mm)
 with both wheels bulging below the sill as half hexagons. Matched by arc length from the nose to the
 middle of the sill (the start that gives the most even edge ratios), every corner of both
-kept.""",
+kept; vertex 0 (the anchor unit) is then moved to a tail tip / the windscreen's top.""",
                   src, True, tgt, True)
 
 
