@@ -146,6 +146,7 @@ def construct_design(design):
 
 
 def design_structure(design, *, optimize: bool = True, optimizer: str | None = None,
+                     samples: int | None = None,
                      progress: Callable | None = None) -> DesignOutcome:
     """Topology construction (§5), then geometry optimisation (§6), verified densely.
 
@@ -156,6 +157,9 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
         Run the optimiser (open structures skip it: they deploy with D = 0).
     optimizer : {"fast", "paper"}, optional
         Overrides ``[optimize] optimizer``.
+    samples : int, optional
+        K of Eq. 12; overrides ``[optimize] samples``. D_max is always measured over
+        :data:`DENSE_SAMPLES` samples.
     progress : callable, optional
         ``progress(stage, info)`` with ``info`` a dict (iteration, E, D_max for the optimiser).
 
@@ -173,7 +177,8 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     t0 = time.perf_counter()
     con = construct_design(design)
     build_ms = (time.perf_counter() - t0) * 1e3
-    samples, weight = int(opts.get("samples", 100)), float(opts.get("weight", 1e-3))
+    samples = int(samples if samples is not None else opts.get("samples", 100))
+    weight = float(opts.get("weight", 1e-3))
     fab = design.fabrication.to_dict()
     structure0 = con.structure.with_records(fabrication=fab)
     say("simulate", {"samples": DENSE_SAMPLES})
@@ -200,12 +205,9 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
         if dep0.locks:
             raise BuildError(f"{design.name}: the constructed structure does not deploy: "
                              f"{dep0.message}")
-    metrics = {"D_max": after.D_max, "D_max_t": dep.D_max_t, "E_shape": after.E_shape,
-               "E_conn": after.E_conn, "E_overall": after.E_overall,
-               "L_max_arm": after.L_max_arm, "units": structure.n_units,
-               "arms": structure.n_arms, "dense_samples": DENSE_SAMPLES,
-               "target_scale": con.target_scale}
+    metrics = _metrics(structure, after, dep, con)
     structure = structure.with_records(fabrication=fab, metrics=metrics)
+    structure0 = structure0.with_records(metrics=_metrics(structure0, before, dep0, con))
     report = dict(table2_report(before, after))
     report["name"] = design.name
     report["optimized_run"] = result is not None
@@ -216,6 +218,28 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     return DesignOutcome(structure=structure, topology=structure0, construction=con,
                          optimization=result, deployment=dep, topology_deployment=dep0,
                          report=report, messages=tuple(messages))
+
+
+def _metrics(structure, row, dep, con) -> dict:
+    """The structure file's ``metrics``: Table 2 figures plus both ends of the deployment."""
+    from .core.metrics import coverage, shape_error
+
+    last = len(dep.times) - 1
+    reached = bool(dep.times[last] == 1.0)
+    pins0 = dep.arm_pins(structure.pins, 0)
+    pins1 = dep.arm_pins(structure.pins, last) if reached else None
+    return {"D_max": row.D_max, "D_max_t": dep.D_max_t, "E_shape": row.E_shape,
+            "E_shape_t0": shape_error(structure, pins0, structure.source),
+            "E_shape_t1": shape_error(structure, pins1, structure.target) if reached else None,
+            "E_conn": row.E_conn, "E_overall": row.E_overall,
+            "D_t0": float(dep.deflections[0].max()),
+            "D_t1": float(dep.deflections[last].max()) if reached else None,
+            "coverage_t0": coverage(structure, pins0, structure.source),
+            "coverage_t1": coverage(structure, pins1, structure.target) if reached else None,
+            "L_max_arm": row.L_max_arm, "units": structure.n_units, "arms": structure.n_arms,
+            "dense_samples": int(len(dep.times)), "target_scale": con.target_scale,
+            "u0": con.u0, "u1": con.u1,
+            "locks": [{"unit": lk.unit, "t": lk.t, "kind": lk.kind} for lk in dep.locks]}
 
 
 def build(design=None, *, out=None, process: str | None = None, optimize: bool = True,
@@ -330,7 +354,7 @@ def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, 
     from .io.structure_file import write_structure
 
     params = design.fabrication
-    structure = outcome.structure
+    structure, deployment = outcome.structure, outcome.deployment
     paths, warnings = [], list(outcome.messages)
     collisions, pin_volume = None, None
     say("fabricate", {"process": params.process, "arms": structure.n_arms})
@@ -342,9 +366,25 @@ def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, 
     else:
         from .fab.print_job import fabricate_print
 
-        fab_result = fabricate_print(structure, params, out_dir, samples=samples,
-                                     allow_collisions=allow_collisions,
-                                     progress=lambda s: say("fabricate", {"stage": s}))
+        def make(candidate):
+            return fabricate_print(candidate, params, out_dir, samples=samples,
+                                   allow_collisions=allow_collisions,
+                                   progress=lambda s: say("fabricate", {"stage": s}))
+
+        fab_result = make(structure)
+        if not fab_result.success and outcome.optimization is not None:
+            # The optimiser knows nothing of arm widths: when its geometry collides and the
+            # constructed one clears, build the constructed one and say what it costs.
+            first = fab_result.message
+            fallback = make(outcome.topology)
+            if fallback.success:
+                fab_result, structure = fallback, outcome.topology
+                deployment = outcome.topology_deployment
+                warnings.append(
+                    f"the optimised geometry collides ({first}); built the constructed "
+                    f"geometry, which clears: D_max {structure.metrics['D_max']:.3g} mm, "
+                    f"{structure.metrics['D_max'] / max(params.hole_clearance, 1e-12):.2g} of "
+                    "the hole clearance")
         if not fab_result.success:
             raise BuildError(f"{design.name}: {fab_result.message} (pass --allow-collisions "
                              "to build anyway)")
@@ -360,11 +400,15 @@ def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, 
 
         say("pictures", {})
         before = None
-        if outcome.optimization is not None:
+        if outcome.optimization is not None and structure is not outcome.topology:
             before = (outcome.topology, outcome.topology_deployment)
-        paths += list(write_pictures(structure, outcome.deployment, out_dir, before=before,
+        paths += list(write_pictures(structure, deployment, out_dir, before=before,
                                      title=design.name))
     paths.append(write_structure(structure, out_dir / "structure.json"))
+    report = dict(outcome.report)
+    report["built"] = "topology" if structure is outcome.topology and \
+        outcome.optimization is not None else ("optimized" if outcome.optimization else "topology")
+    report["notes"] = [w for w in warnings if w]
     paths.append(write_text(out_dir / "report.json",
-                            json.dumps(outcome.report, indent=1, default=float) + "\n"))
+                            json.dumps(report, indent=1, default=float) + "\n"))
     return structure, fab_result, bom, collisions, paths, warnings

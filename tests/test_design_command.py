@@ -15,10 +15,11 @@ ROOT = Path(__file__).resolve().parent.parent
 def test_design_writes_a_structure_that_deploys_and_prints_the_summary(tmp_path, capsys):
     out = tmp_path / "line-arc.json"
     assert main(["design", str(ROOT / "designs" / "line-arc.toml"), "-o", str(out),
-                 "--no-optimize", "--samples", "21"]) == 0
+                 "--no-optimize", "--samples", "20"]) == 0
     text = capsys.readouterr().out
     for needle in ("units", "arms", "E_shape  t = 0:", "t = 1:", "D        t = 0:",
-                   "max over 21 samples", "locks    none", "optimisation skipped"):
+                   "max over 1001 samples", "locks    none", "optimisation skipped",
+                   "Table 2"):
         assert needle in text
     s = read_structure(out)
     m = s.metrics
@@ -30,15 +31,21 @@ def test_design_writes_a_structure_that_deploys_and_prints_the_summary(tmp_path,
     assert dep.success and dep.D_max <= 1e-6
 
 
-def test_design_json_report_for_a_closed_design(tmp_path, capsys):
+def test_design_optimises_a_closed_design_and_writes_table_2(tmp_path, capsys):
     out = tmp_path / "s.json"
-    assert main(["design", str(ROOT / "designs" / "square-circle.toml"), "-o", str(out),
-                 "--samples", "21", "--json"]) == 0
+    assert main(["design", str(ROOT / "designs" / "circle-star.toml"), "-o", str(out),
+                 "--samples", "20", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["closed"] and report["units"] > 0 and report["locks"] == []
-    assert report["D_t0"] <= 1e-6 and report["D_t1"] <= 1e-6
-    assert any("not wired" in m for m in report["messages"])   # no optimisation is faked
-    assert json.loads(out.read_text())["metrics"]["D_max"] == report["D_max"]
+    table = json.loads((tmp_path / "report.json").read_text())
+    before, after = table["topology"], table["optimized"]
+    assert table["optimized_run"] and after["iterations"] > 0
+    # The optimiser really closed the ring better, as the plain simulator measures it.
+    assert after["D_max"] < 0.5 * before["D_max"]
+    assert after["E_shape"] <= before["E_shape"]
+    s = read_structure(out)
+    assert s.metrics["D_max"] == report["D_max"] == after["D_max"]
+    assert simulate(s, samples=201).D_max <= 1.01 * after["D_max"] + 1e-9
 
 
 def test_design_refuses_a_missing_file_without_output(tmp_path, capsys):

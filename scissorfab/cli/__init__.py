@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 
@@ -60,6 +61,8 @@ def main(argv=None) -> int:
         # Answer without importing any subcommand (and so no CAD package).
         print(f"scissorfab {__version__}")
         return 0
+    # Our dense solves are small: one BLAS thread is faster than two fighting over two cores.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     parser = build_parser()
     args = parser.parse_args(argv)
     _interrupt_on_sigterm()

@@ -1,100 +1,89 @@
-"""``scissorfab design DESIGN.toml -o STRUCTURE.json``: topology construction (paper §5).
+"""``scissorfab design DESIGN.toml -o STRUCTURE.json``: topology and geometry (paper §5-6).
 
-Reads a design file, builds the scissor structure from its two shapes, simulates the
-deployment driven by the anchor alone, and writes the structure file with its metrics.
-Exit status: 0 when the structure deploys from source to target, 1 when it locks (the file
-is still written, for inspection), 2 for a bad design file or shapes that cannot be joined.
+Builds the structure from the design's two shapes, optimises its arms (unless
+``--no-optimize``), checks the deployment over a dense grid and writes the structure file
+with its metrics, and ``report.json`` (Table 2 of the paper) beside it.
+Exit status: 0 when the structure deploys from source to target, 1 when no valid structure
+could be made (nothing is written), 2 for a bad design file or shapes that cannot be joined.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
+from pathlib import Path
 
 EXAMPLES = """examples:
-  scissorfab design designs/square-circle.toml -o output/square-circle/structure.json
+  scissorfab design designs/circle-star.toml -o output/circle-star/structure.json
   scissorfab design designs/line-arc.toml -o line-arc.structure.json --no-optimize
-  scissorfab design designs/blob-star.toml -o blob-star.json --json
+  scissorfab design designs/duck-bird.toml -o duck-bird.json --samples 50 --json
 """
 
 
 def register(sub) -> None:
-    p = sub.add_parser("design", help="build a scissor structure from a design's two shapes",
+    p = sub.add_parser("design", help="build (and optimise) a scissor structure from a design",
                        description="Construct the topology of a scissor structure that traces "
                                    "the design's source shape at t = 0 and its target at "
-                                   "t = 1 (paper §5), simulate its deployment and write the "
-                                   "structure file with its metrics.",
+                                   "t = 1 (paper §5), optimise its geometry (§6), check the "
+                                   "deployment and write the structure file and report.json.",
                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("design", help="a design TOML file")
     p.add_argument("-o", "--output", required=True, help="structure JSON file to write")
     p.add_argument("--no-optimize", action="store_true",
                    help="skip geometry optimisation (paper §6)")
+    p.add_argument("--optimizer", choices=("fast", "paper"),
+                   help="fast (default) or the paper's finite-difference BFGS, for comparison")
     p.add_argument("--samples", type=int, default=None,
-                   help="simulated times K + 1 (default: the design's [optimize] samples + 1)")
+                   help="K of Eq. 12 (default: the design's [optimize] samples); D_max is "
+                        "always measured over 1,001 samples")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
 
-def optimise_geometry(structure, design):
-    """The one place where geometry optimisation (paper §6, issue #4) will be called.
-
-    It is not wired in yet: the structure comes back unchanged, with a note that says so.
-    """
-    return structure, "geometry optimisation is not wired into this command yet (issue #4)"
+def _progress(stage, info=None):
+    info = info or {}
+    if stage == "iteration":
+        print(f"  iteration {info['iteration']:4d}  E {info['E']:.4e}  "
+              f"D_max {info['D_max']:.3e} mm", file=sys.stderr, flush=True)
+    else:
+        detail = ", ".join(f"{k} {v}" for k, v in info.items())
+        print(f"{stage}{': ' + detail if detail else ''}", file=sys.stderr, flush=True)
 
 
 def run(args) -> int:
-    from ..core.metrics import coverage, shape_error
-    from ..core.simulate import simulate
     from ..errors import DesignError
+    from ..io.atomic import write_text
     from ..io.design_file import read_design
     from ..io.structure_file import write_structure
-    from ..pipeline import construct_design
+    from ..pipeline import design_structure
 
     if args.samples is not None and args.samples < 2:
         raise DesignError(f"--samples: must be at least 2, got {args.samples}")
     design = read_design(args.design)
     start = time.perf_counter()
-    con = construct_design(design)
-    build_s = time.perf_counter() - start
-    structure = con.structure.with_records(fabrication=design.fabrication.to_dict())
-    messages = list(con.messages)
+    outcome = design_structure(design, optimize=not args.no_optimize,
+                               optimizer=args.optimizer, samples=args.samples,
+                               progress=None if args.json else _progress)
+    seconds = time.perf_counter() - start
+    structure = outcome.structure
+    messages = list(outcome.messages)
     if args.no_optimize:
         messages.append("geometry optimisation skipped (--no-optimize)")
-    else:
-        structure, note = optimise_geometry(structure, design)
-        messages.append(note)
-    samples = args.samples or int(design.optimize["samples"]) + 1
-    dep = simulate(structure, samples=samples)
-    reached = bool(dep.times[-1] == 1.0)
-    last = len(dep.times) - 1
-    pins0 = dep.arm_pins(structure.pins, 0)
-    pins1 = dep.arm_pins(structure.pins, last) if reached else None
-    e0 = shape_error(structure, pins0, structure.source)
-    e1 = shape_error(structure, pins1, structure.target) if reached else None
-    metrics = {
-        "D_max": dep.D_max, "D_max_t": dep.D_max_t, "E_conn": dep.E_conn,
-        "E_shape": e0 + e1 if reached else None, "E_shape_t0": e0, "E_shape_t1": e1,
-        "D_t0": float(dep.deflections[0].max()),
-        "D_t1": float(dep.deflections[last].max()) if reached else None,
-        "coverage_t0": coverage(structure, pins0, structure.source),
-        "coverage_t1": coverage(structure, pins1, structure.target) if reached else None,
-        "units": structure.n_units, "arms": structure.n_arms, "samples": samples,
-        "target_scale": con.target_scale, "u0": con.u0, "u1": con.u1,
-        "locks": [{"unit": lk.unit, "t": lk.t, "kind": lk.kind} for lk in dep.locks],
-    }
-    structure = structure.with_records(metrics=metrics)
-    write_structure(structure, args.output)
-    report = {"design": design.name, "output": str(args.output), "closed": structure.closed,
-              "construction_s": build_s, "messages": messages, **metrics,
-              "success": bool(dep.success), "status": int(dep.status),
-              "message": dep.message}
+    out = Path(args.output)
+    write_structure(structure, out)
+    write_text(out.with_name("report.json"),
+               json.dumps(outcome.report, indent=1, default=float) + "\n")
+    m = dict(structure.metrics)
+    report = {"design": design.name, "output": str(out), "closed": structure.closed,
+              "seconds": seconds, "messages": messages, **m,
+              "table2": outcome.report, "success": not m["locks"]}
     if args.json:
-        print(json.dumps(report))
+        print(json.dumps(report, default=float))
     else:
-        _print_summary(report, design.source.diagonal, con.target.diagonal)
-    return 0 if dep.success else 1
+        _print_summary(report, design.source.diagonal, outcome.construction.target.diagonal)
+    return 0
 
 
 def _mm(v) -> str:
@@ -104,7 +93,7 @@ def _mm(v) -> str:
 def _print_summary(r: dict, diag0: float, diag1: float) -> None:
     kind = "closed" if r["closed"] else "open"
     print(f"{r['design']}: {r['units']} units, {r['arms']} arms, {kind} "
-          f"(built in {r['construction_s']:.2f} s) -> {r['output']}")
+          f"({r['seconds']:.1f} s) -> {r['output']}")
     for m in r["messages"]:
         print(f"  note     {m}")
     e1 = r["E_shape_t1"]
@@ -112,7 +101,16 @@ def _print_summary(r: dict, diag0: float, diag1: float) -> None:
           f"diagonal); t = 1: {_mm(e1)}"
           + ("" if e1 is None else f" ({e1 / diag1:.2%})") + "  (Eq. 13)")
     print(f"  D        t = 0: {_mm(r['D_t0'])}; t = 1: {_mm(r['D_t1'])}; "
-          f"max over {r['samples']} samples: {_mm(r['D_max'])} at t = {r['D_max_t']:.3g}")
+          f"max over {r['dense_samples']} samples: {_mm(r['D_max'])} at t = {r['D_max_t']:.3g}")
     if r["target_scale"] != 1.0:
         print(f"  scale    target x {r['target_scale']:.6g}")
-    print(f"  locks    {'none' if not r['locks'] else r['message']}")
+    print(f"  locks    {'none' if not r['locks'] else r['locks']}")
+    t2 = r["table2"]
+    cols = ["units", "iterations", "time_ms", "L_max_arm", "E_overall", "D_max", "E_shape",
+            "E_conn"]
+    print("  Table 2  " + "  ".join(f"{c:>10}" for c in cols))
+    for row in ("topology", "optimized"):
+        vals = t2[row]
+        cells = [f"{vals[c]:>10.4g}" if isinstance(vals[c], float) else f"{vals[c]:>10}"
+                 for c in cols]
+        print(f"  {row:<9}" + "  ".join(cells))
