@@ -293,7 +293,12 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
             flipped = (sign * ref < 0).any(axis=1)
             turn = np.abs(cand.x[: problem.n_arms] - sol.x[: problem.n_arms]) / problem.rho
             jumped = turn.max() > tol.max_rotation_step
-            if flipped.any() or jumped or not cand.success:
+            # A pose that only fails to converge is retried on a few shorter steps, not down
+            # to the smallest one: far from a branch change, shorter steps rarely help.
+            only_slow = not cand.success and not (flipped.any() or jumped)
+            if only_slow and dt < (t_goal - t_cur) / 16:
+                pass  # accepted below, and reported through status 1
+            elif flipped.any() or jumped or not cand.success:
                 if t_try - t_cur > tol.min_time_step:
                     dt = (t_try - t_cur) / 2
                     continue
