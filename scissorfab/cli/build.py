@@ -42,7 +42,8 @@ class _Progress:
         self.last = None
 
     def __call__(self, stage, info=None):
-        if self.quiet:
+        # Nothing before the topology is built: a design it refuses gets its one error line.
+        if self.quiet or stage == "topology":
             return
         info = info or {}
         el = time.perf_counter() - self.start

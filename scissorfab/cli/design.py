@@ -43,6 +43,9 @@ def register(sub) -> None:
 
 
 def _progress(stage, info=None):
+    # Nothing before the topology is built: a design it refuses gets its one error line only.
+    if stage == "topology":
+        return
     info = info or {}
     if stage == "iteration":
         print(f"  iteration {info['iteration']:4d}  E {info['E']:.4e}  "
