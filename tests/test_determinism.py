@@ -4,20 +4,24 @@ apart from timestamps and timings.
 The fixture is built twice in separate processes with different hash seeds, so that an
 output depending on set or dict order of strings, on the time or on a random draw shows
 up as a difference. The STEP header's FILE_NAME carries the time of writing, and
-report.json the measured times (``time_ms``): those are masked, and nothing else.
+report.json the measured times (``time_ms``): those are masked, and nothing else. The
+builds skip the optimiser (to stay quick), so its result is compared on its own: a small
+closed ring optimised for a few iterations, in two processes.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import re
+import subprocess
+import sys
 
 import pytest
 
-from builds import file_bytes, reference_build, run_build
+from builds import ROOT, file_bytes, reference_build, run_build
 
-pytestmark = pytest.mark.skipif(not hasattr(__import__("os"), "fork"),
-                                reason="builds run in POSIX subprocesses")
+pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="builds run in POSIX subprocesses")
 
 STEP_TIME = re.compile(rb"(FILE_NAME\('[^']*',)'[0-9T:\-]+'")
 
@@ -66,3 +70,41 @@ def test_every_other_output_is_identical_apart_from_timestamps(two_builds):
     assert differ == []
     # The masks hide what they should and no more: the STEP files differ only there.
     assert STEP_TIME.search(first["assembly.step"])
+
+
+OPTIMISE = '''
+import sys
+from pathlib import Path
+from scissorfab.io.design_file import parse_design
+from scissorfab.io.structure_file import write_structure
+from scissorfab.pipeline import design_structure
+
+RING = """
+[source]
+points = [[0, 0], [40, 0], [40, 40], [0, 40]]
+closed = true
+[target]
+points = [[-20, -20], [60, -20], [60, 60], [-20, 60]]
+closed = true
+[topology]
+u0 = 10
+[optimize]
+samples = 20
+max_iterations = 3
+"""
+outcome = design_structure(parse_design(RING, path=Path("ring.toml")), optimize=True)
+assert outcome.report["optimizer"]["message"].startswith("not converged: iteration limit")
+write_structure(outcome.structure, sys.argv[1])
+'''
+
+
+def test_the_optimised_structure_file_is_byte_identical(tmp_path):
+    files = []
+    for seed in ("0", "1"):
+        path = tmp_path / f"ring-{seed}.json"
+        done = subprocess.run([sys.executable, "-c", OPTIMISE, str(path)], cwd=ROOT,
+                              env=dict(os.environ, PYTHONHASHSEED=seed), capture_output=True,
+                              text=True, timeout=900)
+        assert done.returncode == 0, done.stderr
+        files.append(path.read_bytes())
+    assert files[0] == files[1]

@@ -122,3 +122,17 @@ def test_a_target_far_too_small_is_refused_not_built_beside_it():
                           "points = [[0, 0], [0.1, 0], [0.1, 0.1], [0, 0.1]]\nclosed = true")
     with pytest.raises(TopologyError, match="even with the target scaled by"):
         construct_design(parse_design(text, path=Path("small.toml")))
+
+
+def test_a_non_finite_metric_is_written_as_null_not_as_a_crash(tmp_path):
+    # json.dumps(allow_nan=False) raised ValueError with a traceback for E_conn = inf (a
+    # deployment that stopped early); JSON has no inf, so the file says null.
+    from scissorfab.core.examples import lazy_tong
+    from scissorfab.io.structure_file import read_structure, write_structure
+
+    structure = lazy_tong(2).with_records(metrics={"E_conn": float("inf"), "D_max": 0.5,
+                                                   "by_t": [float("nan"), 1.0]})
+    path = write_structure(structure, tmp_path / "s.json")
+    assert "Infinity" not in path.read_text() and "NaN" not in path.read_text()
+    assert dict(read_structure(path).metrics) == {"E_conn": None, "D_max": 0.5,
+                                                  "by_t": [None, 1.0]}

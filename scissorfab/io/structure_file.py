@@ -68,7 +68,8 @@ def structure_to_dict(structure: Structure) -> dict:
 
 
 def _plain(value):
-    """Mappings, arrays and numpy scalars as plain JSON values."""
+    """Mappings, arrays and numpy scalars as plain JSON values; a non-finite number (say
+    E_conn of a deployment that stopped early) as null, since JSON has no NaN or inf."""
     if isinstance(value, dict) or hasattr(value, "items"):
         return {str(k): _plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -76,7 +77,7 @@ def _plain(value):
     if isinstance(value, np.ndarray):
         return _plain(value.tolist())
     if isinstance(value, (np.floating, float)):
-        return float(value)
+        return float(value) if math.isfinite(value) else None
     if isinstance(value, (np.integer,)):
         return int(value)
     return value
