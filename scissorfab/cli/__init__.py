@@ -74,6 +74,15 @@ def main(argv=None) -> int:
     except ScissorfabError as exc:
         print(f"scissorfab {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR
+    except OSError as exc:
+        # An output path that cannot be made (not a folder, no permission, disk full).
+        where = exc.filename if exc.filename is not None else "output"
+        why = ("a file is in the way of a folder"
+               if isinstance(exc, (FileExistsError, NotADirectoryError))
+               else exc.strerror or str(exc))
+        print(f"scissorfab {args.command}: error: {where}: cannot be written ({why})",
+              file=sys.stderr)
+        return EXIT_USER_ERROR
     except KeyboardInterrupt:
         print(f"scissorfab {args.command}: interrupted; earlier outputs were left as they were",
               file=sys.stderr)
