@@ -27,7 +27,7 @@ CASES = tomllib.loads((BAD / "expected.toml").read_text(encoding="utf-8"))
 DESIGN_ARGS = ["design", "{file}", "-o", "{out}/s.json"]
 STRUCTURE_ARGS = ["simulate", "{file}"]
 # The second command of a case with the default command line, and its name in the line.
-ALSO = {"design": (["build", "{file}", "--out", "{out}/b", "--quiet"], "build"),
+ALSO = {"design": (["build", "{file}", "--out", "{out}/b"], "build"),
         "simulate": (["fabricate", "{file}", "--out", "{out}/fab"], "fabricate")}
 DESIGN_PREFIX = "scissorfab design: error: "
 
