@@ -289,6 +289,10 @@ def _run_case(d: FuzzDesign, folder: Path, samples: int) -> Outcome:
         if "\n" in msg or not msg:
             return Outcome(f"FAIL: {type(exc).__name__} message", msg,
                            failure=f"{type(exc).__name__} without a one-line message: {msg!r}")
+        # The message names the design: its file, or (after the design was read) its name.
+        if not msg.startswith((f"{design_path}: ", "fuzz: ")):
+            return Outcome(f"FAIL: {type(exc).__name__} names no design", msg,
+                           failure=f"{type(exc).__name__} that names no design: {msg!r}")
         return Outcome(f"refused: {type(exc).__name__}", msg)
     except Exception as exc:  # noqa: BLE001 - any other exception is the failure we look for
         return Outcome(f"FAIL: {type(exc).__name__}", str(exc),
