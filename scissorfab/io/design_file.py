@@ -225,6 +225,9 @@ def parse_design(text: str, *, path: Path | None = None) -> Design:
     except tomllib.TOMLDecodeError as exc:
         _syntax_error(audit, exc, text)
         audit.raise_if_any()
+    except RecursionError:
+        audit.add("(file)", "TOML syntax error: arrays or tables nested too deep to read")
+        audit.raise_if_any()
     unknown_keys(audit, "", data, TOP_KEYS, " at the top level",
                  elsewhere="shape keys go under [source] or [target]", other=SHAPE_KEYS)
     name = path.stem if path is not None else "design"

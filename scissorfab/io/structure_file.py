@@ -350,4 +350,7 @@ def read_structure(path) -> Structure:
         data = json.loads(text, parse_constant=_nonfinite)
     except ValueError as exc:
         raise StructureError(f"{path}: not valid JSON: {exc}") from None
+    except RecursionError:
+        raise StructureError(f"{path}: not a structure file: arrays or objects nested too "
+                             "deep to read") from None
     return structure_from_dict(data, name=str(path))
