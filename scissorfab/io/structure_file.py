@@ -14,6 +14,7 @@ import numpy as np
 
 from ..core.geometry import Curve
 from ..core.structure import PIN_INDEX, PIN_NAMES, Structure, Topology
+from ..core.tolerance import TOL
 from ..errors import ScissorfabError, StructureError
 from .atomic import write_text
 
@@ -264,6 +265,7 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
         if key in data and data[key] is not None and not isinstance(data[key], dict):
             audit.add(key, "must be an object")
     audit.raise_if_any()
+    _check_sizes(audit, pins, np.array([t0, t1]))
     _check_linkage(audit, n, pairs, a)
     audit.raise_if_any()
 
@@ -295,6 +297,31 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
                          metrics=data.get("metrics") or {})
     except ScissorfabError as exc:
         raise StructureError(f"{name}: {exc}", [f"{name}: {p}" for p in exc.problems]) from None
+
+
+def _check_sizes(audit: _Audit, pins: np.ndarray, anchor: np.ndarray) -> None:
+    """Millimetres as a design file allows them (FORMATS.md: all lengths are mm), and no
+    arm with a beam of zero length; far outside, the deflections lose their meaning."""
+    from .design_shapes import MAX_COORDINATE, MIN_SIZE
+
+    reach = max(float(np.abs(pins).max()), float(np.abs(anchor).max()))
+    if not reach <= MAX_COORDINATE:
+        k = int(np.argmax(np.abs(pins).reshape(len(pins), -1).max(axis=1)))
+        audit.add(f"arms[{k}]" if np.abs(pins).max() >= reach else "anchor",
+                  f"coordinates reach {reach:.3g} mm: at most {MAX_COORDINATE:g} mm from the "
+                  "origin (lengths are in mm: check the units)")
+        return
+    size = float(np.hypot(*np.ptp(pins.reshape(-1, 2), axis=0)))
+    if size < MIN_SIZE:
+        audit.add("arms", f"the structure is only {size:.3g} mm across: at least {MIN_SIZE:g} "
+                          "mm (lengths are in mm: check the units)")
+        return
+    beams = np.linalg.norm(np.diff(pins, axis=1), axis=2)          # (A, 2): l-o, o-r
+    k, b = np.unravel_index(np.argmin(beams), beams.shape)
+    if beams[k, b] <= TOL.zero_edge:
+        ends = ("l", "o") if b == 0 else ("o", "r")
+        audit.add(f"arms[{k}]", f"beam {ends[0]}-{ends[1]} has zero length: its {ends[0]} and "
+                                f"{ends[1]} pins are the same point")
 
 
 def _check_linkage(audit: _Audit, n: int, pairs: list, anchor_pin: int) -> None:
