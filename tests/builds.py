@@ -3,7 +3,8 @@
 The design is tests/fixtures/square-ring.toml, built with ``--no-optimize
 --allow-collisions``: a closed structure of 24 units that goes through every stage
 (topology, dense simulation, print fabrication with STEP, BOM, pictures) in seconds.
-:func:`reference_build` builds it once per test session and hands out the folder.
+:func:`reference_build` builds it once per test session and hands out the folder. Every
+build here sets ``SOURCE_DATE_EPOCH``, the time a STEP header records.
 """
 
 from __future__ import annotations
@@ -34,16 +35,25 @@ def _default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+#: The time every build here writes into its STEP header (reproducible-builds.org).
+SOURCE_DATE_EPOCH = "1700000000"      # 2023-11-14T22:13:20 UTC
+STEP_TIME = "2023-11-14T22:13:20"
+
+
+def _env(hash_seed: str) -> dict:
+    return dict(os.environ, PYTHONHASHSEED=hash_seed, SOURCE_DATE_EPOCH=SOURCE_DATE_EPOCH)
+
+
 def start_build(out: Path, *, hash_seed: str = "0", stderr=subprocess.PIPE) -> subprocess.Popen:
     """``scissorfab build`` of the fixture into ``out``, running."""
-    env = dict(os.environ, PYTHONHASHSEED=hash_seed)
+    env = _env(hash_seed)
     return subprocess.Popen(build_command(out), cwd=ROOT, env=env, stdout=subprocess.PIPE,
                             stderr=stderr, text=True, preexec_fn=_default_sigint)
 
 
 def run_build(out: Path, *, hash_seed: str = "0") -> subprocess.CompletedProcess:
     """``scissorfab build`` of the fixture into ``out``, to completion."""
-    env = dict(os.environ, PYTHONHASHSEED=hash_seed)
+    env = _env(hash_seed)
     return subprocess.run(build_command(out), cwd=ROOT, env=env, capture_output=True,
                           text=True, timeout=900, preexec_fn=_default_sigint)
 

@@ -3,27 +3,25 @@ apart from timestamps and timings.
 
 The fixture is built twice in separate processes with different hash seeds, so that an
 output depending on set or dict order of strings, on the time or on a random draw shows
-up as a difference. The STEP header's FILE_NAME carries the time of writing, and
-report.json the measured times (``time_ms``): those are masked, and nothing else. The
-builds skip the optimiser (to stay quick), so its result is compared on its own: a small
-closed ring optimised for a few iterations, in two processes.
+up as a difference. The one timestamp, the STEP header's, is the time of writing unless
+``SOURCE_DATE_EPOCH`` is set (reproducible-builds.org); the builds set it, so the STEP
+files must match too. report.json records measured times (``time_ms``): those are left
+out, and nothing else. The builds skip the optimiser (to stay quick), so its result is
+compared on its own: a small closed ring optimised for a few iterations, in two processes.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import re
 import subprocess
 import sys
 
 import pytest
 
-from builds import ROOT, file_bytes, reference_build, run_build
+from builds import ROOT, STEP_TIME, file_bytes, reference_build, run_build
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="builds run in POSIX subprocesses")
-
-STEP_TIME = re.compile(rb"(FILE_NAME\('[^']*',)'[0-9T:\-]+'")
 
 
 def _without_timings(value):
@@ -35,8 +33,6 @@ def _without_timings(value):
 
 
 def _comparable(name: str, data: bytes):
-    if name.endswith(".step"):
-        return STEP_TIME.sub(rb"\1'<time>'", data)
     if name == "report.json":
         return _without_timings(json.loads(data))
     return data
@@ -58,18 +54,22 @@ def test_two_builds_write_the_same_files(two_builds):
         <= set(first)
 
 
-@pytest.mark.parametrize("name", ["structure.json", "plate.3mf", "plate.stl", "assembly.stl"])
+@pytest.mark.parametrize("name", ["structure.json", "plate.3mf", "plate.stl", "assembly.stl",
+                                  "assembly.step"])
 def test_structure_file_and_meshes_are_byte_identical(two_builds, name):
     first, second = two_builds
     assert first[name] == second[name]
 
 
-def test_every_other_output_is_identical_apart_from_timestamps(two_builds):
+def test_every_other_output_is_identical_apart_from_timings(two_builds):
     first, second = two_builds
-    differ = [n for n in first if _comparable(n, first[n]) != _comparable(n, second[n])]
-    assert differ == []
-    # The masks hide what they should and no more: the STEP files differ only there.
-    assert STEP_TIME.search(first["assembly.step"])
+    assert [n for n in first if _comparable(n, first[n]) != _comparable(n, second[n])] == []
+
+
+def test_the_step_header_records_the_source_date_epoch(two_builds):
+    first, _ = two_builds
+    header = first["assembly.step"][:2000].decode("ascii", "replace")
+    assert f"FILE_NAME('Open CASCADE Shape Model','{STEP_TIME}'" in header
 
 
 OPTIMISE = '''

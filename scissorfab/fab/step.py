@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import copy
 import math
+import os
+from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
@@ -152,6 +154,15 @@ def write_step(structure: Structure, params: FabricationParams, plan: PinPlan, p
             solids.append(placed)
     with atomic_path(path) as tmp:
         if not bd.export_step(bd.Compound(children=solids), str(tmp), unit=bd.Unit.MM,
-                              write_pcurves=False):
+                              write_pcurves=False, timestamp=_timestamp()):
             raise GeometryError(f"step: OpenCASCADE could not write {path}")
     return Path(path)
+
+
+def _timestamp() -> str | None:
+    """The header's time: ``SOURCE_DATE_EPOCH`` when set (reproducible-builds.org), so that
+    a build can be repeated byte for byte; else None, the time of writing."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    if not epoch.isdigit():
+        return None
+    return datetime.fromtimestamp(int(epoch), tz=timezone.utc).strftime("%Y-%m-%dT%H:%M:%S")
