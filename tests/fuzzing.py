@@ -138,7 +138,7 @@ def curves(draw, *, closed: bool, size: float) -> np.ndarray:
     """A simple curve of 3 to 15 vertices and bounding-box diagonal ``size`` (mm).
 
     Closed: star-shaped polygons (convex ones and deeply concave ones). Open: a random walk
-    (kept when simple), or a star-shaped polygon with one edge left out.
+    (kept when simple), or a star-shaped polygon with one edge left out. Either way round.
     """
     n = draw(st.integers(3, 15))
     if closed:
@@ -150,6 +150,8 @@ def curves(draw, *, closed: bool, size: float) -> np.ndarray:
         ring = draw(_star_shaped(n + 1))
         cut = draw(st.integers(0, n))
         pts = np.roll(ring, -cut - 1, axis=0)[:n]
+    if draw(st.booleans()):
+        pts = pts[::-1]        # clockwise as often as counter-clockwise
     unit = st.floats(0.0, 1.0)
     pts = _place(pts, size, draw(unit) * 2 * math.pi, (draw(unit) - 0.5, draw(unit) - 0.5))
     # Rounded as a user's file would be, to 9 significant digits of the size.
