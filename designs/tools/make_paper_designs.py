@@ -330,7 +330,7 @@ def design_line_chair() -> Design:
     src, tgt = _line_to(chair(), False, spacing=1e9)
     return Design("line-chair", """\
 Paper Fig. 15a (Table 2 row 15a, L_max^arm 200 mm): a short line deploys into a chair.
-Source: an open straight line, one vertex per chair vertex, each edge 3/4 of its target edge.
+Source: an open straight line, one vertex per chair vertex, each edge 0.3 of its target edge.
 Target: the side profile of a cantilever chair as one open polyline: backrest top at
 850 mm, seat rear at 430 mm, seat front, front foot, and the floor runner back under the
 seat. Straight arms for woodwork (paper Sec. 7); two such structures joined by cross bars
@@ -342,7 +342,7 @@ def design_line_star_shelf() -> Design:
     src, tgt = _line_to(star_shelf(), False, spacing=1e9)
     return Design("line-star-shelf", """\
 Paper Fig. 15b (Table 2 row 15b, L_max^arm 100 mm): a short line deploys into a star shelf.
-Source: an open straight line, one vertex per star vertex, each edge half its target edge.
+Source: an open straight line, one vertex per star vertex, each edge 0.3 of its target edge.
 Target: a five-pointed star (tips r 300 mm, inner corners r 125 mm) walked as one open
 polyline that starts and ends 8 % of an edge short of its bottom inner corner; after
 deployment the two end units are bolted together there, as in the paper. Straight arms
@@ -396,10 +396,10 @@ SIZING = {
     "s-g": Sizing(shrink=0.5, u0=0.5, e0=0.3),
     "circle-star": Sizing(shrink=0.45, u0=0.4, e0=0.15, at=(0.0, 0.0)),
     "square-car": Sizing(shrink=0.4, u0=0.6, e0=0.15),
-    # The wood pair is sized for the straight-arm optimisation (paper Sec. 7), which fails or
-    # jams on more compact lines: see designs/README.md.
-    "line-chair": Sizing(diagonal=None, shrink=0.75, u0=0.15, e0=0.1, at=(200.0, 430.0)),
-    "line-star-shelf": Sizing(diagonal=None, shrink=0.5, u0=0.5, e0=0.1, at=(0.0, 0.0)),
+    # The wood pair is sized for the straight-arm optimisation (paper Sec. 7): among the
+    # grid points it turns into valid straight-arm structures, these fit the shapes best.
+    "line-chair": Sizing(diagonal=None, shrink=0.3, u0=0.6, e0=0.25, at=(200.0, 430.0)),
+    "line-star-shelf": Sizing(diagonal=None, shrink=0.3, u0=0.8, e0=0.1, at=(0.0, 0.0)),
 }
 
 
