@@ -64,3 +64,30 @@ def test_interrupted_build_keeps_the_previous_outputs(tmp_path, signum):
                  if p.name.startswith(".") or p.suffix in (".partial", ".tmp")]
     assert leftovers == []
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_a_signal_while_files_are_moved_in_waits_until_the_move_is_done():
+    from scissorfab.pipeline import _signals_held
+
+    done = []
+    with pytest.raises(KeyboardInterrupt):
+        with _signals_held():
+            os.kill(os.getpid(), signal.SIGINT)
+            done.append("every file moved")     # reached: the signal is held back
+        done.append("after the block")          # not reached: it is delivered here
+    assert done == ["every file moved"]
+
+
+def test_a_build_with_fewer_plates_removes_the_extra_old_plates(tmp_path):
+    # Plates left from an earlier build with more plates would be printed twice.
+    from scissorfab.pipeline import _remove_stale_plates
+
+    old = ["plate.3mf", "plate.stl", "plate-2.3mf", "plate-2.stl", "plate-3.stl",
+           "plate-x.stl", "notes.txt"]
+    for name in old:
+        (tmp_path / name).write_text("old")
+    _remove_stale_plates(tmp_path, [tmp_path / "plate.3mf", tmp_path / "plate.stl"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "plate-x.stl",
+                                                          "plate.3mf", "plate.stl"]
+    _remove_stale_plates(tmp_path, [tmp_path / "cutlist.dxf"])   # wood: no plates made
+    assert (tmp_path / "plate.3mf").exists()
