@@ -319,6 +319,13 @@ corner to the car's lower rear corner, every corner of both kept.""",
                   src, True, tgt, True)
 
 
+# Figs. 13-14 print on a resin (SLA / material-jetting) printer, as the paper's Fig. 14 did:
+# 4.2 mm wide, 3 mm thick arms on 2 mm printed pins (0.1 mm play per side, NOTES), narrow
+# enough that the compact states of most designs do not collide.
+PRINT = {"process": "print", "arm_width": 4.2, "thickness": 3.0, "pin_diameter": 2.0,
+         "hole_clearance": 0.1, "head_diameter": 3.4, "material": "SLA resin",
+         "density": 1.15}
+
 # 20 x 6 mm birch plywood strips; the project's wood hardware is M3 screws with lock nuts
 # (a 3.4 mm hole: 0.2 mm play per side), kerf of 6 mm ply (NOTES), a 1220 x 610 mm sheet.
 WOOD = {"process": "wood", "arm_width": 20.0, "thickness": 6.0, "pin_kind": "m3",
@@ -420,8 +427,10 @@ def finish(d: Design, sizing: Sizing) -> Design:
             f"every source edge is at most {sizing.shrink:g} of its target edge;\n"
             f"u0 = {sizing.u0:g} and e0 = {sizing.e0:g} x the shortest source edge "
             f"(make_paper_designs.py, SIZING).")
+    tables = {"topology": topology, **d.tables}
+    tables.setdefault("fabrication", dict(PRINT))
     return Design(d.name, d.header + "\n" + note, src, d.source_closed, tgt, d.target_closed,
-                  {"topology": topology, **d.tables})
+                  tables)
 
 
 def designs(sizing=None) -> list:
