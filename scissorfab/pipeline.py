@@ -355,6 +355,7 @@ def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, 
 
     params = design.fabrication
     structure, deployment = outcome.structure, outcome.deployment
+    built = "optimized" if outcome.optimization is not None else "topology"
     paths, warnings = [], list(outcome.messages)
     collisions, pin_volume = None, None
     say("fabricate", {"process": params.process, "arms": structure.n_arms})
@@ -378,7 +379,7 @@ def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, 
             first = fab_result.message
             fallback = make(outcome.topology)
             if fallback.success:
-                fab_result, structure = fallback, outcome.topology
+                fab_result, structure, built = fallback, outcome.topology, "topology"
                 deployment = outcome.topology_deployment
                 warnings.append(
                     f"the optimised geometry collides ({first}); built the constructed "
@@ -400,14 +401,13 @@ def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, 
 
         say("pictures", {})
         before = None
-        if outcome.optimization is not None and structure is not outcome.topology:
+        if built == "optimized":
             before = (outcome.topology, outcome.topology_deployment)
         paths += list(write_pictures(structure, deployment, out_dir, before=before,
                                      title=design.name))
     paths.append(write_structure(structure, out_dir / "structure.json"))
     report = dict(outcome.report)
-    report["built"] = "topology" if structure is outcome.topology and \
-        outcome.optimization is not None else ("optimized" if outcome.optimization else "topology")
+    report["built"] = built
     report["notes"] = [w for w in warnings if w]
     paths.append(write_text(out_dir / "report.json",
                             json.dumps(report, indent=1, default=float) + "\n"))

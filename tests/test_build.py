@@ -45,6 +45,9 @@ def test_default_build_writes_every_output(default_build, capsys):
     assert clearance["collisions"] == []
     report = json.loads((out / "report.json").read_text())
     assert report["topology"]["units"] == s.n_units
+    # The file says which geometry was made, and the metrics are that geometry's.
+    built = report[{"topology": "topology", "optimized": "optimized"}[report["built"]]]
+    assert s.metrics["D_max"] == built["D_max"]
     ET.parse(out / "deployment.svg")
     ET.parse(out / "deflection.svg")
 
