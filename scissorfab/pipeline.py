@@ -280,8 +280,10 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     stage = None
     try:
-        stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial",
-                                      dir=out_dir.parent))
+        # Held, so that a signal cannot fall between making the folder and naming it.
+        with _signals_held():
+            stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial",
+                                          dir=out_dir.parent))
         try:
             structure, fab_result, bom, collisions, files, warnings = _make_outputs(
                 design, outcome, stage, samples=samples, allow_collisions=allow_collisions,

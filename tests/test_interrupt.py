@@ -70,11 +70,17 @@ def test_a_signal_while_files_are_moved_in_waits_until_the_move_is_done():
     from scissorfab.pipeline import _signals_held
 
     done = []
-    with pytest.raises(KeyboardInterrupt):
-        with _signals_held():
-            os.kill(os.getpid(), signal.SIGINT)
-            done.append("every file moved")     # reached: the signal is held back
-        done.append("after the block")          # not reached: it is delivered here
+    # A runner started in the background inherits SIGINT ignored: install Python's own
+    # handler for this test, as an interactive shell would have it.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with _signals_held():
+                os.kill(os.getpid(), signal.SIGINT)
+                done.append("every file moved")     # reached: the signal is held back
+            done.append("after the block")          # not reached: it is delivered here
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert done == ["every file moved"]
 
 
