@@ -314,30 +314,19 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
 def _signals_held():
     """Hold SIGINT and SIGTERM back while files are moved in or staging is removed.
 
-    A signal that arrives meanwhile is recorded and handled, by the handler that was in
-    place, when the block ends. Python runs signal handlers in the main thread whichever
-    thread the signal reached, so swapping handlers holds signals where a thread mask
-    would not. Outside the main thread the block runs unprotected.
+    A signal that arrives meanwhile is delivered when the block ends. Where signals cannot
+    be masked (Windows, or outside the main thread) the block runs unprotected.
     """
-    pending = []
-    held = (signal.SIGINT, signal.SIGTERM)
+    held = {signal.SIGINT, getattr(signal, "SIGTERM", signal.SIGINT)}
     try:
-        old = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in held}
-    except ValueError:
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    except (AttributeError, ValueError, OSError):
         old = None
     try:
         yield
     finally:
         if old is not None:
-            for s, handler in old.items():
-                signal.signal(s, handler)
-            if pending:
-                signum = pending[0]
-                handler = old[signum]
-                if callable(handler):
-                    handler(signum, None)
-                elif handler == signal.SIG_DFL:
-                    os.kill(os.getpid(), signum)
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _remove_stale_plates(out_dir: Path, written) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import shutil
 import signal
+import threading
 import subprocess
 import time
 
@@ -76,7 +77,9 @@ def test_a_signal_while_files_are_moved_in_waits_until_the_move_is_done():
     try:
         with pytest.raises(KeyboardInterrupt):
             with _signals_held():
-                os.kill(os.getpid(), signal.SIGINT)
+                # To the main thread, whose mask holds it (a process-wide kill may land on
+                # another thread of the test runner).
+                signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
                 done.append("every file moved")     # reached: the signal is held back
             done.append("after the block")          # not reached: it is delivered here
     finally:
