@@ -17,6 +17,7 @@ Progress goes to stderr every ``--every`` examples.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import tempfile
 import time
@@ -30,6 +31,12 @@ sys.path.insert(0, str(ROOT / "tests"))
 from hypothesis import HealthCheck, Phase, given, seed, settings  # noqa: E402
 
 from fuzzing import design_text, designs, run_case  # noqa: E402
+
+
+def _reason(message: str) -> str:
+    """A refusal without its design and numbers, so that alike ones count together."""
+    rule = message.split(": ", 1)[1] if message.startswith(("/", "fuzz: ")) else message
+    return re.sub(r"-?\d+(\.\d+)?(e[-+]?\d+)?", "#", rule)[:110]
 
 
 def _path(folder: Path, k: int) -> Path:
@@ -55,6 +62,7 @@ def main(argv=None) -> int:
     counts: Counter = Counter()
     failures = []
     kinds: Counter = Counter()
+    reasons: Counter = Counter()
     start = time.perf_counter()
     slowest = [0.0, ""]
 
@@ -69,6 +77,8 @@ def main(argv=None) -> int:
         if took > slowest[0]:
             slowest[:] = [took, design.describe()]
         counts[outcome.kind] += 1
+        if outcome.kind.startswith("refused"):
+            reasons[_reason(outcome.detail)] += 1
         kinds[("closed" if design.source_closed else "open") + "->"
               + ("closed" if design.target_closed else "open")
               + (" +opt" if design.optimize else "")] += 1
@@ -94,6 +104,10 @@ def main(argv=None) -> int:
     print("outcomes:")
     for kind, n in sorted(counts.items(), key=lambda kv: (kv[0].startswith("FAIL"), -kv[1])):
         print(f"  {n:6d}  {kind}")
+    if reasons:
+        print("refusals (numbers as #):")
+        for reason, n in reasons.most_common(12):
+            print(f"  {n:6d}  {reason}")
     print("kinds of example:")
     for kind, n in sorted(kinds.items()):
         print(f"  {n:6d}  {kind}")
