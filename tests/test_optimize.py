@@ -227,3 +227,20 @@ def test_table2_report_has_the_paper_columns_and_plain_json_values():
     for side in ("topology", "optimized"):
         assert set(report["columns"]) <= set(report[side])
         assert report[side]["E_conn"] is None and report[side]["locks"]
+
+
+def test_an_optimum_that_leaves_the_shape_falls_back_to_the_constructed_geometry():
+    from pathlib import Path
+
+    from scissorfab.core.metrics import coverage
+    from scissorfab.io.design_file import read_design
+    from scissorfab.pipeline import construct_design
+
+    design = read_design(Path(__file__).parent / "fixtures" / "fuzz-open-coverage.toml")
+    structure = construct_design(design).structure
+    res = optimize(structure, samples=20, max_iterations=3)
+    assert res.status == 2 and res.valid and not res.success
+    assert "the envelope leaves the source at t = 0: coverage" in res.message
+    assert res.structure is structure
+    source = structure.source
+    assert coverage(structure, structure.pins, source) <= 0.05 * source.diagonal

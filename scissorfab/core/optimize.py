@@ -25,7 +25,7 @@ import scipy.linalg
 import scipy.optimize
 
 from ..errors import DesignError, StructureError
-from .metrics import shape_error
+from .metrics import coverage, shape_error
 from .objective import DeploymentObjective, PoseBatch
 from .simulate import simulate
 from .structure import Structure
@@ -45,6 +45,12 @@ _SMOOTHING = 1e-5
 # An open structure deflects only by solver rounding: above this (relative to L_max^arm)
 # something is wrong.
 _OPEN_DEFLECTION = 1e-9
+# The optimised envelope may not leave the shapes by more than issue 3's bar (fractions of
+# each shape's bounding-box diagonal: Eq. 13 mean distance, coverage distance), or by more
+# than the input already does: the shape term is weighted by lambda only, and on a soft
+# structure the closure term alone can pull an open end's pins off the curve.
+_ENVELOPE_SHAPE = 0.02
+_ENVELOPE_COVERAGE = 0.05
 # Converged when E decreases by less than _FTOL (relative) in _PATIENCE iterations running:
 # the L1-like shape term then only creeps (IRLS converges linearly).
 _FTOL = 1e-4
@@ -208,10 +214,12 @@ def table2_report(before: Table2Row, after: Table2Row) -> dict:
 
 # -- validity ------------------------------------------------------------------------------
 def _problems(structure: Structure, row: Table2Row, dep, *, floor: np.ndarray,
-              straight: bool) -> list:
+              straight: bool, envelope: dict | None = None) -> list:
     """Every physical rule the structure breaks (empty when it is valid).
 
-    ``floor`` (A, 2) is the shortest length each beam may have (mm).
+    ``floor`` (A, 2) is the shortest length each beam may have (mm). ``envelope`` maps
+    ``(end, measure)`` to the largest fraction of the shape's diagonal allowed (see
+    :func:`_envelope`); None skips the check.
     """
     p = []
     if dep.locks:
@@ -232,6 +240,36 @@ def _problems(structure: Structure, row: Table2Row, dep, *, floor: np.ndarray,
             p.append(f"{len(bent)} arms are not straight (first: {structure.topology.ids[bent[0]]})")
     if not structure.closed and row.D_max > _OPEN_DEFLECTION * structure.max_arm_length:
         p.append(f"the open structure deflects by {row.D_max:.3g} mm")
+    if envelope is not None:
+        p.extend(_envelope_problems(structure, dep, envelope))
+    return p
+
+
+def _envelope(structure: Structure, dep) -> dict:
+    """Envelope-to-shape figures at both ends, as fractions of each shape's diagonal.
+
+    Keys ``(end, measure)`` with end in {0, 1} and measure "E_shape" or "coverage"; ends
+    the deployment did not reach, or shapes the structure lacks, are left out.
+    """
+    out = {}
+    last = len(dep.times) - 1
+    for end, curve, k in ((0, structure.source, 0), (1, structure.target, last)):
+        if curve is None or dep.times[k] != float(end) or not curve.diagonal > 0:
+            continue
+        pins = dep.arm_pins(structure.pins, k)
+        out[end, "E_shape"] = shape_error(structure, pins, curve) / curve.diagonal
+        out[end, "coverage"] = coverage(structure, pins, curve) / curve.diagonal
+    return out
+
+
+def _envelope_problems(structure: Structure, dep, limits: dict) -> list:
+    """Ends at which the envelope leaves its shape by more than ``limits`` allows."""
+    p = []
+    for (end, what), value in _envelope(structure, dep).items():
+        limit = limits.get((end, what))
+        if limit is not None and value > limit * (1 + 1e-9):
+            p.append(f"the envelope leaves the {'target' if end else 'source'} at t = {end}: "
+                     f"{what} {value:.2%} of its diagonal (allowed {limit:.2%})")
     return p
 
 
@@ -569,7 +607,10 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
             record=record)
         candidate = _layout(obj, structure, g)
     after, dep1 = measure(candidate, samples=samples, weight=weight, iterations=iterations)
-    problems = _problems(candidate, after, dep1, floor=floor, straight=straight)
+    limits = {key: max(value, _ENVELOPE_SHAPE if key[1] == "E_shape" else _ENVELOPE_COVERAGE)
+              for key, value in _envelope(structure, dep0).items()}
+    problems = _problems(candidate, after, dep1, floor=floor, straight=straight,
+                         envelope=limits)
     history = History(np.array(hist_e), np.array(hist_d), np.array(hist_t))
     common = dict(iterations=iterations, history=history, before=before, optimizer=optimizer)
     elapsed = 1e3 * (time.perf_counter() - t_start)
