@@ -48,6 +48,7 @@ from scissorfab.errors import ScissorfabError
 from scissorfab.io.design_file import read_design
 from scissorfab.io.structure_file import read_structure, write_structure
 from scissorfab.pipeline import design_structure
+from strategies import place_curve
 
 __all__ = ["FuzzDesign", "Outcome", "designs", "curves", "run_case", "design_text",
            "BAR_DEFLECTION", "BAR_SHAPE", "BAR_COVERAGE", "RESIMULATE_SAMPLES"]
@@ -104,15 +105,6 @@ class Outcome:
 
 
 # -- strategies ---------------------------------------------------------------------------
-def _place(points: np.ndarray, size: float, turn: float, shift) -> np.ndarray:
-    """Scale to bounding-box diagonal ``size``, turn about the centroid and move."""
-    p = points - points.mean(axis=0)
-    diag = float(np.linalg.norm(p.max(0) - p.min(0)))
-    c, s = math.cos(turn), math.sin(turn)
-    p = (p * (size / diag)) @ np.array([[c, s], [-s, c]])
-    return p + np.asarray(shift, float)
-
-
 @st.composite
 def _star_shaped(draw, n: int) -> np.ndarray:
     """n vertices at strictly increasing angles about a centre: simple by construction."""
@@ -153,7 +145,7 @@ def curves(draw, *, closed: bool, size: float) -> np.ndarray:
     if draw(st.booleans()):
         pts = pts[::-1]        # clockwise as often as counter-clockwise
     unit = st.floats(0.0, 1.0)
-    pts = _place(pts, size, draw(unit) * 2 * math.pi, (draw(unit) - 0.5, draw(unit) - 0.5))
+    pts = place_curve(pts, size, draw(unit) * 2 * math.pi, (draw(unit) - 0.5, draw(unit) - 0.5))
     # Rounded as a user's file would be, to 9 significant digits of the size.
     digits = max(0, 9 - int(math.floor(math.log10(size))))
     return np.round(pts, digits)

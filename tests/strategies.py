@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 
 from scissorfab.core.geometry import Curve
 
-__all__ = ["simple_polygons", "simple_polylines", "simple_curves", "shape_pairs",
+__all__ = ["place_curve", "simple_polygons", "simple_polylines", "simple_curves", "shape_pairs",
            "MIN_EDGE", "MIN_CORNER"]
 
 MIN_EDGE = 0.04          # fraction of the bounding-box diagonal
@@ -51,7 +51,7 @@ def _well_shaped(points: np.ndarray, closed: bool, min_edge: float, min_corner: 
     return bool(corner.size == 0 or corner.min() >= min_corner)
 
 
-def _place(points: np.ndarray, size: float, turn: float, shift) -> np.ndarray:
+def place_curve(points: np.ndarray, size: float, turn: float, shift) -> np.ndarray:
     """Scale to bounding-box diagonal ``size``, turn and move."""
     p = points - points.mean(axis=0)
     diag = float(np.linalg.norm(p.max(0) - p.min(0)))
@@ -70,7 +70,7 @@ def simple_polygons(draw, *, min_vertices: int = 3, max_vertices: int = 12,
     angles = np.cumsum(gaps / gaps.sum() * 2 * math.pi)
     radii = np.array(draw(st.lists(st.floats(0.3, 1.0), min_size=n, max_size=n)))
     pts = np.stack([radii * np.cos(angles), radii * np.sin(angles)], axis=1)
-    pts = _place(pts, size, draw(_unit) * 2 * math.pi, (draw(_unit) * 50, draw(_unit) * 50))
+    pts = place_curve(pts, size, draw(_unit) * 2 * math.pi, (draw(_unit) * 50, draw(_unit) * 50))
     assume(_well_shaped(pts, True, min_edge, min_corner))
     return Curve(pts, closed=True)
 
@@ -87,7 +87,7 @@ def simple_polylines(draw, *, min_vertices: int = 3, max_vertices: int = 12,
     heading = np.concatenate([[0.0], np.cumsum(turns)])
     steps = lengths[:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=1)
     pts = np.concatenate([[[0.0, 0.0]], np.cumsum(steps, axis=0)])
-    pts = _place(pts, size, draw(_unit) * 2 * math.pi, (draw(_unit) * 50, draw(_unit) * 50))
+    pts = place_curve(pts, size, draw(_unit) * 2 * math.pi, (draw(_unit) * 50, draw(_unit) * 50))
     assume(_well_shaped(pts, False, min_edge, min_corner))
     return Curve(pts, closed=False)
 
