@@ -9,9 +9,14 @@ lines are perpendicular to the segment's axis.
 
 With the joint lines fixed, the axis of segment j is turned by a small tilt psi_j from the
 edge so that the envelope pins where the two joint units end (Q_a and Q_b) lie on one line
-along the axis, which the parallel units need. The tilt is the fixed point of
-psi = angle(Q_b(psi) - Q_a(psi)) - angle(edge): Q moves only by e * dpsi / 2, so the
-iteration contracts fast.
+along the axis, which the parallel units need. The tilt is the root of
+g(psi) = angle(Q_b(psi) - Q_a(psi)) - angle(edge) - psi. Q moves by about e * dpsi / 2, so
+g' = h' - 1 with |h'| ~ e / L: small on long edges, but near -1 where a short edge meets a
+sharp corner, and there the plain fixed-point iteration psi <- psi + g(psi) only
+oscillates slowly towards the root (a 42 mm edge with e = 12.8 mm at an 80 degree reflex
+joint still missed by 4e-4 rad after 60 steps). Whatever tilt is left over becomes a gap
+between the last parallel unit and the last joint unit, so the root is found by Newton's
+method inside a bracket that bisection keeps, to round-off.
 """
 
 from __future__ import annotations
@@ -22,12 +27,18 @@ import numpy as np
 
 from .geometry import cross2
 from .joint_units import trapezoid_frame
+from .tolerance import TOL
 
 __all__ = ["Frames", "edge_frames", "SegmentAxes", "solve_axes", "pin_offsets", "rotate",
            "PIN_SHIFT"]
 
-_TILT_ITERATIONS = 60
+_TILT_ITERATIONS = 100
 _MAX_TILT = np.pi / 3
+#: Newton stops when its step in the tilt is below this (rad); bisection alone gets there
+#: from the whole bracket (2 _MAX_TILT) in about 50 halvings.
+_TILT_STEP = 1e-15
+#: Forward-difference step for g'(psi) (rad); the root's accuracy does not depend on it.
+_SLOPE_STEP = 1e-7
 #: A joint line's envelope pin moves along its bisector by at most this times e.
 PIN_SHIFT = 0.5
 
@@ -111,7 +122,11 @@ class SegmentAxes:
         (t_hat, m_hat) of the two joint units, each (m, 2).
     span : ndarray, shape (m,)
         |Q_b - Q_a|, what the parallel units must span; <= 0 when the joint units overlap.
+    miss : ndarray, shape (m,)
+        Distance of Q_b from the axis line through Q_a (mm): the gap the parallel units
+        would leave at the last joint unit; round-off once the tilt is solved.
     converged : bool
+        Every segment's ``miss`` is within ``TOL.length``.
     """
 
     tilt: np.ndarray
@@ -126,7 +141,62 @@ class SegmentAxes:
     frame_first: tuple
     frame_last: tuple
     span: np.ndarray
+    miss: np.ndarray
     converged: bool
+
+
+def _segment_ends(frames: Frames, ends, top_sides, tilt: np.ndarray):
+    """Axis, joint-unit frames, top sides and Q_a, Q_b of every segment for given tilts."""
+    b_a, b_b, p_a, p_b = ends
+    d = rotate(frames.d, tilt)
+    n = rotate(frames.n, tilt)
+    t_f, m_f, th_f = trapezoid_frame(b_a, n)
+    t_l, m_l, th_l = trapezoid_frame(n, b_b)
+    e_f, e_l = top_sides(th_f, th_l)
+    q_a = p_a + e_f[:, None] * t_f
+    q_b = p_b - e_l[:, None] * t_l
+    return d, n, (t_f, m_f, th_f), (t_l, m_l, th_l), e_f, e_l, q_a, q_b
+
+
+def _tilt_misfit(frames: Frames, ends, top_sides, tilt: np.ndarray) -> np.ndarray:
+    """g(psi): the angle of Q_b - Q_a from the axis (rad), its target clipped to the bracket.
+
+    Past a third of a turn the joint units overlap (span < 0, refused by the caller); the
+    clip keeps a sign change inside [-_MAX_TILT, _MAX_TILT] and the trapezoid frames
+    defined.
+    """
+    *_, q_a, q_b = _segment_ends(frames, ends, top_sides, tilt)
+    gap = q_b - q_a
+    angle = np.arctan2(cross2(frames.d, gap), np.einsum("ij,ij->i", frames.d, gap))
+    return np.clip(angle, -_MAX_TILT, _MAX_TILT) - tilt
+
+
+def _solve_tilts(frames: Frames, ends, top_sides) -> np.ndarray:
+    """Roots of g in [-_MAX_TILT, _MAX_TILT]: Newton from psi = 0, bisection as the guard.
+
+    g(-_MAX_TILT) >= 0 >= g(_MAX_TILT) by the clip, so the bracket always holds a root;
+    a Newton step that leaves it (or a slope of the wrong sign) is replaced by bisection.
+    """
+    m = len(frames.d)
+    lo, hi = np.full(m, -_MAX_TILT), np.full(m, _MAX_TILT)
+    tilt = np.zeros(m)
+    active = np.ones(m, dtype=bool)
+    for _ in range(_TILT_ITERATIONS):
+        g = _tilt_misfit(frames, ends, top_sides, tilt)
+        lo = np.where(g >= 0, tilt, lo)
+        hi = np.where(g <= 0, tilt, hi)
+        slope = (_tilt_misfit(frames, ends, top_sides, tilt + _SLOPE_STEP) - g) / _SLOPE_STEP
+        downhill = slope < 0
+        newton = tilt - g / np.where(downhill, slope, -1.0)
+        inside = downhill & (newton >= lo) & (newton <= hi)
+        new = np.where(inside, newton, 0.5 * (lo + hi))
+        new = np.where(g == 0, tilt, new)
+        moved = np.abs(new - tilt)
+        tilt = np.where(active, new, tilt)
+        active &= moved > _TILT_STEP
+        if not active.any():
+            break
+    return tilt
 
 
 def solve_axes(frames: Frames, pins: np.ndarray, top_sides, *, closed: bool) -> SegmentAxes:
@@ -141,45 +211,29 @@ def solve_axes(frames: Frames, pins: np.ndarray, top_sides, *, closed: bool) -> 
         ``top_sides(theta_first, theta_last) -> (e_first, e_last)``, each (m,): the joint
         units' top sides, which at t = 1 depend on the angles (Eq. 9).
     closed : bool
+
+    Notes
+    -----
+    A segment whose Q_b misses the axis line through Q_a by more than ``TOL.length``
+    (no root of the tilt equation: the gap turns backwards, i.e. the joint units overlap)
+    gets a negative span, which the layout refuses, rather than units that do not meet.
     """
     m = len(frames.d)
     j0 = np.arange(m)
     j1 = (j0 + 1) % len(pins) if closed else j0 + 1
-    b_a, b_b = frames.b[j0], frames.b[j1]
-    p_a, p_b = pins[j0], pins[j1]
-    tilt = np.zeros(m)
-    converged = False
-    for _ in range(_TILT_ITERATIONS):
-        d = rotate(frames.d, tilt)
-        n = rotate(frames.n, tilt)
-        t_f, m_f, th_f = trapezoid_frame(b_a, n)
-        t_l, m_l, th_l = trapezoid_frame(n, b_b)
-        e_f, e_l = top_sides(th_f, th_l)
-        q_a = p_a + e_f[:, None] * t_f
-        q_b = p_b - e_l[:, None] * t_l
-        gap = q_b - q_a
-        new = np.arctan2(cross2(frames.d, gap), np.einsum("ij,ij->i", frames.d, gap))
-        # Past a third of a turn the joint units overlap (span < 0, refused below); the
-        # clip keeps the trapezoid frames defined meanwhile.
-        new = np.clip(new, -_MAX_TILT, _MAX_TILT)
-        step = np.abs(new - tilt).max()
-        tilt = new
-        if step <= 1e-15:
-            converged = True
-            break
-    d = rotate(frames.d, tilt)
-    n = rotate(frames.n, tilt)
-    t_f, m_f, th_f = trapezoid_frame(b_a, n)
-    t_l, m_l, th_l = trapezoid_frame(n, b_b)
-    e_f, e_l = top_sides(th_f, th_l)
-    q_a = p_a + e_f[:, None] * t_f
-    q_b = p_b - e_l[:, None] * t_l
+    ends = (frames.b[j0], frames.b[j1], pins[j0], pins[j1])
+    tilt = _solve_tilts(frames, ends, top_sides)
+    d, n, (t_f, m_f, th_f), (t_l, m_l, th_l), e_f, e_l, q_a, q_b = _segment_ends(
+        frames, ends, top_sides, tilt)
     span = np.einsum("ij,ij->i", q_b - q_a, d)
+    miss = np.abs(cross2(d, q_b - q_a))
+    meets = miss <= TOL.length
     # A gap pointing backwards along the edge means the joint units overlap.
-    span = np.where(np.abs(tilt) < _MAX_TILT, span, -np.abs(span))
+    span = np.where((np.abs(tilt) < _MAX_TILT) & meets, span, -np.abs(span))
     return SegmentAxes(tilt=tilt, d=d, n=n, q_a=q_a, q_b=q_b, e_first=e_f, e_last=e_l,
                        theta_first=th_f, theta_last=th_l, frame_first=(t_f, m_f),
-                       frame_last=(t_l, m_l), span=span, converged=converged)
+                       frame_last=(t_l, m_l), span=span, miss=miss,
+                       converged=bool(meets.all()))
 
 
 def pin_offsets(frames: Frames, e_first: np.ndarray, e_last: np.ndarray, *, closed: bool,

@@ -57,6 +57,7 @@ from .metrics import coverage, shape_error
 from .parallel_units import parallel_pins, solve_parallel
 from .segments import SegmentAxes
 from .structure import Structure
+from .tolerance import TOL
 
 __all__ = ["Construction", "construct", "DEFAULT_FRACTION", "E0_CHOICES", "MAX_UNITS",
            "MAX_SCALE"]
@@ -72,6 +73,9 @@ SIMPLIFY = 0.005
 #: A construction needing more units than this is refused (raise u0 to get fewer).
 MAX_UNITS = 5000
 _MAX_HALVINGS = 8
+#: Constructed connections may differ by round-off: this fraction of the largest
+#: coordinate (about 1e4 machine epsilons), and never less than ``TOL.length``.
+_CLOSURE_RELATIVE = 1e-12
 
 
 @dataclass(frozen=True, slots=True)
@@ -218,12 +222,35 @@ def _build(match: MatchedPair, shapes: tuple, u0: float, u1: float, e0, *,
     p1 = np.concatenate(seg1).reshape(-1, 3, 2)
     structure = assemble(seg0, closed=match.closed, anchor_t1=p1[[0, 1], 0], source=src,
                          target=tgt)
+    _check_closure(structure, p1, match)
     quality = _quality(structure, p1, src, tgt)
     health = min(float(joint_health(joints[0], u0, u1, a0.theta_first, a1.theta_first).min()),
                  float(joint_health(joints[1], u0, u1, a0.theta_last, a1.theta_last).min()))
     quality["joint_health"] = health
     return _Built(structure, p1, lay.scale, counts, np.stack([e_f, e_l], axis=1), quality,
                   src, tgt, matched, (tuple(seg0), tuple(seg1)))
+
+
+def _check_closure(structure: Structure, pins_t1: np.ndarray, match: MatchedPair) -> None:
+    """Refuse constructed pins whose connections do not meet in either state.
+
+    Every connection (revolute joints and pin pairs, including the ring's closing line)
+    must coincide at t = 0 and at t = 1, or the simulator cannot reproduce the constructed
+    states (issue 3's bar). A gap here is a construction defect, not the user's shapes.
+    """
+    conn = structure.topology.connections
+    extent = max(float(np.abs(structure.pins).max()), float(np.abs(pins_t1).max()))
+    limit = max(TOL.length, _CLOSURE_RELATIVE * extent)
+    for t, pins in ((0, structure.pins), (1, pins_t1)):
+        flat = pins.reshape(-1, 2)
+        gap = np.linalg.norm(flat[conn[:, 0]] - flat[conn[:, 1]], axis=1)
+        k = int(np.argmax(gap))
+        if gap[k] > limit:
+            j = int(structure.topology.arm_segment[conn[k, 0] // 3])
+            raise TopologyError(
+                f"{match.edge_name(j)}: its constructed units leave a connection "
+                f"{gap[k]:.3g} mm apart at t = {t} (more than {limit:.1g} mm): a topology "
+                "construction defect, please report it with the design")
 
 
 def _segment_pins(axes: SegmentAxes, pins: np.ndarray, joints, par, u: float, *, state: int,
