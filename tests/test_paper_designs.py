@@ -140,16 +140,7 @@ def test_open_design_deploys_exactly_without_lock(path):
     _deploy_and_check(path, exact=True)
 
 
-# Constructed t = 0 pins of these closed rings leave two connections 4-5 um apart (one
-# segment next to matched vertex 0); the open sub-chains of the same vertices are exact.
-# A topology construction bug, reported to the lead; the shapes are kept to show it.
-T0_GAP = {"duck-bird", "mushroom-heart"}
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("path", [
-    pytest.param(p, marks=pytest.mark.xfail(reason="topology: t = 0 connection gap of 5e-3 mm "
-                                                   "in a closed ring (reported)", strict=False))
-    if p.stem in T0_GAP else p for p in CLOSED], ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", CLOSED, ids=lambda p: p.stem)
 def test_closed_design_deploys_without_lock(path):
     _deploy_and_check(path, exact=False)
