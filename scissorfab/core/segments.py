@@ -14,9 +14,10 @@ g(psi) = angle(Q_b(psi) - Q_a(psi)) - angle(edge) - psi. Q moves by about e * dp
 g' = h' - 1 with |h'| ~ e / L: small on long edges, but near -1 where a short edge meets a
 sharp corner, and there the plain fixed-point iteration psi <- psi + g(psi) only
 oscillates slowly towards the root (a 42 mm edge with e = 12.8 mm at an 80 degree reflex
-joint still missed by 4e-4 rad after 60 steps). Whatever tilt is left over becomes a gap
-between the last parallel unit and the last joint unit, so the root is found by Newton's
-method inside a bracket that bisection keeps, to round-off.
+joint still missed by 4e-4 rad after 60 steps), and past -1 (a span of a few mm between
+large joint units) it diverges to the clip and the edge was refused as too short. Whatever
+tilt is left over becomes a gap between the last parallel unit and the last joint unit, so
+the root is found by Newton's method inside a bracket that bisection keeps, to round-off.
 """
 
 from __future__ import annotations
