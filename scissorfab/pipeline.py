@@ -126,9 +126,9 @@ def construct_design(design):
     design = _load(design)
     top = dict(design.topology)
     try:
-        return construct(design.source, design.target,
-                         correspondence=top.get("correspondence", "auto"), u0=top.get("u0"),
-                         e0=top.get("e0"), ratio=top.get("ratio", 2.0))
+        con = construct(design.source, design.target,
+                        correspondence=top.get("correspondence", "auto"), u0=top.get("u0"),
+                        e0=top.get("e0"), ratio=top.get("ratio", 2.0))
     except TopologyError as exc:
         def name(problem: str) -> str:
             key = problem.split(":", 1)[0].split("[", 1)[0]
@@ -143,6 +143,76 @@ def construct_design(design):
             return f"{design.path or '<design>'}: {problem}"
 
         raise TopologyError(name(str(exc)), [name(p) for p in exc.problems]) from None
+    if top.get("u0") is None and design.fabrication.process == "print":
+        con = _fit_units_to_arms(design, con)
+    return con
+
+
+#: Fabrication-aware default unit size: while the default construction's printed arms
+#: collide (or its beams are too short for their holes), u0 grows by this factor, at most
+#: this many times, keeping issue 3's envelope bar and the target's scale.
+UNIT_GROWTH, UNIT_RETRIES = 1.5, 4
+#: Issue 3's envelope bar (E_shape and coverage distance, fractions of each shape's diagonal).
+SHAPE_BAR, COVER_BAR = 0.02, 0.05
+
+
+def _arm_problem(structure, params) -> str | None:
+    """Why the constructed structure's printed arms cannot be built, or None."""
+    from .fab.clearance import check_clearance
+
+    try:
+        result = check_clearance(structure, params)
+    except FabricationError as exc:
+        return str(exc)
+    return result.message if result.collisions else None
+
+
+def _fit_units_to_arms(design, con):
+    """Larger units for a default-sized construction whose printed arms collide.
+
+    More compact structures have more, shorter arms packed closer at t = 0; the default
+    u0 (0.2 x the shortest edge, core) knows nothing of the arm width. Each retry passes
+    an explicit u0 to the construction (e0 keeps its default unless the design gives one)
+    and must clear (the check ``build`` makes), meet issue 3's bar in both constructed
+    states and need no more scaling of the target than the default did. When none does,
+    the default is kept and ``build`` reports its collisions.
+    """
+    from .core.topology import construct
+    from .errors import TopologyError
+
+    params = design.fabrication
+    first = _arm_problem(con.structure, params)
+    if first is None:
+        return con
+    top = dict(design.topology)
+    u0, tried = con.u0, []
+    for _ in range(UNIT_RETRIES):
+        u0 *= UNIT_GROWTH
+        tried.append(f"{u0:.4g}")
+        try:
+            bigger = construct(design.source, design.target,
+                               correspondence=top.get("correspondence", "auto"), u0=u0,
+                               e0=top.get("e0"), ratio=top.get("ratio", 2.0))
+        except TopologyError:
+            tried[-1] += " (does not fit the shortest edges)"
+            break        # larger units fit no better
+        q = bigger.quality
+        if q["shape_ratio"] > SHAPE_BAR or q["coverage_ratio"] > COVER_BAR:
+            tried[-1] += " (misses the envelope bar)"
+            break        # the envelope only gets farther from the curves with larger units
+        if bigger.target_scale > con.target_scale * (1 + 1e-9):
+            tried[-1] += " (scales the target)"
+            continue
+        if _arm_problem(bigger.structure, params) is None:
+            note = (f"u0 {con.u0:.4g} mm (the default) gave {con.structure.n_units} units "
+                    f"whose {params.arm_width:g} mm printed arms collide ({first}); used "
+                    f"u0 = {u0:.4g} mm: {bigger.structure.n_units} units that clear, within "
+                    f"issue 3's envelope bar")
+            return replace(bigger, messages=tuple(bigger.messages) + (note,))
+    return replace(con, messages=tuple(con.messages) + (
+        f"the default u0 {con.u0:.4g} mm gives printed arms that collide ({first}); larger "
+        f"units did not clear (u0 {', '.join(tried)} mm): set [topology] u0 and e0, make "
+        "the shapes larger or the arms narrower", ))
 
 
 def design_structure(design, *, optimize: bool = True, optimizer: str | None = None,

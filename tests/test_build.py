@@ -89,3 +89,70 @@ def test_every_subcommand_has_help_with_examples(capsys):
             main([cmd, "--help"])
         assert exc.value.code == 0
         assert "examples:" in capsys.readouterr().out
+
+
+# The paper's designs that build in well under a minute (open: no ring to optimise).
+FAST_PAPER = ("line-mickey", "s-g")
+
+
+@pytest.mark.parametrize("name", FAST_PAPER)
+def test_paper_design_builds_with_no_option(name, tmp_path):
+    out = tmp_path / name
+    assert main(["build", str(ROOT / "designs" / f"{name}.toml"), "--out", str(out),
+                 "--quiet"]) == 0
+    assert PRINT_FILES <= {p.name for p in out.iterdir()}
+    clearance = json.loads((out / "clearance.json").read_text())
+    assert clearance["success"] and clearance["collisions"] == []
+    report = json.loads((out / "report.json").read_text())
+    s = read_structure(out / "structure.json")
+    assert s.metrics["D_max"] == report[report["built"]]["D_max"]
+
+
+def _ring_star(**topology) -> str:
+    """A 10-gon deploying into a five-pointed star, printed with 4.2 mm arms on 2 mm pins:
+    at the default unit size (0.2 x the shortest edge: 70 units) neighbouring arms collide."""
+    import numpy as np
+
+    k = np.arange(10)
+    a = np.pi / 2 + np.pi / 5 * k
+    src = 100.0 * np.stack([np.cos(a), np.sin(a)], 1)
+    tgt = np.where(k % 2 == 0, 150.0, 60.0)[:, None] * np.stack([np.cos(a), np.sin(a)], 1)
+
+    def pts(p):
+        return "[" + ", ".join(f"[{x:.3f}, {y:.3f}]" for x, y in p) + "]"
+
+    top = "".join(f"{key} = {value}\n" for key, value in topology.items())
+    return (f'name = "ring-star"\n[source]\nclosed = true\npoints = {pts(src)}\n'
+            f"[target]\nclosed = true\npoints = {pts(tgt)}\n[topology]\n{top}"
+            "[fabrication]\narm_width = 4.2\npin_diameter = 2.0\nhole_clearance = 0.1\n"
+            "head_diameter = 3.4\n")
+
+
+def test_default_unit_size_grows_until_the_printed_arms_clear():
+    from scissorfab.core.topology import construct
+    from scissorfab.fab.clearance import check_clearance
+    from scissorfab.io.design_file import parse_design
+    from scissorfab.pipeline import COVER_BAR, SHAPE_BAR, construct_design
+
+    d = parse_design(_ring_star())
+    plain = construct(d.source, d.target)
+    assert check_clearance(plain.structure, d.fabrication).collisions   # the core's default
+    con = construct_design(d)
+    assert con.u0 > plain.u0 and con.structure.n_units < plain.structure.n_units
+    result = check_clearance(con.structure, d.fabrication)
+    assert result.success and result.collisions == ()
+    assert con.quality["shape_ratio"] <= SHAPE_BAR
+    assert con.quality["coverage_ratio"] <= COVER_BAR
+    assert con.target_scale == plain.target_scale
+    assert any(f"u0 = {con.u0:.4g} mm" in m for m in con.messages)
+
+
+def test_a_given_unit_size_is_used_as_given_even_when_arms_collide():
+    from scissorfab.fab.clearance import check_clearance
+    from scissorfab.io.design_file import parse_design
+    from scissorfab.pipeline import construct_design
+
+    d = parse_design(_ring_star(u0=12.0))
+    con = construct_design(d)
+    assert con.u0 == 12.0
+    assert check_clearance(con.structure, d.fabrication).collisions
