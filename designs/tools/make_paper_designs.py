@@ -78,7 +78,7 @@ def mickey(r0=100.0, r1=50.0, d=125.0) -> np.ndarray:
 def duck() -> np.ndarray:
     """A swimming rubber duck facing right: bill, round head, breast, raised tail."""
     return (Path2((228, 112))                                # bill tip
-            .line_to((192, 101))                             # under the bill
+            .line_to((192, 97))                              # under the bill
             .bezier((180, 94), (176, 82))                    # throat
             .bezier((212, 62), (205, 10), (150, 0))          # breast
             .bezier((100, -8), (40, -5), (20, 25))           # belly
@@ -86,7 +86,7 @@ def duck() -> np.ndarray:
             .line_to((35, 56))                               # top of the tail
             .bezier((70, 62), (110, 62), (130, 72))          # back
             .bezier((112, 96), (122, 146), (160, 150))       # back of the head
-            .bezier((195, 152), (205, 128), (198, 119))      # crown and forehead
+            .bezier((195, 152), (205, 128), (198, 128))      # crown and forehead
             .line_to((228, 112))).array(closed=True)
 
 
@@ -395,14 +395,14 @@ class Sizing:
 
 SIZING = {
     "line-mickey": Sizing(shrink=0.4, u0=0.6, e0=0.15, at=(0.0, -100.0)),
-    "duck-bird": Sizing(shrink=0.6, u0=0.4, e0=0.3),
-    "mushroom-heart": Sizing(shrink=0.6, u0=0.3, e0=0.3),
+    "duck-bird": Sizing(diagonal=1000.0, shrink=0.7, u0=0.3, e0=0.33),
+    "mushroom-heart": Sizing(diagonal=1200.0, shrink=0.7, u0=0.3, e0=0.33),
     "circle-house": Sizing(shrink=0.3, u0=0.8, e0=0.15),
     "airplane-car": Sizing(shrink=0.6, u0=0.3, e0=0.15),
     "capricorn-libra": Sizing(diagonal=440.0, shrink=0.4, u0=0.5, e0=0.3),
     "s-g": Sizing(shrink=0.6, u0=0.4, e0=0.3),
     "circle-star": Sizing(shrink=0.45, u0=0.4, e0=0.15, at=(0.0, 0.0)),
-    "square-car": Sizing(shrink=0.4, u0=0.6, e0=0.15),
+    "square-car": Sizing(diagonal=1000.0, shrink=0.4, u0=0.6, e0=0.2),
     # The wood pair is sized for the straight-arm optimisation (paper Sec. 7): among the
     # grid points it turns into valid straight-arm structures, these fit the shapes best.
     "line-chair": Sizing(diagonal=None, shrink=0.3, u0=0.6, e0=0.25, at=(200.0, 430.0)),
@@ -450,6 +450,9 @@ def designs(sizing=None) -> list:
 #: for construction changes of a few microns.
 MARGIN = 0.3
 
+#: Each pair must still need no scaling with the target this much smaller.
+FEASIBLE_MARGIN = 0.1
+
 #: The grid of :func:`search`: the diagonal as a multiple of the design's SIZING diagonal
 #: (smallest first: the search stops at the first size where any configuration passes),
 #: then shrink, u0 and e0 as in :class:`Sizing`.
@@ -483,16 +486,11 @@ def evaluate(d: Design) -> dict:
     from scissorfab.pipeline import construct_design
 
     row = {"ok": False, "why": "", "units": None, "L_max": None, "min_gap": None,
-           "E_shape": None, "collisions": None}
+           "E_shape": None, "collisions": None, "feasible_margin": None}
     design = parse_design(to_toml(d))
     top = design.topology
     try:
         con = construct_design(design)
-        small = design.target.points * 0.9 + 0.1 * 0.5 * (design.target.points.min(0)
-                                                          + design.target.points.max(0))
-        construct(design.source, Curve(small, design.target.closed),
-                  correspondence=top["correspondence"], u0=top["u0"], e0=top["e0"],
-                  ratio=top["ratio"], scale_target=False)
     except ScissorfabError as exc:
         row["why"] = f"construction: {exc}"
         return row
@@ -528,6 +526,18 @@ def evaluate(d: Design) -> dict:
         if clear.min_gap is not None and clear.min_gap < MARGIN:
             row["why"] = f"min_gap {clear.min_gap:.3g} mm < {MARGIN:g} mm"
             return row
+    # A preference, not a rule: the pair still needs no scaling with the target
+    # FEASIBLE_MARGIN smaller about its bounding-box centre
+    pts = design.target.points
+    f = 1.0 - FEASIBLE_MARGIN
+    small = f * pts + 0.5 * (1.0 - f) * (pts.min(0) + pts.max(0))
+    try:
+        construct(design.source, Curve(small, design.target.closed),
+                  correspondence=top["correspondence"], u0=top["u0"], e0=top["e0"],
+                  ratio=top["ratio"], scale_target=False)
+        row["feasible_margin"] = True
+    except ScissorfabError:
+        row["feasible_margin"] = False
     row["ok"] = True
     return row
 
@@ -552,10 +562,11 @@ def search(make, base: Sizing, grid=None, *, say=print):
                     row = evaluate(finish(traced, sizing))
                     say(f"  diagonal {diagonal} shrink {shrink:g} u0 {u0:g} e0 {e0:g}: "
                         + (f"ok, {row['units']} units, L_max {row['L_max']:.1f} mm, "
-                           f"min_gap {row['min_gap']}" if row["ok"] else row["why"][:110]))
+                           f"min_gap {row['min_gap']}, 10 % margin {row['feasible_margin']}"
+                           if row["ok"] else row["why"][:110]))
                     if row["ok"]:
-                        key = (row["L_max"], row["min_gap"] if row["min_gap"] is not None
-                               else math.inf)
+                        key = (row["feasible_margin"], row["L_max"],
+                               row["min_gap"] if row["min_gap"] is not None else math.inf)
                         if best is None or key > best[0]:
                             best = (key, sizing, row)
         if best is not None:
@@ -627,13 +638,22 @@ def main(argv=None) -> int:
     ap.add_argument("--search", action="store_true",
                     help="search GRID for each named design's sizing (needs scissorfab) "
                          "and print the SIZING entry to paste; writes no file")
+    ap.add_argument("--grid", action="append", default=[], metavar="KEY=V,V",
+                    help="with --search: replace one axis of GRID (scale, shrink, u0, e0), "
+                         "for example --grid e0=0.3,0.33,0.36 (repeatable)")
     ap.add_argument("names", nargs="*", help="only these designs")
     args = ap.parse_args(argv)
     if args.search:
         makers = {m().name: m for m in DESIGNS_ALL}
+        grid = {}
+        for item in args.grid:
+            key, _, values = item.partition("=")
+            if key not in GRID or not values:
+                ap.error(f"--grid: {item!r} is not KEY=V,V with KEY one of {', '.join(GRID)}")
+            grid[key] = tuple(float(v) for v in values.split(","))
         for name in args.names or list(makers):
             print(f"{name}:")
-            found = search(makers[name], SIZING[name])
+            found = search(makers[name], SIZING[name], grid)
             if found is None:
                 print(f"  {name}: nothing in the grid passes")
             else:
