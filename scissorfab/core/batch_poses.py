@@ -328,6 +328,7 @@ class BatchedPoses:
             # Gauss-Newton while far (it is safe); exact Newton once the steps are small,
             # where Gauss-Newton would only converge linearly; back to Gauss-Newton on a
             # rejected Newton step.
+            was_newton = newton.copy()
             newton = np.where(ok, newton | (step <= 1e-2 * scale), False)
             x[ok], res[ok], wi[ok], wj[ok] = x_new[ok], res_new[ok], wi_new[ok], wj_new[ok]
             cost = np.where(ok, cost_new, cost)
@@ -337,6 +338,11 @@ class BatchedPoses:
                             1.0)
             ahead = np.where(rate < 0.5, step * rate / np.maximum(1 - rate, 0.5), np.inf)
             done |= ok & ((step <= step_tol) | (cost <= exact) | (ahead <= step_tol))
+            # A Newton step whose predicted decrease is below the rounding of D^T D: the
+            # cost is at its minimum to working precision. Along a soft mode (pose Hessian
+            # eigenvalues 1e-9 on rings of 200 units) rounding alone keeps such steps far
+            # above the step tolerance, and they would never stop.
+            done |= ok & was_newton & (pred <= noise)
             # A rejected step already below the tolerance: the cost is at rounding level.
             done |= ~ok & (step <= step_tol)
             last = np.where(ok, step, last)

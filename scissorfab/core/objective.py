@@ -31,9 +31,14 @@ from ..errors import StructureError
 from .batch_poses import BatchedPoses, PoseBatch
 from .batch_poses import perp as _perp
 from .batch_poses import rotate as _rot
+from .simulate import simulate
 from .structure import Structure
 
-__all__ = ["DeploymentObjective", "PoseBatch", "LeastSquaresModel", "nearest_on_polyline"]
+__all__ = ["DeploymentObjective", "PoseBatch", "LeastSquaresModel", "nearest_on_polyline",
+           "initial_poses", "layout_of", "TIME_DIGITS"]
+
+# Times of two grids are matched (and merged) after rounding to this many digits.
+TIME_DIGITS = 12
 
 # Fixed pseudo-random probe vectors span the deflection space of a closed chain.
 _PROBE_SEED = 20150504
@@ -431,3 +436,29 @@ class DeploymentObjective(BatchedPoses):
         """Exact dE/dg at solved poses (n_geo,)."""
         model = self.least_squares_model(g, batch)
         return model.jac.T @ model.f
+
+
+def layout_of(obj: DeploymentObjective, structure: Structure, g: np.ndarray) -> Structure:
+    """``structure`` with the t = 0 pins of geometry g (every arm at its reference frame)."""
+    v, _ = obj.local_pins(g)
+    return structure.with_pins(v + obj.pivot0[:, None])
+
+
+def initial_poses(obj: DeploymentObjective, g: np.ndarray, layout: Structure,
+                  dep=None) -> PoseBatch:
+    """Poses of every sample: the simulator's continuation, then (past a lock) our own.
+
+    ``dep`` may be a deployment of ``layout`` already simulated over a grid that holds the
+    objective's samples.
+    """
+    if dep is None:
+        dep = simulate(layout, times=obj.times)
+    pick = np.flatnonzero(np.isin(np.round(dep.times, TIME_DIGITS),
+                                  np.round(obj.times, TIME_DIGITS)))
+    got = len(pick)
+    x = np.zeros((obj.n_samples, obj.n_vars))
+    x[:got] = obj.pose_from_deployment(dep.angles[pick], dep.offsets[pick])
+    for k in range(got, obj.n_samples):
+        guess = 2 * x[k - 1] - x[k - 2] if k >= 2 else x[k - 1]
+        x[k] = obj.solve_poses(g, guess[None], [k]).x[0]
+    return obj.solve_poses(g, x)

@@ -7,7 +7,7 @@ and the geometry step uses the exact reduced Jacobian of :mod:`.objective`: per 
 the 2C - n_vars deflection directions the poses cannot absorb (four for a closed chain),
 plus the envelope pins' rows by implicit differentiation (NOTES item 8). ``"paper"`` is the
 paper's own method, BFGS on finite-difference gradients with the simulator re-run for
-every evaluation, kept only as a baseline to measure against.
+every evaluation (:mod:`.paper_baseline`), kept only as a baseline to measure against.
 
 Every candidate is checked by the plain simulator over a dense grid; a structure that
 locks, flips, jumps, has a beam below the minimum or (open) deflects is never returned as
@@ -22,11 +22,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 
 from ..errors import DesignError, StructureError
 from .metrics import coverage, shape_error
-from .objective import DeploymentObjective, PoseBatch
+from .objective import TIME_DIGITS, DeploymentObjective, initial_poses, layout_of
+from .paper_baseline import run_paper
 from .simulate import simulate
 from .structure import Structure
 from .tolerance import TOL
@@ -36,8 +36,6 @@ __all__ = ["OptimizeResult", "History", "Table2Row", "optimize", "measure", "tab
 
 OPTIMIZERS = ("fast", "paper")
 DENSE_SAMPLES = 1001
-# Times of the dense and the objective grids are merged after rounding to this many digits.
-_TIME_DIGITS = 12
 # Wall left around a pin hole in a beam (mm), as the fabrication checks use.
 _WALL = 0.8
 # delta of the smooth distance, relative to the median beam (NOTES item 6).
@@ -55,9 +53,8 @@ _ENVELOPE_COVERAGE = 0.05
 # the L1-like shape term then only creeps (IRLS converges linearly).
 _FTOL = 1e-4
 _PATIENCE = 3
-# The paper's baseline: forward-difference step (mm) and the value of a locked geometry.
-_PAPER_STEP = 1e-6
-_LOCKED_PENALTY = 1e6
+# Pose iterations for a trial geometry (from the first-order prediction).
+_TRIAL_POSE_ITERATIONS = 80
 
 
 @dataclass(frozen=True, slots=True)
@@ -183,10 +180,10 @@ def measure(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     """
     k_times = np.linspace(0.0, 1.0, samples + 1)
     times = np.unique(np.round(np.concatenate([np.linspace(0.0, 1.0, dense), k_times]),
-                               _TIME_DIGITS))
+                               TIME_DIGITS))
     dep = simulate(structure, times=times)
-    reached = np.isin(np.round(k_times, _TIME_DIGITS), dep.times)
-    pick = np.flatnonzero(np.isin(dep.times, np.round(k_times, _TIME_DIGITS)))
+    reached = np.isin(np.round(k_times, TIME_DIGITS), dep.times)
+    pick = np.flatnonzero(np.isin(dep.times, np.round(k_times, TIME_DIGITS)))
     e_conn = float((dep.deflections[pick] ** 2).sum(axis=1).mean()) if pick.size else math.inf
     e_shape = 0.0
     for curve, k, ok in ((structure.source, 0, reached[0]),
@@ -274,31 +271,6 @@ def _envelope_problems(structure: Structure, dep, limits: dict) -> list:
 
 
 # -- the fast method -----------------------------------------------------------------------
-def _initial_poses(obj: DeploymentObjective, g: np.ndarray, layout: Structure,
-                   dep=None) -> PoseBatch:
-    """Poses of every sample: the simulator's continuation, then (past a lock) our own.
-
-    ``dep`` may be a deployment of ``layout`` already simulated over a grid that holds the
-    objective's samples.
-    """
-    if dep is None:
-        dep = simulate(layout, times=obj.times)
-    pick = np.flatnonzero(np.isin(np.round(dep.times, _TIME_DIGITS),
-                                  np.round(obj.times, _TIME_DIGITS)))
-    got = len(pick)
-    x = np.zeros((obj.n_samples, obj.n_vars))
-    x[:got] = obj.pose_from_deployment(dep.angles[pick], dep.offsets[pick])
-    for k in range(got, obj.n_samples):
-        guess = 2 * x[k - 1] - x[k - 2] if k >= 2 else x[k - 1]
-        x[k] = obj.solve_poses(g, guess[None], [k]).x[0]
-    return obj.solve_poses(g, x)
-
-
-def _layout(obj: DeploymentObjective, structure: Structure, g: np.ndarray) -> Structure:
-    v, _ = obj.local_pins(g)
-    return structure.with_pins(v + obj.pivot0[:, None])
-
-
 class _Model:
     """The Gauss-Newton model 0.5 |F + J dg|^2 and its damped, bounded steps.
 
@@ -437,66 +409,17 @@ def _trial(obj, g_try, batch, start, ref, flips):
     """Poses for a trial geometry (from ``start``), or None when they fail, jump or flip
     another unit."""
     try:
-        trial = obj.solve_poses(g_try, start)
+        trial = obj.solve_poses(g_try, start, max_iterations=_TRIAL_POSE_ITERATIONS)
     except StructureError:
         return None
-    turn = np.abs(trial.x[:, : obj.n_arms] - batch.x[:, : obj.n_arms]) / obj.rho
+    # A jump to another branch is a departure from the first-order prediction, not a large
+    # turn: near-mechanism modes of long chains turn arms by tenths of a radian, smoothly,
+    # for geometry steps of hundredths of a mm.
+    turn = np.abs(trial.x[:, : obj.n_arms] - start[:, : obj.n_arms]) / obj.rho
     if (not trial.converged.all() or turn.max() > TOL.max_rotation_step
             or int((obj.crossings(trial.pins) != ref).sum()) > flips):
         return None
     return trial
-
-
-# -- the paper's method --------------------------------------------------------------------
-def _paper_value(obj, structure, g, lo, hi):
-    """E by re-running the plain simulator for the geometry g (paper §6); inf when locked."""
-    g = np.clip(g, lo, hi)
-    layout = _layout(obj, structure, g)
-    dep = simulate(layout, times=obj.times)
-    if len(dep.times) < obj.n_samples:
-        return math.inf, dep
-    e_conn = float((dep.deflections ** 2).sum(axis=1).mean())
-    smooth = 0.0
-    for k, curve in obj._curves():
-        d = obj._shape_terms(dep.arm_pins(layout.pins, k), curve)[0]
-        smooth += float((np.sqrt(d ** 2 + obj.smoothing ** 2) - obj.smoothing).mean())
-    return e_conn + obj.weight * smooth, dep
-
-
-def _paper(obj, structure, g, lo, hi, *, max_iterations, deadline, record):
-    """BFGS with finite-difference gradients on E re-simulated for every geometry."""
-    seen = {}
-
-    def fun(x):
-        e, dep = _paper_value(obj, structure, x, lo, hi)
-        seen.clear()
-        seen[x.tobytes()] = (e, dep.D_max)
-        # BFGS needs finite values: a locked geometry gets a large penalty instead.
-        return e if math.isfinite(e) else _LOCKED_PENALTY
-
-    state = {"it": 0}
-
-    def callback(intermediate_result):
-        state["it"] += 1
-        x = intermediate_result.x
-        hit = seen.get(x.tobytes())
-        if hit is None:
-            e, dep = _paper_value(obj, structure, x, lo, hi)
-            hit = (e, dep.D_max)
-        record(state["it"], *hit)
-        if time.perf_counter() > deadline:
-            raise StopIteration
-
-    res = scipy.optimize.minimize(fun, g, method="BFGS", callback=callback,
-                                  options={"maxiter": max_iterations, "gtol": 1e-12,
-                                           "eps": _PAPER_STEP})
-    g_best = np.clip(res.x, lo, hi)
-    converged = bool(res.success)
-    reason = "converged" if converged else str(res.message)
-    if time.perf_counter() > deadline:
-        converged, reason = False, "time limit reached"
-    batch = _initial_poses(obj, g_best, _layout(obj, structure, g_best))
-    return g_best, batch, state["it"], converged, reason
 
 
 # -- entry point ---------------------------------------------------------------------------
@@ -583,7 +506,7 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     g_in = obj.initial_geometry()
     g0 = np.clip(g_in, lo, hi)
     reshaped = straight or not np.array_equal(g0, g_in)
-    layout0 = _layout(obj, structure, g0) if reshaped else structure
+    layout0 = layout_of(obj, structure, g0) if reshaped else structure
 
     hist_e, hist_d, hist_t = [], [], []
 
@@ -594,7 +517,7 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         if progress is not None:
             progress(int(it), float(e), float(d))
 
-    batch = _initial_poses(obj, g0, layout0, None if reshaped else dep0)
+    batch = initial_poses(obj, g0, layout0, None if reshaped else dep0)
     record(0, obj.value(batch)["E"], batch.D_max)
     if optimizer == "fast":
         g, batch, iterations, converged, reason = _fast(
@@ -602,10 +525,10 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
             record=record)
         candidate = structure.with_pins(batch.pins[0])
     else:
-        g, batch, iterations, converged, reason = _paper(
+        g, batch, iterations, converged, reason = run_paper(
             obj, structure, g0, lo, hi, max_iterations=max_iterations, deadline=deadline,
             record=record)
-        candidate = _layout(obj, structure, g)
+        candidate = layout_of(obj, structure, g)
     after, dep1 = measure(candidate, samples=samples, weight=weight, iterations=iterations)
     limits = {key: max(value, _ENVELOPE_SHAPE if key[1] == "E_shape" else _ENVELOPE_COVERAGE)
               for key, value in _envelope(structure, dep0).items()}
