@@ -42,7 +42,8 @@ def _generator():
     return module
 
 
-PAPER = {d.name: d for d in _generator().designs()}
+GENERATOR = _generator()
+PAPER = {d.name: d for d in GENERATOR.designs()}
 
 
 def _paper(path: Path) -> bool:
@@ -144,3 +145,49 @@ def test_open_design_deploys_exactly_without_lock(path):
 @pytest.mark.parametrize("path", CLOSED, ids=lambda p: p.stem)
 def test_closed_design_deploys_without_lock(path):
     _deploy_and_check(path, exact=False)
+
+
+# --------------------------------------------------------------------------- printing
+PRINTED = [p for p in ALL if _paper(p) and read_design(p).fabrication.process == "print"]
+
+
+def test_every_printed_paper_design_is_checked():
+    assert {p.stem for p in PRINTED} == {n for n, d in PAPER.items()
+                                         if d.tables["fabrication"]["process"] == "print"}
+    assert len(PRINTED) == 9
+
+
+@pytest.mark.parametrize("path", PRINTED, ids=lambda p: p.stem)
+def test_paper_design_fabrication_is_printable(path):
+    """Settings a resin or FDM printer makes: arms and pins not thinner than print,
+    hole play in NOTES' range (SLA 0.1-0.2 mm on the diameter, FDM 0.2-0.3 per side)."""
+    fab = read_design(path).fabrication
+    assert fab.arm_width >= 3.0 and fab.pin_diameter >= 2.0 and fab.thickness >= 2.0
+    assert 0.05 <= fab.hole_clearance <= 0.3
+
+
+# Not yet sized to clear: make_paper_designs.py --search finds no size up to 1200 mm whose
+# printed arms clear (airplane: the wing and tail tips fold their units onto each other at
+# t = 0; Capricorn -> Libra: the V and tail at t = 0, the Libra's riser and hump at t = 1).
+UNCLEARED = {"airplane-car", "capricorn-libra"}
+
+
+@pytest.mark.parametrize("path", [
+    pytest.param(p, marks=pytest.mark.xfail(reason="arms collide when printed: no clearing "
+                                                   "size found yet", strict=True))
+    if p.stem in UNCLEARED else p for p in PRINTED], ids=lambda p: p.stem)
+def test_paper_design_prints_without_collisions(path):
+    """The constructed structure, as ``scissorfab build`` makes it from the file, with the
+    file's own [fabrication]: no two parts touch at any of the 53 times build checks, and
+    the least gap keeps the generator's margin."""
+    from scissorfab.fab.clearance import check_clearance
+    from scissorfab.pipeline import construct_design
+
+    d = read_design(path)
+    s = construct_design(d).structure
+    result = check_clearance(s, d.fabrication)
+    assert result.complete, result.deployment_message
+    assert result.collisions == (), result.message
+    assert result.min_gap is None or result.min_gap >= GENERATOR.MARGIN
+    # unit counts like the paper's Table 2 (Figs. 13-14: 23-93 units), not hundreds
+    assert 20 <= s.n_units <= 150

@@ -6,6 +6,8 @@ Usage::
     python designs/tools/make_paper_designs.py            # writes designs/<name>.toml
     python designs/tools/make_paper_designs.py --out DIR  # somewhere else
     python designs/tools/make_paper_designs.py --list     # names and vertex counts only
+    python designs/tools/make_paper_designs.py --check    # and whether each one passes
+    python designs/tools/make_paper_designs.py --search s-g [--grid e0=0.3,0.33 ...]
 
 The paper's figures are photographs and renderings, not coordinates, so every shape here is
 traced by hand from simple primitives (circle arcs, straight strokes, Bezier strokes) to
@@ -20,7 +22,11 @@ target edge is ``shrink`` < 1: every source edge is shorter than its target edge
 Sec. 5), and the target never needs the tool's automatic scaling. ``SIZING`` fixes each
 design's size and unit proportions (see ``Sizing``).
 
-numpy only: no scissorfab import, so the files can be regenerated without the package.
+Writing the files is numpy only: no scissorfab import, so they can be regenerated without
+the package. ``--check`` and ``--search`` build the designs with scissorfab (``evaluate``):
+a sizing passes when the constructed structure deploys without a lock, meets issue 3's
+envelope bar, and its printed parts, with the design's own ``[fabrication]``, clear each
+other by ``MARGIN`` at the 53 times ``scissorfab build`` checks (``check_clearance``).
 """
 
 from __future__ import annotations
@@ -320,8 +326,9 @@ corner to the car's lower rear corner, every corner of both kept.""",
 
 
 # Figs. 13-14 print on a resin (SLA / material-jetting) printer, as the paper's Fig. 14 did:
-# 4.2 mm wide, 3 mm thick arms on 2 mm printed pins (0.1 mm play per side, NOTES), narrow
-# enough that the compact states of most designs do not collide.
+# 4.2 mm wide, 3 mm thick arms on 2 mm printed pins (0.1 mm play per side, 0.2 mm on the
+# diameter: NOTES' SLA range), 0.4 mm above the least arm a 2.2 mm hole with 0.8 mm walls
+# allows. SIZING makes the shapes large enough that these arms clear (MARGIN).
 PRINT = {"process": "print", "arm_width": 4.2, "thickness": 3.0, "pin_diameter": 2.0,
          "hole_clearance": 0.1, "head_diameter": 3.4, "material": "SLA resin",
          "density": 1.15}
@@ -377,12 +384,13 @@ class Sizing:
     at       : where the source's bounding-box centre goes, in traced coordinates
                (default: the target's centre).
 
-    The values were chosen by building each design over a grid of (shrink, u0, e0) with
-    scissorfab's topology construction and keeping, among those that deploy without a lock,
-    meet issue 3's envelope bar and need no scaling of the target (even with the target 10 %
-    smaller, for a margin), the one with the longest arms for its size. With these unit proportions the longest arm is 3-12 % of the deployed
-    diagonal, so the diagonal is set to 800 mm (or less where Table 2's L_max^arm is reached
-    sooner) to keep the shapes a few hundred millimetres across.
+    The printed designs' values come from :func:`search` (``--search NAME``, the grid in
+    the comment beside each entry of ``SIZING``): the smallest size at which some
+    (shrink, u0, e0) passes :func:`evaluate` (no lock, issue 3's bar, no scaling of the
+    target, printed parts clear by ``MARGIN``), and there the one that keeps a 10 %
+    feasibility margin, then the longest arms. Narrow sources (Capricorn's V, a duck's
+    bill) and high compaction put the arms of neighbouring units on top of each other at
+    t = 0, so the clearing sizes are 800-1200 mm diagonals with 0.3-0.7 shrink.
     """
 
     diagonal: float | None = 800.0
@@ -394,14 +402,29 @@ class Sizing:
 
 
 SIZING = {
+    # line-mickey and circle-star pass --check as first sized (grid search without clearance)
     "line-mickey": Sizing(shrink=0.4, u0=0.6, e0=0.15, at=(0.0, -100.0)),
+    # --search duck-bird (GRID: nothing up to 1400 mm), then with the blunter bill
+    # --grid scale=1.25 --grid shrink=0.7 --grid u0=0.3 --grid e0=0.3,0.33,0.36
     "duck-bird": Sizing(diagonal=1000.0, shrink=0.7, u0=0.3, e0=0.33),
+    # --grid scale=1.25,1.375,1.5 --grid shrink=0.7 --grid u0=0.3 --grid e0=0.3,0.33
+    # (after GRID at 800 mm and shrink 0.6-0.7, u0 0.25-0.35, e0 0.25-0.4 at 1000 mm)
     "mushroom-heart": Sizing(diagonal=1200.0, shrink=0.7, u0=0.3, e0=0.33),
-    "circle-house": Sizing(shrink=0.3, u0=0.8, e0=0.15),
+    # --grid scale=1.0,1.25 --grid shrink=0.3,0.35,0.4 --grid u0=0.6,0.8 --grid e0=0.15,0.2,0.3
+    "circle-house": Sizing(diagonal=1000.0, shrink=0.3, u0=0.8, e0=0.15),
+    # nothing found: GRID at 800 mm, shrink 0.5-0.7 x u0 0.3-0.5 x e0 0.2-0.4 at 1000 and
+    # 1200 mm; the wing and tail tips fold the units beside them onto each other at t = 0
     "airplane-car": Sizing(shrink=0.6, u0=0.3, e0=0.15),
+    # nothing found: GRID to 800 mm; then a wider V with the tail clear of the stroke
+    # (no more collisions across the glyph) and a half-circle hump, 600-1200 mm, shrink
+    # 0.5-0.7, u0 0.25-0.4, e0 0.2-0.33, ratio 1.5-3: the arms beside the Libra's riser
+    # and hump still collide at t = 1 (closest: 0.05 mm gap at 1000 mm)
     "capricorn-libra": Sizing(diagonal=440.0, shrink=0.4, u0=0.5, e0=0.3),
+    # --search s-g (GRID)
     "s-g": Sizing(shrink=0.6, u0=0.4, e0=0.3),
     "circle-star": Sizing(shrink=0.45, u0=0.4, e0=0.15, at=(0.0, 0.0)),
+    # --grid scale=1.25,1.5,1.75 --grid shrink=0.4,0.5,0.6 --grid u0=0.4,0.5,0.6
+    # --grid e0=0.2,0.3,0.4 (GRID at 800 mm: nothing)
     "square-car": Sizing(diagonal=1000.0, shrink=0.4, u0=0.6, e0=0.2),
     # The wood pair is sized for the straight-arm optimisation (paper Sec. 7): among the
     # grid points it turns into valid straight-arm structures, these fit the shapes best.
