@@ -167,9 +167,9 @@ def test_paper_design_fabrication_is_printable(path):
 
 
 # Not yet sized to clear: make_paper_designs.py --search finds no size up to 1200 mm whose
-# printed arms clear (airplane: the wing and tail tips fold their units onto each other at
-# t = 0; Capricorn -> Libra: the V and tail at t = 0, the Libra's riser and hump at t = 1).
-UNCLEARED = {"airplane-car", "capricorn-libra"}
+# printed arms clear (the wing and tail tips, and the segments whose source edge is least
+# of its target edge, fold neighbouring units onto each other at t = 0).
+UNCLEARED = {"airplane-car"}
 
 
 @pytest.mark.parametrize("path", [

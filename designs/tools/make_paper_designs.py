@@ -152,16 +152,22 @@ def car(scale: float = 1.0) -> np.ndarray:
 
 
 def capricorn() -> np.ndarray:
-    """The glyph as one stroke: a V whose right arm sweeps down into a curled tail."""
-    return (Path2((0, 100)).line_to((18, 30), (36, 100))
-            .bezier((45, 40), (55, 8), (85, 8))
-            .arc((85, 36), 28, -90, 125)).array(closed=False)
+    """The glyph as one stroke: a V whose right arm arches over into a stem that curls
+    into a tail (the V's arms 39 degrees apart and the tail clear of the stroke: with a
+    narrower V and a tail that doubles back along the stroke, arms across the glyph
+    collide at t = 0 when printed)."""
+    return (Path2((0, 100)).line_to((25, 30), (50, 100))
+            .bezier((68, 118), (90, 100), (90, 60))
+            .line_to((90, 30))
+            .arc((108, 30), 18, 180, 400)).array(closed=False)
 
 
 def libra() -> np.ndarray:
-    """The glyph as one stroke: bottom bar, riser, upper bar with its round hump."""
-    return (Path2((0, 0)).line_to((120, 0), (120, 30), (85, 30))
-            .arc((60, 52), 33.3, -41, 221)
+    """The glyph as one stroke: bottom bar, riser, upper bar with its round hump (a half
+    circle: a hump closing in towards the bar, Omega-like, makes corners of about 130
+    degrees at its foot, where the deployed arms collide when printed)."""
+    return (Path2((0, 0)).line_to((120, 0), (120, 30), (90, 30))
+            .arc((60, 30), 30, 0, 180)
             .line_to((0, 30))).array(closed=False)
 
 
@@ -283,14 +289,14 @@ kept; vertex 0 (the anchor unit) is then moved to a tail tip / the windscreen's 
 
 
 def design_capricorn_libra() -> Design:
-    src, tgt = matched(capricorn(), False, libra() * 1.6, False, [(36, 100)],
+    src, tgt = matched(capricorn(), False, libra() * 1.6, False, [(50, 100)],
                        [(192, 48)], spacing=1e9, counts=[5, 9])
     return Design("capricorn-libra", """\
 Paper Fig. 14a (Table 2 row 14a): the zodiac glyph Capricorn deploys into Libra (open).
-Source: Capricorn drawn as one stroke: a V whose right arm runs down into a tail that
-curls into a loop, left open so the curve stays simple. Target: Libra as one stroke (about
-190 x 110 mm): the bottom bar, a short riser at its right end, then the upper bar with its
-round hump (a 262-degree arc). Matched by arc length end to end, every corner kept.""",
+Source: Capricorn drawn as one stroke: a V whose right arm arches over into a stem that
+curls into a tail, left open so the curve stays simple. Target: Libra as one stroke (about
+190 x 100 mm): the bottom bar, a short riser at its right end, then the upper bar with its
+round hump (a half circle). Matched by arc length end to end, every corner kept.""",
                   src, False, tgt, False)
 
 
@@ -415,11 +421,11 @@ SIZING = {
     # nothing found: GRID at 800 mm, shrink 0.5-0.7 x u0 0.3-0.5 x e0 0.2-0.4 at 1000 and
     # 1200 mm; the wing and tail tips fold the units beside them onto each other at t = 0
     "airplane-car": Sizing(shrink=0.6, u0=0.3, e0=0.15),
-    # nothing found: GRID to 800 mm; then a wider V with the tail clear of the stroke
-    # (no more collisions across the glyph) and a half-circle hump, 600-1200 mm, shrink
-    # 0.5-0.7, u0 0.25-0.4, e0 0.2-0.33, ratio 1.5-3: the arms beside the Libra's riser
-    # and hump still collide at t = 1 (closest: 0.05 mm gap at 1000 mm)
-    "capricorn-libra": Sizing(diagonal=440.0, shrink=0.4, u0=0.5, e0=0.3),
+    # GRID to 800 mm with the first tracing (narrow V, tail back along the stroke): nothing;
+    # with this one, shrink 0.5-0.7, u0 0.25-0.35, e0 0.25-0.33 at 800 and 1000 mm: nothing
+    # (closest 0.05 mm), then --grid scale=0.9091,1 --grid shrink=0.6 --grid u0=0.35
+    # --grid e0=0.3,0.33
+    "capricorn-libra": Sizing(diagonal=1100.0, shrink=0.6, u0=0.35, e0=0.33),
     # --search s-g (GRID)
     "s-g": Sizing(shrink=0.6, u0=0.4, e0=0.3),
     "circle-star": Sizing(shrink=0.45, u0=0.4, e0=0.15, at=(0.0, 0.0)),
