@@ -78,8 +78,10 @@ def section_designs(args) -> None:
         topo_ms = 1e3 * (time.perf_counter() - t0)
         structure = built.structure.with_records(fabrication=design.fabrication.to_dict())
         opts = dict(design.optimize)
+        # as scissorfab.pipeline passes it: same-layer beams an arm width + play apart
+        fab = design.fabrication
         t0 = time.perf_counter()
-        result = optimize(structure, **opts)
+        result = optimize(structure, **opts, separation=fab.arm_width + fab.hole_clearance)
         wall = time.perf_counter() - t0
         before = replace(result.before, time_ms=topo_ms)
         after = result.after

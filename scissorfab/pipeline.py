@@ -263,7 +263,11 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
             structure0, samples=samples, weight=weight, straight_arms=straight,
             optimizer=optimizer or opts.get("optimizer", "fast"),
             max_iterations=opts.get("max_iterations"), time_limit=opts.get("time_limit"),
-            progress=lambda it, e, d: say("iteration", {"iteration": it, "E": e, "D_max": d}))
+            progress=lambda it, e, d: say("iteration", {"iteration": it, "E": e, "D_max": d}),
+            # Beams of one layer collide when their centre lines come within an arm width
+            # (fab/clearance.py: gap = distance - the two half widths); the pin play lets
+            # an arm shift by the hole clearance, kept as margin.
+            separation=design.fabrication.arm_width + design.fabrication.hole_clearance)
         messages.append(result.message)
         if not result.valid:
             raise BuildError(f"{design.name}: the optimiser could not produce a valid "

@@ -211,7 +211,8 @@ def test_structure_without_shapes_only_closes():
 @pytest.mark.parametrize("key, value", [("samples", 1), ("samples", 2.5), ("weight", -1.0),
                                         ("weight", math.nan), ("optimizer", "newton"),
                                         ("max_iterations", -1), ("time_limit", 0),
-                                        ("min_beam", -2.0), ("progress", 3)])
+                                        ("min_beam", -2.0), ("progress", 3),
+                                        ("separation", -1.0), ("separation", math.inf)])
 def test_bad_options_name_the_key(key, value):
     with pytest.raises(DesignError, match=f"optimize.{key}"):
         optimize(hoberman_ring(6, radii=(40.0, 60.0)), **{key: value})
@@ -244,3 +245,46 @@ def test_an_optimum_that_leaves_the_shape_falls_back_to_the_constructed_geometry
     assert res.structure is structure
     source = structure.source
     assert coverage(structure, structure.pins, source) <= 0.05 * source.diagonal
+
+
+def _closest_same_layer(structure, samples=1001):
+    from scissorfab.core.separation import SameLayerPairs, deployed_pins
+
+    dep = simulate(structure, samples=samples)
+    assert dep.success and len(dep.times) == samples
+    pins = deployed_pins(structure.pins, dep.angles, dep.offsets)
+    _, dist = SameLayerPairs(structure.topology).distances(pins, 100.0)
+    return float(dist.min())
+
+
+def test_separation_keeps_same_layer_arms_apart_where_the_free_optimum_would_not():
+    ring = perturbed_ring(12)
+    free = optimize(ring, samples=20)
+    d_input, d_free = _closest_same_layer(ring), _closest_same_layer(free.structure)
+    separation = 5.0
+    # the unconstrained optimum brings two same-layer arms closer than the separation,
+    # which the input keeps
+    assert d_free < separation < d_input
+    kept = optimize(ring, samples=20, separation=separation)
+    assert kept.valid and kept.status in (0, 1)
+    assert _closest_same_layer(kept.structure) >= separation * (1 - 1e-9)
+    # and it still improves on the input, though less than the free optimum (it stops where
+    # the separation binds)
+    assert kept.after.E_overall < 0.1 * kept.before.E_overall
+    assert kept.after.D_max < kept.before.D_max
+
+
+def test_segment_distance_matches_dense_sampling():
+    from scissorfab.core.separation import segment_distance
+
+    rng = np.random.default_rng(11)
+    p1, q1, p2, q2 = rng.uniform(-5, 5, (4, 200, 2))
+    q2[:20] = p2[:20]                       # points against segments
+    q1[20:40] = p1[20:40] + 0.5 * (q2[20:40] - p2[20:40])   # parallel segments
+    d = segment_distance(p1, q1, p2, q2)
+    s = np.linspace(0, 1, 801)
+    a = p1[:, None] + s[None, :, None] * (q1 - p1)[:, None]
+    b = p2[:, None] + s[None, :, None] * (q2 - p2)[:, None]
+    brute = np.linalg.norm(a[:, :, None] - b[:, None], axis=-1).min(axis=(1, 2))
+    assert np.all(d <= brute + 1e-12)
+    assert np.all(brute - d <= 2e-2)    # the grid's spacing bounds its error

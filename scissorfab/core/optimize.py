@@ -27,6 +27,7 @@ from ..errors import DesignError, StructureError
 from .metrics import coverage, shape_error
 from .objective import TIME_DIGITS, DeploymentObjective, initial_poses, layout_of
 from .paper_baseline import run_paper
+from .separation import SeparationRule, deployed_pins
 from .simulate import simulate
 from .structure import Structure
 from .tolerance import TOL
@@ -211,12 +212,13 @@ def table2_report(before: Table2Row, after: Table2Row) -> dict:
 
 # -- validity ------------------------------------------------------------------------------
 def _problems(structure: Structure, row: Table2Row, dep, *, floor: np.ndarray,
-              straight: bool, envelope: dict | None = None) -> list:
+              straight: bool, envelope: dict | None = None, rule=None) -> list:
     """Every physical rule the structure breaks (empty when it is valid).
 
     ``floor`` (A, 2) is the shortest length each beam may have (mm). ``envelope`` maps
     ``(end, measure)`` to the largest fraction of the shape's diagonal allowed (see
-    :func:`_envelope`); None skips the check.
+    :func:`_envelope`); None skips the check. ``rule`` (a :class:`SeparationRule`) is
+    checked at every time of ``dep``.
     """
     p = []
     if dep.locks:
@@ -239,6 +241,14 @@ def _problems(structure: Structure, row: Table2Row, dep, *, floor: np.ndarray,
         p.append(f"the open structure deflects by {row.D_max:.3g} mm")
     if envelope is not None:
         p.extend(_envelope_problems(structure, dep, envelope))
+    if rule is not None and len(dep.times):
+        pairs, dist = rule.violations(deployed_pins(structure.pins, dep.angles, dep.offsets))
+        if len(pairs):
+            ids = structure.topology.ids
+            k = int(np.argmin(dist))
+            p.append(f"separation: {len(pairs)} same-layer arm pairs come closer than "
+                     f"{rule.separation:.4g} mm (first {ids[pairs[k, 0]]} x "
+                     f"{ids[pairs[k, 1]]}: {dist[k]:.4g} mm)")
     return p
 
 
@@ -344,7 +354,7 @@ class _Model:
 _ACCELERATION = 0.75
 
 
-def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record):
+def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None):
     """Projected Levenberg-Marquardt with geodesic acceleration on the variable-projection
     model (objective.py). Returns (g, batch, iterations, converged, reason).
     """
@@ -381,7 +391,7 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record):
             if pred > 0:
                 g_try = np.clip(g + step, lo, hi)
                 trial = _trial(obj, g_try, batch, obj.predict_poses(g, batch, g_try - g),
-                               ref, flips)
+                               ref, flips, rule)
                 if trial is not None:
                     v_try = obj.value(trial)["E"]
                     ratio = (value - v_try) / pred
@@ -405,9 +415,14 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record):
     return g, batch, max_iterations, False, "iteration limit reached"
 
 
-def _trial(obj, g_try, batch, start, ref, flips):
-    """Poses for a trial geometry (from ``start``), or None when they fail, jump or flip
-    another unit."""
+def _trial(obj, g_try, batch, start, ref, flips, rule=None):
+    """Poses for a trial geometry (from ``start``), or None when they fail, jump, flip
+    another unit or bring same-layer arms closer than ``rule`` allows.
+
+    The separation is kept by refusing such steps (Levenberg-Marquardt then shortens the
+    step): every iterate stays feasible, and the model needs no penalty rows whose weight
+    would compete with the deflections.
+    """
     try:
         trial = obj.solve_poses(g_try, start, max_iterations=_TRIAL_POSE_ITERATIONS)
     except StructureError:
@@ -419,12 +434,14 @@ def _trial(obj, g_try, batch, start, ref, flips):
     if (not trial.converged.all() or turn.max() > TOL.max_rotation_step
             or int((obj.crossings(trial.pins) != ref).sum()) > flips):
         return None
+    if rule is not None and len(rule.violations(trial.pins)[0]):
+        return None
     return trial
 
 
 # -- entry point ---------------------------------------------------------------------------
 def _check_options(samples, weight, optimizer, max_iterations, time_limit, min_beam,
-                   progress):
+                   progress, separation):
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
         raise DesignError(f"optimize.samples: must be an integer of at least 2, got {samples!r}")
     if (isinstance(weight, bool) or not isinstance(weight, (int, float, np.floating))
@@ -447,6 +464,11 @@ def _check_options(samples, weight, optimizer, max_iterations, time_limit, min_b
                                  or not isinstance(min_beam, (int, float))
                                  or not math.isfinite(min_beam) or min_beam < 0):
         raise DesignError(f"optimize.min_beam: must be a number of mm >= 0, got {min_beam!r}")
+    if separation is not None and (isinstance(separation, bool)
+                                   or not isinstance(separation, (int, float, np.floating))
+                                   or not math.isfinite(separation) or separation < 0):
+        raise DesignError(f"optimize.separation: must be a number of mm >= 0, "
+                          f"got {separation!r}")
     if progress is not None and not callable(progress):
         raise DesignError("optimize.progress: must be callable as progress(iteration, E, D_max)")
 
@@ -454,7 +476,8 @@ def _check_options(samples, weight, optimizer, max_iterations, time_limit, min_b
 def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
              straight_arms: bool = False, optimizer: str = "fast",
              max_iterations: int | None = None, time_limit: float | None = None,
-             min_beam: float | None = None, progress=None) -> OptimizeResult:
+             min_beam: float | None = None, progress=None,
+             separation: float | None = None) -> OptimizeResult:
     """Optimise every arm's shape for closure during deployment and shape fit (Eq. 15).
 
     Parameters
@@ -480,13 +503,20 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     progress : callable, optional
         ``progress(iteration, E, D_max)`` after every iteration (D_max over the K + 1
         samples).
+    separation : float, optional
+        Least distance (mm) between the centre-line beams of two same-layer arms that are
+        not joined, at every objective sample (arm width plus the wanted gap: the caller
+        derives it from its fabrication parameters). A pair the input already has closer
+        may not come closer than in the input. The returned structure is checked over the
+        dense grid as well.
 
     Returns
     -------
     OptimizeResult
         Never raises on non-convergence or an invalid outcome: see ``status``.
     """
-    _check_options(samples, weight, optimizer, max_iterations, time_limit, min_beam, progress)
+    _check_options(samples, weight, optimizer, max_iterations, time_limit, min_beam, progress,
+                   separation)
     t_start = time.perf_counter()
     min_beam = default_min_beam(structure) if min_beam is None else float(min_beam)
     if max_iterations is None:
@@ -498,6 +528,9 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     # Beams the input already has shorter than the minimum are not shortened further.
     floor = np.minimum(min_beam, structure.beam_lengths)
     n_short = int((structure.beam_lengths < min_beam).sum())
+    rule = (SeparationRule(structure.topology, separation,
+                           deployed_pins(structure.pins, dep0.angles, dep0.offsets))
+            if separation is not None and separation > 0 else None)
     input_problems = _problems(structure, before, dep0, floor=floor, straight=straight)
     smoothing = _SMOOTHING * float(np.median(structure.beam_lengths))
     obj = DeploymentObjective(structure, samples=samples, weight=weight,
@@ -522,7 +555,7 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     if optimizer == "fast":
         g, batch, iterations, converged, reason = _fast(
             obj, g0, batch, lo, hi, max_iterations=max_iterations, deadline=deadline,
-            record=record)
+            record=record, rule=rule)
         candidate = structure.with_pins(batch.pins[0])
     else:
         g, batch, iterations, converged, reason = run_paper(
@@ -533,7 +566,7 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     limits = {key: max(value, _ENVELOPE_SHAPE if key[1] == "E_shape" else _ENVELOPE_COVERAGE)
               for key, value in _envelope(structure, dep0).items()}
     problems = _problems(candidate, after, dep1, floor=floor, straight=straight,
-                         envelope=limits)
+                         envelope=limits, rule=rule)
     history = History(np.array(hist_e), np.array(hist_d), np.array(hist_t))
     common = dict(iterations=iterations, history=history, before=before, optimizer=optimizer)
     elapsed = 1e3 * (time.perf_counter() - t_start)
