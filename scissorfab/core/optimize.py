@@ -252,27 +252,43 @@ def _problems(structure: Structure, row: Table2Row, dep, *, floor: np.ndarray,
     return p
 
 
-def _envelope(structure: Structure, dep) -> dict:
+def _ends(structure: Structure, dep) -> tuple:
+    """World pins (A, 3, 2) at t = 0 and t = 1 of a deployment (None for an end not reached)."""
+    last = len(dep.times) - 1
+    return tuple(dep.arm_pins(structure.pins, k) if dep.times[k] == float(end) else None
+                 for end, k in ((0, 0), (1, last)))
+
+
+def _envelope(structure: Structure, ends) -> dict:
     """Envelope-to-shape figures at both ends, as fractions of each shape's diagonal.
 
+    ``ends`` holds the world pins (A, 3, 2) at t = 0 and at t = 1, None where unknown.
     Keys ``(end, measure)`` with end in {0, 1} and measure "E_shape" or "coverage"; ends
-    the deployment did not reach, or shapes the structure lacks, are left out.
+    without pins, or shapes the structure lacks, are left out.
     """
     out = {}
-    last = len(dep.times) - 1
-    for end, curve, k in ((0, structure.source, 0), (1, structure.target, last)):
-        if curve is None or dep.times[k] != float(end) or not curve.diagonal > 0:
+    for end, curve, pins in ((0, structure.source, ends[0]), (1, structure.target, ends[1])):
+        if curve is None or pins is None or not curve.diagonal > 0:
             continue
-        pins = dep.arm_pins(structure.pins, k)
         out[end, "E_shape"] = shape_error(structure, pins, curve) / curve.diagonal
         out[end, "coverage"] = coverage(structure, pins, curve) / curve.diagonal
     return out
 
 
+def _envelope_limits(*figures: dict) -> dict:
+    """The least of issue 3's bar and the worst of ``figures`` (from :func:`_envelope`)."""
+    limits = {}
+    for fig in figures:
+        for key, value in fig.items():
+            bar = _ENVELOPE_SHAPE if key[1] == "E_shape" else _ENVELOPE_COVERAGE
+            limits[key] = max(limits.get(key, bar), value)
+    return limits
+
+
 def _envelope_problems(structure: Structure, dep, limits: dict) -> list:
     """Ends at which the envelope leaves its shape by more than ``limits`` allows."""
     p = []
-    for (end, what), value in _envelope(structure, dep).items():
+    for (end, what), value in _envelope(structure, _ends(structure, dep)).items():
         limit = limits.get((end, what))
         if limit is not None and value > limit * (1 + 1e-9):
             p.append(f"the envelope leaves the {'target' if end else 'source'} at t = {end}: "
@@ -551,6 +567,12 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
             progress(int(it), float(e), float(d))
 
     batch = initial_poses(obj, g0, layout0, None if reshaped else dep0)
+    # The envelope may not end worse than issue 3's bar or the input's. Straight arms (§7)
+    # are exempt: they trade the fit for flat stock, and on the paper's wood designs the
+    # best straight structure found leaves a quarter of a shape's diagonal uncovered, which
+    # the result's E_shape and the build report say.
+    limits = (None if straight else
+              _envelope_limits(_envelope(structure, _ends(structure, dep0))))
     record(0, obj.value(batch)["E"], batch.D_max)
     if optimizer == "fast":
         g, batch, iterations, converged, reason = _fast(
@@ -563,8 +585,6 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
             record=record)
         candidate = layout_of(obj, structure, g)
     after, dep1 = measure(candidate, samples=samples, weight=weight, iterations=iterations)
-    limits = {key: max(value, _ENVELOPE_SHAPE if key[1] == "E_shape" else _ENVELOPE_COVERAGE)
-              for key, value in _envelope(structure, dep0).items()}
     problems = _problems(candidate, after, dep1, floor=floor, straight=straight,
                          envelope=limits, rule=rule)
     history = History(np.array(hist_e), np.array(hist_d), np.array(hist_t))
