@@ -188,6 +188,6 @@ def test_paper_design_prints_without_collisions(path):
     result = check_clearance(s, d.fabrication)
     assert result.complete, result.deployment_message
     assert result.collisions == (), result.message
-    assert result.min_gap is None or result.min_gap >= GENERATOR.MARGIN
+    assert result.min_gap is None or result.min_gap >= GENERATOR.sizing_rules.MARGIN
     # unit counts like the paper's Table 2 (Figs. 13-14: 23-93 units), not hundreds
     assert 20 <= s.n_units <= 150

@@ -43,6 +43,8 @@ HERE = Path(__file__).resolve().parent
 DESIGNS = HERE.parent
 sys.path.insert(0, str(HERE))
 
+import sizing as sizing_rules  # noqa: E402
+from sizing import GRID  # noqa: E402
 from tracing import (Path2, circle, counter_clockwise, edge_lengths,  # noqa: E402
                      fit_source, matched, path_length, polygon, split)
 
@@ -474,133 +476,16 @@ def designs(sizing=None) -> list:
 
 # --------------------------------------------------------------------------- sizing search
 
-#: Least gap (mm) between any two printed parts over the deployment of the constructed
-#: structure: the clearance check's verdict with room for a print's few-tenths error and
-#: for construction changes of a few microns.
-MARGIN = 0.3
-
-#: Each pair must still need no scaling with the target this much smaller.
-FEASIBLE_MARGIN = 0.1
-
-#: The grid of :func:`search`: the diagonal as a multiple of the design's SIZING diagonal
-#: (smallest first: the search stops at the first size where any configuration passes),
-#: then shrink, u0 and e0 as in :class:`Sizing`.
-GRID = {"scale": (1.0, 1.25, 1.5, 1.75), "shrink": (0.4, 0.5, 0.6, 0.7),
-        "u0": (0.3, 0.4, 0.5, 0.6, 0.8), "e0": (0.15, 0.2, 0.3, 0.4)}
-
-# Issue 3's envelope bar, as fractions of each shape's bounding-box diagonal.
-SHAPE_BAR, COVER_BAR = 0.02, 0.05
-
-
 def evaluate(d: Design) -> dict:
-    """Build a finished design as ``scissorfab build`` does and say whether it passes.
-
-    Needs the scissorfab package (the rest of this script does not). A design passes when
-    it constructs with its own ``[topology]`` keys, the target needs no scaling even 10 %
-    smaller, the structure deploys from t = 0 to 1 without a lock, meets issue 3's bar in
-    both states, and (print designs) its arms print with its own ``[fabrication]`` and
-    clear each other by ``MARGIN`` over the deployment (``check_clearance``, the check
-    ``build`` makes, at the same 53 times).
-
-    Returns a dict: ``ok``, ``why`` (the first rule broken), ``units``, ``L_max``,
-    ``min_gap``, ``E_shape`` (t = 0 plus t = 1, mm) and ``collisions``.
-    """
-    from scissorfab.core.geometry import Curve
-    from scissorfab.core.metrics import coverage, shape_error
-    from scissorfab.core.simulate import simulate
-    from scissorfab.core.topology import construct
-    from scissorfab.errors import ScissorfabError
-    from scissorfab.fab.clearance import check_clearance, sample_times
-    from scissorfab.io.design_file import parse_design
-    from scissorfab.pipeline import construct_design
-
-    row = {"ok": False, "why": "", "units": None, "L_max": None, "min_gap": None,
-           "E_shape": None, "collisions": None, "feasible_margin": None}
-    design = parse_design(to_toml(d))
-    top = design.topology
-    try:
-        con = construct_design(design)
-    except ScissorfabError as exc:
-        row["why"] = f"construction: {exc}"
-        return row
-    s = con.structure
-    row.update(units=s.n_units, L_max=float(s.max_arm_length))
-    if con.target_scale != 1.0:
-        row["why"] = f"target scaled by {con.target_scale:.4g}"
-        return row
-    times = sample_times(51)
-    dep = simulate(s, times=times)
-    if dep.locks or not dep.success or len(dep.times) != len(times):
-        row["why"] = f"deployment: {dep.message}"
-        return row
-    errors = 0.0
-    for k, curve in ((0, s.source), (len(times) - 1, s.target)):
-        pins = dep.arm_pins(s.pins, k)
-        e = shape_error(s, pins, curve)
-        errors += e
-        if e > SHAPE_BAR * curve.diagonal or coverage(s, pins, curve) > COVER_BAR * curve.diagonal:
-            row["why"] = f"envelope bar missed at t = {times[k]:g}"
-            return row
-    row["E_shape"] = errors
-    if design.fabrication.process == "print":
-        try:
-            clear = check_clearance(s, design.fabrication, times=times, deployment=dep)
-        except ScissorfabError as exc:
-            row["why"] = f"fabrication: {exc}"
-            return row
-        row.update(collisions=len(clear.collisions), min_gap=clear.min_gap)
-        if clear.collisions:
-            row["why"] = f"collisions: {clear.message}"
-            return row
-        if clear.min_gap is not None and clear.min_gap < MARGIN:
-            row["why"] = f"min_gap {clear.min_gap:.3g} mm < {MARGIN:g} mm"
-            return row
-    # A preference, not a rule: the pair still needs no scaling with the target
-    # FEASIBLE_MARGIN smaller about its bounding-box centre
-    pts = design.target.points
-    f = 1.0 - FEASIBLE_MARGIN
-    small = f * pts + 0.5 * (1.0 - f) * (pts.min(0) + pts.max(0))
-    try:
-        construct(design.source, Curve(small, design.target.closed),
-                  correspondence=top["correspondence"], u0=top["u0"], e0=top["e0"],
-                  ratio=top["ratio"], scale_target=False)
-        row["feasible_margin"] = True
-    except ScissorfabError:
-        row["feasible_margin"] = False
-    row["ok"] = True
-    return row
+    """Whether a finished design passes (``sizing.evaluate`` of its TOML; needs scissorfab)."""
+    return sizing_rules.evaluate(to_toml(d))
 
 
 def search(make, base: Sizing, grid=None, *, say=print):
-    """The best passing :class:`Sizing` for one design over ``grid`` (default ``GRID``).
-
-    Sizes are tried smallest first and the search stops at the first size where some
-    configuration passes :func:`evaluate`; among those it keeps the one with the longest
-    arms (fewest units), then the widest least gap. Returns ``(sizing, row)`` or None.
-    """
-    grid = {**GRID, **(grid or {})}
+    """The best passing :class:`Sizing` for the design ``make()`` over ``grid`` (default
+    ``sizing.GRID``); see ``sizing.search``. Returns ``(sizing, row)`` or None."""
     traced = make()
-    best = None
-    for scale in grid["scale"]:
-        diagonal = None if base.diagonal is None else round(base.diagonal * scale, 1)
-        for shrink in grid["shrink"]:
-            for u0 in grid["u0"]:
-                for e0 in grid["e0"]:
-                    sizing = Sizing(diagonal=diagonal, shrink=shrink, u0=u0, e0=e0,
-                                    ratio=base.ratio, at=base.at)
-                    row = evaluate(finish(traced, sizing))
-                    say(f"  diagonal {diagonal} shrink {shrink:g} u0 {u0:g} e0 {e0:g}: "
-                        + (f"ok, {row['units']} units, L_max {row['L_max']:.1f} mm, "
-                           f"min_gap {row['min_gap']}, 10 % margin {row['feasible_margin']}"
-                           if row["ok"] else row["why"][:110]))
-                    if row["ok"]:
-                        key = (row["feasible_margin"], row["L_max"],
-                               row["min_gap"] if row["min_gap"] is not None else math.inf)
-                        if best is None or key > best[0]:
-                            best = (key, sizing, row)
-        if best is not None:
-            return best[1], best[2]
-    return None
+    return sizing_rules.search(lambda sz: to_toml(finish(traced, sz)), base, grid, say=say)
 
 
 # --------------------------------------------------------------------------- TOML

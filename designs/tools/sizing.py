@@ -1,0 +1,142 @@
+"""The sizing rules of the paper's designs: does a design pass, and the grid search.
+
+Used by ``make_paper_designs.py --check`` and ``--search``. Unlike the rest of the tools
+this needs the scissorfab package: :func:`evaluate` builds a design as ``scissorfab build``
+does (topology construction, a simulation at the 53 times the build's clearance check
+uses, issue 3's envelope bar, ``check_clearance`` with the design's ``[fabrication]``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+#: Least gap (mm) between any two printed parts over the deployment of the constructed
+#: structure: the clearance check's verdict with room for a print's few-tenths error and
+#: for construction changes of a few microns.
+MARGIN = 0.3
+
+#: Each pair must still need no scaling with the target this much smaller.
+FEASIBLE_MARGIN = 0.1
+
+#: The grid of :func:`search`: the diagonal as a multiple of the design's SIZING diagonal
+#: (smallest first: the search stops at the first size where any configuration passes),
+#: then shrink, u0 and e0 as in :class:`Sizing`.
+GRID = {"scale": (1.0, 1.25, 1.5, 1.75), "shrink": (0.4, 0.5, 0.6, 0.7),
+        "u0": (0.3, 0.4, 0.5, 0.6, 0.8), "e0": (0.15, 0.2, 0.3, 0.4)}
+
+# Issue 3's envelope bar, as fractions of each shape's bounding-box diagonal.
+SHAPE_BAR, COVER_BAR = 0.02, 0.05
+
+
+def evaluate(text: str) -> dict:
+    """Build a design (TOML text) as ``scissorfab build`` does and say whether it passes.
+
+    A design passes when it constructs with its own ``[topology]`` keys, the target needs
+    no scaling, the structure deploys from t = 0 to 1 without a lock, meets issue 3's bar
+    in both states, and (print designs) its arms print with its own ``[fabrication]`` and
+    clear each other by ``MARGIN`` over the deployment (``check_clearance``, the check
+    ``build`` makes, at the same 53 times).
+
+    Returns a dict: ``ok``, ``why`` (the first rule broken), ``units``, ``L_max``,
+    ``min_gap``, ``E_shape`` (t = 0 plus t = 1, mm), ``collisions`` and
+    ``feasible_margin`` (whether it also needs no scaling with the target
+    ``FEASIBLE_MARGIN`` smaller: a preference of :func:`search`, not a rule).
+    """
+    from scissorfab.core.geometry import Curve
+    from scissorfab.core.metrics import coverage, shape_error
+    from scissorfab.core.simulate import simulate
+    from scissorfab.core.topology import construct
+    from scissorfab.errors import ScissorfabError
+    from scissorfab.fab.clearance import check_clearance, sample_times
+    from scissorfab.io.design_file import parse_design
+    from scissorfab.pipeline import construct_design
+
+    row = {"ok": False, "why": "", "units": None, "L_max": None, "min_gap": None,
+           "E_shape": None, "collisions": None, "feasible_margin": None}
+    design = parse_design(text)
+    top = design.topology
+    try:
+        con = construct_design(design)
+    except ScissorfabError as exc:
+        row["why"] = f"construction: {exc}"
+        return row
+    s = con.structure
+    row.update(units=s.n_units, L_max=float(s.max_arm_length))
+    if con.target_scale != 1.0:
+        row["why"] = f"target scaled by {con.target_scale:.4g}"
+        return row
+    times = sample_times(51)
+    dep = simulate(s, times=times)
+    if dep.locks or not dep.success or len(dep.times) != len(times):
+        row["why"] = f"deployment: {dep.message}"
+        return row
+    errors = 0.0
+    for k, curve in ((0, s.source), (len(times) - 1, s.target)):
+        pins = dep.arm_pins(s.pins, k)
+        e = shape_error(s, pins, curve)
+        errors += e
+        if e > SHAPE_BAR * curve.diagonal or coverage(s, pins, curve) > COVER_BAR * curve.diagonal:
+            row["why"] = f"envelope bar missed at t = {times[k]:g}"
+            return row
+    row["E_shape"] = errors
+    if design.fabrication.process == "print":
+        try:
+            clear = check_clearance(s, design.fabrication, times=times, deployment=dep)
+        except ScissorfabError as exc:
+            row["why"] = f"fabrication: {exc}"
+            return row
+        row.update(collisions=len(clear.collisions), min_gap=clear.min_gap)
+        if clear.collisions:
+            row["why"] = f"collisions: {clear.message}"
+            return row
+        if clear.min_gap is not None and clear.min_gap < MARGIN:
+            row["why"] = f"min_gap {clear.min_gap:.3g} mm < {MARGIN:g} mm"
+            return row
+    # A preference, not a rule: the pair still needs no scaling with the target
+    # FEASIBLE_MARGIN smaller about its bounding-box centre
+    pts = design.target.points
+    f = 1.0 - FEASIBLE_MARGIN
+    small = f * pts + 0.5 * (1.0 - f) * (pts.min(0) + pts.max(0))
+    try:
+        construct(design.source, Curve(small, design.target.closed),
+                  correspondence=top["correspondence"], u0=top["u0"], e0=top["e0"],
+                  ratio=top["ratio"], scale_target=False)
+        row["feasible_margin"] = True
+    except ScissorfabError:
+        row["feasible_margin"] = False
+    row["ok"] = True
+    return row
+
+
+def search(design_text, base, grid=None, *, say=print):
+    """The best passing sizing over ``grid`` (default ``GRID``; keys replace its axes).
+
+    ``design_text(sizing)`` gives the design's TOML for a sizing; sizings are ``base``
+    with ``diagonal``, ``shrink``, ``u0`` and ``e0`` replaced (``dataclasses.replace``).
+    Sizes are tried smallest first and the search stops at the first size where some
+    configuration passes :func:`evaluate`; among those it keeps one with the feasibility
+    margin if any, then the longest arms (fewest units), then the widest least gap.
+    Returns ``(sizing, row)`` or None.
+    """
+    grid = {**GRID, **(grid or {})}
+    best = None
+    for scale in grid["scale"]:
+        diagonal = None if base.diagonal is None else round(base.diagonal * scale, 1)
+        for shrink in grid["shrink"]:
+            for u0 in grid["u0"]:
+                for e0 in grid["e0"]:
+                    sizing = replace(base, diagonal=diagonal, shrink=shrink, u0=u0, e0=e0)
+                    row = evaluate(design_text(sizing))
+                    say(f"  diagonal {diagonal} shrink {shrink:g} u0 {u0:g} e0 {e0:g}: "
+                        + (f"ok, {row['units']} units, L_max {row['L_max']:.1f} mm, "
+                           f"min_gap {row['min_gap']}, 10 % margin {row['feasible_margin']}"
+                           if row["ok"] else row["why"][:110]))
+                    if row["ok"]:
+                        key = (row["feasible_margin"], row["L_max"],
+                               row["min_gap"] if row["min_gap"] is not None else math.inf)
+                        if best is None or key > best[0]:
+                            best = (key, sizing, row)
+        if best is not None:
+            return best[1], best[2]
+    return None
