@@ -420,8 +420,9 @@ SIZING = {
     "mushroom-heart": Sizing(diagonal=1200.0, shrink=0.7, u0=0.3, e0=0.33),
     # --grid scale=1.0,1.25 --grid shrink=0.3,0.35,0.4 --grid u0=0.6,0.8 --grid e0=0.15,0.2,0.3
     "circle-house": Sizing(diagonal=1000.0, shrink=0.3, u0=0.8, e0=0.15),
-    # nothing found: GRID at 800 mm, shrink 0.5-0.7 x u0 0.3-0.5 x e0 0.2-0.4 at 1000 and
-    # 1200 mm; the wing and tail tips fold the units beside them onto each other at t = 0
+    # nothing found: GRID at 800 mm, shrink 0.5-0.75 x u0 0.25-0.5 x e0 0.2-0.4 at 1000,
+    # 1200 and 1400 mm. Units beside the tail tip (vertex 0) and along segment 6 overlap by
+    # the full arm width at t = 0 at every size: their geometry, not their scale
     "airplane-car": Sizing(shrink=0.6, u0=0.3, e0=0.15),
     # GRID to 800 mm with the first tracing (narrow V, tail back along the stroke): nothing;
     # with this one, shrink 0.5-0.7, u0 0.25-0.35, e0 0.25-0.33 at 800 and 1000 mm: nothing
