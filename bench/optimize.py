@@ -63,25 +63,29 @@ def row_text(label, row) -> str:
 
 
 def section_designs(args) -> None:
-    from scissorfab.core.topology import construct
     from scissorfab.io.design_file import read_design
+    from scissorfab.pipeline import construct_design
 
     print("== closed designs: topology, then optimize (fast), dense check over 1,001 samples")
+    summary = []
     for path in sorted((ROOT / "designs").glob("*.toml")):
         if args.only and args.only not in path.stem:
             continue
         design = read_design(path)
-        if not design.source.closed:
+        if not (design.source.closed and design.target.closed):
             continue
         t0 = time.perf_counter()
-        built = construct(design.source, design.target, **dict(design.topology))
+        built = construct_design(design)  # as the pipeline: fabrication-aware unit size
         topo_ms = 1e3 * (time.perf_counter() - t0)
         structure = built.structure.with_records(fabrication=design.fabrication.to_dict())
         opts = dict(design.optimize)
         # as scissorfab.pipeline passes it: same-layer beams an arm width + play apart
         fab = design.fabrication
         t0 = time.perf_counter()
-        result = optimize(structure, **opts, separation=fab.arm_width + fab.hole_clearance)
+        separation = (None if args.separation == "none"
+                      else fab.arm_width + fab.hole_clearance)
+        result = optimize(structure, **opts, separation=separation,
+                          contact=None if separation is None else fab.arm_width)
         wall = time.perf_counter() - t0
         before = replace(result.before, time_ms=topo_ms)
         after = result.after
@@ -95,6 +99,15 @@ def section_designs(args) -> None:
               f"{before.E_shape:.4f}: {'yes' if after.E_shape <= before.E_shape else 'NO'};  "
               f"valid {result.valid};  status {result.status}: {result.message}")
         print(f"  wall time {wall:.2f} s")
+        summary.append((path.stem, structure.n_units, after.L_max_arm, before.D_max,
+                        after.D_max, goal, before.E_shape, after.E_shape, wall,
+                        result.iterations, result.status))
+    print(f"== summary (separation: {args.separation})")
+    print(f"  {'design':<17}{'units':>6}{'L_max':>8}{'D_max topo':>12}{'D_max opt':>11}"
+          f"{'target':>10}{'E_sh topo':>11}{'E_sh opt':>10}{'s':>8}{'its':>5}{'st':>4}")
+    for name, n, lmax, d0, d1, goal, e0, e1, wall, its, st in summary:
+        print(f"  {name:<17}{n:>6}{lmax:>8.2f}{d0:>12.3e}{d1:>11.3e}{goal:>10.2e}"
+              f"{e0:>11.4f}{e1:>10.4f}{wall:>8.1f}{its:>5}{st:>4}")
 
 
 def section_ring70(args) -> None:
@@ -163,6 +176,8 @@ def main() -> None:
     ap.add_argument("--paper-iterations", type=int, default=20)
     ap.add_argument("--scaling-iterations", type=int, default=6)
     ap.add_argument("--only", default="", help="run only designs whose name contains this")
+    ap.add_argument("--separation", choices=("pipeline", "none"), default="pipeline",
+                    help="designs: separation as scissorfab.pipeline passes it, or none")
     args = ap.parse_args()
     for name in args.sections or list(SECTIONS):
         SECTIONS[name](args)

@@ -267,7 +267,8 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
             # Beams of one layer collide when their centre lines come within an arm width
             # (fab/clearance.py: gap = distance - the two half widths); the pin play lets
             # an arm shift by the hole clearance, kept as margin.
-            separation=design.fabrication.arm_width + design.fabrication.hole_clearance)
+            separation=design.fabrication.arm_width + design.fabrication.hole_clearance,
+            contact=design.fabrication.arm_width)
         messages.append(result.message)
         if not result.valid:
             raise BuildError(f"{design.name}: the optimiser could not produce a valid "

@@ -288,3 +288,61 @@ def test_segment_distance_matches_dense_sampling():
     brute = np.linalg.norm(a[:, :, None] - b[:, None], axis=-1).min(axis=(1, 2))
     assert np.all(d <= brute + 1e-12)
     assert np.all(brute - d <= 2e-2)    # the grid's spacing bounds its error
+
+
+def test_separation_distance_rows_match_finite_differences():
+    from scissorfab.core.separation import SeparationRule, segment_distance
+
+    ring = perturbed_ring(8, amplitude=0.3, radii=(40.0, 45.0))
+    obj = DeploymentObjective(ring, samples=6, weight=1e-3, straight_arms=False,
+                              smoothing=1e-3)
+    g = obj.initial_geometry()
+    dep = simulate(ring, times=obj.times)
+    batch = _polished(obj, g, obj.pose_from_deployment(dep.angles, dep.offsets))
+    rule = SeparationRule(ring.topology, 0.0, batch.pins)
+    a, _ = rule.approach(batch.pins, 60.0)   # every same-layer pair within 60 mm
+    assert len(a.dist) >= 4
+    arms = a.pairs[:, [0, 0, 1, 1]]
+
+    def dist(pins, sample):
+        w = pins[sample[:, None], arms, a.pins]          # (P, 4, 2) the same beams
+        return segment_distance(w[:, 0], w[:, 1], w[:, 2], w[:, 3])
+
+    assert np.allclose(dist(batch.pins, a.sample), a.dist, rtol=0, atol=1e-12)
+    rng = np.random.default_rng(5)
+    direction = rng.standard_normal(len(g))
+    h = 1e-5
+    up = _polished(obj, g + h * direction, batch.x).pins
+    down = _polished(obj, g - h * direction, batch.x).pins
+    # the distances at their closest sample, and (the rows are linear in the pins' world
+    # positions) the same weights applied at every other sample
+    rows = obj.distance_rows(g, batch, a.sample, arms, a.pins, a.weights)
+    fd = (dist(up, a.sample) - dist(down, a.sample)) / (2 * h)
+    assert np.abs(rows @ direction - fd).max() <= 1e-6 * np.abs(fd).max()
+    sample = np.arange(len(a.dist)) % obj.n_samples
+    rows = obj.distance_rows(g, batch, sample, arms, a.pins, a.weights)
+
+    def linear(pins):
+        return (pins[sample[:, None], arms, a.pins] * a.weights).sum(axis=(1, 2))
+
+    fd = (linear(up) - linear(down)) / (2 * h)
+    assert np.abs(rows @ direction - fd).max() <= 1e-6 * np.abs(fd).max()
+
+
+def test_pairs_the_input_has_too_close_do_not_freeze_the_optimiser():
+    ring = perturbed_ring(12)
+    d_input = _closest_same_layer(ring)
+    # the input already has pairs closer than the separation: flooring them at their
+    # input distance refused nearly every step; they may now come down to the contact
+    separation, contact = d_input + 1.0, d_input - 0.5
+    kept = optimize(ring, samples=20, separation=separation, contact=contact)
+    assert kept.valid and kept.status in (0, 1)
+    assert kept.iterations > 3
+    assert kept.after.E_overall < 0.1 * kept.before.E_overall
+    assert kept.after.D_max < 0.1 * kept.before.D_max
+    assert _closest_same_layer(kept.structure) >= contact * (1 - 1e-9)
+    # a pair the input has closer than the contact collides already: it is left out
+    # (the clearance check's business), and the result says so
+    loose = optimize(ring, samples=20, separation=separation, contact=d_input + 0.5,
+                     max_iterations=2)
+    assert "already collide in the input" in loose.message

@@ -367,6 +367,36 @@ class DeploymentObjective(BatchedPoses):
         """Total derivatives d(u_r . w_pin_r)/dg of envelope pins at sample k; (R, n_geo).
 
         ``pin`` (R,) indexes the envelope, ``direction`` (R, 2) are the unit vectors u_r.
+        """
+        return self.pin_rows(v, dv, batch, k, self.env_arm[pin], self.env_pin[pin],
+                             direction)
+
+    def distance_rows(self, g: np.ndarray, batch: PoseBatch, sample: np.ndarray,
+                      arms: np.ndarray, pins: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """Total derivatives (P, n_geo) of P functions of the world pins at solved poses.
+
+        Function p at sample ``sample[p]`` has the gradient ``weights[p, m]`` (2,) with
+        respect to world pin ``pins[p, m]`` of arm ``arms[p, m]`` (m over the last axis of
+        the (P, M) arrays): e.g. the distance between two beams (separation.Approach).
+        """
+        v, dv = self.local_pins(g)
+        n_f, n_m = pins.shape
+        out = np.zeros((n_f, self.n_geo))
+        for k in np.unique(sample):
+            rows = np.flatnonzero(sample == k)
+            w = weights[rows].reshape(-1, 2)
+            size = np.linalg.norm(w, axis=1)
+            unit = w / np.where(size > 0, size, 1.0)[:, None]
+            part = self.pin_rows(v, dv, batch, int(k), arms[rows].reshape(-1),
+                                 pins[rows].reshape(-1), unit)
+            out[rows] = (size[:, None] * part).reshape(len(rows), n_m, -1).sum(axis=1)
+        return out
+
+    def pin_rows(self, v, dv, batch: PoseBatch, k: int, ea: np.ndarray, ep: np.ndarray,
+                 direction: np.ndarray) -> np.ndarray:
+        """Total derivatives d(u_r . w_r)/dg of world pins ``ep`` (R,) of arms ``ea`` (R,)
+        at sample k along unit vectors ``direction`` (R, 2); (R, n_geo).
+
         Implicit differentiation of the pose optimality, dx/dg = -H^-1 H_xg with the exact
         Hessian of 0.5 |D|^2, applied by one adjoint solve per row; H_xg is assembled as
         a sparse matrix so a row costs O(connections).
@@ -393,8 +423,7 @@ class DeploymentObjective(BatchedPoses):
                                  "(the pose is not a minimum of D^T D)")
         theta = x[0, : self.n_arms] / self.rho
         h_xg = self._mixed_hessian(res[0], wi[0], wj[0], dv, theta)
-        ea, ep = self.env_arm[pin], self.env_pin[pin]
-        n_rows = len(pin)
+        n_rows = len(ea)
         w_rot = _rot(theta[ea], v[ea, ep])
         # b_r = (dw/dx)^T u_r: the rotation entry and, for free arms, the translation.
         rhs = np.zeros((1, self.n_vars, n_rows))

@@ -24,10 +24,12 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import DesignError, StructureError
-from .metrics import coverage, shape_error
+from .metrics import shape_error
 from .objective import TIME_DIGITS, DeploymentObjective, initial_poses, layout_of
 from .paper_baseline import run_paper
 from .separation import SeparationRule, deployed_pins
+from .validity import ends as _ends, envelope as _envelope, envelope_limits as _envelope_limits
+from .validity import problems as _problems
 from .simulate import simulate
 from .structure import Structure
 from .tolerance import TOL
@@ -41,15 +43,6 @@ DENSE_SAMPLES = 1001
 _WALL = 0.8
 # delta of the smooth distance, relative to the median beam (NOTES item 6).
 _SMOOTHING = 1e-5
-# An open structure deflects only by solver rounding: above this (relative to L_max^arm)
-# something is wrong.
-_OPEN_DEFLECTION = 1e-9
-# The optimised envelope may not leave the shapes by more than issue 3's bar (fractions of
-# each shape's bounding-box diagonal: Eq. 13 mean distance, coverage distance), or by more
-# than the input already does: the shape term is weighted by lambda only, and on a soft
-# structure the closure term alone can pull an open end's pins off the curve.
-_ENVELOPE_SHAPE = 0.02
-_ENVELOPE_COVERAGE = 0.05
 # Converged when E decreases by less than _FTOL (relative) in _PATIENCE iterations running:
 # the L1-like shape term then only creeps (IRLS converges linearly).
 _FTOL = 1e-4
@@ -210,92 +203,6 @@ def table2_report(before: Table2Row, after: Table2Row) -> dict:
                                  "E_shape": "mm", "E_conn": "mm^2", "E_overall": "mixed"}}
 
 
-# -- validity ------------------------------------------------------------------------------
-def _problems(structure: Structure, row: Table2Row, dep, *, floor: np.ndarray,
-              straight: bool, envelope: dict | None = None, rule=None) -> list:
-    """Every physical rule the structure breaks (empty when it is valid).
-
-    ``floor`` (A, 2) is the shortest length each beam may have (mm). ``envelope`` maps
-    ``(end, measure)`` to the largest fraction of the shape's diagonal allowed (see
-    :func:`_envelope`); None skips the check. ``rule`` (a :class:`SeparationRule`) is
-    checked at every time of ``dep``.
-    """
-    p = []
-    if dep.locks:
-        first = dep.locks[0].describe()
-        more = f" (and {len(dep.locks) - 1} more units)" if len(dep.locks) > 1 else ""
-        p.append(first + more)
-    elif not dep.success:
-        p.append(dep.message)
-    short = structure.beam_lengths < floor * (1 - 1e-9)
-    if short.any():
-        k = int(np.argwhere(short)[0, 0])
-        p.append(f"beam lengths: {int(short.sum())} beams are shorter than allowed (arm "
-                 f"{structure.topology.ids[k]}: {structure.beam_lengths[k].min():.4g} mm)")
-    if straight:
-        bent = [k for k in range(structure.n_arms)
-                if not structure.arm(k).is_straight(tol=TOL.straight)]
-        if bent:
-            p.append(f"{len(bent)} arms are not straight (first: {structure.topology.ids[bent[0]]})")
-    if not structure.closed and row.D_max > _OPEN_DEFLECTION * structure.max_arm_length:
-        p.append(f"the open structure deflects by {row.D_max:.3g} mm")
-    if envelope is not None:
-        p.extend(_envelope_problems(structure, dep, envelope))
-    if rule is not None and len(dep.times):
-        pairs, dist = rule.violations(deployed_pins(structure.pins, dep.angles, dep.offsets))
-        if len(pairs):
-            ids = structure.topology.ids
-            k = int(np.argmin(dist))
-            p.append(f"separation: {len(pairs)} same-layer arm pairs come closer than "
-                     f"{rule.separation:.4g} mm (first {ids[pairs[k, 0]]} x "
-                     f"{ids[pairs[k, 1]]}: {dist[k]:.4g} mm)")
-    return p
-
-
-def _ends(structure: Structure, dep) -> tuple:
-    """World pins (A, 3, 2) at t = 0 and t = 1 of a deployment (None for an end not reached)."""
-    last = len(dep.times) - 1
-    return tuple(dep.arm_pins(structure.pins, k) if dep.times[k] == float(end) else None
-                 for end, k in ((0, 0), (1, last)))
-
-
-def _envelope(structure: Structure, ends) -> dict:
-    """Envelope-to-shape figures at both ends, as fractions of each shape's diagonal.
-
-    ``ends`` holds the world pins (A, 3, 2) at t = 0 and at t = 1, None where unknown.
-    Keys ``(end, measure)`` with end in {0, 1} and measure "E_shape" or "coverage"; ends
-    without pins, or shapes the structure lacks, are left out.
-    """
-    out = {}
-    for end, curve, pins in ((0, structure.source, ends[0]), (1, structure.target, ends[1])):
-        if curve is None or pins is None or not curve.diagonal > 0:
-            continue
-        out[end, "E_shape"] = shape_error(structure, pins, curve) / curve.diagonal
-        out[end, "coverage"] = coverage(structure, pins, curve) / curve.diagonal
-    return out
-
-
-def _envelope_limits(*figures: dict) -> dict:
-    """The least of issue 3's bar and the worst of ``figures`` (from :func:`_envelope`)."""
-    limits = {}
-    for fig in figures:
-        for key, value in fig.items():
-            bar = _ENVELOPE_SHAPE if key[1] == "E_shape" else _ENVELOPE_COVERAGE
-            limits[key] = max(limits.get(key, bar), value)
-    return limits
-
-
-def _envelope_problems(structure: Structure, dep, limits: dict) -> list:
-    """Ends at which the envelope leaves its shape by more than ``limits`` allows."""
-    p = []
-    for (end, what), value in _envelope(structure, _ends(structure, dep)).items():
-        limit = limits.get((end, what))
-        if limit is not None and value > limit * (1 + 1e-9):
-            p.append(f"the envelope leaves the {'target' if end else 'source'} at t = {end}: "
-                     f"{what} {value:.2%} of its diagonal (allowed {limit:.2%})")
-    return p
-
-
 # -- the fast method -----------------------------------------------------------------------
 class _Model:
     """The Gauss-Newton model 0.5 |F + J dg|^2 and its damped, bounded steps.
@@ -370,6 +277,55 @@ class _Model:
 _ACCELERATION = 0.75
 
 
+class _Spacing:
+    """Hinge rows c (floor + m - d) for same-layer pairs within a margin m of their floor.
+
+    The separation was kept by refusing trial steps only; the model did not know of it, so
+    once a pair reached its floor every step the model proposed moved it closer, was
+    refused, and Levenberg-Marquardt shrank the step until it gave up (square-car stalled
+    at 3.6 x the closure it reaches without the rule). With the hinge rows the model
+    slides along the floor. The refusal stays as the hard guard; the margin keeps the
+    pairs a little away from the floor between the samples, and c makes a pair that
+    crosses the whole margin cost as much as the input's E: a near-barrier that does not
+    compete with the deflections elsewhere. Each pair counts once, at its worst sample.
+    """
+
+    def __init__(self, obj, rule, value0: float):
+        self.obj, self.rule = obj, rule
+        self.margin = _SPACING_MARGIN * rule.separation
+        self.c = math.sqrt(2.0 * max(value0, 1e-300)) / self.margin
+        self._last = (None, None)
+
+    def rows(self, batch):
+        """Approach of the pairs in the margin and their residuals c (floor + m - d)."""
+        if self._last[0] is not batch:
+            a, floor = self.rule.approach(batch.pins, self.margin)
+            self._last = (batch, (a, self.c * (floor + self.margin - a.dist), floor))
+        return self._last[1][:2]
+
+    def violated(self, batch) -> bool:
+        """Whether a pair comes closer than its floor (the rule's hard check)."""
+        a, _ = self.rows(batch)
+        floor = self._last[1][2]
+        return bool(np.any(a.dist < floor * (1 - 1e-9) - TOL.length))
+
+    def penalty(self, batch) -> float:
+        return 0.5 * float((self.rows(batch)[1] ** 2).sum())
+
+    def extend(self, lsq, g, batch):
+        """The model ``lsq`` with the hinge rows appended (exact Jacobian, -c dd/dg)."""
+        a, f = self.rows(batch)
+        if not len(f):
+            return lsq
+        arms = a.pairs[:, [0, 0, 1, 1]]
+        jac = -self.c * self.obj.distance_rows(g, batch, a.sample, arms, a.pins, a.weights)
+        return replace(lsq, f=np.concatenate([lsq.f, f]), jac=np.concatenate([lsq.jac, jac]))
+
+
+# Margin of the separation's hinge rows, relative to the separation.
+_SPACING_MARGIN = 0.05
+
+
 def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None):
     """Projected Levenberg-Marquardt with geodesic acceleration on the variable-projection
     model (objective.py). Returns (g, batch, iterations, converged, reason).
@@ -377,12 +333,23 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None)
     ref = obj.crossings(batch.pins[:1])[0]
     flips = int((obj.crossings(batch.pins) != ref).sum())
     value = obj.value(batch)["E"]
+    spacing = _Spacing(obj, rule, value) if rule is not None else None
+
+    def total(b):
+        e = obj.value(b)["E"]
+        return e + spacing.penalty(b) if spacing is not None else e
+
+    value = total(batch)
+    record(0, value, batch.D_max)
     mu, nu, small = 1e-4, 2.0, 0
     for it in range(1, max_iterations + 1):
         if time.perf_counter() > deadline:
             return g, batch, it - 1, False, "time limit reached"
         try:
-            model = _Model(obj.least_squares_model(g, batch))
+            lsq = obj.least_squares_model(g, batch)
+            if spacing is not None:
+                lsq = spacing.extend(lsq, g, batch)
+            model = _Model(lsq)
         except StructureError as err:
             return g, batch, it - 1, False, f"stopped: {err}"
         grad = model.grad
@@ -407,9 +374,9 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None)
             if pred > 0:
                 g_try = np.clip(g + step, lo, hi)
                 trial = _trial(obj, g_try, batch, obj.predict_poses(g, batch, g_try - g),
-                               ref, flips, rule)
+                               ref, flips, spacing)
                 if trial is not None:
-                    v_try = obj.value(trial)["E"]
+                    v_try = total(trial)
                     ratio = (value - v_try) / pred
                     accepted = ratio > 1e-4
             if accepted:
@@ -431,13 +398,13 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None)
     return g, batch, max_iterations, False, "iteration limit reached"
 
 
-def _trial(obj, g_try, batch, start, ref, flips, rule=None):
+def _trial(obj, g_try, batch, start, ref, flips, spacing=None):
     """Poses for a trial geometry (from ``start``), or None when they fail, jump, flip
-    another unit or bring same-layer arms closer than ``rule`` allows.
+    another unit or bring same-layer arms closer than ``spacing``'s rule allows.
 
-    The separation is kept by refusing such steps (Levenberg-Marquardt then shortens the
-    step): every iterate stays feasible, and the model needs no penalty rows whose weight
-    would compete with the deflections.
+    Steps that break the separation are refused (Levenberg-Marquardt then shortens the
+    step), so every iterate stays feasible; the model's hinge rows (:class:`_Spacing`)
+    steer the steps away from the floor before it binds.
     """
     try:
         trial = obj.solve_poses(g_try, start, max_iterations=_TRIAL_POSE_ITERATIONS)
@@ -450,14 +417,14 @@ def _trial(obj, g_try, batch, start, ref, flips, rule=None):
     if (not trial.converged.all() or turn.max() > TOL.max_rotation_step
             or int((obj.crossings(trial.pins) != ref).sum()) > flips):
         return None
-    if rule is not None and len(rule.violations(trial.pins)[0]):
+    if spacing is not None and spacing.violated(trial):
         return None
     return trial
 
 
 # -- entry point ---------------------------------------------------------------------------
 def _check_options(samples, weight, optimizer, max_iterations, time_limit, min_beam,
-                   progress, separation):
+                   progress, separation, contact):
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
         raise DesignError(f"optimize.samples: must be an integer of at least 2, got {samples!r}")
     if (isinstance(weight, bool) or not isinstance(weight, (int, float, np.floating))
@@ -485,6 +452,10 @@ def _check_options(samples, weight, optimizer, max_iterations, time_limit, min_b
                                    or not math.isfinite(separation) or separation < 0):
         raise DesignError(f"optimize.separation: must be a number of mm >= 0, "
                           f"got {separation!r}")
+    if contact is not None and (isinstance(contact, bool)
+                                or not isinstance(contact, (int, float, np.floating))
+                                or not math.isfinite(contact) or contact < 0):
+        raise DesignError(f"optimize.contact: must be a number of mm >= 0, got {contact!r}")
     if progress is not None and not callable(progress):
         raise DesignError("optimize.progress: must be callable as progress(iteration, E, D_max)")
 
@@ -493,7 +464,8 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
              straight_arms: bool = False, optimizer: str = "fast",
              max_iterations: int | None = None, time_limit: float | None = None,
              min_beam: float | None = None, progress=None,
-             separation: float | None = None) -> OptimizeResult:
+             separation: float | None = None,
+             contact: float | None = None) -> OptimizeResult:
     """Optimise every arm's shape for closure during deployment and shape fit (Eq. 15).
 
     Parameters
@@ -522,9 +494,15 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     separation : float, optional
         Least distance (mm) between the centre-line beams of two same-layer arms that are
         not joined, at every objective sample (arm width plus the wanted gap: the caller
-        derives it from its fabrication parameters). A pair the input already has closer
-        may not come closer than in the input. The returned structure is checked over the
-        dense grid as well.
+        derives it from its fabrication parameters). The model carries the rule as hinge
+        rows and steps that break it are refused; the returned structure is checked over
+        the dense grid as well.
+    contact : float, optional
+        Centre-line distance at which two beams touch (the arm width), at most
+        ``separation``. A pair the input already has closer than ``separation`` may come
+        down to ``contact``; one the input has closer than ``contact`` already collides
+        and is left to the fabrication clearance check. Default ``separation``: every pair
+        the input has too close is left out.
 
     Returns
     -------
@@ -532,7 +510,7 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         Never raises on non-convergence or an invalid outcome: see ``status``.
     """
     _check_options(samples, weight, optimizer, max_iterations, time_limit, min_beam, progress,
-                   separation)
+                   separation, contact)
     t_start = time.perf_counter()
     min_beam = default_min_beam(structure) if min_beam is None else float(min_beam)
     if max_iterations is None:
@@ -545,7 +523,8 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     floor = np.minimum(min_beam, structure.beam_lengths)
     n_short = int((structure.beam_lengths < min_beam).sum())
     rule = (SeparationRule(structure.topology, separation,
-                           deployed_pins(structure.pins, dep0.angles, dep0.offsets))
+                           deployed_pins(structure.pins, dep0.angles, dep0.offsets),
+                           contact=contact)
             if separation is not None and separation > 0 else None)
     input_problems = _problems(structure, before, dep0, floor=floor, straight=straight)
     smoothing = _SMOOTHING * float(np.median(structure.beam_lengths))
@@ -573,13 +552,13 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     # the result's E_shape and the build report say.
     limits = (None if straight else
               _envelope_limits(_envelope(structure, _ends(structure, dep0))))
-    record(0, obj.value(batch)["E"], batch.D_max)
     if optimizer == "fast":
         g, batch, iterations, converged, reason = _fast(
             obj, g0, batch, lo, hi, max_iterations=max_iterations, deadline=deadline,
             record=record, rule=rule)
         candidate = structure.with_pins(batch.pins[0])
     else:
+        record(0, obj.value(batch)["E"], batch.D_max)
         g, batch, iterations, converged, reason = run_paper(
             obj, structure, g0, lo, hi, max_iterations=max_iterations, deadline=deadline,
             record=record)
@@ -597,6 +576,10 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         if n_short:
             message += (f"; note: {n_short} beams of the input are shorter than the "
                         f"minimum {min_beam:.4g} mm and were kept at least as long")
+        if rule is not None and rule.n_ignored:
+            message += (f"; note: {rule.n_ignored} same-layer arm pairs already collide in "
+                        f"the input (closer than {rule.contact:.4g} mm) and were left to the "
+                        "clearance check")
         return OptimizeResult(success=converged, status=status, message=message,
                               structure=candidate, valid=True,
                               after=replace(after, time_ms=elapsed), time_ms=elapsed,

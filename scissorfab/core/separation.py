@@ -12,20 +12,29 @@ distances follow, vectorised.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.spatial import cKDTree
 
 from .structure import Topology
 from .tolerance import TOL
 
-__all__ = ["segment_distance", "SameLayerPairs", "SeparationRule", "deployed_pins"]
+__all__ = ["segment_distance", "segment_closest", "SameLayerPairs", "SeparationRule",
+           "deployed_pins", "Approach"]
 
 
 def segment_distance(p1, q1, p2, q2) -> np.ndarray:
-    """Distance between segments p1-q1 and p2-q2, pairwise; inputs (..., 2), output (...).
+    """Distance between segments p1-q1 and p2-q2, pairwise; inputs (..., 2), output (...)."""
+    return segment_closest(p1, q1, p2, q2)[0]
+
+
+def segment_closest(p1, q1, p2, q2):
+    """Distance and closest points of segments p1-q1 and p2-q2, pairwise.
 
     Closest points by clamping the line parameters (Ericson, Real-Time Collision
-    Detection, 5.1.9), degenerate and parallel segments included.
+    Detection, 5.1.9), degenerate and parallel segments included. Returns ``(d, s, t)``,
+    each (...): the closest points are p1 + s (q1 - p1) and p2 + t (q2 - p2).
     """
     d1, d2, r = q1 - p1, q2 - p2, p1 - p2
     a = (d1 * d1).sum(-1)
@@ -46,7 +55,33 @@ def segment_distance(p1, q1, p2, q2) -> np.ndarray:
     t = np.where(a_ok, t, np.where(e_ok, np.clip(f / e_s, 0, 1), 0.0))
     s = np.where(a_ok & ~e_ok, np.clip(-c / a_s, 0, 1), s)
     gap = (p1 + s[..., None] * d1) - (p2 + t[..., None] * d2)
-    return np.hypot(gap[..., 0], gap[..., 1])
+    return np.hypot(gap[..., 0], gap[..., 1]), s, t
+
+
+@dataclass(frozen=True, slots=True)
+class Approach:
+    """The closest approach of same-layer arm pairs, each at its worst sample.
+
+    Attributes
+    ----------
+    pairs : ndarray of int, shape (P, 2)
+        Arm numbers, first < second.
+    sample : ndarray of int, shape (P,)
+        The sample at which the pair comes closest.
+    pins : ndarray of int, shape (P, 4)
+        Pin numbers (0 l, 1 o, 2 r) of the closest beams: o and end of the first arm's,
+        o and end of the second arm's. Pin k belongs to ``pairs[:, k // 2]``.
+    weights : ndarray, shape (P, 4, 2)
+        d(distance) / d(world position of each of those pins): the unit normal between
+        the closest points times the pin's share of its closest point.
+    dist : ndarray, shape (P,)
+    """
+
+    pairs: np.ndarray
+    sample: np.ndarray
+    pins: np.ndarray
+    weights: np.ndarray
+    dist: np.ndarray
 
 
 class SameLayerPairs:
@@ -84,16 +119,39 @@ class SameLayerPairs:
         dist : ndarray, shape (P,)
             Least distance between any beam of one and any beam of the other (mm).
         """
-        if len(pins) > self.chunk:
-            parts = [self.distances(pins[i: i + self.chunk], reach)
-                     for i in range(0, len(pins), self.chunk)]
-            n_a = pins.shape[1]
-            key = np.concatenate([p[:, 0] * n_a + p[:, 1] for p, _ in parts])
-            dist = np.concatenate([d for _, d in parts])
-            uniq, inv = np.unique(key, return_inverse=True)
-            least = np.full(len(uniq), np.inf)
-            np.minimum.at(least, inv, dist)
-            return np.stack([uniq // n_a, uniq % n_a], axis=1), least
+        a = self.approach(pins, reach)
+        return a.pairs, a.dist
+
+    def approach(self, pins: np.ndarray, reach: float) -> Approach:
+        """As :meth:`distances`, with where and how each pair comes closest."""
+        parts = [self._near(pins[i: i + self.chunk], reach, i)
+                 for i in range(0, len(pins), self.chunk)]
+        near = [np.concatenate(col) for col in zip(*parts)]
+        k, ai, bi, aj, bj, d, s, t, gap = near
+        n_a = self.n_arms
+        key = np.minimum(ai, aj) * n_a + np.maximum(ai, aj)
+        # the least distance of every pair: sort by (key, d), keep the first of each key
+        order = np.lexsort((d, key))
+        first = order[np.r_[True, key[order][1:] != key[order][:-1]]] if len(key) else order
+        k, ai, bi, aj, bj, d, s, t, gap, key = (x[first] for x in
+                                                (k, ai, bi, aj, bj, d, s, t, gap, key))
+        normal = gap / np.where(d > 0, d, 1.0)[:, None]
+        ends = np.array([0, 2])
+        pins_of = np.stack([np.ones_like(ai), ends[bi], np.ones_like(aj), ends[bj]], axis=1)
+        share = np.stack([1 - s, s, -(1 - t), -t], axis=1)
+        swap = ai > aj
+        pins_of[swap] = pins_of[swap][:, [2, 3, 0, 1]]
+        share[swap] = -share[swap][:, [2, 3, 0, 1]]
+        return Approach(np.stack([key // n_a, key % n_a], axis=1), k, pins_of,
+                        share[..., None] * normal[:, None], d)
+
+    def _near(self, pins: np.ndarray, reach: float, first: int):
+        """Beam pairs of same-layer unjoined arms within ``reach``, per sample.
+
+        Returns arrays (sample, arm i, beam i, arm j, beam j, d, s, t, gap (., 2)).
+        """
+        empty_i, empty_f = np.empty(0, dtype=np.int64), np.empty(0)
+        empty = (empty_i,) * 5 + (empty_f,) * 3 + (np.empty((0, 2)),)
         n_s, n_a = pins.shape[:2]
         o = pins[:, :, 1]
         ends = pins[:, :, [0, 2]]                                   # (S, A, 2, 2)
@@ -105,25 +163,22 @@ class SameLayerPairs:
                               np.repeat(np.arange(n_s) * step, n_a * 2)[:, None]], axis=1)
         found = cKDTree(pts).query_pairs(radius, output_type="ndarray")
         if len(found) == 0:
-            return np.empty((0, 2), dtype=np.int64), np.empty(0)
+            return empty
         k = found[:, 0] // (2 * n_a)
         ai, bi = (found[:, 0] % (2 * n_a)) // 2, found[:, 0] % 2
         aj, bj = (found[:, 1] % (2 * n_a)) // 2, found[:, 1] % 2
         keep = (ai != aj) & (self.side[ai] == self.side[aj])
         lo, hi = np.minimum(ai, aj), np.maximum(ai, aj)
         keep &= ~np.isin(lo * n_a + hi, self._joined)
-        k, ai, bi, aj, bj, lo, hi = (x[keep] for x in (k, ai, bi, aj, bj, lo, hi))
+        k, ai, bi, aj, bj = (x[keep] for x in (k, ai, bi, aj, bj))
         if len(k) == 0:
-            return np.empty((0, 2), dtype=np.int64), np.empty(0)
-        d = segment_distance(o[k, ai], ends[k, ai, bi], o[k, aj], ends[k, aj, bj])
+            return empty
+        p1, q1, p2, q2 = o[k, ai], ends[k, ai, bi], o[k, aj], ends[k, aj, bj]
+        d, s, t = segment_closest(p1, q1, p2, q2)
         near = d <= reach
-        if not near.any():
-            return np.empty((0, 2), dtype=np.int64), np.empty(0)
-        key = lo[near] * n_a + hi[near]
-        uniq, inv = np.unique(key, return_inverse=True)
-        least = np.full(len(uniq), np.inf)
-        np.minimum.at(least, inv, d[near])
-        return np.stack([uniq // n_a, uniq % n_a], axis=1), least
+        gap = (p1 + s[:, None] * (q1 - p1)) - (p2 + t[:, None] * (q2 - p2))
+        return (k[near] + first, ai[near], bi[near], aj[near], bj[near], d[near], s[near],
+                t[near], gap[near])
 
 
 def deployed_pins(pins: np.ndarray, angles: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -137,8 +192,14 @@ def deployed_pins(pins: np.ndarray, angles: np.ndarray, offsets: np.ndarray) -> 
 
 
 class SeparationRule:
-    """Same-layer unjoined arms at least ``separation`` apart, or (pairs the input already
-    has closer) no closer than the input.
+    """Same-layer unjoined arms at least ``separation`` apart.
+
+    A pair the input already has closer than the separation must not freeze the
+    optimiser, which is what flooring it at its input distance did (every step that moved
+    it closer was refused, so designs with many such pairs stopped where they started).
+    Such a pair may come down to ``contact``, where the beams touch; a pair the input
+    already has closer than ``contact`` collides in the input and is left to the
+    fabrication clearance check, which judges the built structure anyway.
 
     Parameters
     ----------
@@ -146,31 +207,58 @@ class SeparationRule:
     separation : float
         Least allowed distance between the centre-line beams (mm).
     input_pins : ndarray, shape (K, A, 3, 2)
-        The input's world pins over its deployment, for the pairs it already has closer.
+        The input's world pins over its deployment.
+    contact : float, optional
+        Centre-line distance at which beams touch (mm), at most ``separation``; default
+        ``separation`` (every pair the input has closer is left out).
     """
 
-    def __init__(self, topology: Topology, separation: float, input_pins: np.ndarray):
+    def __init__(self, topology: Topology, separation: float, input_pins: np.ndarray,
+                 contact: float | None = None):
         self.pairs = SameLayerPairs(topology)
         self.separation = float(separation)
+        self.contact = self.separation if contact is None else min(float(contact),
+                                                                    self.separation)
         self.n_arms = topology.n_arms
         pairs, dist = self.pairs.distances(input_pins, self.separation)
         close = dist < self.separation
-        self._keys = pairs[close, 0] * self.n_arms + pairs[close, 1]
-        self._floor = dist[close]
+        keys = pairs[:, 0] * self.n_arms + pairs[:, 1]
+        self._keys = keys[close]
+        # the floor of each such pair, or -inf for a pair left out
+        self._floor = np.where(dist[close] >= self.contact, self.contact, -np.inf)
 
     @property
     def n_input_close(self) -> int:
         """Pairs the input already has closer than the separation."""
         return len(self._keys)
 
-    def violations(self, pins: np.ndarray):
-        """Pairs (P, 2) closer than allowed at ``pins`` (S, A, 3, 2), and their distances."""
-        pairs, dist = self.pairs.distances(pins, self.separation)
-        allowed = np.full(len(dist), self.separation)
+    @property
+    def n_ignored(self) -> int:
+        """Pairs the input already has closer than ``contact`` (left out)."""
+        return int(np.isinf(self._floor).sum())
+
+    def floors(self, pairs: np.ndarray) -> np.ndarray:
+        """Least allowed distance (P,) of arm pairs (P, 2) (first < second); -inf when the
+        pair is left out."""
+        allowed = np.full(len(pairs), self.separation)
         key = pairs[:, 0] * self.n_arms + pairs[:, 1]
-        if len(self._keys):
+        if len(self._keys) and len(key):
             at = np.minimum(np.searchsorted(self._keys, key), len(self._keys) - 1)
             hit = self._keys[at] == key
             allowed[hit] = self._floor[at[hit]]
-        bad = dist < allowed * (1 - 1e-9) - TOL.length
+        return allowed
+
+    def violations(self, pins: np.ndarray):
+        """Pairs (P, 2) closer than allowed at ``pins`` (S, A, 3, 2), and their distances."""
+        pairs, dist = self.pairs.distances(pins, self.separation)
+        bad = dist < self.floors(pairs) * (1 - 1e-9) - TOL.length
         return pairs[bad], dist[bad]
+
+    def approach(self, pins: np.ndarray, margin: float):
+        """Pairs within ``margin`` of their floor at ``pins`` (S, A, 3, 2), at their worst
+        sample: ``(Approach, floors (P,))``."""
+        a = self.pairs.approach(pins, self.separation + margin)
+        floor = self.floors(a.pairs)
+        keep = a.dist < floor + margin
+        return Approach(*(x[keep] for x in (a.pairs, a.sample, a.pins, a.weights,
+                                            a.dist))), floor[keep]

@@ -1,0 +1,113 @@
+"""Validity of an optimised structure: every physical rule it must keep (issue 4 item 5).
+
+Locks and flips over the dense grid, beam lengths, straight arms, open structures' zero
+deflection, the envelope guard (issue 3's bar) and the same-layer separation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .metrics import coverage, shape_error
+from .separation import deployed_pins
+from .structure import Structure
+from .tolerance import TOL
+
+__all__ = ["problems", "ends", "envelope", "envelope_limits", "OPEN_DEFLECTION"]
+
+# An open structure deflects only by solver rounding: above this (relative to L_max^arm)
+# something is wrong.
+OPEN_DEFLECTION = 1e-9
+# The optimised envelope may not leave the shapes by more than issue 3's bar (fractions of
+# each shape's bounding-box diagonal: Eq. 13 mean distance, coverage distance), or by more
+# than the input already does: the shape term is weighted by lambda only, and on a soft
+# structure the closure term alone can pull an open end's pins off the curve.
+ENVELOPE_SHAPE = 0.02
+ENVELOPE_COVERAGE = 0.05
+
+
+def problems(structure: Structure, row, dep, *, floor: np.ndarray,
+              straight: bool, envelope: dict | None = None, rule=None) -> list:
+    """Every physical rule the structure breaks (empty when it is valid).
+
+    ``row`` is its Table 2 row (``D_max`` over the dense grid ``dep``).
+
+    ``floor`` (A, 2) is the shortest length each beam may have (mm). ``envelope`` maps
+    ``(end, measure)`` to the largest fraction of the shape's diagonal allowed (see
+    :func:`envelope`); None skips the check. ``rule`` (a :class:`SeparationRule`) is
+    checked at every time of ``dep``.
+    """
+    p = []
+    if dep.locks:
+        first = dep.locks[0].describe()
+        more = f" (and {len(dep.locks) - 1} more units)" if len(dep.locks) > 1 else ""
+        p.append(first + more)
+    elif not dep.success:
+        p.append(dep.message)
+    short = structure.beam_lengths < floor * (1 - 1e-9)
+    if short.any():
+        k = int(np.argwhere(short)[0, 0])
+        p.append(f"beam lengths: {int(short.sum())} beams are shorter than allowed (arm "
+                 f"{structure.topology.ids[k]}: {structure.beam_lengths[k].min():.4g} mm)")
+    if straight:
+        bent = [k for k in range(structure.n_arms)
+                if not structure.arm(k).is_straight(tol=TOL.straight)]
+        if bent:
+            p.append(f"{len(bent)} arms are not straight (first: {structure.topology.ids[bent[0]]})")
+    if not structure.closed and row.D_max > OPEN_DEFLECTION * structure.max_arm_length:
+        p.append(f"the open structure deflects by {row.D_max:.3g} mm")
+    if envelope is not None:
+        p.extend(envelope_problems(structure, dep, envelope))
+    if rule is not None and len(dep.times):
+        pairs, dist = rule.violations(deployed_pins(structure.pins, dep.angles, dep.offsets))
+        if len(pairs):
+            ids = structure.topology.ids
+            k = int(np.argmin(dist))
+            p.append(f"separation: {len(pairs)} same-layer arm pairs come closer than "
+                     f"{rule.separation:.4g} mm (first {ids[pairs[k, 0]]} x "
+                     f"{ids[pairs[k, 1]]}: {dist[k]:.4g} mm)")
+    return p
+
+
+def ends(structure: Structure, dep) -> tuple:
+    """World pins (A, 3, 2) at t = 0 and t = 1 of a deployment (None for an end not reached)."""
+    last = len(dep.times) - 1
+    return tuple(dep.arm_pins(structure.pins, k) if dep.times[k] == float(end) else None
+                 for end, k in ((0, 0), (1, last)))
+
+
+def envelope(structure: Structure, ends) -> dict:
+    """Envelope-to-shape figures at both ends, as fractions of each shape's diagonal.
+
+    ``ends`` holds the world pins (A, 3, 2) at t = 0 and at t = 1, None where unknown.
+    Keys ``(end, measure)`` with end in {0, 1} and measure "E_shape" or "coverage"; ends
+    without pins, or shapes the structure lacks, are left out.
+    """
+    out = {}
+    for end, curve, pins in ((0, structure.source, ends[0]), (1, structure.target, ends[1])):
+        if curve is None or pins is None or not curve.diagonal > 0:
+            continue
+        out[end, "E_shape"] = shape_error(structure, pins, curve) / curve.diagonal
+        out[end, "coverage"] = coverage(structure, pins, curve) / curve.diagonal
+    return out
+
+
+def envelope_limits(*figures: dict) -> dict:
+    """The least of issue 3's bar and the worst of ``figures`` (from :func:`envelope`)."""
+    limits = {}
+    for fig in figures:
+        for key, value in fig.items():
+            bar = ENVELOPE_SHAPE if key[1] == "E_shape" else ENVELOPE_COVERAGE
+            limits[key] = max(limits.get(key, bar), value)
+    return limits
+
+
+def envelope_problems(structure: Structure, dep, limits: dict) -> list:
+    """Ends at which the envelope leaves its shape by more than ``limits`` allows."""
+    p = []
+    for (end, what), value in envelope(structure, ends(structure, dep)).items():
+        limit = limits.get((end, what))
+        if limit is not None and value > limit * (1 + 1e-9):
+            p.append(f"the envelope leaves the {'target' if end else 'source'} at t = {end}: "
+                     f"{what} {value:.2%} of its diagonal (allowed {limit:.2%})")
+    return p
