@@ -232,3 +232,14 @@ def test_a_beam_too_short_for_its_holes_is_refused_naming_the_arm():
 def test_parameters_that_cannot_work_are_refused_with_their_key(values, key):
     with pytest.raises(FabricationError, match=rf"^fabrication\.{key}:"):
         FabricationParams.from_mapping(values)
+
+
+def test_sizes_that_meet_a_rule_exactly_in_decimal_millimetres_are_accepted():
+    # 2 mm pin + 2 x 0.1 mm play + 2 x 0.8 mm walls is 3.8 mm, though 2.2 + 1.6 > 3.8 in
+    # binary floating point.
+    exact = FabricationParams.from_mapping({"arm_width": 3.8, "pin_diameter": 2.0,
+                                            "hole_clearance": 0.1, "head_diameter": 3.2})
+    assert exact.problems() == []
+    with pytest.raises(FabricationError, match=r"^fabrication\.pin_diameter:"):
+        FabricationParams.from_mapping({"arm_width": 3.79, "pin_diameter": 2.0,
+                                        "hole_clearance": 0.1})

@@ -17,6 +17,9 @@ MM = 1.0
 PROCESSES = ("print", "wood")
 PIN_KINDS = ("printed", "m3")
 WALL = 0.8 * MM  # least printed wall between a hole and an edge or another hole
+# Sums of decimal millimetres round in binary (2.2 + 2 x 0.8 > 3.8): sizes that meet a
+# rule within this much meet it.
+FIT = 1e-9 * MM
 LIP = 0.5 * MM  # least rim of a pin head around its hole
 WOOD_MATERIAL = "birch plywood"
 WOOD_DENSITY = 0.68  # g/cm^3, birch plywood
@@ -122,12 +125,12 @@ class FabricationParams:
         if p:
             return p
         wall = WALL
-        if self.hole_diameter + 2 * wall > self.arm_width:
+        if self.hole_diameter + 2 * wall > self.arm_width + FIT:
             p.append(f"pin_diameter: a hole of {self.hole_diameter:g} mm "
                      f"(pin {self.pin_diameter:g} + 2 x clearance {self.hole_clearance:g}) "
                      f"plus {wall:g} mm walls needs an arm_width of at least "
                      f"{self.hole_diameter + 2 * wall:g} mm, got {self.arm_width:g}")
-        if self.pin_kind == "printed" and self.head_diameter < self.hole_diameter + 2 * LIP:
+        if self.pin_kind == "printed" and self.head_diameter + FIT < self.hole_diameter + 2 * LIP:
             p.append(f"head_diameter: a pin head of {self.head_diameter:g} mm does not cover "
                      f"the {self.hole_diameter:g} mm hole with a {LIP:g} mm rim; "
                      f"use at least {self.hole_diameter + 2 * LIP:g}")
@@ -158,7 +161,7 @@ class FabricationParams:
         out = []
         for k, (b_l, b_r) in enumerate(beam_lengths):
             for name, b in (("o-l", b_l), ("o-r", b_r)):
-                if b < need:
+                if b + FIT < need:
                     out.append(f"pin_diameter: beam {name} of arm {ids[k]} is {b:.3g} mm, "
                                f"shorter than its {self.hole_diameter:g} mm holes' diameter "
                                f"plus a {WALL:g} mm wall ({need:g} mm)")
