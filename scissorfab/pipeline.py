@@ -280,6 +280,8 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
         if dep0.locks:
             raise BuildError(f"{design.name}: the constructed structure does not deploy: "
                              f"{dep0.message}")
+    if result is None or result.structure is structure0:
+        _check_ends(design, dep, optimised=result is not None)
     metrics = _metrics(structure, after, dep, con)
     structure = structure.with_records(fabrication=fab, metrics=metrics)
     structure0 = structure0.with_records(metrics=_metrics(structure0, before, dep0, con))
@@ -293,6 +295,32 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     return DesignOutcome(structure=structure, topology=structure0, construction=con,
                          optimization=result, deployment=dep, topology_deployment=dep0,
                          report=report, messages=tuple(messages))
+
+
+#: Issue 3's bar: the constructed structure, driven only by its anchor, reproduces its
+#: constructed states to this connection deflection at t = 0 and t = 1 (mm).
+END_DEFLECTION = 1e-6
+
+
+def _check_ends(design, dep, *, optimised: bool) -> None:
+    """Refuse a constructed structure that does not reach its own two states.
+
+    A closed ring can be bistable: the least-squares deployment driven by the anchor then
+    ends on another branch, open at t = 1, and the envelope misses the target. Only the
+    optimiser (issue 4) may trade exact ends for closure along the way.
+    """
+    last = len(dep.times) - 1
+    for k, end, shape in ((0, 0, "source"), (last, 1, "target")):
+        if dep.times[k] != float(end):
+            continue
+        gap = float(dep.deflections[k].max())
+        if gap > END_DEFLECTION:
+            fix = ("the optimiser did not find a valid structure either" if optimised
+                   else "optimise it (leave out --no-optimize)")
+            raise BuildError(
+                f"{design.name}: the constructed structure does not reach its {shape}: driven "
+                f"by its anchor it is {gap:.3g} mm open at t = {end} (it deploys on another "
+                f"branch); {fix}, or change the shapes or [topology] u0")
 
 
 def _metrics(structure, row, dep, con) -> dict:
