@@ -53,3 +53,16 @@ def test_design_refuses_a_missing_file_without_output(tmp_path, capsys):
     assert main(["design", str(tmp_path / "nope.toml"), "-o", str(out)]) == 2
     assert "file not found" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_ring_that_deploys_onto_another_branch_is_refused_and_nothing_is_written(
+        tmp_path, capsys):
+    design = Path(__file__).parent / "fixtures" / "fuzz-bistable-ring.toml"
+    out = tmp_path / "ring.json"
+    assert main(["design", str(design), "-o", str(out), "--no-optimize"]) == 2
+    err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert err == ["scissorfab design: error: bistable-ring: the constructed structure does "
+                   "not reach its target: driven by its anchor it is 0.00018 mm open at t = 1 "
+                   "(it deploys on another branch); optimise it (leave out --no-optimize), or "
+                   "change the shapes or [topology] u0"]
+    assert list(tmp_path.iterdir()) == []
