@@ -230,7 +230,9 @@ def test_table2_report_has_the_paper_columns_and_plain_json_values():
         assert report[side]["E_conn"] is None and report[side]["locks"]
 
 
-def test_an_optimum_that_leaves_the_shape_falls_back_to_the_constructed_geometry():
+def test_steps_that_leave_the_shape_are_refused():
+    # the long fuzz find: the free optimum of this open pair left 16.8 % of the source
+    # uncovered; the envelope guard now holds on every iterate, not only on the result
     from pathlib import Path
 
     from scissorfab.core.metrics import coverage
@@ -239,12 +241,20 @@ def test_an_optimum_that_leaves_the_shape_falls_back_to_the_constructed_geometry
 
     design = read_design(Path(__file__).parent / "fixtures" / "fuzz-open-coverage.toml")
     structure = construct_design(design).structure
-    res = optimize(structure, samples=20, max_iterations=3)
-    assert res.status == 2 and res.valid and not res.success
-    assert "the envelope leaves the source at t = 0: coverage" in res.message
-    assert res.structure is structure
     source = structure.source
     assert coverage(structure, structure.pins, source) <= 0.05 * source.diagonal
+    res = optimize(structure, samples=20, max_iterations=3)
+    assert res.valid and res.status in (0, 1)
+    assert res.iterations >= 1 and res.after.E_shape < res.before.E_shape
+    out = res.structure
+    assert coverage(out, out.pins, source) <= 0.05 * source.diagonal * (1 + 1e-9)
+    check = simulate(out, samples=1001)
+    end = check.arm_pins(out.pins, len(check.times) - 1)
+    target = out.target
+    assert coverage(out, end, target) <= max(
+        0.05 * target.diagonal,
+        coverage(structure, simulate(structure, samples=1001).arm_pins(structure.pins, 1000),
+                 target)) * (1 + 1e-9)
 
 
 def _closest_same_layer(structure, samples=1001):

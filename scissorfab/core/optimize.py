@@ -29,7 +29,7 @@ from .objective import TIME_DIGITS, DeploymentObjective, initial_poses, layout_o
 from .paper_baseline import run_paper
 from .separation import SeparationRule, deployed_pins
 from .validity import ends as _ends, envelope as _envelope, envelope_limits as _envelope_limits
-from .validity import problems as _problems
+from .validity import envelope_exceeds, problems as _problems
 from .simulate import simulate
 from .structure import Structure
 from .tolerance import TOL
@@ -290,24 +290,42 @@ class _Spacing:
     compete with the deflections elsewhere. Each pair counts once, at its worst sample.
     """
 
-    def __init__(self, obj, rule, value0: float):
+    def __init__(self, obj, rule, batch0, value0: float):
         self.obj, self.rule = obj, rule
         self.margin = _SPACING_MARGIN * rule.separation
         self.c = math.sqrt(2.0 * max(value0, 1e-300)) / self.margin
         self._last = (None, None)
+        # A pair already inside its margin at the start hinges at its start distance: the
+        # rows resist coming closer and never push it out (a start penalty made the
+        # optimiser trade the whole shape fit for spacing: airplane-car's E_shape x 14).
+        a, floor = rule.approach(batch0.pins, self.margin)
+        self._keys = a.pairs[:, 0] * obj.n_arms + a.pairs[:, 1]
+        self._start = np.minimum(a.dist, floor + self.margin)
+
+    def _threshold(self, pairs, floor):
+        out = floor + self.margin
+        key = pairs[:, 0] * self.obj.n_arms + pairs[:, 1]
+        if len(self._keys) and len(key):
+            at = np.minimum(np.searchsorted(self._keys, key), len(self._keys) - 1)
+            hit = self._keys[at] == key
+            out[hit] = np.minimum(out[hit], self._start[at[hit]])
+        return out
 
     def rows(self, batch):
-        """Approach of the pairs in the margin and their residuals c (floor + m - d)."""
+        """Approach of the pairs in the margin and their residuals c (threshold - d)."""
         if self._last[0] is not batch:
             a, floor = self.rule.approach(batch.pins, self.margin)
-            self._last = (batch, (a, self.c * (floor + self.margin - a.dist), floor))
+            bad = bool(np.any(a.dist < floor * (1 - 1e-9) - TOL.length))
+            f = self.c * np.maximum(self._threshold(a.pairs, floor) - a.dist, 0.0)
+            keep = f > 0
+            a = type(a)(*(x[keep] for x in (a.pairs, a.sample, a.pins, a.weights, a.dist)))
+            self._last = (batch, (a, f[keep], bad))
         return self._last[1][:2]
 
     def violated(self, batch) -> bool:
         """Whether a pair comes closer than its floor (the rule's hard check)."""
-        a, _ = self.rows(batch)
-        floor = self._last[1][2]
-        return bool(np.any(a.dist < floor * (1 - 1e-9) - TOL.length))
+        self.rows(batch)
+        return self._last[1][2]
 
     def penalty(self, batch) -> float:
         return 0.5 * float((self.rows(batch)[1] ** 2).sum())
@@ -326,18 +344,18 @@ class _Spacing:
 _SPACING_MARGIN = 0.05
 
 
-def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None):
+def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
+          limits=None):
     """Projected Levenberg-Marquardt with geodesic acceleration on the variable-projection
     model (objective.py). Returns (g, batch, iterations, converged, reason).
     """
     ref = obj.crossings(batch.pins[:1])[0]
     flips = int((obj.crossings(batch.pins) != ref).sum())
     value = obj.value(batch)["E"]
-    spacing = _Spacing(obj, rule, value) if rule is not None else None
+    spacing = _Spacing(obj, rule, batch, value) if rule is not None else None
 
     def total(b):
-        e = obj.value(b)["E"]
-        return e + spacing.penalty(b) if spacing is not None else e
+        return obj.value(b)["E"] + (spacing.penalty(b) if spacing is not None else 0.0)
 
     value = total(batch)
     record(0, value, batch.D_max)
@@ -374,7 +392,7 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None)
             if pred > 0:
                 g_try = np.clip(g + step, lo, hi)
                 trial = _trial(obj, g_try, batch, obj.predict_poses(g, batch, g_try - g),
-                               ref, flips, spacing)
+                               ref, flips, spacing, limits)
                 if trial is not None:
                     v_try = total(trial)
                     ratio = (value - v_try) / pred
@@ -398,9 +416,10 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None)
     return g, batch, max_iterations, False, "iteration limit reached"
 
 
-def _trial(obj, g_try, batch, start, ref, flips, spacing=None):
+def _trial(obj, g_try, batch, start, ref, flips, spacing=None, limits=None):
     """Poses for a trial geometry (from ``start``), or None when they fail, jump, flip
-    another unit or bring same-layer arms closer than ``spacing``'s rule allows.
+    another unit, bring same-layer arms closer than ``spacing``'s rule allows or leave the
+    shapes by more than the envelope ``limits`` (:func:`.validity.envelope_limits`).
 
     Steps that break the separation are refused (Levenberg-Marquardt then shortens the
     step), so every iterate stays feasible; the model's hinge rows (:class:`_Spacing`)
@@ -418,6 +437,12 @@ def _trial(obj, g_try, batch, start, ref, flips, spacing=None):
             or int((obj.crossings(trial.pins) != ref).sum()) > flips):
         return None
     if spacing is not None and spacing.violated(trial):
+        return None
+    # The envelope guard of the result, on every iterate: a step that leaves the shapes
+    # is refused here rather than the whole result at the end (airplane-car ended 0.4 %
+    # of a diagonal past the coverage bar, and the input was returned).
+    if limits is not None and envelope_exceeds(obj.structure, (trial.pins[0], trial.pins[-1]),
+                                               limits):
         return None
     return trial
 
@@ -555,7 +580,7 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     if optimizer == "fast":
         g, batch, iterations, converged, reason = _fast(
             obj, g0, batch, lo, hi, max_iterations=max_iterations, deadline=deadline,
-            record=record, rule=rule)
+            record=record, rule=rule, limits=limits)
         candidate = structure.with_pins(batch.pins[0])
     else:
         record(0, obj.value(batch)["E"], batch.D_max)

@@ -13,7 +13,8 @@ from .separation import deployed_pins
 from .structure import Structure
 from .tolerance import TOL
 
-__all__ = ["problems", "ends", "envelope", "envelope_limits", "OPEN_DEFLECTION"]
+__all__ = ["problems", "ends", "envelope", "envelope_limits", "envelope_exceeds",
+           "OPEN_DEFLECTION"]
 
 # An open structure deflects only by solver rounding: above this (relative to L_max^arm)
 # something is wrong.
@@ -111,3 +112,10 @@ def envelope_problems(structure: Structure, dep, limits: dict) -> list:
             p.append(f"the envelope leaves the {'target' if end else 'source'} at t = {end}: "
                      f"{what} {value:.2%} of its diagonal (allowed {limit:.2%})")
     return p
+
+
+def envelope_exceeds(structure: Structure, end_pins, limits: dict) -> bool:
+    """Whether world pins (A, 3, 2) at t = 0 and t = 1 (``end_pins``) leave the shapes by
+    more than ``limits`` allows: the check of :func:`envelope_problems` on given poses."""
+    return any(value > limits.get(key, np.inf) * (1 + 1e-9)
+               for key, value in envelope(structure, end_pins).items())
