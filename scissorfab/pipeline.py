@@ -264,11 +264,7 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
             optimizer=optimizer or opts.get("optimizer", "fast"),
             max_iterations=opts.get("max_iterations"), time_limit=opts.get("time_limit"),
             progress=lambda it, e, d: say("iteration", {"iteration": it, "E": e, "D_max": d}),
-            # Beams of one layer collide when their centre lines come within an arm width
-            # (fab/clearance.py: gap = distance - the two half widths); the pin play lets
-            # an arm shift by the hole clearance, kept as margin.
-            separation=design.fabrication.arm_width + design.fabrication.hole_clearance,
-            contact=design.fabrication.arm_width)
+            **_separation(design, structure0))
         messages.append(result.message)
         if not result.valid:
             raise BuildError(f"{design.name}: the optimiser could not produce a valid "
@@ -295,6 +291,23 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     return DesignOutcome(structure=structure, topology=structure0, construction=con,
                          optimization=result, deployment=dep, topology_deployment=dep0,
                          report=report, messages=tuple(messages))
+
+
+def _separation(design, structure) -> dict:
+    """The optimiser's ``separation`` and ``contact`` for the design's arms (mm).
+
+    Beams of one layer collide when their centre lines come within an arm width
+    (fab/clearance.py: gap = distance - the two half widths); the pin play lets an arm
+    shift by the hole clearance, kept as margin. Arms whose beams cannot even carry their
+    holes get no separation: they cannot be made at this size whatever the optimiser does
+    (``build`` says so), and on a structure smaller than one arm width every pair of arms
+    would be a candidate.
+    """
+    params = design.fabrication
+    if params.beam_problems(structure.beam_lengths, structure.topology.ids):
+        return {}
+    return {"separation": params.arm_width + params.hole_clearance,
+            "contact": params.arm_width}
 
 
 #: Issue 3's bar: the constructed structure, driven only by its anchor, reproduces its
@@ -359,7 +372,7 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
         Overrides ``[fabrication] process``.
     optimize : bool
     samples : int
-        Interior times of the clearance check (print).
+        Interior times of the clearance check (both processes).
     allow_collisions : bool
     pictures : bool
         Write deployment.svg/.gif, deflection.svg and viewer.html.
@@ -465,8 +478,18 @@ def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, 
     collisions, pin_volume = None, None
     say("fabricate", {"process": params.process, "arms": structure.n_arms})
     if params.process == "wood":
-        from .fab.wood import write_wood_outputs
+        from .fab.wood import check_wood_clearance, write_wood_outputs
 
+        # Wooden slats of one layer that overlap cannot fold either: the print check.
+        say("fabricate", {"stage": f"checking clearance at {samples + 2} times"})
+        checked = check_wood_clearance(structure, params, out_dir, samples=samples,
+                                       allow_collisions=allow_collisions)
+        if not checked.success:
+            raise BuildError(f"{design.name}: {checked.message} (pass --allow-collisions "
+                             "to build anyway)")
+        paths.append(checked.path)
+        warnings += list(checked.warnings)
+        collisions = len(checked.clearance.collisions)
         fab_result = write_wood_outputs(structure, params, out_dir, name=design.name)
         paths += list(fab_result)
     else:
