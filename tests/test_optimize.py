@@ -356,3 +356,29 @@ def test_pairs_the_input_has_too_close_do_not_freeze_the_optimiser():
     loose = optimize(ring, samples=20, separation=separation, contact=d_input + 0.5,
                      max_iterations=2)
     assert "already collide in the input" in loose.message
+
+
+def test_separation_search_among_candidates_matches_the_full_search():
+    from scissorfab.core.separation import SeparationRule
+
+    ring = perturbed_ring(12)
+    dep = simulate(ring, samples=21)
+    pins = deployed_pins_of(ring, dep)
+    # input pins spread far apart: every pair's floor is the separation
+    rule = SeparationRule(ring.topology, 20.0, 10 * pins)
+    extra = 4.0
+    near = rule.pairs.near(pins, 20.0 + 1.0 + extra)
+    rng = np.random.default_rng(2)
+    moved = pins + rng.uniform(-1, 1, pins.shape) * (0.5 * extra / np.sqrt(2))
+    full, floor_full = rule.approach(moved, 1.0)
+    some, floor_some = rule.approach(moved, 1.0, near)
+    assert len(full.dist) > 10
+    for x, y in zip((full.pairs, full.sample, full.pins, full.weights, full.dist, floor_full),
+                    (some.pairs, some.sample, some.pins, some.weights, some.dist, floor_some)):
+        assert np.array_equal(x, y)
+
+
+def deployed_pins_of(structure, dep):
+    from scissorfab.core.separation import deployed_pins
+
+    return deployed_pins(structure.pins, dep.angles, dep.offsets)

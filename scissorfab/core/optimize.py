@@ -295,6 +295,7 @@ class _Spacing:
         self.margin = _SPACING_MARGIN * rule.separation
         self.c = math.sqrt(2.0 * max(value0, 1e-300)) / self.margin
         self._last = (None, None)
+        self._near, self._extra = None, _SPACING_REACH * rule.separation
         # A pair already inside its margin at the start hinges at its start distance: the
         # rows resist coming closer and never push it out (a start penalty made the
         # optimiser trade the whole shape fit for spacing: airplane-car's E_shape x 14).
@@ -311,10 +312,21 @@ class _Spacing:
             out[hit] = np.minimum(out[hit], self._start[at[hit]])
         return out
 
+    def _candidates(self, pins):
+        """Beam pairs that can come within the margin at ``pins``: those found within a
+        wider reach at pins that no pin has left by more than half the extra reach (the
+        distance of two beams changes by at most twice the largest pin motion)."""
+        if (self._near is None
+                or np.sqrt(((pins - self._near[0]) ** 2).sum(-1)).max() > 0.5 * self._extra):
+            self._near = (pins, self.rule.pairs.near(
+                pins, self.rule.separation + self.margin + self._extra))
+        return self._near[1]
+
     def rows(self, batch):
         """Approach of the pairs in the margin and their residuals c (threshold - d)."""
         if self._last[0] is not batch:
-            a, floor = self.rule.approach(batch.pins, self.margin)
+            a, floor = self.rule.approach(batch.pins, self.margin,
+                                          self._candidates(batch.pins))
             bad = bool(np.any(a.dist < floor * (1 - 1e-9) - TOL.length))
             f = self.c * np.maximum(self._threshold(a.pairs, floor) - a.dist, 0.0)
             keep = f > 0
@@ -340,8 +352,10 @@ class _Spacing:
         return replace(lsq, f=np.concatenate([lsq.f, f]), jac=np.concatenate([lsq.jac, jac]))
 
 
-# Margin of the separation's hinge rows, relative to the separation.
+# Margin of the separation's hinge rows, and the extra reach of the beam pairs kept as
+# candidates for the trial steps near one geometry, relative to the separation.
 _SPACING_MARGIN = 0.05
+_SPACING_REACH = 0.5
 
 
 def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,

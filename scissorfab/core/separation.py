@@ -124,9 +124,29 @@ class SameLayerPairs:
 
     def approach(self, pins: np.ndarray, reach: float) -> Approach:
         """As :meth:`distances`, with where and how each pair comes closest."""
+        return self.reduce(self.near(pins, reach))
+
+    def near(self, pins: np.ndarray, reach: float) -> tuple:
+        """Every beam pair within ``reach`` at every sample: arrays (sample, arm i, beam i,
+        arm j, beam j, d, s, t, gap (., 2)), for :meth:`reduce` and :meth:`recheck`."""
         parts = [self._near(pins[i: i + self.chunk], reach, i)
                  for i in range(0, len(pins), self.chunk)]
-        near = [np.concatenate(col) for col in zip(*parts)]
+        return tuple(np.concatenate(col) for col in zip(*parts))
+
+    def recheck(self, pins: np.ndarray, near: tuple, reach: float) -> tuple:
+        """The beam pairs of ``near`` (found at other pins) measured again at ``pins``,
+        those within ``reach`` kept. Exact when no pin moved by more than half the
+        difference of the two reaches."""
+        k, ai, bi, aj, bj = near[:5]
+        o, ends = pins[:, :, 1], pins[:, :, [0, 2]]
+        p1, q1, p2, q2 = o[k, ai], ends[k, ai, bi], o[k, aj], ends[k, aj, bj]
+        d, s, t = segment_closest(p1, q1, p2, q2)
+        gap = (p1 + s[:, None] * (q1 - p1)) - (p2 + t[:, None] * (q2 - p2))
+        keep = d <= reach
+        return tuple(x[keep] for x in (k, ai, bi, aj, bj, d, s, t, gap))
+
+    def reduce(self, near: tuple) -> Approach:
+        """The closest approach of every pair among beam pairs ``near``."""
         k, ai, bi, aj, bj, d, s, t, gap = near
         n_a = self.n_arms
         key = np.minimum(ai, aj) * n_a + np.maximum(ai, aj)
@@ -254,10 +274,13 @@ class SeparationRule:
         bad = dist < self.floors(pairs) * (1 - 1e-9) - TOL.length
         return pairs[bad], dist[bad]
 
-    def approach(self, pins: np.ndarray, margin: float):
+    def approach(self, pins: np.ndarray, margin: float, near: tuple | None = None):
         """Pairs within ``margin`` of their floor at ``pins`` (S, A, 3, 2), at their worst
-        sample: ``(Approach, floors (P,))``."""
-        a = self.pairs.approach(pins, self.separation + margin)
+        sample: ``(Approach, floors (P,))``. ``near`` (from :meth:`SameLayerPairs.near`
+        with a larger reach, at pins close enough) limits the search to its beam pairs."""
+        reach = self.separation + margin
+        a = self.pairs.reduce(self.pairs.near(pins, reach) if near is None
+                              else self.pairs.recheck(pins, near, reach))
         floor = self.floors(a.pairs)
         keep = a.dist < floor + margin
         return Approach(*(x[keep] for x in (a.pairs, a.sample, a.pins, a.weights,
