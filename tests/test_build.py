@@ -18,9 +18,9 @@ ROOT = Path(__file__).resolve().parent.parent
 PRINT_FILES = {"structure.json", "report.json", "plate.3mf", "plate.stl", "assembly.stl",
                "assembly.step", "clearance.json", "bom.csv", "bom.md", "deployment.svg",
                "deployment.gif", "deflection.svg", "viewer.html"}
-WOOD_FILES = {"structure.json", "report.json", "cutlist.dxf", "cutlist.csv", "cutlist.md",
-              "bom.csv", "bom.md", "deployment.svg", "deployment.gif", "deflection.svg",
-              "viewer.html"}
+WOOD_FILES = {"structure.json", "report.json", "clearance.json", "cutlist.dxf",
+              "cutlist.csv", "cutlist.md", "bom.csv", "bom.md", "deployment.svg",
+              "deployment.gif", "deflection.svg", "viewer.html"}
 
 
 @pytest.fixture(scope="module")
@@ -69,6 +69,8 @@ def test_paper_chair_builds_as_wood_with_straight_arms(tmp_path):
     s = read_structure(out / "structure.json")
     assert all(s.arm(k).is_straight(tol=1e-6) for k in range(s.n_arms))
     assert s.metrics["D_max"] < 1e-6  # open: no deflection
+    clearance = json.loads((out / "clearance.json").read_text())
+    assert clearance["success"] and clearance["collisions"] == []
 
 
 def test_python_api_returns_the_structure_metrics_and_paths(tmp_path):
@@ -156,3 +158,46 @@ def test_a_given_unit_size_is_used_as_given_even_when_arms_collide():
     con = construct_design(d)
     assert con.u0 == 12.0
     assert check_clearance(con.structure, d.fabrication).collisions
+
+
+def _wood_tong(u0: float, width: float) -> str:
+    """A line of 120 mm opening into one of 400 mm, cut from straight 6 mm wooden slats
+    of ``width`` mm on M3 screws; ``u0`` sets how far apart its units stand at t = 0."""
+    return (f'name = "wood-tong"\n[source]\nclosed = false\n'
+            f"points = [[0, 0], [60, 0], [120, 0]]\n[target]\nclosed = false\n"
+            f"points = [[0, 0], [200, 0], [400, 0]]\n[topology]\nu0 = {u0}\ne0 = 30.0\n"
+            f"[optimize]\nstraight_arms = true\n[fabrication]\nprocess = \"wood\"\n"
+            f"arm_width = {width}\nthickness = 6.0\npin_kind = \"m3\"\npin_diameter = 3.0\n"
+            f"hole_clearance = 0.2\n")
+
+
+def test_wood_build_whose_slats_overlap_is_refused_and_nothing_written(tmp_path):
+    """20 mm slats on units 80 mm tall at t = 0 lie on each other near t = 0."""
+    from scissorfab.fab.clearance import check_clearance
+    from scissorfab.io.design_file import parse_design
+    from scissorfab.pipeline import BuildError, build, design_structure
+
+    d = parse_design(_wood_tong(80.0, 20.0))
+    s = design_structure(d).structure
+    assert check_clearance(s, d.fabrication).collisions       # they do overlap
+    out = tmp_path / "tong"
+    with pytest.raises(BuildError, match="colliding pair"):
+        build(d, out=out, pictures=False)
+    assert not out.exists() and not list(tmp_path.iterdir())
+    allowed = build(d, out=out, pictures=False, allow_collisions=True)
+    report = json.loads((out / "clearance.json").read_text())
+    assert allowed.metrics["collisions"] == len(report["collisions"]) > 0
+    assert not report["success"] and {"cutlist.dxf", "bom.csv"} <= {p.name for p in
+                                                                   out.iterdir()}
+
+
+def test_wood_build_whose_slats_clear_records_the_check(tmp_path):
+    from scissorfab.io.design_file import parse_design
+    from scissorfab.pipeline import build
+
+    result = build(parse_design(_wood_tong(120.0, 10.0)), out=tmp_path / "tong",
+                   pictures=False)
+    report = json.loads((tmp_path / "tong" / "clearance.json").read_text())
+    assert report["success"] and report["collisions"] == [] and report["min_gap"] > 0
+    assert result.metrics["collisions"] == 0
+    assert tmp_path / "tong" / "clearance.json" in result.paths

@@ -42,6 +42,9 @@ def evaluate(text: str) -> dict:
     ``min_gap``, ``E_shape`` (t = 0 plus t = 1, mm), ``collisions`` and
     ``feasible_margin`` (whether it also needs no scaling with the target
     ``FEASIBLE_MARGIN`` smaller: a preference of :func:`search`, not a rule).
+
+    A wood design is built from the optimiser's straight arms, so that structure's slats
+    must clear instead (:func:`_evaluate_wood`).
     """
     from scissorfab.core.geometry import Curve
     from scissorfab.core.metrics import coverage, shape_error
@@ -80,6 +83,8 @@ def evaluate(text: str) -> dict:
             row["why"] = f"envelope bar missed at t = {times[k]:g}"
             return row
     row["E_shape"] = errors
+    if design.fabrication.process == "wood":
+        return _evaluate_wood(design, row)
     if design.fabrication.process == "print":
         try:
             clear = check_clearance(s, design.fabrication, times=times, deployment=dep)
@@ -130,9 +135,13 @@ def search(design_text, base, grid=None, *, say=print):
                     row = evaluate(design_text(sizing))
                     say(f"  diagonal {diagonal} shrink {shrink:g} u0 {u0:g} e0 {e0:g}: "
                         + (f"ok, {row['units']} units, L_max {row['L_max']:.1f} mm, "
-                           f"min_gap {row['min_gap']}, 10 % margin {row['feasible_margin']}"
-                           if row["ok"] else row["why"][:110]))
-                    if row["ok"]:
+                           f"min_gap {row['min_gap']}, 10 % margin {row['feasible_margin']}, "
+                           f"E_shape {row['E_shape']:.1f}"
+                           if row["ok"] else f"{row['units']} units: " + row["why"][:110]))
+                    if row["ok"] and "E_shape_constructed" in row:
+                        # wood: the straight-arm fit decides (the grid sets the arms)
+                        key = (True, -row["E_shape"], row["L_max"])
+                    elif row["ok"]:
                         key = (row["feasible_margin"], row["L_max"],
                                row["min_gap"] if row["min_gap"] is not None else math.inf)
                         if best is None or key > best[0]:
@@ -140,3 +149,45 @@ def search(design_text, base, grid=None, *, say=print):
         if best is not None:
             return best[1], best[2]
     return None
+
+
+#: Wood: least gap (mm) between two slats of the straight-arm structure that ``build``
+#: makes (the optimiser's result, not the bent constructed one): cut plywood is true to a
+#: few tenths, like a print.
+WOOD_MARGIN = 0.3
+
+
+def _evaluate_wood(design, row: dict) -> dict:
+    """The rest of :func:`evaluate` for a wood design: the straight-arm optimisation that
+    ``build`` runs (paper Sec. 7) must give a valid structure whose slats clear each other
+    by ``WOOD_MARGIN``; ``units``, ``L_max`` and ``E_shape`` are then that structure's
+    (``E_shape`` Eq. 14 over K samples, as ``report.json``), ``E_shape_constructed`` the
+    constructed one's."""
+    from scissorfab.errors import ScissorfabError
+    from scissorfab.fab.clearance import check_clearance, sample_times
+    from scissorfab.pipeline import design_structure
+
+    row["E_shape_constructed"] = row["E_shape"]
+    row["feasible_margin"] = True
+    try:
+        outcome = design_structure(design)
+    except ScissorfabError as exc:
+        row["why"] = f"optimiser: {exc}"
+        return row
+    s = outcome.structure
+    row.update(units=s.n_units, L_max=float(s.max_arm_length),
+               E_shape=float(s.metrics["E_shape"]))
+    try:
+        clear = check_clearance(s, design.fabrication, times=sample_times(51))
+    except ScissorfabError as exc:
+        row["why"] = f"fabrication: {exc}"
+        return row
+    row.update(collisions=len(clear.collisions), min_gap=clear.min_gap)
+    if clear.collisions or not clear.complete:
+        row["why"] = f"collisions: {clear.message}"
+        return row
+    if clear.min_gap is not None and clear.min_gap < WOOD_MARGIN:
+        row["why"] = f"min_gap {clear.min_gap:.3g} mm < {WOOD_MARGIN:g} mm"
+        return row
+    row["ok"] = True
+    return row

@@ -18,6 +18,11 @@ At each sampled time every piece is moved by the simulated arm transforms
    cross-checked with ``Manifold.min_gap`` on the two placed prisms, with a search length
    just above it.
 
+Square-ended arms (``square_ends``, wooden slats for hand sawing) are rectangles: each of
+their beams is swept out to the far edge, half an arm width past the end pin, which holds
+the rectangle (its corners lie on the end arcs) and overshoots only straight past the
+ends; the confirmation and the mesh gap use the rectangles themselves.
+
 Pairs never tested: an arm and its own joints (the pin goes through its hole) and parts
 whose z-ranges do not overlap. Arms of different layers never overlap in z; pin heads,
 caps, washers and nuts lie outside the stack of both layers, so against arms of either
@@ -191,11 +196,26 @@ class _Pieces:
     reach: np.ndarray     # (E,) bounding-circle radius about the segment's midpoint
 
 
+def _far_ends(pins: np.ndarray, params: FabricationParams) -> np.ndarray:
+    """Square ends: l and r of ``pins`` (A, 3, 2) moved out along their beams by half the
+    arm width (the middle of each end's straight edge); shape (A, 2, 2)."""
+    ends = pins[:, [0, 2]]
+    d = ends - pins[:, 1:2]
+    n = np.linalg.norm(d, axis=-1, keepdims=True)
+    return ends + (params.arm_width / 2) * d / np.where(n > 0, n, 1.0)
+
+
 def _pieces(structure: Structure, params: FabricationParams, plan: PinPlan) -> _Pieces:
     a, c = structure.n_arms, plan.n_joints
     t, g = params.thickness, params.layer_gap
     k = np.arange(a)
     arm_ends = np.stack([3 * k + 1, 3 * k, 3 * k + 1, 3 * k + 2], axis=1).reshape(-1, 2)
+    flat = structure.pin_positions
+    if params.square_ends:
+        # the far ends follow the joints in the point table (:func:`_point_table`)
+        far = 3 * a + c + np.stack([2 * k, 2 * k + 1], axis=1).reshape(-1)
+        arm_ends = np.stack([arm_ends[:, 0], far], axis=1)
+        flat = np.concatenate([flat, np.zeros((c, 2)), _far_ends(structure.pins, params).reshape(-1, 2)])
     top = np.repeat(structure.topology.arm_side == 1, 2)
     arm_z = np.where(top[:, None], [t + g, 2 * t + g], [0.0, t])
     z_n = len(plan.zones)
@@ -207,20 +227,26 @@ def _pieces(structure: Structure, params: FabricationParams, plan: PinPlan) -> _
     part = np.concatenate([np.repeat(k, 2), a + np.repeat(np.arange(c), z_n)])
     arm = np.concatenate([np.repeat(k, 2), np.full(c * z_n, -1)])
     joint = np.concatenate([np.full(2 * a, -1), np.repeat(np.arange(c), z_n)])
-    flat = structure.pin_positions
     half = np.concatenate([np.hypot(*(flat[arm_ends[:, 1]] - flat[arm_ends[:, 0]]).T) / 2,
                            np.zeros(c * z_n)])
     return _Pieces(ends, radius, z, part, arm, joint, half + radius)
 
 
-def _point_table(structure: Structure, dep: Deployment, plan: PinPlan) -> np.ndarray:
-    """World positions of every arm pin and every joint at every sample; (K, 3A + C, 2)."""
+def _point_table(structure: Structure, params: FabricationParams, dep: Deployment,
+                 plan: PinPlan) -> np.ndarray:
+    """World positions of every arm pin and every joint at every sample, then (square
+    ends) every arm's two far ends; (K, 3A + C, 2) or (K, 3A + C + 2A, 2)."""
     rot = rotation(dep.angles.reshape(-1)).reshape(*dep.angles.shape, 2, 2)
     pins = np.einsum("kaij,apj->kapi", rot, structure.pins) + dep.offsets[:, :, None]
-    pins = pins.reshape(len(dep.times), -1, 2)
+    n_k = len(dep.times)
     conn = structure.topology.connections
-    joints = (pins[:, conn[:, 0]] + pins[:, conn[:, 1]]) / 2
-    return np.concatenate([pins, joints], axis=1)
+    flat = pins.reshape(n_k, -1, 2)
+    joints = (flat[:, conn[:, 0]] + flat[:, conn[:, 1]]) / 2
+    table = [flat, joints]
+    if params.square_ends:
+        far = np.einsum("kaij,apj->kapi", rot, _far_ends(structure.pins, params))
+        table.append((far + dep.offsets[:, :, None]).reshape(n_k, -1, 2))
+    return np.concatenate(table, axis=1)
 
 
 def _candidates(centres: np.ndarray, reach: np.ndarray, groups, search: float):
@@ -292,7 +318,7 @@ def check_clearance(structure: Structure, params: FabricationParams, *, samples:
     requested = len(times) if times is not None else len(deployment.times)
     dep = deployment
     pieces = _pieces(structure, params, plan)
-    table = _point_table(structure, dep, plan)
+    table = _point_table(structure, params, dep, plan)
     p_ends = table[:, pieces.ends[:, 0]]
     q_ends = table[:, pieces.ends[:, 1]]
     centres = (p_ends + q_ends) / 2
@@ -363,7 +389,7 @@ class _Shapes:
             x, y = self.table[k, pc.ends[e, 0]]
             return m3d.CrossSection([circle_points((x, y), float(pc.radius[e]))])
         if a not in self._arm:
-            self._arm[a] = arm_footprint(self.structure.pins[a], self.params)
+            self._arm[a] = _footprint(self.structure.pins[a], self.params)
         c, s = np.cos(self.dep.angles[k, a]), np.sin(self.dep.angles[k, a])
         tx, ty = self.dep.offsets[k, a]
         return self._arm[a].transform(np.array([[c, -s, tx], [s, c, ty]]))
@@ -377,6 +403,25 @@ class _Shapes:
             z0, z1 = self.pieces.z[e]
             solids.append(self.section(k, e).extrude(float(z1 - z0)).translate((0, 0, float(z0))))
         return float(solids[0].min_gap(solids[1], search))
+
+
+def _footprint(pins, params: FabricationParams) -> m3d.CrossSection:
+    """The arm's outline minus its holes: rounded (:func:`arm_footprint`) or, with
+    ``square_ends``, the rectangles of its two beams out to the far ends."""
+    if not params.square_ends:
+        return arm_footprint(pins, params)
+    pins = np.asarray(pins, dtype=float)
+    w = params.arm_width / 2
+    far = _far_ends(pins[None], params)[0]
+    rects = []
+    for end in far:
+        d = end - pins[1]
+        n = np.array([-d[1], d[0]]) * (w / max(float(np.hypot(*d)), TOL.length))
+        rects.append(np.array([pins[1] - n, end - n, end + n, pins[1] + n]))
+    outline = m3d.CrossSection(rects, m3d.FillRule.Positive)
+    holes = m3d.CrossSection([circle_points(p, params.hole_diameter / 2, outside=True)
+                              for p in pins], m3d.FillRule.Positive)
+    return outline - holes
 
 
 def _collisions(k, i, j, gap, pieces, times, names, shapes) -> list:

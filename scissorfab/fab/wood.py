@@ -19,8 +19,8 @@ from .dxf import BarFrames, bar_frames, part_size, write_dxf
 from .nesting import Layout, nest_rectangles
 from .params import MM, FabricationParams
 
-__all__ = ["STRAIGHT_TOL", "WoodPlan", "bent_arms", "check_straight", "plan_wood",
-           "write_wood_outputs"]
+__all__ = ["STRAIGHT_TOL", "WoodPlan", "WoodClearance", "bent_arms", "check_straight",
+           "plan_wood", "check_wood_clearance", "write_wood_outputs"]
 
 STRAIGHT_TOL = 1e-6 * MM  # issue 6: l, o, r collinear within 1e-6 mm
 SHOWN = 5
@@ -82,6 +82,80 @@ def plan_wood(structure: Structure, params: FabricationParams, *,
     layout = nest_rectangles(part_size(frames.span, params), sheet=params.sheet,
                              spacing=params.spacing, grain=params.grain, names=ids)
     return WoodPlan(groups=group_parts(structure, tol=tol), frames=frames, layout=layout)
+
+
+@dataclass(frozen=True, slots=True)
+class WoodClearance:
+    """Outcome of :func:`check_wood_clearance`.
+
+    Attributes
+    ----------
+    clearance : ClearanceResult
+    path : Path
+        ``clearance.json``.
+    warnings : tuple of str
+    success : bool
+        No collision (or collisions allowed) over a complete deployment check.
+    message : str
+    """
+
+    clearance: object
+    path: Path
+    warnings: tuple
+    success: bool
+    message: str
+
+
+def check_wood_clearance(structure: Structure, params: FabricationParams, out_dir, *,
+                         samples: int = 51, allow_collisions: bool = False) -> WoodClearance:
+    """Check that the wooden arms clear each other over the deployment; write
+    ``clearance.json`` (the print process's ``scissorfab/clearance@1`` record).
+
+    Wooden slats of one layer that overlap cannot fold past each other any more than
+    printed arms can, and bolts, washers and nuts stand out of the stack the same way, so
+    this is :func:`~scissorfab.fab.clearance.check_clearance` with the wood parameters
+    (its z-ranges follow ``thickness`` and the screws chosen for the stack) at the times
+    ``build`` checks prints at. A collision is reported, not raised.
+
+    Raises
+    ------
+    FabricationError
+        When an arm is bent or a parameter is invalid (nothing is written then).
+    """
+    import json
+
+    from ..core.simulate import simulate
+    from ..io.atomic import write_text
+    from .clearance import check_clearance, sample_times
+    from .pins import plan_pins
+    from .print_job import RATIO_WARNING, clearance_report
+
+    params.check()
+    check_straight(structure)
+    plan = plan_pins(structure, params)
+    times = sample_times(samples)
+    dep = simulate(structure, times=times)
+    clearance = check_clearance(structure, params, times=times, deployment=dep, plan=plan)
+    warnings = list(plan.problems)
+    if params.hole_clearance > 0 and clearance.D_max / params.hole_clearance > RATIO_WARNING:
+        warnings.append(f"deflection: D_max {clearance.D_max:.3g} mm is "
+                        f"{clearance.D_max / params.hole_clearance:.3g} x the hole clearance "
+                        f"{params.hole_clearance:g} mm (above {RATIO_WARNING:g}): the bolt "
+                        "play may not absorb it")
+    if not clearance.complete:
+        warnings.append(f"deployment: {clearance.deployment_message}; clearance was checked "
+                        f"up to t = {clearance.times[-1]:.4g} only")
+    if clearance.collisions and allow_collisions:
+        warnings.append(f"collisions: {len(clearance.collisions)} colliding pair(s) allowed")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = write_text(out_dir / "clearance.json",
+                      json.dumps(clearance_report(clearance, params, plan, warnings),
+                                 indent=1) + "\n")
+    ok = not clearance.collisions or allow_collisions
+    message = clearance.message if ok else f"not built: {clearance.message}"
+    return WoodClearance(clearance=clearance, path=Path(path), warnings=tuple(warnings),
+                         success=ok, message=message)
 
 
 def write_wood_outputs(structure: Structure, params: FabricationParams, out_dir, *,
