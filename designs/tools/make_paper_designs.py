@@ -352,7 +352,8 @@ def design_line_chair() -> Design:
     src, tgt = _line_to(chair(), False, spacing=1e9)
     return Design("line-chair", """\
 Paper Fig. 15a (Table 2 row 15a, L_max^arm 200 mm): a short line deploys into a chair.
-Source: an open straight line, one vertex per chair vertex, each edge 0.3 of its target edge.
+Source: an open straight line, one vertex per chair vertex, each edge the same fraction
+of its target edge (below).
 Target: the side profile of a cantilever chair as one open polyline: backrest top at
 850 mm, seat rear at 430 mm, seat front, front foot, and the floor runner back under the
 seat. Straight arms for woodwork (paper Sec. 7); two such structures joined by cross bars
@@ -364,7 +365,8 @@ def design_line_star_shelf() -> Design:
     src, tgt = _line_to(star_shelf(), False, spacing=1e9)
     return Design("line-star-shelf", """\
 Paper Fig. 15b (Table 2 row 15b, L_max^arm 100 mm): a short line deploys into a star shelf.
-Source: an open straight line, one vertex per star vertex, each edge 0.3 of its target edge.
+Source: an open straight line, one vertex per star vertex, each edge the same fraction
+of its target edge (below).
 Target: a five-pointed star (tips r 300 mm, inner corners r 125 mm) walked as one open
 polyline that starts and ends 8 % of an edge short of its bottom inner corner; after
 deployment the two end units are bolted together there, as in the paper. Straight arms
@@ -435,9 +437,14 @@ SIZING = {
     # --grid scale=1.25,1.5,1.75 --grid shrink=0.4,0.5,0.6 --grid u0=0.4,0.5,0.6
     # --grid e0=0.2,0.3,0.4 (GRID at 800 mm: nothing)
     "square-car": Sizing(diagonal=1000.0, shrink=0.4, u0=0.6, e0=0.2),
-    # The wood pair is sized for the straight-arm optimisation (paper Sec. 7): among the
-    # grid points it turns into valid straight-arm structures, these fit the shapes best.
-    "line-chair": Sizing(diagonal=None, shrink=0.3, u0=0.6, e0=0.25, at=(200.0, 430.0)),
+    # The wood pair is built from the straight-arm optimisation (paper Sec. 7): --search
+    # takes the grid point whose straight-arm structure clears (sizing.WOOD_MARGIN) with
+    # the least E_shape. Longer units (ratio > 2: u1 = u0 / ratio) give fewer, longer arms.
+    # --grid shrink=0.35,0.375,0.4 --grid u0=0.5,0.55,0.6 --grid e0=0.2,0.25 with ratio
+    # 2.5-3.25 (after ratio 1.2-3.5, shrink 0.15-0.45, u0 0.5-3: ratio < 2 with 200 mm
+    # arms needs the target scaled 1.1-2.2 x or misses the envelope bar at t = 1)
+    "line-chair": Sizing(diagonal=None, shrink=0.375, u0=0.55, e0=0.2, ratio=2.75,
+                         at=(200.0, 430.0)),
     "line-star-shelf": Sizing(diagonal=None, shrink=0.3, u0=0.8, e0=0.1, at=(0.0, 0.0)),
 }
 
