@@ -64,7 +64,7 @@ def row_text(label, row) -> str:
 
 def section_designs(args) -> None:
     from scissorfab.io.design_file import read_design
-    from scissorfab.pipeline import construct_design
+    from scissorfab.pipeline import _separation, construct_design
 
     print("== closed designs: topology, then optimize (fast), dense check over 1,001 samples")
     summary = []
@@ -79,19 +79,17 @@ def section_designs(args) -> None:
         topo_ms = 1e3 * (time.perf_counter() - t0)
         structure = built.structure.with_records(fabrication=design.fabrication.to_dict())
         opts = dict(design.optimize)
-        # as scissorfab.pipeline passes it: same-layer beams an arm width + play apart
-        fab = design.fabrication
+        # as scissorfab.pipeline passes them: same-layer beams an arm width + play apart,
+        # none when the arms cannot carry their holes
+        spacing = {} if args.separation == "none" else _separation(design, structure)
         t0 = time.perf_counter()
-        separation = (None if args.separation == "none"
-                      else fab.arm_width + fab.hole_clearance)
-        result = optimize(structure, **opts, separation=separation,
-                          contact=None if separation is None else fab.arm_width)
+        result = optimize(structure, **opts, **spacing)
         wall = time.perf_counter() - t0
         before = replace(result.before, time_ms=topo_ms)
         after = result.after
         goal = 1e-4 * after.L_max_arm
         print(f"{path.stem}: {structure.n_units} units, min beam "
-              f"{default_min_beam(structure):.2f} mm, options {opts}")
+              f"{default_min_beam(structure):.2f} mm, options {opts}, {spacing or 'no separation'}")
         print(row_text("topology", before))
         print(row_text("optimized", after))
         print(f"  D_max {after.D_max:.3e} <= 1e-4 L_max = {goal:.3e}: "
