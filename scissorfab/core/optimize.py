@@ -41,8 +41,12 @@ OPTIMIZERS = ("fast", "paper")
 DENSE_SAMPLES = 1001
 # Wall left around a pin hole in a beam (mm), as the fabrication checks use.
 _WALL = 0.8
-# delta of the smooth distance, relative to the median beam (NOTES item 6).
-_SMOOTHING = 1e-5
+# delta of the smooth distance, relative to the median beam (NOTES item 6). Near 0 the
+# IRLS weights 1 / sqrt(d^2 + delta^2) of pins on the curve grow to 1 / delta: at 1e-5
+# they held those pins like constraints and the closure crept (duck-bird stopped at
+# D_max 1.0e-2 after 18 iterations; with 1e-2 it reaches 4.4e-3 in 8). The first-power
+# E_shape is what is reported.
+_SMOOTHING = 1e-2
 # Converged when E decreases by less than _FTOL (relative) in _PATIENCE iterations running:
 # the L1-like shape term then only creeps (IRLS converges linearly).
 _FTOL = 1e-4
