@@ -26,7 +26,9 @@ Writing the files is numpy only: no scissorfab import, so they can be regenerate
 the package. ``--check`` and ``--search`` build the designs with scissorfab (``evaluate``):
 a sizing passes when the constructed structure deploys without a lock, meets issue 3's
 envelope bar, and its printed parts, with the design's own ``[fabrication]``, clear each
-other by ``MARGIN`` at the 53 times ``scissorfab build`` checks (``check_clearance``).
+other by ``MARGIN`` at the 53 times ``scissorfab build`` checks (``check_clearance``); a
+wood design passes when the straight-arm structure ``build`` makes from it clears by
+``sizing.WOOD_MARGIN``, and ``--search`` then keeps the best-fitting (least E_shape).
 """
 
 from __future__ import annotations
@@ -437,12 +439,9 @@ SIZING = {
     # --grid scale=1.25,1.5,1.75 --grid shrink=0.4,0.5,0.6 --grid u0=0.4,0.5,0.6
     # --grid e0=0.2,0.3,0.4 (GRID at 800 mm: nothing)
     "square-car": Sizing(diagonal=1000.0, shrink=0.4, u0=0.6, e0=0.2),
-    # The wood pair is built from the straight-arm optimisation (paper Sec. 7): --search
-    # takes the grid point whose straight-arm structure clears (sizing.WOOD_MARGIN) with
-    # the least E_shape. Longer units (ratio > 2: u1 = u0 / ratio) give fewer, longer arms.
-    # --grid shrink=0.35,0.375,0.4 --grid u0=0.5,0.55,0.6 --grid e0=0.2,0.25 with ratio
-    # 2.5-3.25 (after ratio 1.2-3.5, shrink 0.15-0.45, u0 0.5-3: ratio < 2 with 200 mm
-    # arms needs the target scaled 1.1-2.2 x or misses the envelope bar at t = 1)
+    # Wood: the clearing straight-arm structure with the least E_shape (sizing.py) over
+    # ratio 2.5-3.25 x --grid shrink=0.35,0.375,0.4 u0=0.5,0.55,0.6 e0=0.2,0.25 (ratio
+    # 1.2-2 with 200 mm arms scales the target 1.1-2.2 x or misses the bar at t = 1)
     "line-chair": Sizing(diagonal=None, shrink=0.375, u0=0.55, e0=0.2, ratio=2.75,
                          at=(200.0, 430.0)),
     "line-star-shelf": Sizing(diagonal=None, shrink=0.3, u0=0.8, e0=0.1, at=(0.0, 0.0)),
