@@ -150,9 +150,10 @@ def test_an_invalid_optimum_falls_back_to_the_valid_input(monkeypatch):
     jamming = hoberman_ring(12, straight=True, radii=(40.0, 60.0))
     real_fast = optimize_module._fast
 
-    def fast_that_breaks_the_ring(obj, g, batch, lo, hi, **kw):
-        g, batch, it, ok, why = real_fast(obj, g, batch, lo, hi, **kw)
+    def fast_that_breaks_the_ring(obj, g, batch, lo, hi, *, path, **kw):
+        g, batch, it, ok, why = real_fast(obj, g, batch, lo, hi, path=path, **kw)
         pins = np.broadcast_to(jamming.pins, batch.pins.shape)
+        path[:] = [jamming.pins] * len(path)   # every iterate jams
         return g, replace(batch, pins=pins), it, ok, why
 
     monkeypatch.setattr(optimize_module, "_fast", fast_that_breaks_the_ring)
@@ -160,6 +161,31 @@ def test_an_invalid_optimum_falls_back_to_the_valid_input(monkeypatch):
     assert result.status == 2 and not result.success and result.valid
     assert result.structure is ring
     assert "returned the input" in result.message
+
+
+def test_an_invalid_optimum_falls_back_to_the_last_valid_iterate(monkeypatch):
+    ring = perturbed_ring(12)
+    jamming = hoberman_ring(12, straight=True, radii=(40.0, 60.0))
+    real_fast = optimize_module._fast
+    kept = {}
+
+    def fast_whose_last_iterates_jam(obj, g, batch, lo, hi, *, path, **kw):
+        g, batch, it, ok, why = real_fast(obj, g, batch, lo, hi, path=path, **kw)
+        kept["path"] = [p.copy() for p in path]
+        path[-2:] = [jamming.pins] * 2
+        return g, replace(batch, pins=np.broadcast_to(jamming.pins, batch.pins.shape)), \
+            it, ok, why
+
+    monkeypatch.setattr(optimize_module, "_fast", fast_whose_last_iterates_jam)
+    result = optimize(ring, samples=20)
+    n = result.iterations
+    assert n >= 4
+    assert result.status == 1 and result.valid and not result.success
+    assert f"returned iterate {n - 2} of {n}" in result.message
+    assert np.array_equal(result.structure.pins, kept["path"][n - 3])
+    check = simulate(result.structure, samples=1001)
+    assert check.success and not check.locks
+    assert result.after.D_max < result.before.D_max
 
 
 def test_open_structure_keeps_zero_deflection_and_fits_its_shapes_better():

@@ -363,9 +363,10 @@ _SPACING_REACH = 0.5
 
 
 def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
-          limits=None):
+          limits=None, path=None):
     """Projected Levenberg-Marquardt with geodesic acceleration on the variable-projection
-    model (objective.py). Returns (g, batch, iterations, converged, reason).
+    model (objective.py). Returns (g, batch, iterations, converged, reason); ``path``, a
+    list, receives the t = 0 pins of every accepted iterate.
     """
     ref = obj.crossings(batch.pins[:1])[0]
     flips = int((obj.crossings(batch.pins) != ref).sum())
@@ -418,6 +419,8 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
             if accepted:
                 gain = value - v_try
                 g, batch, value = g_try, trial, v_try
+                if path is not None:
+                    path.append(batch.pins[0].copy())
                 flips = int((obj.crossings(batch.pins) != ref).sum())
                 mu *= max(1 / 3, 1 - (2 * ratio - 1) ** 3)
                 nu = 2.0
@@ -432,6 +435,15 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
             return g, batch, it, True, (f"E decreased by less than {_FTOL:g} relative in "
                                         f"{_PATIENCE} iterations")
     return g, batch, max_iterations, False, "iteration limit reached"
+
+
+def _backoff(last: int, tries: int = 6) -> list:
+    """Accepted iterates to check, newest first, at doubling distances from ``last``."""
+    out, step = [], 1
+    while last - step + 1 >= 1 and len(out) < tries:
+        out.append(last - step + 1)
+        step *= 2
+    return out
 
 
 def _trial(obj, g_try, batch, start, ref, flips, spacing=None, limits=None):
@@ -595,10 +607,11 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     # the result's E_shape and the build report say.
     limits = (None if straight else
               _envelope_limits(_envelope(structure, _ends(structure, dep0))))
+    path = []
     if optimizer == "fast":
         g, batch, iterations, converged, reason = _fast(
             obj, g0, batch, lo, hi, max_iterations=max_iterations, deadline=deadline,
-            record=record, rule=rule, limits=limits)
+            record=record, rule=rule, limits=limits, path=path)
         candidate = structure.with_pins(batch.pins[0])
     else:
         record(0, obj.value(batch)["E"], batch.D_max)
@@ -628,6 +641,25 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
                               after=replace(after, time_ms=elapsed), time_ms=elapsed,
                               **common)
     why = "; ".join(problems)
+
+    def check(pins):
+        cand = structure.with_pins(pins)
+        row, dep = measure(cand, samples=samples, weight=weight, iterations=iterations)
+        return cand, row, _problems(cand, row, dep, floor=floor, straight=straight,
+                                    envelope=limits, rule=rule)
+
+    # The dense grid can fail where the K + 1 samples passed (a pose the plain simulator
+    # cannot converge on a soft structure): the last iterate that passes is returned.
+    for j in _backoff(len(path) - 1):
+        cand, row, found = check(path[j - 1])
+        if not found:
+            elapsed = 1e3 * (time.perf_counter() - t_start)
+            return OptimizeResult(
+                success=False, status=1, structure=cand, valid=True,
+                message=(f"not converged: the optimised structure is invalid ({why}); "
+                         f"returned iterate {j} of {iterations}, the last that passes"),
+                after=replace(row, iterations=j, time_ms=elapsed), time_ms=elapsed,
+                **common)
     if not input_problems:
         return OptimizeResult(success=False, status=2,
                               message=f"the optimised structure is invalid ({why}); "
