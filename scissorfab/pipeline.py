@@ -273,7 +273,9 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
         _, dep = measure(structure, samples=samples, weight=weight, dense=DENSE_SAMPLES)
     else:
         structure, after, dep = structure0, before, dep0
-        if dep0.locks:
+        if not dep0.success:
+            # Locks, jumps, or poses the solver could not settle: either way no deployment
+            # to stand behind (a ring near a bifurcation locks on one grid, not another).
             raise BuildError(f"{design.name}: the constructed structure does not deploy: "
                              f"{dep0.message}")
     if result is None or result.structure is structure0:

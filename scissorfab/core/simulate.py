@@ -352,7 +352,9 @@ def _deployment(problem: PoseProblem, reached: list, locks: tuple, converged) ->
         defl[m] = np.hypot(sol.residual[:, 0], sol.residual[:, 1])
     its = np.array([sol.iterations for _, sol in reached], dtype=np.int64)
     if locks:
-        status, message = 2, "; ".join(lock.describe() for lock in locks)
+        # Hundreds of units can lock at one step; the first names the place, locks has all.
+        more = f" (and {len(locks) - 1} more units)" if len(locks) > 1 else ""
+        status, message = 2, locks[0].describe() + more
     elif not converged:
         status, message = 1, "some poses did not converge to the solver's tolerance"
     else:
