@@ -281,6 +281,8 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     if result is None or result.structure is structure0:
         _check_ends(design, dep, optimised=result is not None)
     metrics = _metrics(structure, after, dep, con)
+    if not straight:
+        _check_envelope(design, structure, metrics, con.quality)
     structure = structure.with_records(fabrication=fab, metrics=metrics)
     structure0 = structure0.with_records(metrics=_metrics(structure0, before, dep0, con))
     report = dict(table2_report(before, after))
@@ -336,6 +338,31 @@ def _check_ends(design, dep, *, optimised: bool) -> None:
                 f"{design.name}: the constructed structure does not reach its {shape}: driven "
                 f"by its anchor it is {gap:.3g} mm open at t = {end} (it deploys on another "
                 f"branch); {fix}, or change the shapes or [topology] u0")
+
+
+def _check_envelope(design, structure, metrics, quality) -> None:
+    """Refuse a structure whose envelope misses a shape at t = 0 or t = 1.
+
+    Construction puts the envelope on the shapes in its own two states (``quality``: its
+    E_shape and coverage there, mm); the deployment driven by the anchor can still end
+    elsewhere (a bistable ring, which the optimiser cannot always repair). The envelope may
+    miss a shape by issue 3's bar or by as much as the construction did (a user's large
+    ``u0`` gives a coarser envelope), not more. Straight arms (§7) are exempt: they trade
+    the fit for flat stock.
+    """
+    for end, shape, curve in ((0, "source", structure.source), (1, "target", structure.target)):
+        if curve is None or metrics.get(f"E_shape_t{end}") is None:
+            continue
+        for what, key, bar in (("E_shape", "E_shape", SHAPE_BAR),
+                               ("coverage", "coverage", COVER_BAR)):
+            value = metrics[f"{key}_t{end}"]
+            allowed = max(bar * curve.diagonal, quality.get(f"{key}_t{end}", 0.0))
+            if value > allowed * (1 + 1e-6):
+                raise BuildError(
+                    f"{design.name}: the structure does not reach its {shape}: at t = {end} "
+                    f"its {what} is {value / curve.diagonal:.1%} of the shape's diagonal (at "
+                    f"most {allowed / curve.diagonal:.1%}): driven by its anchor it does not "
+                    "reach that shape; change the shapes or [topology] u0")
 
 
 def _metrics(structure, row, dep, con) -> dict:

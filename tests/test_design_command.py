@@ -66,3 +66,16 @@ def test_a_ring_that_deploys_onto_another_branch_is_refused_and_nothing_is_writt
                    "(it deploys on another branch); optimise it (leave out --no-optimize), or "
                    "change the shapes or [topology] u0"]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_an_optimised_ring_that_misses_its_target_is_refused():
+    import pytest
+
+    from scissorfab.io.design_file import read_design
+    from scissorfab.pipeline import BuildError, design_structure
+
+    design = read_design(Path(__file__).parent / "fixtures" / "fuzz-branch-ring.toml")
+    with pytest.raises(BuildError, match=r"^branch-ring: the structure does not reach its "
+                                         r"target: at t = 1 its E_shape is \d+\.\d% of the "
+                                         r"shape's diagonal \(at most 2\.0%\)"):
+        design_structure(design)
