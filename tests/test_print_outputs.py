@@ -305,3 +305,23 @@ def test_fabrication_modules_leave_build123d_unimported_until_step():
                          timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["False", "False"]
+
+
+def test_fabricate_command_refuses_wood_slats_that_collide(tmp_path, capsys):
+    from test_build import _wood_tong
+
+    from scissorfab.io.design_file import parse_design
+    from scissorfab.pipeline import design_structure
+
+    design = parse_design(_wood_tong(80.0, 20.0))     # 20 mm slats lying on each other
+    path = tmp_path / "tong.structure.json"
+    write_structure(design_structure(design).structure, path)
+    out = tmp_path / "out"
+    assert main(["fabricate", str(path), "--out", str(out), "--samples", "11"]) == 1
+    err = capsys.readouterr().err
+    assert "slats collide during the deployment" in err
+    assert [p.name for p in out.iterdir()] == ["clearance.json"]
+    assert json.loads((out / "clearance.json").read_text())["collisions"]
+    assert main(["fabricate", str(path), "--out", str(out), "--samples", "11",
+                 "--allow-collisions"]) == 0
+    assert {"clearance.json", "cutlist.dxf", "bom.csv"} <= {p.name for p in out.iterdir()}

@@ -15,7 +15,8 @@ print writes plate.3mf and plate.stl (plate-2.* ... when the parts need more pla
 assembly.stl, assembly.step, clearance.json, structure.json (with the parameters in its
 fabrication record), bom.csv and bom.md. A collision during the deployment is a failure
 (exit 1, only clearance.json written) unless --allow-collisions is given.
-wood writes the DXF layout and cut list, and the BOM.
+wood writes clearance.json (the same check, exit 1 on a collision), the DXF layout and
+cut list, and the BOM.
 """
 
 SHOWN = 5
@@ -107,16 +108,24 @@ def run(args) -> int:
     out = Path(args.out)
     name = Path(args.structure).name.split(".")[0]
     if params.process == "wood":
-        from ..fab.wood import write_wood_outputs
+        from ..fab.wood import check_wood_clearance, write_wood_outputs
 
         try:
-            files = write_wood_outputs(structure, params, out, name=name)
+            checked = check_wood_clearance(structure, params, out, samples=args.samples,
+                                           allow_collisions=args.allow_collisions)
+            if not checked.success:
+                _report_wood_collisions(args.structure, checked)
+                return 1
+            files = [checked.path] + list(write_wood_outputs(structure, params, out,
+                                                             name=name))
         except FabricationError as exc:
             if str(exc).startswith("arms:"):  # the structure's arms, not a parameter
                 raise FabricationError(f"{args.structure}: {exc}") from None
             raise
         pin_volume = None
         print(f"{args.structure}: {structure.n_arms} arms, wood")
+        for w in checked.warnings:
+            print(f"  warning     {w}")
         for f in files:
             print(f"  wrote {f}")
     else:
@@ -136,6 +145,18 @@ def run(args) -> int:
     for f in bom.paths:
         print(f"  wrote {f}")
     return 0
+
+
+def _report_wood_collisions(name, checked) -> None:
+    c = checked.clearance
+    print(f"  collisions  {len(c.collisions)} colliding pair(s):")
+    for col in c.collisions[:SHOWN]:
+        print(f"    {col.describe()}")
+    if len(c.collisions) > SHOWN:
+        print(f"    ... and {len(c.collisions) - SHOWN} more in {checked.path}")
+    print(f"scissorfab fabricate: error: {name}: slats collide during the deployment; "
+          f"nothing built but {checked.path} (use --allow-collisions to build anyway, "
+          f"or change --arm-width, --pin-diameter)", file=sys.stderr)
 
 
 def _report_print(name, structure, params, result) -> None:
