@@ -180,10 +180,20 @@ def _fit_units_to_arms(design, con):
     from .core.topology import construct
     from .errors import TopologyError
 
+    from .fab.params import WALL
+
     params = design.fabrication
     first = _arm_problem(con.structure, params)
     if first is None:
         return con
+    # Beams grow about in proportion to u0: when even the largest retry cannot make the
+    # shortest beam carry its holes, retrying only costs constructions.
+    shortest = float(con.structure.beam_lengths.min())
+    if shortest * UNIT_GROWTH ** UNIT_RETRIES < params.hole_diameter + WALL:
+        return replace(con, messages=tuple(con.messages) + (
+            f"the default u0 {con.u0:.4g} mm gives printed arms that cannot be made "
+            f"({first}); the shapes are too small for {params.arm_width:g} mm arms: make "
+            "them larger or the arms and pins smaller", ))
     top = dict(design.topology)
     u0, tried = con.u0, []
     for _ in range(UNIT_RETRIES):
