@@ -290,6 +290,7 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
                              f"{dep0.message}")
     if result is None or result.structure is structure0:
         _check_ends(design, dep, optimised=result is not None)
+    _check_coarse_grids(design, structure)
     metrics = _metrics(structure, after, dep, con)
     if not straight:
         _check_envelope(design, structure, metrics, con.quality)
@@ -322,6 +323,29 @@ def _separation(design, structure) -> dict:
         return {}
     return {"separation": params.arm_width + params.hole_clearance,
             "contact": params.arm_width}
+
+
+#: Sample counts a user's ``scissorfab simulate`` and the checks commonly use; the dense
+#: grid's deployment must hold on them too.
+COARSE_GRIDS = (101, 201)
+
+
+def _check_coarse_grids(design, structure) -> None:
+    """Refuse a structure whose deployment holds on the dense grid only.
+
+    Near a bifurcation (many units of a ring flipping together) the pose continuation can
+    take the other branch when its steps are coarser: such a structure deploys one way or
+    another depending on the time step, and so, when built, depending on how it is pushed.
+    """
+    from .core.simulate import simulate
+
+    for n in COARSE_GRIDS:
+        dep = simulate(structure, samples=n)
+        if not dep.success:
+            raise BuildError(
+                f"{design.name}: the deployment depends on the time step: with {n} samples "
+                f"{dep.message}, with {DENSE_SAMPLES} it does not; it passes close to a "
+                "bifurcation: change the shapes or [topology] u0")
 
 
 #: Issue 3's bar: the constructed structure, driven only by its anchor, reproduces its

@@ -79,3 +79,15 @@ def test_an_optimised_ring_that_misses_its_target_is_refused():
                                          r"target: at t = 1 its E_shape is \d+\.\d% of the "
                                          r"shape's diagonal \(at most 2\.0%\)"):
         design_structure(design)
+
+
+def test_a_ring_whose_deployment_depends_on_the_time_step_is_refused():
+    import pytest
+
+    from scissorfab.io.design_file import read_design
+    from scissorfab.pipeline import BuildError, design_structure
+
+    design = read_design(Path(__file__).parent / "fixtures" / "fuzz-bifurcating-ring.toml")
+    with pytest.raises(BuildError, match=r"^bifurcating-ring: the deployment depends on the "
+                                         r"time step: with 101 samples the structure jams"):
+        design_structure(design, optimize=False)
