@@ -38,6 +38,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..core.geometry import rotation
+from ..core.separation import segment_distance
 from ..core.simulate import Deployment, simulate
 from ..core.structure import Structure
 from ..core.tolerance import TOL
@@ -154,33 +155,8 @@ def sample_times(samples: int) -> np.ndarray:
     return np.linspace(0.0, 1.0, int(samples) + 2)
 
 
-def segment_distances(p1, q1, p2, q2) -> np.ndarray:
-    """Distance between segments p1–q1 and p2–q2, pairwise; inputs (..., 2), output (...).
-
-    Closest points by clamping the line parameters (Ericson, Real-Time Collision
-    Detection, 5.1.9); degenerate segments (points) and parallel ones included.
-    """
-    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a = np.einsum("...i,...i->...", d1, d1)
-    e = np.einsum("...i,...i->...", d2, d2)
-    b = np.einsum("...i,...i->...", d1, d2)
-    c = np.einsum("...i,...i->...", d1, r)
-    f = np.einsum("...i,...i->...", d2, r)
-    tiny = TOL.length ** 2
-    a_ok, e_ok = a > tiny, e > tiny
-    a_s, e_s = np.where(a_ok, a, 1.0), np.where(e_ok, e, 1.0)
-    denom = a * e - b * b
-    general = denom > 1e-12 * a * e
-    s = np.where(general, np.clip((b * f - c * e) / np.where(general, denom, 1.0), 0, 1), 0.0)
-    t = np.where(e_ok, (b * s + f) / e_s, 0.0)
-    s = np.where(t < 0, np.clip(-c / a_s, 0, 1), np.where(t > 1, np.clip((b - c) / a_s, 0, 1), s))
-    t = np.clip(t, 0, 1)
-    # a point against a segment, or two points
-    s = np.where(a_ok, s, 0.0)
-    t = np.where(a_ok, t, np.where(e_ok, np.clip(f / e_s, 0, 1), 0.0))
-    s = np.where(a_ok & ~e_ok, np.clip(-c / a_s, 0, 1), s)
-    gap = (p1 + s[..., None] * d1) - (p2 + t[..., None] * d2)
-    return np.hypot(gap[..., 0], gap[..., 1])
+#: Distance between segments, pairwise (the core's, which the optimiser keeps arms apart by).
+segment_distances = segment_distance
 
 
 @dataclass(frozen=True, slots=True)
