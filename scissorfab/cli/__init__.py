@@ -46,6 +46,16 @@ def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def _ignore_further_interrupts() -> None:
+    """The run is already ending on an interrupt: a second signal, or one still pending
+    from another thread, must not turn the orderly exit into death by SIGINT."""
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        try:
+            signal.signal(signum, signal.SIG_IGN)
+        except ValueError:  # not the main thread
+            pass
+
+
 def _interrupt_on_sigterm() -> None:
     """Treat SIGTERM like Ctrl-C, so temporary files are removed on the way out."""
     try:
@@ -84,6 +94,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return EXIT_USER_ERROR
     except KeyboardInterrupt:
+        _ignore_further_interrupts()
         print(f"scissorfab {args.command}: interrupted; earlier outputs were left as they were",
               file=sys.stderr)
         return EXIT_INTERRUPTED
