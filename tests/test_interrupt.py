@@ -41,9 +41,9 @@ def _wait_for_staging(proc: subprocess.Popen, parent) -> list:
     pytest.fail("the build did not start fabricating")
 
 
-# Known defect (issue 8 left open): about one run in three the interrupted build reports,
-# then exits by SIGINT (-2) instead of 130, since printed solids start manifold3d's worker
-# threads early in the build; the outputs checked below are not the failing part.
+# Known defect (issue 8 left open): in about one run in three the interrupted build
+# reports, then exits by SIGINT (-2) instead of 130: a KeyboardInterrupt escapes after the
+# CLI has handled the first one, cause not found. The outputs are not the failing part.
 FLAKY_EXIT = pytest.mark.xfail(strict=False, reason="exit status -2 instead of 130, sometimes")
 
 
