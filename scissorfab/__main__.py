@@ -1,5 +1,3 @@
-import sys
+from .cli import run_command_line
 
-from .cli import main
-
-sys.exit(main())
+run_command_line()

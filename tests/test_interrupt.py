@@ -14,11 +14,13 @@ import shutil
 import signal
 import threading
 import subprocess
+import sys
+import textwrap
 import time
 
 import pytest
 
-from builds import file_bytes, reference_build, start_build
+from builds import ROOT, file_bytes, reference_build, start_build
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="POSIX signals")
 
@@ -41,15 +43,7 @@ def _wait_for_staging(proc: subprocess.Popen, parent) -> list:
     pytest.fail("the build did not start fabricating")
 
 
-# Known defect (issue 8 left open): in about one run in three the interrupted build
-# reports, then exits by SIGINT (-2) instead of 130: a KeyboardInterrupt escapes after the
-# CLI has handled the first one, cause not found. The outputs are not the failing part.
-FLAKY_EXIT = pytest.mark.xfail(strict=False, reason="exit status -2 instead of 130, sometimes")
-
-
-@pytest.mark.parametrize("signum", [pytest.param(signal.SIGINT, marks=FLAKY_EXIT),
-                                    pytest.param(signal.SIGTERM, marks=FLAKY_EXIT)],
-                         ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_interrupted_build_keeps_the_previous_outputs(tmp_path, signum):
     out = tmp_path / "out"
     shutil.copytree(reference_build(), out)
@@ -108,3 +102,30 @@ def test_a_build_with_fewer_plates_removes_the_extra_old_plates(tmp_path):
                                                           "plate.3mf", "plate.stl"]
     _remove_stale_plates(tmp_path, [tmp_path / "cutlist.dxf"])   # wood: no plates made
     assert (tmp_path / "plate.3mf").exists()
+
+
+def test_an_interrupt_inside_exec_code_still_exits_130(tmp_path):
+    # The interrupt often lands while a module imports, inside the code dataclasses and
+    # namedtuples make with exec(). CPython 3.11 then marks it unhandled although the CLI
+    # caught it, and ``python -m scissorfab`` then ended by SIGINT (-2) after the orderly
+    # report. Run as a module, like that.
+    script = tmp_path / "interrupted_run.py"
+    script.write_text(textwrap.dedent("""
+        import sys
+        import scissorfab.cli.simulate as command
+
+        def interrupted(args):
+            exec("raise KeyboardInterrupt")
+
+        command.run = interrupted
+        sys.argv = ["scissorfab", "simulate", "any.structure.json"]
+        from scissorfab.cli import run_command_line
+        run_command_line()
+    """))
+    done = subprocess.run([sys.executable, "-m", script.stem], cwd=ROOT, capture_output=True,
+                          env=dict(os.environ, PYTHONPATH=str(tmp_path)), text=True,
+                          timeout=120, preexec_fn=lambda: signal.signal(signal.SIGINT,
+                                                                        signal.SIG_DFL))
+    assert done.returncode == EXIT_INTERRUPTED, done.stderr
+    assert done.stderr.splitlines() == [
+        "scissorfab simulate: interrupted; earlier outputs were left as they were"]

@@ -15,7 +15,7 @@ import sys
 from .. import __version__
 from ..errors import ScissorfabError
 
-__all__ = ["main"]
+__all__ = ["main", "run_command_line"]
 
 # Modules of scissorfab.cli, each defining register(subparsers).
 COMMANDS = ("simulate", "fabricate", "coupon", "build", "design")
@@ -98,3 +98,20 @@ def main(argv=None) -> int:
         print(f"scissorfab {args.command}: interrupted; earlier outputs were left as they were",
               file=sys.stderr)
         return EXIT_INTERRUPTED
+
+
+def run_command_line() -> None:
+    """Entry point of the ``scissorfab`` console script and ``python -m scissorfab``.
+
+    Exits with :func:`main`'s status. An interrupted run leaves without finalising the
+    interpreter: CPython 3.11 marks a KeyboardInterrupt that escaped code run by ``exec``
+    (as dataclasses and namedtuples do while a module imports) as unhandled even when
+    :func:`main` caught it, and ``python -m`` would then end the process by SIGINT
+    (status -2) instead of 130. Staging files were already removed on the way out.
+    """
+    status = main()
+    if status == EXIT_INTERRUPTED:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    sys.exit(status)
