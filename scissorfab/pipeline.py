@@ -493,19 +493,38 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
 def _signals_held():
     """Hold SIGINT and SIGTERM back while files are moved in or staging is removed.
 
-    A signal that arrives meanwhile is delivered when the block ends. Where signals cannot
-    be masked (Windows, or outside the main thread) the block runs unprotected.
+    A signal that arrives meanwhile is recorded and handed to the previous handler when the
+    block ends. The handlers are swapped rather than the thread's signal mask blocked: a
+    process-wide signal goes to any thread that does not block it (manifold3d's workers),
+    and Python would still run the handler in the main thread inside the block. Outside
+    the main thread, where handlers cannot be set, the block runs unprotected.
     """
-    held = {signal.SIGINT, getattr(signal, "SIGTERM", signal.SIGINT)}
+    caught = []
+
+    def record(signum, frame):
+        caught.append(signum)
+
+    previous = {}
     try:
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
-    except (AttributeError, ValueError, OSError):
-        old = None
+        for signum in (signal.SIGINT, getattr(signal, "SIGTERM", signal.SIGINT)):
+            previous[signum] = signal.signal(signum, record)
+    except ValueError:  # not the main thread
+        pass
     try:
         yield
     finally:
-        if old is not None:
-            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        if caught:
+            _deliver(caught[0], previous.get(caught[0]))
+
+
+def _deliver(signum: int, handler) -> None:
+    """What the handler in place before :func:`_signals_held` would have done."""
+    if callable(handler):
+        handler(signum, None)
+    elif handler == signal.SIG_DFL:
+        signal.raise_signal(signum)
 
 
 def _remove_stale_plates(out_dir: Path, written) -> None:

@@ -89,6 +89,46 @@ def test_a_signal_while_files_are_moved_in_waits_until_the_move_is_done():
     assert done == ["every file moved"]
 
 
+def test_a_signal_that_lands_on_another_thread_is_held_too():
+    # A process-wide signal may go to any thread that does not block it, such as
+    # manifold3d's workers; Python still runs the handler in the main thread.
+    from scissorfab.pipeline import _signals_held
+
+    done = []
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with _signals_held():
+                worker = threading.Thread(
+                    target=lambda: signal.pthread_kill(threading.get_ident(), signal.SIGINT))
+                worker.start()
+                worker.join()
+                time.sleep(0.05)                    # the main thread runs its handlers
+                done.append("every file moved")
+            done.append("after the block")
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert done == ["every file moved"]
+
+
+def test_a_signal_held_under_the_default_action_still_ends_the_process():
+    # With SIGTERM at its default action the held signal must still end the run.
+    script = textwrap.dedent("""
+        import signal, time
+        from scissorfab.pipeline import _signals_held
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        with _signals_held():
+            signal.raise_signal(signal.SIGTERM)
+            time.sleep(0.05)
+            print("every file moved", flush=True)
+        print("after the block", flush=True)
+    """)
+    done = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == -signal.SIGTERM
+    assert done.stdout.splitlines() == ["every file moved"]
+
+
 def test_a_build_with_fewer_plates_removes_the_extra_old_plates(tmp_path):
     # Plates left from an earlier build with more plates would be printed twice.
     from scissorfab.pipeline import _remove_stale_plates
