@@ -10,18 +10,14 @@ goes to an optional callback, and the CLI decides what to show.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import shutil
-import signal
-import tempfile
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Mapping
 
 from .errors import FabricationError, ScissorfabError
+from .io.staging import move_in, staging_folder
 
 __all__ = ["DesignOutcome", "Result", "BuildError", "construct_design", "design_structure",
            "build", "default_design_path", "DENSE_SAMPLES"]
@@ -456,87 +452,19 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
     outcome = design_structure(design, optimize=optimize, progress=progress)
     # Everything is made in a staging folder beside out_dir and moved in at the end, so an
     # interrupted or failed build leaves the previous outputs as they were.
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    stage = None
-    try:
-        # Held, so that a signal cannot fall between making the folder and naming it.
-        with _signals_held():
-            stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".partial",
-                                          dir=out_dir.parent))
+    with staging_folder(out_dir) as stage:
         try:
             structure, fab_result, bom, collisions, files, warnings = _make_outputs(
                 design, outcome, stage, samples=samples, allow_collisions=allow_collisions,
                 pictures=pictures, say=say)
         except FabricationError as exc:
             raise _named(design, exc) from None
-        # Moving in is not interrupted half-way: a signal waits until every file is in.
-        with _signals_held():
-            out_dir.mkdir(parents=True, exist_ok=True)
-            paths = []
-            for f in dict.fromkeys(Path(f) for f in files):
-                dest = out_dir / Path(f).relative_to(stage)
-                os.replace(f, dest)
-                paths.append(dest)
-            _remove_stale_plates(out_dir, paths)
-    finally:
-        with _signals_held():
-            if stage is not None:
-                shutil.rmtree(stage, ignore_errors=True)
+        paths = move_in(stage, out_dir, files)
     metrics = dict(structure.metrics)
     metrics["collisions"] = collisions
     return Result(name=design.name, out_dir=out_dir, structure=structure, outcome=outcome,
                   metrics=metrics, paths=tuple(dict.fromkeys(paths)), fabrication=fab_result,
                   bom=bom, warnings=tuple(warnings))
-
-
-@contextlib.contextmanager
-def _signals_held():
-    """Hold SIGINT and SIGTERM back while files are moved in or staging is removed.
-
-    A signal that arrives meanwhile is recorded and handed to the previous handler when the
-    block ends. The handlers are swapped rather than the thread's signal mask blocked: a
-    process-wide signal goes to any thread that does not block it (manifold3d's workers),
-    and Python would still run the handler in the main thread inside the block. Outside
-    the main thread, where handlers cannot be set, the block runs unprotected.
-    """
-    caught = []
-
-    def record(signum, frame):
-        caught.append(signum)
-
-    previous = {}
-    try:
-        for signum in (signal.SIGINT, getattr(signal, "SIGTERM", signal.SIGINT)):
-            previous[signum] = signal.signal(signum, record)
-    except ValueError:  # not the main thread
-        pass
-    try:
-        yield
-    finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
-        if caught:
-            _deliver(caught[0], previous.get(caught[0]))
-
-
-def _deliver(signum: int, handler) -> None:
-    """What the handler in place before :func:`_signals_held` would have done."""
-    if callable(handler):
-        handler(signum, None)
-    elif handler == signal.SIG_DFL:
-        signal.raise_signal(signum)
-
-
-def _remove_stale_plates(out_dir: Path, written) -> None:
-    """Plates an earlier build made beyond this build's plates would be printed twice
-    (the rule of :func:`scissorfab.fab.mesh_export.write_plates`)."""
-    n = sum(1 for p in written if Path(p).suffix == ".3mf" and Path(p).name.startswith("plate"))
-    if not n:
-        return
-    for stale in out_dir.glob("plate-*.*"):
-        number = stale.stem.partition("-")[2]
-        if stale.suffix in (".3mf", ".stl") and number.isdigit() and int(number) > n:
-            stale.unlink()
 
 
 def _named(design, exc):

@@ -70,7 +70,7 @@ def test_interrupted_build_keeps_the_previous_outputs(tmp_path, signum):
 
 
 def test_a_signal_while_files_are_moved_in_waits_until_the_move_is_done():
-    from scissorfab.pipeline import _signals_held
+    from scissorfab.io.staging import signals_held
 
     done = []
     # A runner started in the background inherits SIGINT ignored: install Python's own
@@ -78,7 +78,7 @@ def test_a_signal_while_files_are_moved_in_waits_until_the_move_is_done():
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         with pytest.raises(KeyboardInterrupt):
-            with _signals_held():
+            with signals_held():
                 # To the main thread, whose mask holds it (a process-wide kill may land on
                 # another thread of the test runner).
                 signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
@@ -92,13 +92,13 @@ def test_a_signal_while_files_are_moved_in_waits_until_the_move_is_done():
 def test_a_signal_that_lands_on_another_thread_is_held_too():
     # A process-wide signal may go to any thread that does not block it, such as
     # manifold3d's workers; Python still runs the handler in the main thread.
-    from scissorfab.pipeline import _signals_held
+    from scissorfab.io.staging import signals_held
 
     done = []
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         with pytest.raises(KeyboardInterrupt):
-            with _signals_held():
+            with signals_held():
                 worker = threading.Thread(
                     target=lambda: signal.pthread_kill(threading.get_ident(), signal.SIGINT))
                 worker.start()
@@ -115,9 +115,9 @@ def test_a_signal_held_under_the_default_action_still_ends_the_process():
     # With SIGTERM at its default action the held signal must still end the run.
     script = textwrap.dedent("""
         import signal, time
-        from scissorfab.pipeline import _signals_held
+        from scissorfab.io.staging import signals_held
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        with _signals_held():
+        with signals_held():
             signal.raise_signal(signal.SIGTERM)
             time.sleep(0.05)
             print("every file moved", flush=True)
@@ -131,16 +131,16 @@ def test_a_signal_held_under_the_default_action_still_ends_the_process():
 
 def test_a_build_with_fewer_plates_removes_the_extra_old_plates(tmp_path):
     # Plates left from an earlier build with more plates would be printed twice.
-    from scissorfab.pipeline import _remove_stale_plates
+    from scissorfab.io.staging import remove_stale_plates
 
     old = ["plate.3mf", "plate.stl", "plate-2.3mf", "plate-2.stl", "plate-3.stl",
            "plate-x.stl", "notes.txt"]
     for name in old:
         (tmp_path / name).write_text("old")
-    _remove_stale_plates(tmp_path, [tmp_path / "plate.3mf", tmp_path / "plate.stl"])
+    remove_stale_plates(tmp_path, [tmp_path / "plate.3mf", tmp_path / "plate.stl"])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "plate-x.stl",
                                                           "plate.3mf", "plate.stl"]
-    _remove_stale_plates(tmp_path, [tmp_path / "cutlist.dxf"])   # wood: no plates made
+    remove_stale_plates(tmp_path, [tmp_path / "cutlist.dxf"])   # wood: no plates made
     assert (tmp_path / "plate.3mf").exists()
 
 
