@@ -153,7 +153,7 @@ def test_an_invalid_optimum_falls_back_to_the_valid_input(monkeypatch):
     def fast_that_breaks_the_ring(obj, g, batch, lo, hi, *, path, **kw):
         g, batch, it, ok, why = real_fast(obj, g, batch, lo, hi, path=path, **kw)
         pins = np.broadcast_to(jamming.pins, batch.pins.shape)
-        path[:] = [jamming.pins] * len(path)   # every iterate jams
+        path[:] = [(jamming.pins,) + tuple(p[1:]) for p in path]   # every iterate jams
         return g, replace(batch, pins=pins), it, ok, why
 
     monkeypatch.setattr(optimize_module, "_fast", fast_that_breaks_the_ring)
@@ -171,8 +171,8 @@ def test_an_invalid_optimum_falls_back_to_the_last_valid_iterate(monkeypatch):
 
     def fast_whose_last_iterates_jam(obj, g, batch, lo, hi, *, path, **kw):
         g, batch, it, ok, why = real_fast(obj, g, batch, lo, hi, path=path, **kw)
-        kept["path"] = [p.copy() for p in path]
-        path[-2:] = [jamming.pins] * 2
+        kept["path"] = [p[0].copy() for p in path]
+        path[-2:] = [(jamming.pins,) + tuple(p[1:]) for p in path[-2:]]
         return g, replace(batch, pins=np.broadcast_to(jamming.pins, batch.pins.shape)), \
             it, ok, why
 
@@ -186,6 +186,59 @@ def test_an_invalid_optimum_falls_back_to_the_last_valid_iterate(monkeypatch):
     check = simulate(result.structure, samples=1001)
     assert check.success and not check.locks
     assert result.after.D_max < result.before.D_max
+
+
+def _ring_fitted_to_its_own_ends(n=8, shift=0.05):
+    """A bent ring whose shapes are its own envelope at t = 0 and t = 1, shifted a little:
+    closing it moves the envelope off the shapes."""
+    ring = perturbed_ring(n, amplitude=0.5, radii=(40.0, 45.0))
+    dep = simulate(ring, samples=21)
+    env = ring.topology.envelope
+    p0 = ring.pins.reshape(-1, 2)[env]
+    p1 = dep.arm_pins(ring.pins, len(dep.times) - 1).reshape(-1, 2)[env]
+    return replace(ring, source=Curve(p0 + [0.0, shift], True),
+                   target=Curve(p1 + [shift, 0.0], True))
+
+
+def test_a_result_never_fits_its_shapes_worse_than_the_input():
+    # weight 0: only the closure counts, and it moves the envelope well off the shapes
+    ring = _ring_fitted_to_its_own_ends()
+    seen = []
+    result = optimize(ring, samples=20, weight=0.0, max_iterations=12,
+                      progress=lambda *a: seen.append(a))
+    assert len(seen) > 1  # the optimiser did move
+    assert "E_shape" in result.message and "worse than the input" in result.message
+    assert result.valid and not result.success
+    assert result.after.E_shape <= result.before.E_shape
+    assert result.after.D_max <= result.before.D_max
+    # with a little weight the shapes hold and the ring closes: a real result
+    weighted = optimize(ring, samples=20, weight=1e-8, max_iterations=40)
+    assert weighted.valid and weighted.status in (0, 1)
+    assert weighted.after.E_shape <= weighted.before.E_shape
+    assert weighted.after.D_max < 1e-3 * weighted.before.D_max
+
+
+def test_a_last_iterate_that_closes_worse_than_the_input_is_not_returned(monkeypatch):
+    ring = perturbed_ring(12)
+    worse = perturbed_ring(12, amplitude=0.8)  # same topology, bent further: D_max larger
+    assert measure(worse, samples=20)[0].D_max > measure(ring, samples=20)[0].D_max
+    real_fast = optimize_module._fast
+
+    def fast_ending_worse(obj, g, batch, lo, hi, *, path, **kw):
+        g, batch, it, ok, why = real_fast(obj, g, batch, lo, hi, path=path, **kw)
+        path[-1] = (worse.pins,) + tuple(path[-1][1:])
+        return g, replace(batch, pins=np.broadcast_to(worse.pins, batch.pins.shape)), \
+            it, ok, why
+
+    monkeypatch.setattr(optimize_module, "_fast", fast_ending_worse)
+    result = optimize(ring, samples=20)
+    assert result.valid and result.status in (0, 1)
+    assert "D_max" in result.message and "the best that is no worse" in result.message
+    assert result.after.D_max <= result.before.D_max
+    assert result.after.E_shape <= result.before.E_shape
+    check = simulate(result.structure, samples=1001)
+    assert check.success and check.D_max == pytest.approx(result.after.D_max, rel=1e-6)
+    assert not np.array_equal(result.structure.pins, ring.pins)
 
 
 def test_open_structure_keeps_zero_deflection_and_fits_its_shapes_better():

@@ -23,6 +23,11 @@ __all__ = []
 # the L1-like shape term then only creeps (IRLS converges linearly).
 _FTOL = 1e-4
 _PATIENCE = 3
+# ... or by less than _WINDOW_FTOL (relative) over the last _WINDOW iterations: the
+# shape term's linear creep (the default design gained 1 % of E per 10 iterations for
+# its last 40) is not worth its time.
+_WINDOW_FTOL = 1e-2
+_WINDOW = 10
 # Pose iterations for a trial geometry (from the first-order prediction).
 _TRIAL_POSE_ITERATIONS = 80
 
@@ -185,7 +190,7 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
           limits=None, path=None):
     """Projected Levenberg-Marquardt with geodesic acceleration on the variable-projection
     model (objective.py). Returns (g, batch, iterations, converged, reason); ``path``, a
-    list, receives the t = 0 pins of every accepted iterate.
+    list, receives ``(t = 0 pins, E, E_shape, sampled D_max)`` of every accepted iterate.
     """
     ref = obj.crossings(batch.pins[:1])[0]
     flips = int((obj.crossings(batch.pins) != ref).sum())
@@ -197,6 +202,7 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
 
     value = total(batch)
     record(0, value, batch.D_max)
+    values = [value]
     mu, nu, small = 1e-4, 2.0, 0
     for it in range(1, max_iterations + 1):
         if time.perf_counter() > deadline:
@@ -239,7 +245,8 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
                 gain = value - v_try
                 g, batch, value = g_try, trial, v_try
                 if path is not None:
-                    path.append(batch.pins[0].copy())
+                    path.append((batch.pins[0].copy(), v_try, obj.value(batch)["E_shape"],
+                                 batch.D_max))
                 flips = int((obj.crossings(batch.pins) != ref).sum())
                 mu *= max(1 / 3, 1 - (2 * ratio - 1) ** 3)
                 nu = 2.0
@@ -249,6 +256,10 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
             if mu > 1e12:
                 return g, batch, it - 1, True, "no step decreases E further"
         record(it, value, batch.D_max)
+        values.append(value)
+        if len(values) > _WINDOW and values[-1 - _WINDOW] - value <= _WINDOW_FTOL * value:
+            return g, batch, it, True, (f"E decreased by less than {_WINDOW_FTOL:g} relative "
+                                        f"in {_WINDOW} iterations")
         small = small + 1 if gain <= _FTOL * value else 0
         if small >= _PATIENCE:
             return g, batch, it, True, (f"E decreased by less than {_FTOL:g} relative in "

@@ -31,11 +31,12 @@ from .paper_baseline import run_paper
 from .separation import SeparationRule, deployed_pins
 from .simulate import simulate
 from .structure import Structure
+from .tolerance import TOL
 from .validity import ends as _ends, envelope as _envelope, envelope_limits as _envelope_limits
 from .validity import problems as _problems
 
 __all__ = ["OptimizeResult", "History", "Table2Row", "optimize", "measure", "table2_report",
-           "default_min_beam", "OPTIMIZERS", "DENSE_SAMPLES"]
+           "default_min_beam", "never_worse_problems", "OPTIMIZERS", "DENSE_SAMPLES"]
 
 OPTIMIZERS = ("fast", "paper")
 DENSE_SAMPLES = 1001
@@ -199,6 +200,27 @@ def table2_report(before: Table2Row, after: Table2Row) -> dict:
                                  "E_shape": "mm", "E_conn": "mm^2", "E_overall": "mixed"}}
 
 
+def never_worse_problems(row: Table2Row, reference: Table2Row, *,
+                         shape: bool = True) -> list:
+    """How ``row`` is worse than ``reference`` in E_shape or the dense D_max (empty: not).
+
+    Issue 4: the optimised structure may not fit its shapes worse than the topology
+    result, and a result that closes worse than its input is no optimisation.
+    ``shape=False`` leaves E_shape out (straight arms trade the fit for flat stock, as
+    the envelope guard already allows).
+    """
+    p = []
+    for name in ("E_shape", "D_max") if shape else ("D_max",):
+        new, old = getattr(row, name), getattr(reference, name)
+        if math.isfinite(old) and not new <= old * (1 + 1e-9) + TOL.length:
+            p.append(f"{name} {new:.6g} mm is worse than the input's {old:.6g} mm")
+    return p
+
+
+# Iterates no worse than the input that are checked densely, best first.
+_NEVER_WORSE_TRIES = 3
+
+
 def _backoff(last: int, tries: int = 6) -> list:
     """Accepted iterates to check, newest first, at doubling distances from ``last``."""
     out, step = [], 1
@@ -332,6 +354,8 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
             progress(int(it), float(e), float(d))
 
     batch = initial_poses(obj, g0, layout0, None if reshaped else dep0)
+    # The never-worse reference: the input, or the straightened start it was made into.
+    reference = measure(layout0, samples=samples, weight=weight)[0] if reshaped else before
     # The envelope may not end worse than issue 3's bar or the input's. Straight arms (§7)
     # are exempt: they trade the fit for flat stock, and on the paper's wood designs the
     # best straight structure found leaves a quarter of a shape's diagonal uncovered, which
@@ -351,24 +375,25 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
             record=record)
         candidate = layout_of(obj, structure, g)
     after, dep1 = measure(candidate, samples=samples, weight=weight, iterations=iterations)
-    problems = _problems(candidate, after, dep1, floor=floor, straight=straight,
-                         envelope=limits, rule=rule)
+    problems = (_problems(candidate, after, dep1, floor=floor, straight=straight,
+                          envelope=limits, rule=rule)
+                + never_worse_problems(after, reference, shape=not straight))
     history = History(np.array(hist_e), np.array(hist_d), np.array(hist_t))
     common = dict(iterations=iterations, history=history, before=before, optimizer=optimizer)
     elapsed = 1e3 * (time.perf_counter() - t_start)
+    notes = ""
+    if n_short:
+        notes += (f"; note: {n_short} beams of the input are shorter than the "
+                  f"minimum {min_beam:.4g} mm and were kept at least as long")
+    if rule is not None and rule.n_ignored:
+        notes += (f"; note: {rule.n_ignored} same-layer arm pairs already collide in "
+                  f"the input (closer than {rule.contact:.4g} mm) and were left to the "
+                  "clearance check")
+    ending = (f"converged ({reason}) in {iterations} iterations" if converged
+              else f"not converged: {reason} after {iterations} iterations")
     if not problems:
-        status = 0 if converged else 1
-        message = (f"converged ({reason}) in {iterations} iterations" if converged
-                   else f"not converged: {reason} after {iterations} iterations")
-        if n_short:
-            message += (f"; note: {n_short} beams of the input are shorter than the "
-                        f"minimum {min_beam:.4g} mm and were kept at least as long")
-        if rule is not None and rule.n_ignored:
-            message += (f"; note: {rule.n_ignored} same-layer arm pairs already collide in "
-                        f"the input (closer than {rule.contact:.4g} mm) and were left to the "
-                        "clearance check")
-        return OptimizeResult(success=converged, status=status, message=message,
-                              structure=candidate, valid=True,
+        return OptimizeResult(success=converged, status=0 if converged else 1,
+                              message=ending + notes, structure=candidate, valid=True,
                               after=replace(after, time_ms=elapsed), time_ms=elapsed,
                               **common)
     why = "; ".join(problems)
@@ -376,13 +401,36 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     def check(pins):
         cand = structure.with_pins(pins)
         row, dep = measure(cand, samples=samples, weight=weight, iterations=iterations)
-        return cand, row, _problems(cand, row, dep, floor=floor, straight=straight,
-                                    envelope=limits, rule=rule)
+        return cand, row, (_problems(cand, row, dep, floor=floor, straight=straight,
+                                     envelope=limits, rule=rule)
+                           + never_worse_problems(row, reference, shape=not straight))
 
+    # Only worse than the input in E_shape or D_max (the closure term buys its decrease
+    # with the shape fit, or the mean deflection with the largest): the path usually went
+    # through iterates that are not, and the best of them (least E) is the result.
+    # E_shape at t = 0 and 1 is the dense one; the sampled D_max is at most the dense.
+    fits = [j for j, (_, e, e_shape, d) in enumerate(path[:-1], start=1)
+            if (straight or e_shape <= reference.E_shape * (1 + 1e-9) + TOL.length)
+            and d <= reference.D_max * (1 + 1e-9) + TOL.length]
+    tried = set()
+    if len(problems) == len(never_worse_problems(after, reference, shape=not straight)):
+        for j in sorted(fits, key=lambda j: path[j - 1][1])[:_NEVER_WORSE_TRIES]:
+            tried.add(j)
+            cand, row, found = check(path[j - 1][0])
+            if not found:
+                elapsed = 1e3 * (time.perf_counter() - t_start)
+                return OptimizeResult(
+                    success=converged, status=0 if converged else 1, structure=cand,
+                    valid=True, time_ms=elapsed, **common,
+                    message=(f"{ending}; the last iterate is worse than the input ({why}): "
+                             f"returned iterate {j}, the best that is no worse" + notes),
+                    after=replace(row, iterations=j, time_ms=elapsed))
     # The dense grid can fail where the K + 1 samples passed (a pose the plain simulator
     # cannot converge on a soft structure): the last iterate that passes is returned.
     for j in _backoff(len(path) - 1):
-        cand, row, found = check(path[j - 1])
+        if j in tried or j not in fits:
+            continue
+        cand, row, found = check(path[j - 1][0])
         if not found:
             elapsed = 1e3 * (time.perf_counter() - t_start)
             return OptimizeResult(
