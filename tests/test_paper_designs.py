@@ -166,16 +166,7 @@ def test_paper_design_fabrication_is_printable(path):
     assert 0.05 <= fab.hole_clearance <= 0.3
 
 
-# Not yet sized to clear: make_paper_designs.py --search finds no size up to 1200 mm whose
-# printed arms clear (the wing and tail tips, and the segments whose source edge is least
-# of its target edge, fold neighbouring units onto each other at t = 0).
-UNCLEARED = {"airplane-car"}
-
-
-@pytest.mark.parametrize("path", [
-    pytest.param(p, marks=pytest.mark.xfail(reason="arms collide when printed: no clearing "
-                                                   "size found yet", strict=True))
-    if p.stem in UNCLEARED else p for p in PRINTED], ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", PRINTED, ids=lambda p: p.stem)
 def test_paper_design_prints_without_collisions(path):
     """The constructed structure, as ``scissorfab build`` makes it from the file, with the
     file's own [fabrication]: no two parts touch at any of the 53 times build checks, and

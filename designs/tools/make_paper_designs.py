@@ -139,10 +139,18 @@ def house() -> np.ndarray:
 
 
 def airplane() -> np.ndarray:
-    """Top view of an airliner pointing right: nose, swept wings, tailplane."""
-    half = [(300, 0), (245, 18), (190, 18), (105, 140), (130, 18), (55, 15), (8, 66),
-            (18, 0)]
-    return polygon(*half[:-1], half[-1], *[(x, -y) for x, y in half[-2:0:-1]])
+    """Side view of a light aircraft facing right, counter-clockwise from the tail tip:
+    tail underside, tailplane, belly, wing (both seen edge-on below the fuselage as swept
+    fairings), nose, cowling, windscreen, cabin roof, rear fuselage, fin.
+
+    Vertex i pairs with vertex i of :func:`car_for_airplane`, with the same kind of turn
+    (convex/concave) at nearly every vertex, and every edge is that car edge's length to
+    0.2 %: the outline was drawn as the car's edges with a plane's headings, closed by the
+    least change of those headings."""
+    return polygon((3.7, 46.2), (27.8, 36.5), (53.7, 17.6), (85.6, 15.4), (114.7, 28.6),
+                   (174.3, 21.1), (200.1, 2.3), (232.0, 0.0), (261.2, 13.2), (317.1, 10.9),
+                   (305.5, 50.3), (222.3, 47.9), (166.1, 62.1), (97.3, 48.7), (49.2, 34.5),
+                   (27.9, 75.0), (0.0, 73.0))
 
 
 def car(scale: float = 1.0) -> np.ndarray:
@@ -153,6 +161,16 @@ def car(scale: float = 1.0) -> np.ndarray:
                     .line_to(*[(210 + 32 * x, 25 + 32 * y) for x, y in wheel])
                     .line_to((270, 25), (272, 66), (190, 80), (150, 122), (80, 124),
                              (45, 88), (0, 80))).array(closed=True)
+
+
+def car_for_airplane() -> np.ndarray:
+    """:func:`car` with a shorter wheelbase (the front wheel 28 mm further back) and a
+    vertex half way up the rear, so that its 17 vertices pair one to one with
+    :func:`airplane`'s: rear wheel <-> tailplane, front wheel <-> wing, bonnet <->
+    cowling, windscreen and roof <-> cabin, boot <-> fin."""
+    return polygon((0, 25), (26, 25), (42, -2.7), (74, -2.7), (90, 25), (150, 25),
+                   (166, -2.7), (198, -2.7), (214, 25), (270, 25), (272, 66), (190, 80),
+                   (150, 122), (80, 124), (45, 88), (0, 80), (0, 52))
 
 
 def capricorn() -> np.ndarray:
@@ -276,20 +294,21 @@ from the circle's lower-left point to the house's lower-left corner.""",
 
 
 def design_airplane_car() -> Design:
-    c = car(1.25)
-    src, tgt = matched(airplane(), True, c, True, [(300, 0)], [(188.9, 31.2)],
-                       spacing=40.0)
-    # Vertex 0 carries the anchor unit; from the nose the unoptimised ring locks near
-    # t = 0.7 (the construction's anchor search moves it to vertex 10, which works).
-    src, tgt = np.roll(src, -10, axis=0), np.roll(tgt, -10, axis=0)
+    # Paired vertex by vertex (no resampling): matched by arc length, a top-view airliner's
+    # sharp wing and tail tips fell on straight stretches of the car and its edges ranged
+    # from 0.28 to 0.6 of theirs, so the units there folded onto each other when printed.
     return Design("airplane-car", """\
 Paper Fig. 13e (Table 2 row 13e): an airplane becomes a car (both closed).
-Source: top view of an airliner pointing right (nose, swept wings, tailplane), a polygon.
-Target: side view of a car facing right (bonnet, windscreen, roof, boot; 340 x 190 mm)
-with both wheels bulging below the sill as half hexagons. Matched by arc length from the nose to the
-middle of the sill (the start that gives the most even edge ratios), every corner of both
-kept; vertex 0 (the anchor unit) is then moved to a tail tip / the windscreen's top.""",
-                  src, True, tgt, True)
+Source: side view of a light aircraft facing right (nose, cowling, windscreen, cabin roof,
+fin, tailplane and wing seen edge-on below the fuselage), a 17-vertex polygon. Target: side
+view of a car facing right (bonnet, windscreen, roof, boot; 272 x 127 mm as traced) with
+both wheels bulging below the sill as half hexagons. Vertex i of one is vertex i of the
+other: tailplane <-> rear wheel, wing <-> front wheel, cowling <-> bonnet, cabin <->
+windscreen and roof, fin <-> boot and rear; every airplane edge is the same fraction of its
+car edge (to 0.2 %), and the two turn the same way at every vertex but the rear's middle.
+(A top view of an airliner was traced first: matched by arc length its sharp wing and tail
+tips fell on straight stretches of the car, with edges 0.28-0.6 of their car edges, and its
+printed arms collided at every size.)""", airplane(), True, car_for_airplane(), True)
 
 
 def design_capricorn_libra() -> Design:
@@ -424,10 +443,9 @@ SIZING = {
     "mushroom-heart": Sizing(diagonal=1200.0, shrink=0.7, u0=0.3, e0=0.33),
     # --grid scale=1.0,1.25 --grid shrink=0.3,0.35,0.4 --grid u0=0.6,0.8 --grid e0=0.15,0.2,0.3
     "circle-house": Sizing(diagonal=1000.0, shrink=0.3, u0=0.8, e0=0.15),
-    # nothing found: GRID at 800 mm, shrink 0.5-0.75 x u0 0.25-0.5 x e0 0.2-0.4 at 1000,
-    # 1200 and 1400 mm. Units beside the tail tip (vertex 0) and along segment 6 overlap by
-    # the full arm width at t = 0 at every size: their geometry, not their scale
-    "airplane-car": Sizing(shrink=0.6, u0=0.3, e0=0.15),
+    # --grid shrink=0.5,0.6,0.7 --grid u0=0.3,0.4,0.5 --grid e0=0.2,0.3 at 1000 mm: only
+    # this passes (shrink 0.7 and u0 >= 0.4 at 0.6 scale the target; the rest collide)
+    "airplane-car": Sizing(diagonal=1000.0, shrink=0.6, u0=0.3, e0=0.3),
     # GRID to 800 mm with the first tracing (narrow V, tail back along the stroke): nothing;
     # with this one, shrink 0.5-0.7, u0 0.25-0.35, e0 0.25-0.33 at 800 and 1000 mm: nothing
     # (closest 0.05 mm), then --grid scale=0.9091,1 --grid shrink=0.6 --grid u0=0.35
