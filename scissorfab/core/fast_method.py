@@ -38,28 +38,42 @@ class _Model:
     Marquardt scaling D = diag(J^T J). With fewer rows than free columns (large
     structures), the step comes from the M x M system (J~ J~^T + mu I) instead of the
     n x n one: the same step (push-through identity), at a fraction of the cost.
+
+    The last ``hinge`` rows are one-sided, max(f + J dg, 0) (:meth:`_Spacing.entering`):
+    a step uses those active at it, found by growing the set from the step without them.
     """
 
-    def __init__(self, lsq):
+    def __init__(self, lsq, hinge: int = 0):
         self.lsq = lsq
         self.f, self.jac = lsq.f, lsq.jac
-        self.grad = self.jac.T @ self.f
-        diag = np.einsum("ij,ij->j", self.jac, self.jac)
+        self.hinge = int(hinge)
+        self._n = len(self.f) - self.hinge
+        self._used = np.arange(len(self.f)) < self._n
+        n = self._n
+        self.grad = (self.jac[:n].T @ self.f[:n]
+                     + self.jac[n:].T @ np.maximum(self.f[n:], 0.0))
+        # the damping's scale from the two-sided rows only: rows not in use leave a
+        # step as it was
+        diag = np.einsum("ij,ij->j", self.jac[:n], self.jac[:n])
         self.scale = np.sqrt(np.maximum(diag, 1e-10 * max(diag.max(), 1e-300)))
         self._gram = {}
         self._factor = (None, None)
 
     def _system(self, free: np.ndarray):
-        key = free.tobytes()
+        key = free.tobytes() + self._used.tobytes()
         if key not in self._gram:
-            jf = self.jac[:, free] / self.scale[free]
+            jf = self.jac[self._used][:, free] / self.scale[free]
             wide = jf.shape[0] < jf.shape[1]
-            self._gram = {key: (jf, wide, jf @ jf.T if wide else jf.T @ jf)}
+            if len(self._gram) >= 4:
+                self._gram.pop(next(iter(self._gram)))
+            self._gram[key] = (jf, wide, jf @ jf.T if wide else jf.T @ jf)
         return key, self._gram[key]
 
     def step(self, mu: float, free: np.ndarray, f: np.ndarray) -> np.ndarray:
-        """Damped Gauss-Newton step for residual ``f`` on the ``free`` columns."""
+        """Damped Gauss-Newton step for residual ``f`` (all rows) on the ``free`` columns,
+        with the rows in use."""
         key, (jf, wide, gram) = self._system(free)
+        f = f[self._used]
         if self._factor[0] != (mu, key):
             a = gram + mu * np.eye(len(gram))
             self._factor = ((mu, key), scipy.linalg.cho_factor(a, check_finite=False))
@@ -73,10 +87,23 @@ class _Model:
         return out
 
     def bounded_step(self, mu, g, lo, hi, free):
-        """Projected step: variables that would leave their bounds stop there.
+        """Projected step: variables that would leave their bounds stop there; one-sided
+        rows active at the step are taken in (at most three rounds).
 
         Returns the step and the columns it left free.
         """
+        self._used[self._n:] = False
+        step, free_now = self._projected(mu, g, lo, hi, free)
+        for _ in range(3 if self.hinge else 0):
+            act = self.f[self._n:] + self.jac[self._n:] @ step > 0
+            grow = act & ~self._used[self._n:]
+            if not grow.any():
+                break
+            self._used[self._n:] |= grow
+            step, free_now = self._projected(mu, g, lo, hi, free)
+        return step, free_now
+
+    def _projected(self, mu, g, lo, hi, free):
         free = free.copy()
         pinned = np.zeros_like(free)
         shift = np.zeros(len(g))
@@ -97,7 +124,17 @@ class _Model:
     def predicted(self, step: np.ndarray) -> float:
         """Decrease of E the model predicts for ``step``."""
         js = self.jac @ step
-        return float(-(self.grad @ step + 0.5 * js @ js))
+        n = self._n
+        f, moved = self.f[:n], self.f[:n] + js[:n]
+        h0 = np.maximum(self.f[n:], 0.0)
+        h1 = np.maximum(self.f[n:] + js[n:], 0.0)
+        return float(0.5 * (f @ f - moved @ moved + h0 @ h0 - h1 @ h1))
+
+    def with_rows(self, f: np.ndarray, jac: np.ndarray) -> "_Model":
+        """This model with one-sided rows appended."""
+        lsq = replace(self.lsq, f=np.concatenate([self.f, f]),
+                      jac=np.concatenate([self.jac, jac]))
+        return _Model(lsq, self.hinge + len(f))
 
 
 # Geodesic acceleration: the second-order correction must stay below this fraction of the
@@ -122,7 +159,7 @@ class _Spacing:
         self.obj, self.rule = obj, rule
         self.margin = _SPACING_MARGIN * rule.separation
         self.c = math.sqrt(2.0 * max(value0, 1e-300)) / self.margin
-        self._last = (None, None)
+        self._last = []
         self._near, self._extra = None, _SPACING_REACH * rule.separation
         # A pair already inside its margin at the start hinges at its start distance: the
         # rows resist coming closer and never push it out (a start penalty made the
@@ -150,22 +187,52 @@ class _Spacing:
                 pins, self.rule.separation + self.margin + self._extra))
         return self._near[1]
 
+    def _measure(self, batch):
+        for b, out in self._last:
+            if b is batch:
+                return out
+        a, floor = self.rule.approach(batch.pins, self.margin, self._candidates(batch.pins))
+        bad = bool(np.any(a.dist < floor * (1 - 1e-9) - TOL.length))
+        f = self.c * np.maximum(self._threshold(a.pairs, floor) - a.dist, 0.0)
+        keep = f > 0
+        a = type(a)(*(x[keep] for x in (a.pairs, a.sample, a.pins, a.weights, a.dist)))
+        # the current iterate and its latest trials
+        self._last = [(batch, (a, f[keep], bad))] + self._last[:2]
+        return self._last[0][1]
+
     def rows(self, batch):
         """Approach of the pairs in the margin and their residuals c (threshold - d)."""
-        if self._last[0] is not batch:
-            a, floor = self.rule.approach(batch.pins, self.margin,
-                                          self._candidates(batch.pins))
-            bad = bool(np.any(a.dist < floor * (1 - 1e-9) - TOL.length))
-            f = self.c * np.maximum(self._threshold(a.pairs, floor) - a.dist, 0.0)
-            keep = f > 0
-            a = type(a)(*(x[keep] for x in (a.pairs, a.sample, a.pins, a.weights, a.dist)))
-            self._last = (batch, (a, f[keep], bad))
-        return self._last[1][:2]
+        return self._measure(batch)[:2]
 
     def violated(self, batch) -> bool:
         """Whether a pair comes closer than its floor (the rule's hard check)."""
-        self.rows(batch)
-        return self._last[1][2]
+        return self._measure(batch)[2]
+
+    def entering(self, g, batch, trial):
+        """One-sided rows (f, jac), linearised at ``batch``, of the pairs that are inside
+        their margin at ``trial`` but not at ``batch``.
+
+        The model only holds the pairs inside their margin, so a step that carries a
+        pair from outside it to its floor (or past it) is seen only by the trial: it was
+        refused, or its penalty cost tens of times the predicted gain, and
+        Levenberg-Marquardt raised the damping a hundredfold before a step short enough
+        to stay outside passed (circle-house then crept for ten iterations while the
+        damping came down, and the stopping rule fired on the creep). With these rows
+        the same damping gives a step that stops such pairs at their threshold.
+        """
+        a_t, _ = self.rows(trial)
+        a_b, _ = self.rows(batch)
+        n = self.obj.n_arms
+        new = ~np.isin(a_t.pairs[:, 0] * n + a_t.pairs[:, 1], a_b.pairs[:, 0] * n + a_b.pairs[:, 1])
+        if not new.any():
+            return np.zeros(0), np.zeros((0, self.obj.n_geo))
+        pairs, pins = a_t.pairs[new], a_t.pins[new]
+        near = (a_t.sample[new], pairs[:, 0], pins[:, 1] // 2, pairs[:, 1], pins[:, 3] // 2)
+        a = self.rule.pairs.reduce(self.rule.pairs.recheck(batch.pins, near, np.inf))
+        f = self.c * (self._threshold(a.pairs, self.rule.floors(a.pairs)) - a.dist)
+        arms = a.pairs[:, [0, 0, 1, 1]]
+        jac = -self.c * self.obj.distance_rows(g, batch, a.sample, arms, a.pins, a.weights)
+        return f, jac
 
     def penalty(self, batch) -> float:
         return 0.5 * float((self.rows(batch)[1] ** 2).sum())
@@ -184,6 +251,9 @@ class _Spacing:
 # candidates for the trial steps near one geometry, relative to the separation.
 _SPACING_MARGIN = 0.05
 _SPACING_REACH = 0.5
+# Times per iteration the model takes in the pairs a refused step ran into before the
+# damping is raised.
+_ENTERING_ROUNDS = 3
 
 
 def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
@@ -218,6 +288,7 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
         free = ~(((g <= lo) & (grad > 0)) | ((g >= hi) & (grad < 0)))
         if not free.any() or np.abs(grad[free]).max() == 0.0:
             return g, batch, it - 1, True, "the projected gradient vanishes"
+        rounds = 0
         while True:
             step, free_now = model.bounded_step(mu, g, lo, hi, free)
             accepted, trial, ratio = False, None, np.nan
@@ -235,12 +306,20 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
                         pred = 0.0
             if pred > 0:
                 g_try = np.clip(g + step, lo, hi)
-                trial = _trial(obj, g_try, batch, obj.predict_poses(g, batch, g_try - g),
-                               ref, flips, spacing, limits)
+                trial, solved = _trial(obj, g_try, batch,
+                                       obj.predict_poses(g, batch, g_try - g), ref, flips,
+                                       spacing, limits)
                 if trial is not None:
                     v_try = total(trial)
                     ratio = (value - v_try) / pred
                     accepted = ratio > 1e-4
+                if not accepted and solved is not None and rounds < _ENTERING_ROUNDS:
+                    f_new, j_new = spacing.entering(g, batch, solved)
+                    if len(f_new):
+                        # the same damping again, with the pairs the step ran into
+                        rounds += 1
+                        model = model.with_rows(f_new, j_new)
+                        continue
             if accepted:
                 gain = value - v_try
                 g, batch, value = g_try, trial, v_try
@@ -272,6 +351,10 @@ def _trial(obj, g_try, batch, start, ref, flips, spacing=None, limits=None):
     another unit, bring same-layer arms closer than ``spacing``'s rule allows or leave the
     shapes by more than the envelope ``limits`` (:func:`.validity.envelope_limits`).
 
+    Returns ``(trial or None, solved)``: ``solved`` the poses whenever they converged
+    without a jump or flip and ``spacing`` is given (for :meth:`_Spacing.entering`), else
+    None.
+
     Steps that break the separation are refused (Levenberg-Marquardt then shortens the
     step), so every iterate stays feasible; the model's hinge rows (:class:`_Spacing`)
     steer the steps away from the floor before it binds.
@@ -279,21 +362,21 @@ def _trial(obj, g_try, batch, start, ref, flips, spacing=None, limits=None):
     try:
         trial = obj.solve_poses(g_try, start, max_iterations=_TRIAL_POSE_ITERATIONS)
     except StructureError:
-        return None
+        return None, None
     # A jump to another branch is a departure from the first-order prediction, not a large
     # turn: near-mechanism modes of long chains turn arms by tenths of a radian, smoothly,
     # for geometry steps of hundredths of a mm.
     turn = np.abs(trial.x[:, : obj.n_arms] - start[:, : obj.n_arms]) / obj.rho
     if (not trial.converged.all() or turn.max() > TOL.max_rotation_step
             or int((obj.crossings(trial.pins) != ref).sum()) > flips):
-        return None
+        return None, None
     if spacing is not None and spacing.violated(trial):
-        return None
+        return None, trial
     # The envelope guard of the result, on every iterate: a step that leaves the shapes
     # is refused here rather than the whole result at the end (airplane-car ended 0.4 %
     # of a diagonal past the coverage bar, and the input was returned).
     if limits is not None and envelope_exceeds(obj.structure, (trial.pins[0], trial.pins[-1]),
                                                limits):
-        return None
-    return trial
+        return None, trial if spacing is not None else None
+    return trial, trial if spacing is not None else None
 
