@@ -218,6 +218,19 @@ def test_a_result_never_fits_its_shapes_worse_than_the_input():
     assert weighted.after.D_max < 1e-3 * weighted.before.D_max
 
 
+def test_the_optimiser_stops_once_no_recent_iterate_could_be_returned():
+    # weight 0: every iterate after the first few fits the shapes worse than the input, so
+    # none of them could be the result; the loop stops instead of running to its limit
+    ring = _ring_fitted_to_its_own_ends()
+    seen = []
+    result = optimize(ring, samples=20, weight=0.0, max_iterations=200,
+                      progress=lambda it, e, d: seen.append(e))
+    assert "fits or closes as well as the input" in result.message
+    assert result.iterations < 200 and len(seen) == result.iterations + 1
+    assert result.valid and result.after.E_shape <= result.before.E_shape
+    assert result.after.D_max <= result.before.D_max
+
+
 def test_a_last_iterate_that_closes_worse_than_the_input_is_not_returned(monkeypatch):
     ring = perturbed_ring(12)
     worse = perturbed_ring(12, amplitude=0.8)  # same topology, bent further: D_max larger

@@ -28,6 +28,14 @@ _PATIENCE = 3
 # its last 40) is not worth its time.
 _WINDOW_FTOL = 1e-2
 _WINDOW = 10
+# Iterations running without one that could be returned (no worse than the input in
+# E_shape and D_max) after which the loop stops: on the default design the closure term
+# traded the largest deflection, already below a tenth of the target, for a better fit,
+# and 57 of 64 iterations (20 s) went into iterates that were then thrown away.
+_STALE = 10
+# ... unless the excess over the input halved in this many iterations (it is on its way
+# back: a fit that the closure first spoiled and then regains).
+_STALE_TREND = 5
 # Pose iterations for a trial geometry (from the first-order prediction).
 _TRIAL_POSE_ITERATIONS = 80
 
@@ -257,10 +265,13 @@ _ENTERING_ROUNDS = 3
 
 
 def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
-          limits=None, path=None):
+          limits=None, path=None, excess=None):
     """Projected Levenberg-Marquardt with geodesic acceleration on the variable-projection
     model (objective.py). Returns (g, batch, iterations, converged, reason); ``path``, a
     list, receives ``(t = 0 pins, E, E_shape, sampled D_max)`` of every accepted iterate.
+    ``excess(E_shape, D_max)`` says how much worse than the input an iterate fits or
+    closes (relative; 0 when it could be returned): after _STALE iterations running that
+    could not, the loop stops unless the excess halved in the last _STALE_TREND.
     """
     ref = obj.crossings(batch.pins[:1])[0]
     flips = int((obj.crossings(batch.pins) != ref).sum())
@@ -273,7 +284,7 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
     value = total(batch)
     record(0, value, batch.D_max)
     values = [value]
-    mu, nu, small = 1e-4, 2.0, 0
+    mu, nu, small, last_fit, excesses = 1e-4, 2.0, 0, 0, [0.0]
     for it in range(1, max_iterations + 1):
         if time.perf_counter() > deadline:
             return g, batch, it - 1, False, "time limit reached"
@@ -323,9 +334,12 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
             if accepted:
                 gain = value - v_try
                 g, batch, value = g_try, trial, v_try
+                e_shape = obj.value(batch)["E_shape"]
                 if path is not None:
-                    path.append((batch.pins[0].copy(), v_try, obj.value(batch)["E_shape"],
-                                 batch.D_max))
+                    path.append((batch.pins[0].copy(), v_try, e_shape, batch.D_max))
+                excesses.append(0.0 if excess is None else excess(e_shape, batch.D_max))
+                if excesses[-1] <= 0:
+                    last_fit = it
                 flips = int((obj.crossings(batch.pins) != ref).sum())
                 mu *= max(1 / 3, 1 - (2 * ratio - 1) ** 3)
                 nu = 2.0
@@ -339,6 +353,10 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
         if len(values) > _WINDOW and values[-1 - _WINDOW] - value <= _WINDOW_FTOL * value:
             return g, batch, it, True, (f"E decreased by less than {_WINDOW_FTOL:g} relative "
                                         f"in {_WINDOW} iterations")
+        if (it - last_fit >= _STALE
+                and excesses[-1] > 0.5 * excesses[-1 - _STALE_TREND]):
+            return g, batch, it, True, (f"no iterate of the last {_STALE} fits or closes "
+                                        "as well as the input")
         small = small + 1 if gain <= _FTOL * value else 0
         if small >= _PATIENCE:
             return g, batch, it, True, (f"E decreased by less than {_FTOL:g} relative in "

@@ -363,10 +363,28 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     limits = (None if straight else
               _envelope_limits(_envelope(structure, _ends(structure, dep0))))
     path = []
+
+    # E_shape at t = 0 and 1 is the dense one; the sampled D_max is at most the dense.
+    def shape_ok(e_shape):
+        return straight or e_shape <= reference.E_shape * (1 + 1e-9) + TOL.length
+
+    def closure_ok(d_max):
+        return d_max <= reference.D_max * (1 + 1e-9) + TOL.length
+
+    def no_worse(e_shape, d_max):
+        return shape_ok(e_shape) and closure_ok(d_max)
+
+    def excess(e_shape, d_max):
+        # how much worse than the input, relative: <= 0 when no worse
+        if no_worse(e_shape, d_max):
+            return 0.0
+        return max(0.0 if straight else e_shape / max(reference.E_shape, TOL.length) - 1,
+                   d_max / max(reference.D_max, TOL.length) - 1)
+
     if optimizer == "fast":
         g, batch, iterations, converged, reason = _fast(
             obj, g0, batch, lo, hi, max_iterations=max_iterations, deadline=deadline,
-            record=record, rule=rule, limits=limits, path=path)
+            record=record, rule=rule, limits=limits, path=path, excess=excess)
         candidate = structure.with_pins(batch.pins[0])
     else:
         record(0, obj.value(batch)["E"], batch.D_max)
@@ -374,10 +392,25 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
             obj, structure, g0, lo, hi, max_iterations=max_iterations, deadline=deadline,
             record=record)
         candidate = layout_of(obj, structure, g)
-    after, dep1 = measure(candidate, samples=samples, weight=weight, iterations=iterations)
-    problems = (_problems(candidate, after, dep1, floor=floor, straight=straight,
-                          envelope=limits, rule=rule)
-                + never_worse_problems(after, reference, shape=not straight))
+    last = path[-1] if optimizer == "fast" and path else None
+    if last is not None and not no_worse(last[2], last[3]):
+        # Worse than the input on its own samples already (the dense D_max is at least
+        # the sampled one): not worth a dense simulation.
+        problems = []
+        if not shape_ok(last[2]):
+            problems.append(f"E_shape {last[2]:.6g} mm is worse than the input's "
+                            f"{reference.E_shape:.6g} mm")
+        if not closure_ok(last[3]):
+            problems.append(f"D_max {last[3]:.6g} mm (objective samples) is worse than the "
+                            f"input's {reference.D_max:.6g} mm")
+        only_worse = True
+    else:
+        after, dep1 = measure(candidate, samples=samples, weight=weight,
+                              iterations=iterations)
+        worse = never_worse_problems(after, reference, shape=not straight)
+        problems = _problems(candidate, after, dep1, floor=floor, straight=straight,
+                             envelope=limits, rule=rule) + worse
+        only_worse = len(problems) == len(worse)
     history = History(np.array(hist_e), np.array(hist_d), np.array(hist_t))
     common = dict(iterations=iterations, history=history, before=before, optimizer=optimizer)
     elapsed = 1e3 * (time.perf_counter() - t_start)
@@ -408,12 +441,10 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     # Only worse than the input in E_shape or D_max (the closure term buys its decrease
     # with the shape fit, or the mean deflection with the largest): the path usually went
     # through iterates that are not, and the best of them (least E) is the result.
-    # E_shape at t = 0 and 1 is the dense one; the sampled D_max is at most the dense.
     fits = [j for j, (_, e, e_shape, d) in enumerate(path[:-1], start=1)
-            if (straight or e_shape <= reference.E_shape * (1 + 1e-9) + TOL.length)
-            and d <= reference.D_max * (1 + 1e-9) + TOL.length]
+            if no_worse(e_shape, d)]
     tried = set()
-    if len(problems) == len(never_worse_problems(after, reference, shape=not straight)):
+    if only_worse:
         for j in sorted(fits, key=lambda j: path[j - 1][1])[:_NEVER_WORSE_TRIES]:
             tried.add(j)
             cand, row, found = check(path[j - 1][0])
@@ -441,8 +472,9 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
                 **common)
     if not input_problems:
         return OptimizeResult(success=False, status=2,
-                              message=f"the optimised structure is invalid ({why}); "
-                                      "returned the input", structure=structure, valid=True,
+                              message=f"{ending}; the optimised structure is invalid "
+                                      f"({why}); returned the input", structure=structure,
+                              valid=True,
                               after=replace(before, iterations=iterations, time_ms=elapsed),
                               time_ms=elapsed, **common)
     return OptimizeResult(success=False, status=3,
