@@ -10,7 +10,6 @@ goes to an optional callback, and the CLI decides what to show.
 
 from __future__ import annotations
 
-import functools
 import json
 import time
 from dataclasses import dataclass, field, replace
@@ -246,7 +245,6 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
         When neither the optimised nor the constructed structure is valid.
     """
     from .core.optimize import measure, optimize as run_optimizer, table2_report
-    from .core.straighten import optimize_straight
 
     design = _load(design)
     say = progress or (lambda stage, info=None: None)
@@ -267,17 +265,12 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     straight = bool(opts.get("straight_arms", False))
     if optimize or straight:
         say("optimize", {"units": structure0.n_units})
-        if straight:
-            # Two starts, the better kept (core/straighten.py).
-            run = functools.partial(optimize_straight, separation_of=lambda start:
-                                    _separation(design, start))
-        else:
-            run = functools.partial(run_optimizer, **_separation(design, structure0))
-        result = run(
-            structure0, samples=samples, weight=weight,
+        result = run_optimizer(
+            structure0, samples=samples, weight=weight, straight_arms=straight,
             optimizer=optimizer or opts.get("optimizer", "fast"),
             max_iterations=opts.get("max_iterations"), time_limit=opts.get("time_limit"),
-            progress=lambda it, e, d: say("iteration", {"iteration": it, "E": e, "D_max": d}))
+            progress=lambda it, e, d: say("iteration", {"iteration": it, "E": e, "D_max": d}),
+            **_separation(design, structure0))
         messages.append(result.message)
         if not result.valid:
             raise BuildError(f"{design.name}: the optimiser could not produce a valid "

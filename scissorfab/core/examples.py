@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import StructureError
 from .assembly import assemble
-from .straighten import straighten_at_chords
+from .geometry import cross2
 from .structure import ScissorUnit, Structure
 
 __all__ = ["hoberman_pins", "hoberman_ring", "lazy_tong_pins", "lazy_tong", "unit_structure"]
@@ -51,8 +51,13 @@ def hoberman_ring(n: int = 12, *, beam: float = 30.0, radii=(40.0, 100.0),
     """
     p0 = hoberman_pins(n, beam, radii[0])
     p1 = hoberman_pins(n, beam, radii[1])
-    ring = assemble([p0], closed=True, anchor_t1=[p1[0, 0, 0], p1[0, 1, 0]])
-    return straighten_at_chords(ring)[0] if straight else ring
+    if straight:
+        p0 = p0.copy()
+        l1, r1, l2, r2 = p0[:, 0, 0], p0[:, 0, 2], p0[:, 1, 0], p0[:, 1, 2]
+        d1, d2 = r1 - l1, r2 - l2
+        s = cross2(l2 - l1, d2) / cross2(d1, d2)
+        p0[:, :, 1] = (l1 + s[:, None] * d1)[:, None, :]
+    return assemble([p0], closed=True, anchor_t1=[p1[0, 0, 0], p1[0, 1, 0]])
 
 
 def lazy_tong_pins(n: int, half: float, u: float) -> np.ndarray:
