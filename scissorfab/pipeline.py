@@ -150,6 +150,10 @@ def construct_design(design):
 UNIT_GROWTH, UNIT_RETRIES = 1.5, 4
 #: Issue 3's envelope bar (E_shape and coverage distance, fractions of each shape's diagonal).
 SHAPE_BAR, COVER_BAR = 0.02, 0.05
+#: The same for straight arms (§7), which trade the fit for flat stock (the line -> chair
+#: ends 0.7 % and 6.3 % of its target's diagonal off); far beyond these the structure
+#: deploys into another shape (a lazy tong where a star was asked for).
+STRAIGHT_SHAPE_BAR, STRAIGHT_COVER_BAR = 0.05, 0.25
 
 
 def _arm_problem(structure, params) -> str | None:
@@ -288,8 +292,7 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
         _check_ends(design, dep, optimised=result is not None)
     _check_coarse_grids(design, structure)
     metrics = _metrics(structure, after, dep, con)
-    if not straight:
-        _check_envelope(design, structure, metrics, con.quality)
+    _check_envelope(design, structure, metrics, con.quality, straight=straight)
     structure = structure.with_records(fabrication=fab, metrics=metrics)
     structure0 = structure0.with_records(metrics=_metrics(structure0, before, dep0, con))
     report = dict(table2_report(before, after))
@@ -370,29 +373,31 @@ def _check_ends(design, dep, *, optimised: bool) -> None:
                 f"branch); {fix}, or change the shapes or [topology] u0")
 
 
-def _check_envelope(design, structure, metrics, quality) -> None:
+def _check_envelope(design, structure, metrics, quality, *, straight: bool) -> None:
     """Refuse a structure whose envelope misses a shape at t = 0 or t = 1.
 
     Construction puts the envelope on the shapes in its own two states (``quality``: its
     E_shape and coverage there, mm); the deployment driven by the anchor can still end
     elsewhere (a bistable ring, which the optimiser cannot always repair). The envelope may
     miss a shape by issue 3's bar or by as much as the construction did (a user's large
-    ``u0`` gives a coarser envelope), not more. Straight arms (§7) are exempt: they trade
-    the fit for flat stock.
+    ``u0`` gives a coarser envelope), not more. Straight arms (§7) have looser bars.
     """
+    bars = ((STRAIGHT_SHAPE_BAR, STRAIGHT_COVER_BAR) if straight else (SHAPE_BAR, COVER_BAR))
     for end, shape, curve in ((0, "source", structure.source), (1, "target", structure.target)):
         if curve is None or metrics.get(f"E_shape_t{end}") is None:
             continue
-        for what, key, bar in (("E_shape", "E_shape", SHAPE_BAR),
-                               ("coverage", "coverage", COVER_BAR)):
+        for what, key, bar in zip(("E_shape", "coverage"), ("E_shape", "coverage"), bars):
             value = metrics[f"{key}_t{end}"]
             allowed = max(bar * curve.diagonal, quality.get(f"{key}_t{end}", 0.0))
             if value > allowed * (1 + 1e-6):
                 raise BuildError(
                     f"{design.name}: the structure does not reach its {shape}: at t = {end} "
                     f"its {what} is {value / curve.diagonal:.1%} of the shape's diagonal (at "
-                    f"most {allowed / curve.diagonal:.1%}): driven by its anchor it does not "
-                    "reach that shape; change the shapes or [topology] u0")
+                    f"most {allowed / curve.diagonal:.1%}"
+                    + ("; with straight arms it deploys into another shape): set [optimize] "
+                       "straight_arms = false or change the shapes" if straight else
+                       "): driven by its anchor it does not reach that shape; change the "
+                       "shapes or [topology] u0"))
 
 
 def _metrics(structure, row, dep, con) -> dict:

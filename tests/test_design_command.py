@@ -91,3 +91,29 @@ def test_a_ring_whose_deployment_depends_on_the_time_step_is_refused():
     with pytest.raises(BuildError, match=r"^bifurcating-ring: the deployment depends on the "
                                          r"time step: with 101 samples the structure jams"):
         design_structure(design, optimize=False)
+
+
+def test_straight_arms_may_miss_the_shapes_a_little_but_not_deploy_into_another_shape():
+    # The line -> chair's straight arms end 0.7 % / 6.3 % (E_shape / coverage) of the
+    # target's diagonal off and build; a straight chain that stays a lazy tong where a star
+    # was asked for ends a whole diagonal off and must be refused, not built.
+    from types import SimpleNamespace
+
+    import pytest
+
+    from scissorfab.core.geometry import Curve
+    from scissorfab.pipeline import BuildError, _check_envelope
+
+    square = Curve(points=[[0, 0], [100, 0], [100, 100], [0, 100]], closed=True)
+    structure = SimpleNamespace(source=None, target=square)
+    design = SimpleNamespace(name="shelf")
+    d = square.diagonal
+
+    def metrics(shape, cover):
+        return {"E_shape_t1": shape * d, "coverage_t1": cover * d}
+
+    _check_envelope(design, structure, metrics(0.007, 0.063), {}, straight=True)
+    with pytest.raises(BuildError, match="does not reach its target"):
+        _check_envelope(design, structure, metrics(0.007, 0.063), {}, straight=False)
+    with pytest.raises(BuildError, match=r"at t = 1 its E_shape is 100.0% .*straight arms"):
+        _check_envelope(design, structure, metrics(1.0, 0.9), {}, straight=True)
