@@ -23,7 +23,7 @@ __all__ = ["DesignOutcome", "Result", "BuildError", "construct_design", "design_
            "build", "default_design_path", "DENSE_SAMPLES"]
 
 #: Dense grid on which D_max is reported (issue #4: at least 1,001 samples).
-DENSE_SAMPLES = 1001
+DENSE_SAMPLES = 1001   # core.optimize.DENSE_SAMPLES: optimize(measured=) checks the grid
 
 
 class BuildError(ScissorfabError):
@@ -274,13 +274,12 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
             optimizer=optimizer or opts.get("optimizer", "fast"),
             max_iterations=opts.get("max_iterations"), time_limit=opts.get("time_limit"),
             progress=lambda it, e, d: say("iteration", {"iteration": it, "E": e, "D_max": d}),
-            **_separation(design, structure0))
+            measured=(before, dep0), **_separation(design, structure0))
         messages.append(result.message)
         if not result.valid:
             raise BuildError(f"{design.name}: the optimiser could not produce a valid "
                              f"structure: {result.message}")
-        structure, after = result.structure, result.after
-        _, dep = measure(structure, samples=samples, weight=weight, dense=DENSE_SAMPLES)
+        structure, after, dep = result.structure, result.after, result.deployment
     else:
         structure, after, dep = structure0, before, dep0
         if not dep0.success:

@@ -474,3 +474,30 @@ def deployed_pins_of(structure, dep):
     from scissorfab.core.separation import deployed_pins
 
     return deployed_pins(structure.pins, dep.angles, dep.offsets)
+
+
+def test_a_measured_input_is_not_simulated_again_and_the_result_carries_its_deployment(
+        monkeypatch):
+    import scissorfab.core.optimize as opt
+    from scissorfab.core.examples import hoberman_ring
+    from scissorfab.errors import DesignError
+
+    ring = hoberman_ring()
+    plain = opt.optimize(ring, samples=10, max_iterations=3)
+    measured = opt.measure(ring, samples=10, weight=1e-3)
+    calls = []
+    real = opt.simulate
+    monkeypatch.setattr(opt, "simulate", lambda s, **kw: calls.append(s) or real(s, **kw))
+    reused = opt.optimize(ring, samples=10, max_iterations=3, measured=measured)
+    assert not any(s is ring for s in calls)
+    assert reused.message == plain.message
+    assert np.array_equal(reused.structure.pins, plain.structure.pins)
+    # The deployment the result carries is the one its figures were measured on.
+    again = opt.measure(reused.structure, samples=10, weight=1e-3)[1]
+    assert np.array_equal(reused.deployment.times, again.times)
+    assert np.array_equal(reused.deployment.deflections, again.deflections)
+    assert reused.deployment.D_max == reused.after.D_max
+    with pytest.raises(DesignError, match="optimize.measured"):
+        opt.optimize(ring, samples=7, max_iterations=1, measured=measured)   # other times
+    with pytest.raises(DesignError, match="optimize.measured"):
+        opt.optimize(ring, samples=10, max_iterations=1, measured=measured[1])

@@ -29,7 +29,7 @@ from .metrics import shape_error
 from .objective import TIME_DIGITS, DeploymentObjective, initial_poses, layout_of
 from .paper_baseline import run_paper
 from .separation import SeparationRule, deployed_pins
-from .simulate import simulate
+from .simulate import Deployment, simulate
 from .structure import Structure
 from .tolerance import TOL
 from .validity import ends as _ends, envelope as _envelope, envelope_limits as _envelope_limits
@@ -135,6 +135,10 @@ class OptimizeResult:
     before, after : Table2Row
         Table 2 of the input and of ``structure``.
     optimizer : str
+    deployment : Deployment
+        ``structure``'s deployment by the plain simulator over the dense grid merged with
+        the K + 1 samples, the one ``after`` was measured on (callers need not simulate
+        it again).
     """
 
     success: bool
@@ -148,6 +152,7 @@ class OptimizeResult:
     before: Table2Row
     after: Table2Row
     optimizer: str
+    deployment: Deployment
 
 
 def default_min_beam(structure: Structure) -> float:
@@ -170,9 +175,7 @@ def measure(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     two grids are merged into one simulation). Returns ``(Table2Row, Deployment)``.
     """
     k_times = np.linspace(0.0, 1.0, samples + 1)
-    times = np.unique(np.round(np.concatenate([np.linspace(0.0, 1.0, dense), k_times]),
-                               TIME_DIGITS))
-    dep = simulate(structure, times=times)
+    dep = simulate(structure, times=_measure_times(samples, dense))
     reached = np.isin(np.round(k_times, TIME_DIGITS), dep.times)
     pick = np.flatnonzero(np.isin(dep.times, np.round(k_times, TIME_DIGITS)))
     e_conn = float((dep.deflections[pick] ** 2).sum(axis=1).mean()) if pick.size else math.inf
@@ -189,6 +192,13 @@ def measure(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
                     E_overall=e_conn + weight * e_shape, D_max=dep.D_max, E_shape=e_shape,
                     E_conn=e_conn, locks=tuple(lk.describe() for lk in dep.locks))
     return row, dep
+
+
+def _measure_times(samples: int, dense: int = DENSE_SAMPLES) -> np.ndarray:
+    """The times :func:`measure` simulates: the dense grid merged with the K + 1 samples."""
+    return np.unique(np.round(np.concatenate([np.linspace(0.0, 1.0, dense),
+                                              np.linspace(0.0, 1.0, samples + 1)]),
+                              TIME_DIGITS))
 
 
 def table2_report(before: Table2Row, after: Table2Row) -> dict:
@@ -273,7 +283,7 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
              max_iterations: int | None = None, time_limit: float | None = None,
              min_beam: float | None = None, progress=None,
              separation: float | None = None,
-             contact: float | None = None) -> OptimizeResult:
+             contact: float | None = None, measured=None) -> OptimizeResult:
     """Optimise every arm's shape for closure during deployment and shape fit (Eq. 15).
 
     Parameters
@@ -311,6 +321,9 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         down to ``contact``; one the input has closer than ``contact`` already collides
         and is left to the fabrication clearance check. Default ``separation``: every pair
         the input has too close is left out.
+    measured : tuple, optional
+        ``measure(structure, samples=samples, weight=weight)`` when the caller has it
+        already: the input is not simulated again.
 
     Returns
     -------
@@ -326,7 +339,19 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     deadline = t_start + (time_limit if time_limit is not None else math.inf)
     straight = bool(straight_arms)
 
-    before, dep0 = measure(structure, samples=samples, weight=weight)
+    if measured is None:
+        measured = measure(structure, samples=samples, weight=weight)
+    elif not (isinstance(measured, tuple) and len(measured) == 2
+              and isinstance(measured[0], Table2Row) and isinstance(measured[1], Deployment)):
+        raise DesignError("optimize.measured: must be the (Table2Row, Deployment) pair "
+                          "measure(structure, samples=, weight=) returns")
+    else:
+        expected = _measure_times(samples)
+        got = np.round(measured[1].times, TIME_DIGITS)
+        if len(got) > len(expected) or not np.array_equal(got, expected[:len(got)]):
+            raise DesignError("optimize.measured: its deployment is not over the times "
+                              f"measure() uses for samples={samples}")
+    before, dep0 = measured
     # Beams the input already has shorter than the minimum are not shortened further.
     floor = np.minimum(min_beam, structure.beam_lengths)
     n_short = int((structure.beam_lengths < min_beam).sum())
@@ -428,15 +453,15 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         return OptimizeResult(success=converged, status=0 if converged else 1,
                               message=ending + notes, structure=candidate, valid=True,
                               after=replace(after, time_ms=elapsed), time_ms=elapsed,
-                              **common)
+                              deployment=dep1, **common)
     why = "; ".join(problems)
 
     def check(pins):
         cand = structure.with_pins(pins)
         row, dep = measure(cand, samples=samples, weight=weight, iterations=iterations)
-        return cand, row, (_problems(cand, row, dep, floor=floor, straight=straight,
-                                     envelope=limits, rule=rule)
-                           + never_worse_problems(row, reference, shape=not straight))
+        return cand, row, dep, (_problems(cand, row, dep, floor=floor, straight=straight,
+                                          envelope=limits, rule=rule)
+                                + never_worse_problems(row, reference, shape=not straight))
 
     # Only worse than the input in E_shape or D_max (the closure term buys its decrease
     # with the shape fit, or the mean deflection with the largest): the path usually went
@@ -447,12 +472,12 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     if only_worse:
         for j in sorted(fits, key=lambda j: path[j - 1][1])[:_NEVER_WORSE_TRIES]:
             tried.add(j)
-            cand, row, found = check(path[j - 1][0])
+            cand, row, dep, found = check(path[j - 1][0])
             if not found:
                 elapsed = 1e3 * (time.perf_counter() - t_start)
                 return OptimizeResult(
                     success=converged, status=0 if converged else 1, structure=cand,
-                    valid=True, time_ms=elapsed, **common,
+                    valid=True, time_ms=elapsed, deployment=dep, **common,
                     message=(f"{ending}; the last iterate is worse than the input ({why}): "
                              f"returned iterate {j}, the best that is no worse" + notes),
                     after=replace(row, iterations=j, time_ms=elapsed))
@@ -461,7 +486,7 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     for j in _backoff(len(path) - 1):
         if j in tried or j not in fits:
             continue
-        cand, row, found = check(path[j - 1][0])
+        cand, row, dep, found = check(path[j - 1][0])
         if not found:
             elapsed = 1e3 * (time.perf_counter() - t_start)
             return OptimizeResult(
@@ -469,17 +494,17 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
                 message=(f"not converged: the optimised structure is invalid ({why}); "
                          f"returned iterate {j} of {iterations}, the last that passes"),
                 after=replace(row, iterations=j, time_ms=elapsed), time_ms=elapsed,
-                **common)
+                deployment=dep, **common)
     if not input_problems:
         return OptimizeResult(success=False, status=2,
                               message=f"{ending}; the optimised structure is invalid "
                                       f"({why}); returned the input", structure=structure,
                               valid=True,
                               after=replace(before, iterations=iterations, time_ms=elapsed),
-                              time_ms=elapsed, **common)
+                              time_ms=elapsed, deployment=dep0, **common)
     return OptimizeResult(success=False, status=3,
                           message=f"no valid structure: the optimised one fails ({why}) and "
                                   f"so does the input ({'; '.join(input_problems)})",
                           structure=structure, valid=False,
                           after=replace(before, iterations=iterations, time_ms=elapsed),
-                          time_ms=elapsed, **common)
+                          time_ms=elapsed, deployment=dep0, **common)
