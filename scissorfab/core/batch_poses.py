@@ -31,6 +31,8 @@ _VARYING = [(0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (0, 5), (1, 3), (2, 3), (3, 
             (3, 5)]
 _CONSTANT = [((1, 1), 1.0), ((2, 2), 1.0), ((4, 4), 1.0), ((5, 5), 1.0), ((1, 4), -1.0),
              ((2, 5), -1.0)]
+# Band layouts (one per number of stacked samples) kept at once.
+_LAYOUTS_KEPT = 8
 
 
 def rotate(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -121,6 +123,7 @@ class BatchedPoses:
         tcol[self.free] = n_arms + 2 * np.arange(int(self.free.sum()))
         self._tcol = tcol
         self._layouts = {}
+        self._slot = None
         # Rounding of a world coordinate: a few ulps of the structure's extent.
         self._coord_eps = 8 * np.finfo(float).eps * (np.abs(pins).max() + problem.length_scale)
 
@@ -160,36 +163,44 @@ class BatchedPoses:
                 perp(wj) / self.rho[self.arm_j, None])
 
     def _layout(self, n_slots: int):
-        """Band-storage scatter targets for ``n_slots`` stacked samples (cached).
+        """Band-storage scatter targets for ``n_slots`` stacked samples (a few cached).
 
         The constant translation part of B^T B is assembled once; only the 11 varying
-        values are scattered per call.
+        values are scattered per call. The targets of any number of slots follow from
+        those of one (:meth:`solve` stacks only its unconverged samples, a different
+        number each iteration).
         """
         if n_slots in self._layouts:
             return self._layouts[n_slots]
-        p = self.problem
-        n, band = self.n_vars, p.bandwidth
+        if self._slot is None:
+            p = self.problem
+            band = p.bandwidth
+
+            def targets_of(pairs):
+                a = self.cols[:, [q[0] for q in pairs]]
+                b = self.cols[:, [q[1] for q in pairs]]
+                ok = ((a >= 0) & (b >= 0)).reshape(-1)
+                na = p.inv[np.maximum(a, 0)].reshape(-1)[ok]
+                nb = p.inv[np.maximum(b, 0)].reshape(-1)[ok]
+                lo_, hi_ = np.minimum(na, nb), np.maximum(na, nb)
+                return np.flatnonzero(ok), band + lo_ - hi_, hi_
+
+            vsel, vrow, vcol = targets_of(_VARYING)
+            csel, crow, ccol = targets_of([q for q, _ in _CONSTANT])
+            cval = np.tile([v for _, v in _CONSTANT], len(self.cols))[csel]
+            const = np.bincount(crow * self.n_vars + ccol, weights=cval,
+                                minlength=(band + 1) * self.n_vars).reshape(band + 1, -1)
+            gsel = np.flatnonzero(self.cols.reshape(-1) >= 0)
+            self._slot = (vsel, vrow, vcol, const, gsel, self.cols.reshape(-1)[gsel])
+        vsel, vrow, vcol, const, gsel, gcol = self._slot
+        n = self.n_vars
         total = n * n_slots
         offsets = n * np.arange(n_slots)[:, None]
-
-        def targets_of(pairs):
-            a = self.cols[:, [q[0] for q in pairs]]
-            b = self.cols[:, [q[1] for q in pairs]]
-            ok = ((a >= 0) & (b >= 0)).reshape(-1)
-            na = p.inv[np.maximum(a, 0)].reshape(-1)[ok]
-            nb = p.inv[np.maximum(b, 0)].reshape(-1)[ok]
-            lo_, hi_ = np.minimum(na, nb), np.maximum(na, nb)
-            base = (band + lo_ - hi_) * total + hi_
-            return np.flatnonzero(ok), (base[None] + offsets).reshape(-1)
-
-        vsel, vtarget = targets_of(_VARYING)
-        csel, ctarget = targets_of([q for q, _ in _CONSTANT])
-        cval = np.tile([v for _, v in _CONSTANT], len(self.cols))[csel]
-        const = np.bincount(ctarget, weights=np.tile(cval, n_slots),
-                            minlength=(band + 1) * total).reshape(band + 1, total)
-        gsel = np.flatnonzero(self.cols.reshape(-1) >= 0)
-        gtarget = (self.cols.reshape(-1)[gsel][None] + offsets).reshape(-1)
-        out = (vsel, vtarget, const, gsel, gtarget, total)
+        vtarget = ((vrow * total + vcol)[None] + offsets).reshape(-1)
+        gtarget = (gcol[None] + offsets).reshape(-1)
+        out = (vsel, vtarget, np.tile(const, (1, n_slots)), gsel, gtarget, total)
+        if len(self._layouts) >= _LAYOUTS_KEPT:
+            self._layouts.pop(next(iter(self._layouts)))
         self._layouts[n_slots] = out
         return out
 
@@ -301,53 +312,61 @@ class BatchedPoses:
         it = 0
         while it < max_iterations and not done.all():
             it += 1
-            gi, gj = self._slopes(wi, wj)
-            second = self._exact_hessian_diag(res, wi, wj) * newton[:, None]
-            ab, grad = self._normal(gi, gj, res, second)
-            dmax = np.abs(ab[band]).reshape(s_count, n).max(axis=1)
-            ab[band] += np.repeat(np.maximum(mu, 1e-14 * dmax), n)
+            # Only the unconverged samples are stacked: the blocks are independent, and
+            # after the first steps most samples have stopped (a trial solve of 101
+            # samples often ends with a handful still iterating).
+            act = np.flatnonzero(~done)
+            m = len(act)
+            xa, ra, wia, wja = x[act], res[act], wi[act], wj[act]
+            mua, was_newton, la = mu[act], newton[act], last[act]
+            gi, gj = self._slopes(wia, wja)
+            second = self._exact_hessian_diag(ra, wia, wja) * was_newton[:, None]
+            ab, grad = self._normal(gi, gj, ra, second)
+            dmax = np.abs(ab[band]).reshape(m, n).max(axis=1)
+            ab[band] += np.repeat(np.maximum(mua, 1e-14 * dmax), n)
             factor, bad = self._factor(ab)
             if factor is None:
-                if newton[bad]:
-                    newton[bad] = False
+                k = act[bad]
+                if newton[k]:
+                    newton[k] = False
                 else:
-                    mu[bad] = max(10 * mu[bad], 1e-10 * dmax[bad])
+                    mu[k] = max(10 * mu[k], 1e-10 * dmax[bad])
                 continue
             dx = -self._solve(factor, grad)
-            dx[done] = 0.0
             # A step whose predicted decrease is below the rounding of D^T D cannot be
             # judged by the cost (soft near-mechanism modes give such steps of 1e-7 mm):
             # the Newton step itself is accurate there, so it is taken.
             pred = -0.5 * (grad * dx).sum(axis=1)
-            noise = 2 * np.abs(res).sum(axis=(1, 2)) * self._coord_eps + self._coord_eps ** 2
-            x_new = x + dx
-            res_new, wi_new, wj_new = self._residual(v, x_new, idx)
+            noise = 2 * np.abs(ra).sum(axis=(1, 2)) * self._coord_eps + self._coord_eps ** 2
+            x_new = xa + dx
+            res_new, wi_new, wj_new = self._residual(v, x_new, idx[act])
             cost_new = (res_new ** 2).sum(axis=(1, 2))
-            ok = ((cost_new <= cost * (1 + 1e-12) + 1e-300) | (pred <= noise)) & ~done
+            ok = (cost_new <= cost[act] * (1 + 1e-12) + 1e-300) | (pred <= noise)
             step = np.abs(dx).max(axis=1)
             # Gauss-Newton while far (it is safe); exact Newton once the steps are small,
             # where Gauss-Newton would only converge linearly; back to Gauss-Newton on a
             # rejected Newton step.
-            was_newton = newton.copy()
-            newton = np.where(ok, newton | (step <= 1e-2 * scale), False)
-            x[ok], res[ok], wi[ok], wj[ok] = x_new[ok], res_new[ok], wi_new[ok], wj_new[ok]
-            cost = np.where(ok, cost_new, cost)
-            mu = np.where(ok, np.where(mu > 1e-14 * dmax, mu / 10, 0.0),
-                          np.maximum(10 * mu, 1e-8 * dmax))
-            rate = np.where(np.isfinite(last) & (last > 0), step / np.where(last > 0, last, 1),
-                            1.0)
+            newton[act] = np.where(ok, was_newton | (step <= 1e-2 * scale), False)
+            moved = act[ok]
+            x[moved], res[moved] = x_new[ok], res_new[ok]
+            wi[moved], wj[moved], cost[moved] = wi_new[ok], wj_new[ok], cost_new[ok]
+            mua = np.where(ok, np.where(mua > 1e-14 * dmax, mua / 10, 0.0),
+                           np.maximum(10 * mua, 1e-8 * dmax))
+            mu[act] = mua
+            rate = np.where(np.isfinite(la) & (la > 0), step / np.where(la > 0, la, 1), 1.0)
             ahead = np.where(rate < 0.5, step * rate / np.maximum(1 - rate, 0.5), np.inf)
-            done |= ok & ((step <= step_tol) | (cost <= exact) | (ahead <= step_tol))
+            da = ok & ((step <= step_tol) | (cost[act] <= exact) | (ahead <= step_tol))
             # A Newton step whose predicted decrease is below the rounding of D^T D: the
             # cost is at its minimum to working precision. Along a soft mode (pose Hessian
             # eigenvalues 1e-9 on rings of 200 units) rounding alone keeps such steps far
             # above the step tolerance, and they would never stop.
-            done |= ok & was_newton & (pred <= noise)
+            da |= ok & was_newton & (pred <= noise)
             # A rejected step already below the tolerance: the cost is at rounding level.
-            done |= ~ok & (step <= step_tol)
-            last = np.where(ok, step, last)
-            stuck |= ~done & (mu > 1e12 * dmax)
-            done |= stuck
+            da |= ~ok & (step <= step_tol)
+            last[act] = np.where(ok, step, la)
+            st = ~da & (mua > 1e12 * dmax)
+            stuck[act] = st
+            done[act] = da | st
         theta, piv = self._split(x, idx)
         pins = rotate(theta[:, :, None], v[None]) + piv[:, :, None]
         return PoseBatch(x, res, pins, done & ~stuck, it)
