@@ -225,14 +225,19 @@ class BatchedPoses:
             rows = (self.problem.inv[np.arange(self.n_arms)][None]
                     + self.n_vars * np.arange(n_slots)[:, None])
             ab[band, rows.reshape(-1)] += diag_extra.reshape(-1)
+        return ab, self._gradient(gi, gj, res)
+
+    def _gradient(self, gi, gj, res):
+        """J^T r (S, n) for rotation columns gi, gj (S, C, 2) and residuals r (S, C, 2)."""
+        n_slots, n_conn = gi.shape[:2]
+        *_, gsel, gtarget, total = self._layout(n_slots)
         g = np.empty((n_slots, n_conn, 6))
         g[..., 0] = (gi * res).sum(-1)
         g[..., 1:3] = res
         g[..., 3] = -(gj * res).sum(-1)
         g[..., 4:6] = -res
-        grad = np.bincount(gtarget, weights=g.reshape(n_slots, -1)[:, gsel].reshape(-1),
+        return np.bincount(gtarget, weights=g.reshape(n_slots, -1)[:, gsel].reshape(-1),
                            minlength=total).reshape(n_slots, self.n_vars)
-        return ab, grad
 
     def _exact_hessian_diag(self, res, wi, wj):
         """Second-order part of the pose Hessian: only the rotations, (S, A)."""

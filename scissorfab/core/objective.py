@@ -131,6 +131,8 @@ class DeploymentObjective(BatchedPoses):
         self._probes = rng.standard_normal((self.n_conn, 2, self.n_defl))
         self._geo_cols = (self.n_per_arm * np.arange(n_arms)[:, None]
                           + np.arange(self.n_per_arm)[None])
+        # predict_poses' factor of the pose Hessian at the latest (batch, g)
+        self._prediction = None
 
     # -- geometry ------------------------------------------------------------------------
     def initial_geometry(self, pins: np.ndarray | None = None) -> np.ndarray:
@@ -197,17 +199,32 @@ class DeploymentObjective(BatchedPoses):
         A warm start for re-solving after a geometry step: long chains have soft pose
         modes, along which the old poses are a poor start.
         """
-        v, dv = self.local_pins(g)
-        idx = np.arange(self.n_samples)
-        res, wi, wj = self._residual(v, batch.x, idx)
-        gi, gj = self._geometry_blocks(dv, batch.x, idx)  # (S, C, P, 2)
+        cached = self._prediction
+        if cached is None or cached[0] is not batch or not np.array_equal(cached[1], g):
+            # The pose Hessian and the geometry blocks depend on (g, batch) only: the
+            # trial steps of one outer iteration (three on average) share them.
+            v, dv = self.local_pins(g)
+            idx = np.arange(self.n_samples)
+            res, wi, wj = self._residual(v, batch.x, idx)
+            gi, gj = self._geometry_blocks(dv, batch.x, idx)  # (S, C, P, 2)
+            slopes = self._slopes(wi, wj)
+            ab, _ = self._normal(*slopes, np.zeros(wi.shape),
+                                 self._exact_hessian_diag(res, wi, wj))
+            band = self.problem.bandwidth
+            dmax = np.abs(ab[band]).reshape(self.n_samples, -1).max(axis=1)
+            ab[band] += np.repeat(1e-10 * dmax, self.n_vars)
+            factor, _ = self._factor(ab)
+            cached = (batch, g.copy(), res, gi, gj, slopes, factor)
+            self._prediction = cached
+        _, _, res, gi, gj, slopes, factor = cached
+        if factor is None:
+            return batch.x
         per_arm = step.reshape(self.n_arms, self.n_per_arm)
         du_i = np.einsum("scpk,cp->sck", gi, per_arm[self.arm_i])
         du_j = np.einsum("scpk,cp->sck", gj, per_arm[self.arm_j])
-        ab, rhs = self._normal(*self._slopes(wi, wj), du_i + du_j,
-                               self._exact_hessian_diag(res, wi, wj))
+        rhs = self._gradient(*slopes, du_i + du_j)
         # Mixed second derivatives of r . r / 2 act on the rotations only.
-        off = self.n_arms * idx[:, None]
+        off = self.n_arms * np.arange(self.n_samples)[:, None]
         mi = (res * _perp(du_i)).sum(-1)
         mj = (res * _perp(du_j)).sum(-1)
         mixed = np.bincount(
@@ -216,12 +233,6 @@ class DeploymentObjective(BatchedPoses):
                                    1).reshape(-1),
             minlength=self.n_samples * self.n_arms).reshape(self.n_samples, self.n_arms)
         rhs[:, : self.n_arms] += mixed
-        band = self.problem.bandwidth
-        dmax = np.abs(ab[band]).reshape(self.n_samples, -1).max(axis=1)
-        ab[band] += np.repeat(1e-10 * dmax, self.n_vars)
-        factor, _ = self._factor(ab)
-        if factor is None:
-            return batch.x
         return batch.x - self._solve(factor, rhs)
 
     # -- objective -----------------------------------------------------------------------
