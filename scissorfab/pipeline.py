@@ -385,9 +385,9 @@ def _check_envelope(design, structure, metrics, quality, *, straight: bool) -> N
     for end, shape, curve in ((0, "source", structure.source), (1, "target", structure.target)):
         if curve is None or metrics.get(f"E_shape_t{end}") is None:
             continue
-        for what, key, bar in zip(("E_shape", "coverage"), ("E_shape", "coverage"), bars):
-            value = metrics[f"{key}_t{end}"]
-            allowed = max(bar * curve.diagonal, quality.get(f"{key}_t{end}", 0.0))
+        for what, bar in zip(("E_shape", "coverage"), bars):
+            value = metrics[f"{what}_t{end}"]
+            allowed = max(bar * curve.diagonal, quality.get(f"{what}_t{end}", 0.0))
             if value > allowed * (1 + 1e-6):
                 raise BuildError(
                     f"{design.name}: the structure does not reach its {shape}: at t = {end} "
