@@ -69,46 +69,43 @@ def test_interrupted_build_keeps_the_previous_outputs(tmp_path, signum):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
-def test_a_signal_while_files_are_moved_in_waits_until_the_move_is_done():
+def _steps_around_a_held_signal(send) -> list:
+    """What runs of a held block in which ``send()`` raises SIGINT, and after it."""
     from scissorfab.io.staging import signals_held
 
     done = []
     # A runner started in the background inherits SIGINT ignored: install Python's own
-    # handler for this test, as an interactive shell would have it.
+    # handler, as an interactive shell would have it.
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         with pytest.raises(KeyboardInterrupt):
             with signals_held():
-                # To the main thread, whose mask holds it (a process-wide kill may land on
-                # another thread of the test runner).
-                signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
+                send()
+                time.sleep(0.05)                    # the main thread runs its handlers
                 done.append("every file moved")     # reached: the signal is held back
             done.append("after the block")          # not reached: it is delivered here
     finally:
         signal.signal(signal.SIGINT, previous)
-    assert done == ["every file moved"]
+    return done
+
+
+def test_a_signal_while_files_are_moved_in_waits_until_the_move_is_done():
+    # To the main thread (a process-wide kill may land on another thread of the runner).
+    main = threading.main_thread().ident
+    assert _steps_around_a_held_signal(
+        lambda: signal.pthread_kill(main, signal.SIGINT)) == ["every file moved"]
 
 
 def test_a_signal_that_lands_on_another_thread_is_held_too():
     # A process-wide signal may go to any thread that does not block it, such as
     # manifold3d's workers; Python still runs the handler in the main thread.
-    from scissorfab.io.staging import signals_held
+    def from_a_worker():
+        worker = threading.Thread(
+            target=lambda: signal.pthread_kill(threading.get_ident(), signal.SIGINT))
+        worker.start()
+        worker.join()
 
-    done = []
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            with signals_held():
-                worker = threading.Thread(
-                    target=lambda: signal.pthread_kill(threading.get_ident(), signal.SIGINT))
-                worker.start()
-                worker.join()
-                time.sleep(0.05)                    # the main thread runs its handlers
-                done.append("every file moved")
-            done.append("after the block")
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    assert done == ["every file moved"]
+    assert _steps_around_a_held_signal(from_a_worker) == ["every file moved"]
 
 
 def test_a_signal_held_under_the_default_action_still_ends_the_process():

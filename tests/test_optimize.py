@@ -479,10 +479,8 @@ def deployed_pins_of(structure, dep):
 def test_a_measured_input_is_not_simulated_again_and_the_result_carries_its_deployment(
         monkeypatch):
     import scissorfab.core.optimize as opt
-    from scissorfab.core.examples import hoberman_ring
-    from scissorfab.errors import DesignError
 
-    ring = hoberman_ring()
+    ring = perturbed_ring(12)
     plain = opt.optimize(ring, samples=10, max_iterations=3)
     measured = opt.measure(ring, samples=10, weight=1e-3)
     calls = []
@@ -492,6 +490,7 @@ def test_a_measured_input_is_not_simulated_again_and_the_result_carries_its_depl
     assert not any(s is ring for s in calls)
     assert reused.message == plain.message
     assert np.array_equal(reused.structure.pins, plain.structure.pins)
+    assert not np.array_equal(reused.structure.pins, ring.pins)   # it did optimise
     # The deployment the result carries is the one its figures were measured on.
     again = opt.measure(reused.structure, samples=10, weight=1e-3)[1]
     assert np.array_equal(reused.deployment.times, again.times)
