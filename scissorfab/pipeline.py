@@ -16,14 +16,12 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Mapping
 
+from .core.optimize import DENSE_SAMPLES
 from .errors import FabricationError, ScissorfabError
 from .io.staging import move_in, staging_folder
 
 __all__ = ["DesignOutcome", "Result", "BuildError", "construct_design", "design_structure",
            "build", "default_design_path", "DENSE_SAMPLES"]
-
-#: Dense grid on which D_max is reported (issue #4: at least 1,001 samples).
-DENSE_SAMPLES = 1001   # core.optimize.DENSE_SAMPLES: optimize(measured=) checks the grid
 
 
 class BuildError(ScissorfabError):

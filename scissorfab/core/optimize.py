@@ -39,6 +39,7 @@ __all__ = ["OptimizeResult", "History", "Table2Row", "optimize", "measure", "tab
            "default_min_beam", "never_worse_problems", "OPTIMIZERS", "DENSE_SAMPLES"]
 
 OPTIMIZERS = ("fast", "paper")
+#: Dense grid on which D_max is verified and reported (issue #4: at least 1,001 samples).
 DENSE_SAMPLES = 1001
 # Wall left around a pin hole in a beam (mm), as the fabrication checks use.
 _WALL = 0.8
