@@ -12,7 +12,8 @@ import scissorfab.core.optimize as optimize_module
 from scissorfab.core.examples import hoberman_pins, hoberman_ring, lazy_tong, lazy_tong_pins
 from scissorfab.core.geometry import Curve
 from scissorfab.core.objective import DeploymentObjective
-from scissorfab.core.optimize import measure, optimize, table2_report
+from scissorfab.core.optimize import (deflection_rounding, measure, never_worse_problems,
+                                      optimize, table2_report)
 from scissorfab.core.simulate import simulate
 from scissorfab.errors import DesignError
 
@@ -265,6 +266,24 @@ def test_open_structure_keeps_zero_deflection_and_fits_its_shapes_better():
     check = simulate(result.structure, samples=1001)
     assert check.success and check.D_max <= 1e-9 * result.structure.max_arm_length
     assert result.after.E_shape < 0.5 * result.before.E_shape
+
+
+def test_an_open_structure_deflecting_by_rounding_is_no_worse_than_its_input():
+    # An open chain closes nothing: its D_max is solver rounding (1e-10 .. 1e-8 mm), and a
+    # straight-arm result at 2e-9 mm against an input at 9e-10 mm was refused as worse.
+    tong = lazy_tong(8)
+    row = measure(tong, samples=20)[0]
+    rounding = deflection_rounding(tong)
+    assert rounding == pytest.approx(1e-9 * tong.max_arm_length)
+    assert row.D_max < rounding
+    noisy = replace(row, D_max=row.D_max + 0.5 * rounding)
+    assert never_worse_problems(noisy, row, rounding=rounding) == []
+    assert "D_max" in never_worse_problems(noisy, row)[0]
+    # a real deflection is still worse
+    bent = replace(row, D_max=2 * rounding)
+    assert "D_max" in never_worse_problems(bent, row, rounding=rounding)[0]
+    # a closed ring has no rounding allowance: its D_max is the quantity optimised
+    assert deflection_rounding(hoberman_ring(12)) == 0.0
 
 
 def test_beams_stay_above_the_minimum():

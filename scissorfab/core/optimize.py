@@ -33,10 +33,11 @@ from .simulate import Deployment, simulate
 from .structure import Structure
 from .tolerance import TOL
 from .validity import ends as _ends, envelope as _envelope, envelope_limits as _envelope_limits
+from .validity import OPEN_DEFLECTION
 from .validity import problems as _problems
 
 __all__ = ["OptimizeResult", "History", "Table2Row", "optimize", "measure", "table2_report",
-           "default_min_beam", "never_worse_problems", "OPTIMIZERS", "DENSE_SAMPLES"]
+           "default_min_beam", "never_worse_problems", "deflection_rounding", "OPTIMIZERS", "DENSE_SAMPLES"]
 
 OPTIMIZERS = ("fast", "paper")
 #: Dense grid on which D_max is verified and reported (issue #4: at least 1,001 samples).
@@ -212,20 +213,30 @@ def table2_report(before: Table2Row, after: Table2Row) -> dict:
 
 
 def never_worse_problems(row: Table2Row, reference: Table2Row, *,
-                         shape: bool = True) -> list:
+                         shape: bool = True, rounding: float = 0.0) -> list:
     """How ``row`` is worse than ``reference`` in E_shape or the dense D_max (empty: not).
 
     Issue 4: the optimised structure may not fit its shapes worse than the topology
     result, and a result that closes worse than its input is no optimisation.
     ``shape=False`` leaves E_shape out (straight arms trade the fit for flat stock, as
-    the envelope guard already allows).
+    the envelope guard already allows). A D_max up to ``rounding`` (mm) is never worse:
+    an open structure deflects by solver rounding only (:func:`deflection_rounding`).
     """
     p = []
     for name in ("E_shape", "D_max") if shape else ("D_max",):
         new, old = getattr(row, name), getattr(reference, name)
+        if name == "D_max":
+            old = max(old, rounding)
         if math.isfinite(old) and not new <= old * (1 + 1e-9) + TOL.length:
             p.append(f"{name} {new:.6g} mm is worse than the input's {old:.6g} mm")
     return p
+
+
+def deflection_rounding(structure: Structure) -> float:
+    """The D_max (mm) that is solver rounding, not deflection: that of the validity check
+    for an open structure (which closes nothing, so D = 0 up to rounding), 0 for a closed
+    one. Without it an open structure's 2e-9 mm "is worse than" its input's 9e-10 mm."""
+    return 0.0 if structure.closed else OPEN_DEFLECTION * structure.max_arm_length
 
 
 # Iterates no worse than the input that are checked densely, best first.
@@ -394,8 +405,10 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     def shape_ok(e_shape):
         return straight or e_shape <= reference.E_shape * (1 + 1e-9) + TOL.length
 
+    rounding = deflection_rounding(structure)
+
     def closure_ok(d_max):
-        return d_max <= reference.D_max * (1 + 1e-9) + TOL.length
+        return d_max <= max(reference.D_max, rounding) * (1 + 1e-9) + TOL.length
 
     def no_worse(e_shape, d_max):
         return shape_ok(e_shape) and closure_ok(d_max)
@@ -433,7 +446,8 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     else:
         after, dep1 = measure(candidate, samples=samples, weight=weight,
                               iterations=iterations)
-        worse = never_worse_problems(after, reference, shape=not straight)
+        worse = never_worse_problems(after, reference, shape=not straight,
+                                     rounding=rounding)
         problems = _problems(candidate, after, dep1, floor=floor, straight=straight,
                              envelope=limits, rule=rule) + worse
         only_worse = len(problems) == len(worse)
@@ -462,7 +476,8 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         row, dep = measure(cand, samples=samples, weight=weight, iterations=iterations)
         return cand, row, dep, (_problems(cand, row, dep, floor=floor, straight=straight,
                                           envelope=limits, rule=rule)
-                                + never_worse_problems(row, reference, shape=not straight))
+                                + never_worse_problems(row, reference, shape=not straight,
+                                                     rounding=rounding))
 
     # Only worse than the input in E_shape or D_max (the closure term buys its decrease
     # with the shape fit, or the mean deflection with the largest): the path usually went
