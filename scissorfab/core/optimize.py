@@ -28,8 +28,9 @@ from .fast_method import _fast
 from .metrics import shape_error
 from .objective import TIME_DIGITS, DeploymentObjective, initial_poses, layout_of
 from .paper_baseline import run_paper
-from .separation import SeparationRule, deployed_pins
+from .separation import SameLayerPairs, SeparationRule, deployed_pins
 from .simulate import Deployment, simulate
+from .straighten import fit_straight_arms
 from .structure import Structure
 from .tolerance import TOL
 from .validity import ends as _ends, envelope as _envelope, envelope_limits as _envelope_limits
@@ -37,7 +38,8 @@ from .validity import OPEN_DEFLECTION
 from .validity import problems as _problems
 
 __all__ = ["OptimizeResult", "History", "Table2Row", "optimize", "measure", "table2_report",
-           "default_min_beam", "never_worse_problems", "deflection_rounding", "OPTIMIZERS", "DENSE_SAMPLES"]
+           "default_min_beam", "never_worse_problems", "deflection_rounding", "OPTIMIZERS",
+           "DENSE_SAMPLES", "STARTS"]
 
 OPTIMIZERS = ("fast", "paper")
 #: Dense grid on which D_max is verified and reported (issue #4: at least 1,001 samples).
@@ -290,12 +292,43 @@ def _check_options(samples, weight, optimizer, max_iterations, time_limit, min_b
         raise DesignError("optimize.progress: must be callable as progress(iteration, E, D_max)")
 
 
+#: Straight starts :func:`optimize` knows (``start=``).
+STARTS = ("auto", "kept", "fitted")
+
+
+def _contacts(result: OptimizeResult, contact) -> int:
+    """Same-layer arm pairs of ``result`` that come closer than ``contact`` (touching)."""
+    if contact is None:
+        return 0
+    dep = result.deployment
+    pins = deployed_pins(result.structure.pins, dep.angles, dep.offsets)
+    _, dist = SameLayerPairs(result.structure.topology).distances(pins, float(contact))
+    return int((dist < float(contact) * (1 - 1e-9)).sum())
+
+
+def _better_start(fitted: OptimizeResult, kept: OptimizeResult, contact) -> OptimizeResult:
+    """Of the results from the two straight starts: valid first, then the fewer touching
+    same-layer pairs, then the lower E_shape; the message says which start won."""
+    def rank(r):
+        return (not r.valid, _contacts(r, contact) if r.valid else 0, r.after.E_shape)
+
+    best, other = (fitted, kept) if rank(fitted) <= rank(kept) else (kept, fitted)
+    name = "fitted to the chain" if best is fitted else "beam lengths kept"
+    touching = _contacts(other, contact) if other.valid else 0
+    why = ("invalid: " + other.message if not other.valid else
+           f"E_shape {other.after.E_shape:.4g} mm"
+           + (f", {touching} same-layer pairs touching" if touching else ""))
+    return replace(best, message=f"{best.message}; straight start {name} (the other: {why})",
+                   time_ms=fitted.time_ms + kept.time_ms)
+
+
 def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
              straight_arms: bool = False, optimizer: str = "fast",
              max_iterations: int | None = None, time_limit: float | None = None,
              min_beam: float | None = None, progress=None,
              separation: float | None = None,
-             contact: float | None = None, measured=None) -> OptimizeResult:
+             contact: float | None = None, measured=None,
+             start: str = "auto") -> OptimizeResult:
     """Optimise every arm's shape for closure during deployment and shape fit (Eq. 15).
 
     Parameters
@@ -336,6 +369,14 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     measured : tuple, optional
         ``measure(structure, samples=samples, weight=weight)`` when the caller has it
         already: the input is not simulated again.
+    start : {"auto", "kept", "fitted"}
+        The straight start (``straight_arms`` only). ``"kept"`` straightens every arm
+        with its beam lengths kept; ``"fitted"`` (open structures) fits straight beams to
+        the constructed chain unit by unit (:func:`.straighten.fit_straight_arms`), and
+        the separation floors are then those of that start. ``"auto"`` optimises an open
+        structure from both and returns the better: valid first, then the fewer same-layer
+        pairs closer than ``contact``, then the lower E_shape (``time_limit`` is split
+        between the two). Ignored without ``straight_arms``.
 
     Returns
     -------
@@ -344,12 +385,29 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     """
     _check_options(samples, weight, optimizer, max_iterations, time_limit, min_beam, progress,
                    separation, contact)
+    if start not in STARTS:
+        raise DesignError(f"optimize.start: must be one of {', '.join(map(repr, STARTS))}, "
+                          f"got {start!r}")
+    straight = bool(straight_arms)
+    if start == "fitted" and (not straight or structure.closed):
+        raise DesignError("optimize.start: 'fitted' needs straight_arms and an open "
+                          "structure")
+    if start == "auto" and straight and not structure.closed:
+        if measured is None:
+            measured = measure(structure, samples=samples, weight=weight)
+        both = dict(samples=samples, weight=weight, straight_arms=True, optimizer=optimizer,
+                    max_iterations=max_iterations,
+                    time_limit=None if time_limit is None else 0.5 * time_limit,
+                    min_beam=min_beam, progress=progress, separation=separation,
+                    contact=contact, measured=measured)
+        fitted = optimize(structure, start="fitted", **both)
+        kept = optimize(structure, start="kept", **both)
+        return _better_start(fitted, kept, contact if contact is not None else separation)
     t_start = time.perf_counter()
     min_beam = default_min_beam(structure) if min_beam is None else float(min_beam)
     if max_iterations is None:
         max_iterations = 200 if optimizer == "fast" else 30
     deadline = t_start + (time_limit if time_limit is not None else math.inf)
-    straight = bool(straight_arms)
 
     if measured is None:
         measured = measure(structure, samples=samples, weight=weight)
@@ -377,6 +435,8 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
                               straight_arms=straight, smoothing=smoothing)
     lo, hi = obj.bounds(floor)
     g_in = obj.initial_geometry()
+    if start == "fitted":
+        g_in = fit_straight_arms(structure, _ends(structure, dep0), floor=floor).beams.reshape(-1)
     g0 = np.clip(g_in, lo, hi)
     reshaped = straight or not np.array_equal(g0, g_in)
     layout0 = layout_of(obj, structure, g0) if reshaped else structure
@@ -391,6 +451,10 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
             progress(int(it), float(e), float(d))
 
     batch = initial_poses(obj, g0, layout0, None if reshaped else dep0)
+    if start == "fitted" and rule is not None:
+        # The fitted start moves pins by up to tens of mm: its own close pairs, not the
+        # input's, are the ones it may not bring closer (the same rule as for the input).
+        rule = SeparationRule(structure.topology, separation, batch.pins, contact=contact)
     # The never-worse reference: the input, or the straightened start it was made into.
     reference = measure(layout0, samples=samples, weight=weight)[0] if reshaped else before
     # The envelope may not end worse than issue 3's bar or the input's. Straight arms (§7)

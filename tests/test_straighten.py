@@ -1,0 +1,72 @@
+"""Straight arms fitted to a constructed open chain (core/straighten.py) and the
+optimiser's choice between the two straight starts."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from scissorfab.core.examples import hoberman_ring, lazy_tong
+from scissorfab.core.objective import DeploymentObjective, layout_of
+from scissorfab.core.optimize import measure, optimize
+from scissorfab.core.simulate import simulate
+from scissorfab.core.straighten import fit_straight_arms
+from scissorfab.core.validity import ends
+from scissorfab.errors import DesignError
+from scissorfab.pipeline import construct_design, design_structure
+
+DESIGNS = Path(__file__).resolve().parent.parent / "designs"
+
+
+def _end_pins(structure):
+    return ends(structure, simulate(structure, samples=20))
+
+
+def test_a_chain_that_is_straight_already_is_fitted_as_it_is():
+    tong = lazy_tong(6)
+    fit = fit_straight_arms(tong, _end_pins(tong), floor=np.zeros((tong.n_arms, 2)))
+    np.testing.assert_allclose(fit.beams, tong.beam_lengths, atol=1e-6)
+    assert fit.miss.max() < 1e-6
+
+
+def test_the_fitted_start_keeps_the_star_shelf_where_the_construction_put_it():
+    # Straightening in place turns every joint unit, and the anchored chain swings round
+    # (its shape term several times the construction's); the fit keeps both ends close.
+    con = construct_design(DESIGNS / "line-star-shelf.toml").structure
+    obj = DeploymentObjective(con, samples=20, weight=1e-3, straight_arms=True,
+                              smoothing=1.0)
+    fitted = fit_straight_arms(con, _end_pins(con), floor=np.zeros((con.n_arms, 2)))
+    kept = layout_of(obj, con, obj.initial_geometry())
+    fit = layout_of(obj, con, fitted.beams.reshape(-1))
+    e_con = measure(con, samples=20)[0].E_shape
+    e_kept = measure(kept, samples=20)[0].E_shape
+    e_fit = measure(fit, samples=20)[0].E_shape
+    assert all(fit.arm(k).is_straight() for k in range(fit.n_arms))
+    assert e_kept > 5 * e_con
+    assert e_fit < 0.3 * e_kept and e_fit < 3 * e_con
+
+
+def test_a_closed_ring_is_not_fitted():
+    ring = hoberman_ring(12)
+    with pytest.raises(ValueError, match="open"):
+        fit_straight_arms(ring, _end_pins(ring), floor=0.0)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"start": "sideways", "straight_arms": True}, "optimize.start: must be one of"),
+    ({"start": "fitted"}, "needs straight_arms"),
+])
+def test_a_start_the_optimiser_cannot_use_is_refused_by_name(kwargs, match):
+    with pytest.raises(DesignError, match=match):
+        optimize(lazy_tong(4), samples=4, **kwargs)
+
+
+def test_a_fitted_start_whose_slats_touch_loses_to_the_kept_one():
+    # On the chair the fitted start fits far better but brings neighbouring slats within
+    # an arm width of each other; the build must keep the start whose slats clear.
+    outcome = design_structure(DESIGNS / "line-chair.toml")
+    message = outcome.optimization.message
+    assert "straight start beam lengths kept" in message
+    assert "same-layer pairs touching" in message
