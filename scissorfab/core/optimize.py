@@ -524,8 +524,8 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
                   f"minimum {min_beam:.4g} mm and were kept at least as long")
     if rule is not None and rule.n_ignored:
         notes += (f"; note: {rule.n_ignored} same-layer arm pairs already collide in "
-                  f"the input (closer than {rule.contact:.4g} mm) and were left to the "
-                  "clearance check")
+                  f"the {'fitted start' if start == 'fitted' else 'input'} (closer than "
+                  f"{rule.contact:.4g} mm) and were left to the clearance check")
     ending = (f"converged ({reason}) in {iterations} iterations" if converged
               else f"not converged: {reason} after {iterations} iterations")
     if not problems:
