@@ -33,8 +33,8 @@ from .simulate import Deployment, simulate
 from .straighten import fit_straight_arms
 from .structure import Structure
 from .tolerance import TOL
-from .validity import ends as _ends, envelope as _envelope, envelope_limits as _envelope_limits
 from .validity import OPEN_DEFLECTION
+from .validity import ends as _ends, envelope as _envelope, envelope_limits as _envelope_limits
 from .validity import problems as _problems
 
 __all__ = ["OptimizeResult", "History", "Table2Row", "optimize", "measure", "table2_report",
@@ -309,15 +309,17 @@ def _contacts(result: OptimizeResult, contact) -> int:
 def _better_start(fitted: OptimizeResult, kept: OptimizeResult, contact) -> OptimizeResult:
     """Of the results from the two straight starts: valid first, then the fewer touching
     same-layer pairs, then the lower E_shape; the message says which start won."""
+    touching = {id(r): _contacts(r, contact) if r.valid else 0 for r in (fitted, kept)}
+
     def rank(r):
-        return (not r.valid, _contacts(r, contact) if r.valid else 0, r.after.E_shape)
+        return (not r.valid, touching[id(r)], r.after.E_shape)
 
     best, other = (fitted, kept) if rank(fitted) <= rank(kept) else (kept, fitted)
     name = "fitted to the chain" if best is fitted else "beam lengths kept"
-    touching = _contacts(other, contact) if other.valid else 0
     why = ("invalid: " + other.message if not other.valid else
            f"E_shape {other.after.E_shape:.4g} mm"
-           + (f", {touching} same-layer pairs touching" if touching else ""))
+           + (f", {touching[id(other)]} same-layer pairs touching" if touching[id(other)]
+              else ""))
     return replace(best, message=f"{best.message}; straight start {name} (the other: {why})",
                    time_ms=fitted.time_ms + kept.time_ms)
 

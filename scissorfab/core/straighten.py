@@ -29,9 +29,11 @@ from .structure import Structure
 
 __all__ = ["StraightFit", "fit_straight_arms"]
 
-# Residual weight of a beam triangle that cannot close (|b1 - b2| > line or b1 + b2 < line),
-# per mm^2 of its missing height squared: steers the fit back to triangles that exist.
-_OPEN_TRIANGLE = 10.0
+# A unit whose pivot comes nearer its left line than this fraction of the constructed
+# distance is close to flat: a fit ending there (its beams nearly along the line) jams as
+# soon as the chain moves, so the residual below holds the pivot off, at this weight per
+# mm. Triangles that cannot close (|b1 - b2| > line or b1 + b2 < line) count as negative.
+_FLAT_FRACTION, _FLAT_WEIGHT = 0.25, 10.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,15 +71,15 @@ def _apex(p1: np.ndarray, p2: np.ndarray, b1: float, b2: float, side: float):
 
 def _reach(left: list, beams: np.ndarray, sides: np.ndarray):
     """Right pins (A1 r, A2 r) in both states of a straight unit on the left lines
-    ``left[t] = (A1 l, A2 l)``, and the squared heights of its two triangles."""
+    ``left[t] = (A1 l, A2 l)``, and the signed heights (mm) of its two triangles."""
     b1l, b1r, b2l, b2r = beams
     out, heights = [], []
     for t in (0, 1):
         p1, p2 = left[t]
         pivot, h2 = _apex(p1, p2, b1l, b2l, sides[t])
         out.append((pivot + b1r * (pivot - p1) / b1l, pivot + b2r * (pivot - p2) / b2l))
-        heights.append(h2)
-    return out, heights
+        heights.append(np.sqrt(h2) if h2 >= 0 else -np.sqrt(-h2))
+    return out, np.array(heights)
 
 
 def fit_straight_arms(structure: Structure, end_pins: tuple, *, floor) -> StraightFit:
@@ -106,6 +108,7 @@ def fit_straight_arms(structure: Structure, end_pins: tuple, *, floor) -> Straig
         partner[int(a)], partner[int(b)] = int(b), int(a)
     floor = np.broadcast_to(np.asarray(floor, float), (structure.n_arms, 2))
     w = [np.asarray(end_pins[0], float), np.asarray(end_pins[1], float)]
+    built_beams = structure.beam_lengths
     beams = np.zeros((structure.n_arms, 2))
     miss = np.zeros(len(units))
     if sorted(int(p) for p in topo.anchor) != sorted((3 * units[0, 0], 3 * units[0, 1])):
@@ -124,14 +127,16 @@ def fit_straight_arms(structure: Structure, end_pins: tuple, *, floor) -> Straig
         sides = np.array([np.sign(_cross(w[t][a2, 0] - w[t][a1, 0],
                                          w[t][a1, 1] - w[t][a1, 0])) or 1.0
                           for t in (0, 1)])
-        x0 = np.array([np.linalg.norm(w[1][a, p] - w[1][a, 1]) for a in (a1, a2)
-                       for p in (0, 2)])
+        held = _FLAT_FRACTION * np.array([
+            abs(_cross(w[t][a2, 0] - w[t][a1, 0], w[t][a1, 1] - w[t][a1, 0]))
+            / np.linalg.norm(w[t][a2, 0] - w[t][a1, 0]) for t in (0, 1)])
+        x0 = built_beams[[a1, a2]].reshape(-1)
         lo = np.array([floor[a1, 0], floor[a1, 1], floor[a2, 0], floor[a2, 1]])
 
-        def residual(b, left=left, goal=goal, sides=sides):
+        def residual(b, left=left, goal=goal, sides=sides, held=held):
             got, heights = _reach(left, b, sides)
             r = [got[t][k] - goal[t][k] for t in (0, 1) for k in (0, 1)]
-            return np.concatenate(r + [_OPEN_TRIANGLE * np.minimum(heights, 0.0)])
+            return np.concatenate(r + [_FLAT_WEIGHT * np.minimum(heights - held, 0.0)])
 
         sol = least_squares(residual, np.maximum(x0, lo * (1 + 1e-9)), bounds=(lo, np.inf),
                             x_scale="jac")
