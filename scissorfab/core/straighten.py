@@ -123,13 +123,12 @@ def fit_straight_arms(structure: Structure, end_pins: tuple, *, floor) -> Straig
                 raise ValueError(f"fit_straight_arms: unit {i}'s left line is not joined to "
                                  "the right pins of the units before it") from None
         goal = [(w[t][a1, 2], w[t][a2, 2]) for t in (0, 1)]
-        # the pivot stays on the side of the left line the construction has it on
-        sides = np.array([np.sign(_cross(w[t][a2, 0] - w[t][a1, 0],
-                                         w[t][a1, 1] - w[t][a1, 0])) or 1.0
-                          for t in (0, 1)])
-        held = _FLAT_FRACTION * np.array([
-            abs(_cross(w[t][a2, 0] - w[t][a1, 0], w[t][a1, 1] - w[t][a1, 0]))
-            / np.linalg.norm(w[t][a2, 0] - w[t][a1, 0]) for t in (0, 1)])
+        # the pivot stays on the side of the left line the construction has it on, and
+        # at least _FLAT_FRACTION of the construction's distance off it
+        line = [w[t][a2, 0] - w[t][a1, 0] for t in (0, 1)]
+        area = np.array([_cross(line[t], w[t][a1, 1] - w[t][a1, 0]) for t in (0, 1)])
+        sides = np.where(area < 0, -1.0, 1.0)
+        held = _FLAT_FRACTION * np.abs(area) / np.linalg.norm(line, axis=1)
         x0 = built_beams[[a1, a2]].reshape(-1)
         lo = np.array([floor[a1, 0], floor[a1, 1], floor[a2, 0], floor[a2, 1]])
 
