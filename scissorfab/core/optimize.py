@@ -33,7 +33,7 @@ from .simulate import Deployment, simulate
 from .straighten import fit_straight_arms
 from .structure import Structure
 from .tolerance import TOL
-from .validity import OPEN_DEFLECTION
+from .validity import deflection_rounding
 from .validity import ends as _ends, envelope as _envelope, envelope_limits as _envelope_limits
 from .validity import problems as _problems
 
@@ -222,7 +222,8 @@ def never_worse_problems(row: Table2Row, reference: Table2Row, *,
     result, and a result that closes worse than its input is no optimisation.
     ``shape=False`` leaves E_shape out (straight arms trade the fit for flat stock, as
     the envelope guard already allows). A D_max up to ``rounding`` (mm) is never worse:
-    an open structure deflects by solver rounding only (:func:`deflection_rounding`).
+    an open structure deflects by solver rounding only
+    (:func:`.validity.deflection_rounding`).
     """
     p = []
     for name in ("E_shape", "D_max") if shape else ("D_max",):
@@ -232,13 +233,6 @@ def never_worse_problems(row: Table2Row, reference: Table2Row, *,
         if math.isfinite(old) and not new <= old * (1 + 1e-9) + TOL.length:
             p.append(f"{name} {new:.6g} mm is worse than the input's {old:.6g} mm")
     return p
-
-
-def deflection_rounding(structure: Structure) -> float:
-    """The D_max (mm) that is solver rounding, not deflection: that of the validity check
-    for an open structure (which closes nothing, so D = 0 up to rounding), 0 for a closed
-    one. Without it an open structure's 2e-9 mm "is worse than" its input's 9e-10 mm."""
-    return 0.0 if structure.closed else OPEN_DEFLECTION * structure.max_arm_length
 
 
 # Iterates no worse than the input that are checked densely, best first.
@@ -427,10 +421,6 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     # Beams the input already has shorter than the minimum are not shortened further.
     floor = np.minimum(min_beam, structure.beam_lengths)
     n_short = int((structure.beam_lengths < min_beam).sum())
-    rule = (SeparationRule(structure.topology, separation,
-                           deployed_pins(structure.pins, dep0.angles, dep0.offsets),
-                           contact=contact)
-            if separation is not None and separation > 0 else None)
     input_problems = _problems(structure, before, dep0, floor=floor, straight=straight)
     smoothing = _SMOOTHING * float(np.median(structure.beam_lengths))
     obj = DeploymentObjective(structure, samples=samples, weight=weight,
@@ -453,10 +443,13 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
             progress(int(it), float(e), float(d))
 
     batch = initial_poses(obj, g0, layout0, None if reshaped else dep0)
-    if start == "fitted" and rule is not None:
-        # The fitted start moves pins by up to tens of mm: its own close pairs, not the
-        # input's, are the ones it may not bring closer (the same rule as for the input).
-        rule = SeparationRule(structure.topology, separation, batch.pins, contact=contact)
+    # The fitted start moves pins by up to tens of mm: its own close pairs, not the
+    # input's, are the ones it may not bring closer (the same rule as for the input).
+    rule = (SeparationRule(structure.topology, separation,
+                           batch.pins if start == "fitted"
+                           else deployed_pins(structure.pins, dep0.angles, dep0.offsets),
+                           contact=contact)
+            if separation is not None and separation > 0 else None)
     # The never-worse reference: the input, or the straightened start it was made into.
     reference = measure(layout0, samples=samples, weight=weight)[0] if reshaped else before
     # The envelope may not end worse than issue 3's bar or the input's. Straight arms (§7)

@@ -14,7 +14,7 @@ from .structure import Structure
 from .tolerance import TOL
 
 __all__ = ["problems", "ends", "envelope", "envelope_limits", "envelope_exceeds",
-           "OPEN_DEFLECTION"]
+           "OPEN_DEFLECTION", "deflection_rounding"]
 
 # An open structure deflects only by solver rounding: above this (relative to L_max^arm)
 # something is wrong.
@@ -25,6 +25,14 @@ OPEN_DEFLECTION = 1e-9
 # structure the closure term alone can pull an open end's pins off the curve.
 ENVELOPE_SHAPE = 0.02
 ENVELOPE_COVERAGE = 0.05
+
+
+def deflection_rounding(structure: Structure) -> float:
+    """The D_max (mm) that is solver rounding, not deflection: OPEN_DEFLECTION x L_max^arm
+    for an open structure (it closes nothing, so D = 0 up to rounding), 0 for a closed one.
+    The optimiser's never-worse rule uses it too: without it an open structure's 2e-9 mm
+    "is worse than" its input's 9e-10 mm."""
+    return 0.0 if structure.closed else OPEN_DEFLECTION * structure.max_arm_length
 
 
 def problems(structure: Structure, row, dep, *, floor: np.ndarray,
@@ -55,7 +63,7 @@ def problems(structure: Structure, row, dep, *, floor: np.ndarray,
                 if not structure.arm(k).is_straight(tol=TOL.straight)]
         if bent:
             p.append(f"{len(bent)} arms are not straight (first: {structure.topology.ids[bent[0]]})")
-    if not structure.closed and row.D_max > OPEN_DEFLECTION * structure.max_arm_length:
+    if not structure.closed and row.D_max > deflection_rounding(structure):
         p.append(f"the open structure deflects by {row.D_max:.3g} mm")
     if envelope is not None:
         p.extend(envelope_problems(structure, dep, envelope))
