@@ -70,3 +70,12 @@ def test_a_fitted_start_whose_slats_touch_loses_to_the_kept_one():
     message = outcome.optimization.message
     assert "straight start beam lengths kept" in message
     assert "same-layer pairs touching" in message
+
+
+def test_the_two_straight_starts_report_progress_as_one_count():
+    # Two runs numbered from 0 each would show a progress count jumping back mid-build.
+    seen = []
+    result = optimize(lazy_tong(6), samples=8, straight_arms=True,
+                      progress=lambda it, e, d: seen.append(it))
+    assert result.valid
+    assert len(seen) >= 2 and seen == list(range(len(seen)))

@@ -349,7 +349,8 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         already has shorter is never shortened (the message counts them).
     progress : callable, optional
         ``progress(iteration, E, D_max)`` after every iteration (D_max over the K + 1
-        samples).
+        samples). With two straight starts (``start="auto"``) the fitted run reports
+        first and the kept run's iterations are numbered on from it.
     separation : float, optional
         Least distance (mm) between the centre-line beams of two same-layer arms that are
         not joined, at every objective sample (arm width plus the wanted gap: the caller
@@ -397,6 +398,10 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
                     min_beam=min_beam, progress=progress, separation=separation,
                     contact=contact, measured=measured)
         fitted = optimize(structure, start="fitted", **both)
+        if progress is not None:
+            # numbered on from the fitted run, so that live lines never restart at 0
+            offset = len(fitted.history.E)
+            both["progress"] = lambda it, e, d: progress(offset + it, e, d)
         kept = optimize(structure, start="kept", **both)
         return _better_start(fitted, kept, contact if contact is not None else separation)
     t_start = time.perf_counter()
