@@ -477,6 +477,20 @@ def _named(design, exc):
     return type(exc)(f"{where}: {exc}", [f"{where}: {p}" for p in exc.problems])
 
 
+def _packing(design, structure) -> str:
+    """Why arms collide whatever the optimiser does: at t = 0 the units stand closer than an
+    arm is wide (the source's length shared among them), or "" when they do not."""
+    if structure.source is None:
+        return ""
+    spacing = structure.source.length / structure.n_units
+    width = design.fabrication.arm_width
+    if spacing >= width:
+        return ""
+    return (f"; at t = 0 its {structure.n_units} units stand {spacing:.3g} mm apart along "
+            f"the source on average, closer than fabrication.arm_width {width:g} mm: make "
+            "the arms narrower or the shapes larger")
+
+
 def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, pictures, say):
     """Write every output of ``outcome`` into ``out_dir``; returns what was made."""
     from .fab.bom import write_bom
@@ -497,8 +511,8 @@ def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, 
         checked = check_wood_clearance(structure, params, out_dir, samples=samples,
                                        allow_collisions=allow_collisions)
         if not checked.success:
-            raise BuildError(f"{design.name}: {checked.message} (pass --allow-collisions "
-                             "to build anyway)")
+            raise BuildError(f"{design.name}: {checked.message}{_packing(design, structure)} "
+                             "(pass --allow-collisions to build anyway)")
         paths.append(checked.path)
         warnings += list(checked.warnings)
         collisions = len(checked.clearance.collisions)
@@ -527,8 +541,9 @@ def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, 
                     f"{structure.metrics['D_max'] / max(params.hole_clearance, 1e-12):.2g} of "
                     "the hole clearance")
         if not fab_result.success:
-            raise BuildError(f"{design.name}: {fab_result.message} (pass --allow-collisions "
-                             "to build anyway)")
+            raise BuildError(f"{design.name}: {fab_result.message}"
+                             f"{_packing(design, structure)} (pass --allow-collisions to "
+                             "build anyway)")
         paths += list(fab_result.files)
         warnings += list(fab_result.warnings)
         collisions = len(fab_result.clearance.collisions)

@@ -191,6 +191,22 @@ def test_wood_build_whose_slats_overlap_is_refused_and_nothing_written(tmp_path)
                                                                    out.iterdir()}
 
 
+def test_a_refusal_says_when_units_stand_closer_than_an_arm_is_wide(tmp_path):
+    """22 units on a 120 mm line are 5.5 mm apart at t = 0: no geometry clears 20 mm slats,
+    and the refusal names the key to change; 6 units (20 mm apart) collide for another
+    reason and get no such hint."""
+    from scissorfab.io.design_file import parse_design
+    from scissorfab.pipeline import BuildError, build
+
+    packed = parse_design(_wood_tong(20.0, 20.0).replace("e0 = 30.0", "e0 = 10.0"))
+    with pytest.raises(BuildError, match=r"its 22 units stand 5\.45 mm apart along the "
+                       r"source on average, closer than fabrication\.arm_width 20 mm"):
+        build(packed, out=tmp_path / "packed", pictures=False)
+    with pytest.raises(BuildError, match="colliding pair") as refused:
+        build(parse_design(_wood_tong(80.0, 20.0)), out=tmp_path / "tall", pictures=False)
+    assert "arm_width" not in str(refused.value)
+
+
 def test_wood_build_whose_slats_clear_records_the_check(tmp_path):
     from scissorfab.io.design_file import parse_design
     from scissorfab.pipeline import build
