@@ -477,7 +477,7 @@ def _named(design, exc):
     return type(exc)(f"{where}: {exc}", [f"{where}: {p}" for p in exc.problems])
 
 
-def _packing(design, structure) -> str:
+def _describe_packing(design, structure) -> str:
     """Why arms collide whatever the optimiser does: at t = 0 the units stand closer than an
     arm is wide (the source's length shared among them), or "" when they do not."""
     if structure.source is None:
@@ -511,7 +511,7 @@ def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, 
         checked = check_wood_clearance(structure, params, out_dir, samples=samples,
                                        allow_collisions=allow_collisions)
         if not checked.success:
-            raise BuildError(f"{design.name}: {checked.message}{_packing(design, structure)} "
+            raise BuildError(f"{design.name}: {checked.message}{_describe_packing(design, structure)} "
                              "(pass --allow-collisions to build anyway)")
         paths.append(checked.path)
         warnings += list(checked.warnings)
@@ -542,7 +542,7 @@ def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, 
                     "the hole clearance")
         if not fab_result.success:
             raise BuildError(f"{design.name}: {fab_result.message}"
-                             f"{_packing(design, structure)} (pass --allow-collisions to "
+                             f"{_describe_packing(design, structure)} (pass --allow-collisions to "
                              "build anyway)")
         paths += list(fab_result.files)
         warnings += list(fab_result.warnings)
