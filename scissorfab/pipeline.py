@@ -511,8 +511,9 @@ def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, 
         checked = check_wood_clearance(structure, params, out_dir, samples=samples,
                                        allow_collisions=allow_collisions)
         if not checked.success:
-            raise BuildError(f"{design.name}: {checked.message}{_describe_packing(design, structure)} "
-                             "(pass --allow-collisions to build anyway)")
+            raise BuildError(f"{design.name}: {checked.message}"
+                             f"{_describe_packing(design, structure)} (pass --allow-collisions "
+                             "to build anyway)")
         paths.append(checked.path)
         warnings += list(checked.warnings)
         collisions = len(checked.clearance.collisions)
@@ -542,8 +543,8 @@ def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, 
                     "the hole clearance")
         if not fab_result.success:
             raise BuildError(f"{design.name}: {fab_result.message}"
-                             f"{_describe_packing(design, structure)} (pass --allow-collisions to "
-                             "build anyway)")
+                             f"{_describe_packing(design, structure)} (pass --allow-collisions "
+                             "to build anyway)")
         paths += list(fab_result.files)
         warnings += list(fab_result.warnings)
         collisions = len(fab_result.clearance.collisions)
