@@ -1,0 +1,176 @@
+"""Study: straight-arm chains whose pins lie exactly on the star shelf's shapes (session 6).
+
+Not part of the package: it records how designs/README.md's session-6 figures were found.
+Each star edge gets ``per`` straight units. Their top pins (the envelope) sit on the
+target's vertices at t = 1, the extra ones sliding along their edges, and anywhere along
+the source line, in order, at t = 0. The unknowns are those slides and every line's
+bottom pin in both states. One least-squares problem holds:
+
+* rigidity: each unit's pivot (where its two straight arms cross) is as far from each of
+  its four pins at t = 0 as at t = 1;
+* each pivot between 20 % and 80 % of both arms, lines at least ``min_line`` long and
+  t = 0 pins at least ``min_pitch`` apart;
+* optionally, same-layer arms of units up to 4 apart at least ``separation`` apart
+  between centre lines at t = 0 and t = 1, its weight raised in stages.
+
+    python designs/tools/straight_chain_study.py                  # exact, 2e-4 mm
+    python designs/tools/straight_chain_study.py --separation 21  # rigidity gives way
+
+The second takes a few minutes (finite-difference Jacobians).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from scissorfab.core.assembly import chain_topology
+from scissorfab.core.geometry import cross2
+from scissorfab.core.separation import SameLayerPairs, deployed_pins, segment_distance
+from scissorfab.core.simulate import simulate
+from scissorfab.core.structure import Structure
+from scissorfab.io.design_file import read_design
+
+DESIGN = Path(__file__).resolve().parents[1] / "line-star-shelf.toml"
+FRACTION, REACH, HINGE = 0.2, 4, 100.0
+
+
+def normals(points: np.ndarray) -> np.ndarray:
+    """Unit normals on the left of an open polyline, bisectors at its inner vertices."""
+    def unit(v):
+        # pins may meet during the solve: a zero vector stays zero instead of NaN
+        return v / np.maximum(np.linalg.norm(v, axis=1), 1e-12)[:, None]
+
+    t = np.diff(points, axis=0)
+    n = unit(np.stack([-t[:, 1], t[:, 0]], 1))
+    return unit(np.vstack([n[:1], n[:-1] + n[1:], n[-1:]]))
+
+
+def pivots(top: np.ndarray, bottom: np.ndarray):
+    """Crossing of A1 (top i -> bottom i+1) and A2 (bottom i -> top i+1), and where it
+    lies along each, for every unit."""
+    r, s = bottom[1:] - top[:-1], top[1:] - bottom[:-1]
+    q = bottom[:-1] - top[:-1]
+    den = cross2(r, s)
+    along1, along2 = cross2(q, s) / den, cross2(q, r) / den
+    return top[:-1] + along1[:, None] * r, along1, along2
+
+
+class Chain:
+    """The unknowns' layout and the residual for ``per`` units on every target edge."""
+
+    def __init__(self, source, target, per, *, u0, u1, min_line, min_pitch, separation):
+        self.s, self.t, self.per = source, target, per
+        self.n_units = per * (len(target) - 1)
+        self.u0, self.u1 = u0, u1
+        self.min_line, self.min_pitch, self.separation = min_line, min_pitch, separation
+        self.weight = 0.0
+
+    def unpack(self, x):
+        m, per, t = self.n_units, self.per, self.t
+        slide0, k = x[:m - 1], m - 1
+        slide1 = x[k:k + (len(t) - 1) * (per - 1)].reshape(len(t) - 1, per - 1)
+        bottom = x[k + slide1.size:].reshape(2, m + 1, 2)
+        a, b = self.s[0], self.s[-1]
+        top0 = np.vstack([a, a + slide0[:, None] * (b - a), b])
+        rows = [t[0]]
+        for j in range(len(t) - 1):
+            rows += [t[j] + f * (t[j + 1] - t[j]) for f in slide1[j]] + [t[j + 1]]
+        return top0, np.array(rows), bottom
+
+    def start(self):
+        edge = np.linalg.norm(np.diff(self.t, axis=0), axis=1)
+        along = np.concatenate([[0.0], np.cumsum(np.repeat(edge / self.per, self.per))])
+        slide0 = along[1:-1] / along[-1]
+        slide1 = np.tile(np.arange(1, self.per) / self.per, (len(self.t) - 1, 1))
+        x = np.concatenate([slide0, slide1.ravel(), np.zeros(4 * (self.n_units + 1))])
+        top0, top1, _ = self.unpack(x)
+        bottom = [top0 + self.u0 * normals(top0), top1 + self.u1 * normals(top1)]
+        return np.concatenate([slide0, slide1.ravel(), np.ravel(bottom)])
+
+    def rigidity(self, x):
+        top0, top1, bottom = self.unpack(x)
+        reach = []
+        for top, bot in ((top0, bottom[0]), (top1, bottom[1])):
+            o = pivots(top, bot)[0]
+            reach.append(np.linalg.norm(o[:, None] - np.stack(
+                [top[:-1], bot[1:], bot[:-1], top[1:]], 1), axis=2))
+        return (reach[0] - reach[1]).ravel()
+
+    def residual(self, x, regularise=1e-3):
+        top0, top1, bottom = self.unpack(x)
+        rows = [self.rigidity(x)]
+        gaps = np.diff(np.linalg.norm(top0 - self.s[0], axis=1))
+        rows.append(10.0 * np.minimum(gaps - self.min_pitch, 0.0))
+        for top, bot, u in ((top0, bottom[0], self.u0), (top1, bottom[1], self.u1)):
+            _, f1, f2 = pivots(top, bot)
+            for f in (f1, f2):
+                rows += [HINGE * np.minimum(f - FRACTION, 0),
+                         HINGE * np.minimum(1 - FRACTION - f, 0)]
+            line = bot - top
+            length = np.linalg.norm(line, axis=1)
+            rows += [regularise * (length - u), 10.0 * np.minimum(length - self.min_line, 0.0),
+                     regularise * cross2(normals(top), line)]
+            if self.weight:
+                for p, q in ((top[:-1], bot[1:]), (bot[:-1], top[1:])):
+                    for k in range(1, REACH + 1):
+                        d = segment_distance(p[:-k], q[:-k], p[k:], q[k:])
+                        rows.append(self.weight * np.minimum(d - self.separation, 0.0))
+        return np.concatenate(rows)
+
+    def structure(self, x, source_curve, target_curve) -> tuple:
+        top0, top1, bottom = self.unpack(x)
+        topo = chain_topology([1] * self.n_units, closed=False)
+
+        def pins(top, bot):
+            o = pivots(top, bot)[0]
+            p = np.zeros((2 * self.n_units, 3, 2))
+            p[0::2] = np.stack([top[:-1], o, bot[1:]], 1)
+            p[1::2] = np.stack([bot[:-1], o, top[1:]], 1)
+            return p
+
+        p0, p1 = pins(top0, bottom[0]), pins(top1, bottom[1])
+        s = Structure(topology=topo, pins=p0, anchor_t0=p0.reshape(-1, 2)[topo.anchor],
+                      anchor_t1=p1.reshape(-1, 2)[topo.anchor], source=source_curve,
+                      target=target_curve)
+        return s, p1
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--design", default=str(DESIGN))
+    ap.add_argument("--per", type=int, default=2, help="units per target edge")
+    ap.add_argument("--u0", type=float, default=100.0)
+    ap.add_argument("--u1", type=float, default=35.0)
+    ap.add_argument("--min-line", type=float, default=26.0)
+    ap.add_argument("--min-pitch", type=float, default=25.0)
+    ap.add_argument("--separation", type=float, default=0.0,
+                    help="same-layer centre-line distance to ask for (mm); 0: none")
+    args = ap.parse_args(argv)
+    d = read_design(args.design)
+    chain = Chain(d.source.points, d.target.points, args.per, u0=args.u0, u1=args.u1,
+                  min_line=args.min_line, min_pitch=args.min_pitch,
+                  separation=args.separation)
+    x = chain.start()
+    for weight in ((0.0, 0.1, 1.0, 10.0) if args.separation else (0.0,)):
+        chain.weight = weight
+        x = least_squares(chain.residual, x, x_scale="jac",
+                          max_nfev=300 if weight else 5000).x
+        misfit = np.abs(chain.rigidity(x)).max()
+        print(f"separation weight {weight:g}: rigidity misfit {misfit:.3g} mm")
+    structure, p1 = chain.structure(x, d.source, d.target)
+    dep = simulate(structure, samples=201)
+    print(f"{structure.n_units} units; deploys: {dep.message}")
+    if dep.success:
+        pins = deployed_pins(structure.pins, dep.angles, dep.offsets)
+        near = SameLayerPairs(structure.topology).approach(pins, 40.0)
+        print(f"t = 1 pins from the solved state: {np.abs(pins[-1] - p1).max():.3g} mm; "
+              f"closest same-layer centre lines over the deployment: {near.dist.min():.3g} mm")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
