@@ -79,3 +79,39 @@ def test_the_two_straight_starts_report_progress_as_one_count():
                       progress=lambda it, e, d: seen.append(it))
     assert result.valid
     assert len(seen) >= 2 and seen == list(range(len(seen)))
+
+
+def _study():
+    import importlib.util
+    import sys
+
+    path = DESIGNS / "tools" / "straight_chain_study.py"
+    spec = importlib.util.spec_from_file_location("straight_chain_study", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("straight_chain_study", module)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_star_shelf_has_an_exact_straight_chain_whose_slats_still_collide():
+    # designs/README, session 6: pins on both shapes, rigid to 2e-4 mm, deploying to the
+    # solved star; what refuses the shelf is its same-layer neighbours, not the fit.
+    from scipy.optimize import least_squares
+
+    from scissorfab.core.separation import SameLayerPairs, deployed_pins
+    from scissorfab.io.design_file import read_design
+
+    study = _study()
+    d = read_design(DESIGNS / "line-star-shelf.toml")
+    chain = study.Chain(d.source.points, d.target.points, 2, u0=100.0, u1=35.0,
+                        min_line=26.0, min_pitch=25.0, separation=0.0)
+    x = least_squares(chain.residual, chain.start(), x_scale="jac", max_nfev=5000).x
+    assert np.abs(chain.rigidity(x)).max() < 1e-3
+    structure, pins_t1 = chain.structure(x, d.source, d.target)
+    dep = simulate(structure, samples=101)
+    assert dep.success
+    pins = deployed_pins(structure.pins, dep.angles, dep.offsets)
+    assert np.abs(pins[-1] - pins_t1).max() < 0.1
+    assert measure(structure, samples=20)[0].E_shape < 0.1
+    closest = SameLayerPairs(structure.topology).approach(pins, 40.0).dist.min()
+    assert closest < d.fabrication.arm_width
