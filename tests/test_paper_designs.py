@@ -10,8 +10,6 @@ closed ones without a lock (their deflection is the optimiser's job).
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -24,25 +22,17 @@ from scissorfab.core.simulate import simulate
 from scissorfab.core.topology import construct
 from scissorfab.io.design_file import read_design
 
+from design_tools import load_tool
+
 ROOT = Path(__file__).resolve().parent.parent
 DESIGNS = ROOT / "designs"
-TOOLS = DESIGNS / "tools"
 ALL = sorted(DESIGNS.glob("*.toml"))
 # Issue 3's bar, as fractions of the shape's bounding-box diagonal.
 SHAPE_BAR, COVER_BAR = 0.02, 0.05
 EXACT = 1e-6  # mm: open structures deploy with no deflection
 
 
-def _generator():
-    spec = importlib.util.spec_from_file_location("make_paper_designs",
-                                                  TOOLS / "make_paper_designs.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("make_paper_designs", module)
-    spec.loader.exec_module(module)
-    return module
-
-
-GENERATOR = _generator()
+GENERATOR = load_tool("make_paper_designs")
 PAPER = {d.name: d for d in GENERATOR.designs()}
 
 
@@ -94,7 +84,7 @@ def test_pair_is_feasible_or_scalable(path):
 
 
 def test_generator_reproduces_the_committed_files(tmp_path):
-    assert _generator().main(["--out", str(tmp_path)]) == 0
+    assert GENERATOR.main(["--out", str(tmp_path)]) == 0
     made = sorted(tmp_path.glob("*.toml"))
     assert [p.name for p in made] == sorted(f"{n}.toml" for n in PAPER)
     for p in made:

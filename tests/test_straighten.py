@@ -17,6 +17,8 @@ from scissorfab.core.validity import ends
 from scissorfab.errors import DesignError
 from scissorfab.pipeline import construct_design, design_structure
 
+from design_tools import load_tool
+
 DESIGNS = Path(__file__).resolve().parent.parent / "designs"
 
 
@@ -81,31 +83,17 @@ def test_the_two_straight_starts_report_progress_as_one_count():
     assert len(seen) >= 2 and seen == list(range(len(seen)))
 
 
-def _study():
-    import importlib.util
-    import sys
-
-    path = DESIGNS / "tools" / "straight_chain_study.py"
-    spec = importlib.util.spec_from_file_location("straight_chain_study", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("straight_chain_study", module)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_star_shelf_has_an_exact_straight_chain_whose_slats_still_collide():
     # designs/README, session 6: pins on both shapes, rigid to 2e-4 mm, deploying to the
     # solved star; what refuses the shelf is its same-layer neighbours, not the fit.
-    from scipy.optimize import least_squares
-
     from scissorfab.core.separation import SameLayerPairs, deployed_pins
     from scissorfab.io.design_file import read_design
 
-    study = _study()
+    study = load_tool("straight_chain_study")
     d = read_design(DESIGNS / "line-star-shelf.toml")
     chain = study.Chain(d.source.points, d.target.points, 2, u0=100.0, u1=35.0,
                         min_line=26.0, min_pitch=25.0, separation=0.0)
-    x = least_squares(chain.residual, chain.start(), x_scale="jac", max_nfev=5000).x
+    x = study.solve(chain)
     assert np.abs(chain.rigidity(x)).max() < 1e-3
     structure, pins_t1 = chain.structure(x, d.source, d.target)
     dep = simulate(structure, samples=101)

@@ -139,6 +139,19 @@ class Chain:
         return s, p1
 
 
+def solve(chain: Chain, *, weights=(0.0,), say=None) -> np.ndarray:
+    """The chain's unknowns after one solve per separation weight, from its start."""
+    x = chain.start()
+    for weight in weights:
+        chain.weight = weight
+        x = least_squares(chain.residual, x, x_scale="jac",
+                          max_nfev=300 if weight else 5000).x
+        if say is not None:
+            say(f"separation weight {weight:g}: rigidity misfit "
+                f"{np.abs(chain.rigidity(x)).max():.3g} mm")
+    return x
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--design", default=str(DESIGN))
@@ -154,13 +167,8 @@ def main(argv=None) -> int:
     chain = Chain(d.source.points, d.target.points, args.per, u0=args.u0, u1=args.u1,
                   min_line=args.min_line, min_pitch=args.min_pitch,
                   separation=args.separation)
-    x = chain.start()
-    for weight in ((0.0, 0.1, 1.0, 10.0) if args.separation else (0.0,)):
-        chain.weight = weight
-        x = least_squares(chain.residual, x, x_scale="jac",
-                          max_nfev=300 if weight else 5000).x
-        misfit = np.abs(chain.rigidity(x)).max()
-        print(f"separation weight {weight:g}: rigidity misfit {misfit:.3g} mm")
+    x = solve(chain, weights=(0.0, 0.1, 1.0, 10.0) if args.separation else (0.0,),
+              say=print)
     structure, p1 = chain.structure(x, d.source, d.target)
     dep = simulate(structure, samples=201)
     print(f"{structure.n_units} units; deploys: {dep.message}")

@@ -1,0 +1,20 @@
+"""The scripts in designs/tools/, loaded as modules (they are not part of the package)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+TOOLS = Path(__file__).resolve().parent.parent / "designs" / "tools"
+
+
+def load_tool(name: str):
+    """designs/tools/<name>.py as a module, registered under ``name`` once."""
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, TOOLS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
