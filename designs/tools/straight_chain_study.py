@@ -27,11 +27,10 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from scissorfab.core.assembly import chain_topology
+from scissorfab.core.assembly import assemble
 from scissorfab.core.geometry import cross2
 from scissorfab.core.separation import SameLayerPairs, deployed_pins, segment_distance
 from scissorfab.core.simulate import simulate
-from scissorfab.core.structure import Structure
 from scissorfab.io.design_file import read_design
 
 DESIGN = Path(__file__).resolve().parents[1] / "line-star-shelf.toml"
@@ -123,20 +122,17 @@ class Chain:
 
     def structure(self, x, source_curve, target_curve) -> tuple:
         top0, top1, bottom = self.unpack(x)
-        topo = chain_topology([1] * self.n_units, closed=False)
 
         def pins(top, bot):
+            """(U, 2, 3, 2): A1 from the top pin to the next bottom one, A2 the other way."""
             o = pivots(top, bot)[0]
-            p = np.zeros((2 * self.n_units, 3, 2))
-            p[0::2] = np.stack([top[:-1], o, bot[1:]], 1)
-            p[1::2] = np.stack([bot[:-1], o, top[1:]], 1)
-            return p
+            return np.stack([np.stack([top[:-1], o, bot[1:]], 1),
+                             np.stack([bot[:-1], o, top[1:]], 1)], 1)
 
         p0, p1 = pins(top0, bottom[0]), pins(top1, bottom[1])
-        s = Structure(topology=topo, pins=p0, anchor_t0=p0.reshape(-1, 2)[topo.anchor],
-                      anchor_t1=p1.reshape(-1, 2)[topo.anchor], source=source_curve,
-                      target=target_curve)
-        return s, p1
+        s = assemble(list(p0[:, None]), closed=False, anchor_t1=p1[0, :, 0],
+                     source=source_curve, target=target_curve)
+        return s, p1.reshape(-1, 3, 2)
 
 
 def solve(chain: Chain, *, weights=(0.0,), say=None) -> np.ndarray:

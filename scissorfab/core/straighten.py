@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from .geometry import cross2, perp
 from .structure import Structure
 
 __all__ = ["StraightFit", "fit_straight_arms"]
@@ -53,10 +54,6 @@ class StraightFit:
     miss: np.ndarray
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> float:
-    return float(a[0] * b[1] - a[1] * b[0])
-
-
 def _apex(p1: np.ndarray, p2: np.ndarray, b1: float, b2: float, side: float):
     """The point at b1 from p1 and b2 from p2 on ``side`` of p1 -> p2, and the squared
     height of that triangle (negative when it cannot close)."""
@@ -66,7 +63,7 @@ def _apex(p1: np.ndarray, p2: np.ndarray, b1: float, b2: float, side: float):
     along = (b1 * b1 - b2 * b2 + length * length) / (2.0 * length)
     h2 = b1 * b1 - along * along
     h = np.sqrt(max(h2, 0.0))
-    return p1 + along * e + side * h * np.array([-e[1], e[0]]), h2
+    return p1 + along * e + side * h * perp(e), h2
 
 
 def _reach(left: list, beams: np.ndarray, sides: np.ndarray):
@@ -126,7 +123,7 @@ def fit_straight_arms(structure: Structure, end_pins: tuple, *, floor) -> Straig
         # the pivot stays on the side of the left line the construction has it on, and
         # at least _FLAT_FRACTION of the construction's distance off it
         line = [w[t][a2, 0] - w[t][a1, 0] for t in (0, 1)]
-        area = np.array([_cross(line[t], w[t][a1, 1] - w[t][a1, 0]) for t in (0, 1)])
+        area = np.array([cross2(line[t], w[t][a1, 1] - w[t][a1, 0]) for t in (0, 1)])
         sides = np.where(area < 0, -1.0, 1.0)
         held = _FLAT_FRACTION * np.abs(area) / np.linalg.norm(line, axis=1)
         x0 = built_beams[[a1, a2]].reshape(-1)
