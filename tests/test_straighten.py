@@ -103,3 +103,28 @@ def test_the_star_shelf_has_an_exact_straight_chain_whose_slats_still_collide():
     assert measure(structure, samples=20)[0].E_shape < 0.1
     closest = SameLayerPairs(structure.topology).approach(pins, 40.0).dist.min()
     assert closest < d.fabrication.arm_width
+
+
+def _star_shelf_sized(**sizing):
+    """The star-shelf pair from make_paper_designs at another sizing, as a Design."""
+    from scissorfab.io.design_file import parse_design
+
+    mpd = load_tool("make_paper_designs")
+    design = mpd.finish(mpd.design_line_star_shelf(), mpd.Sizing(**sizing))
+    return parse_design(mpd.to_toml(design))
+
+
+def test_a_straight_design_whose_construction_locks_gets_the_kept_start_alone():
+    # With e0 half the shortest source edge, the constructed chain jams at once (unit 2
+    # would flip), so there is no chain at t = 1 to fit the straight arms to.
+    design = _star_shelf_sized(diagonal=787.0, shrink=0.5, u0=2.0, e0=0.5, ratio=3.0,
+                               at=(0.0, 0.0))
+    con = construct_design(design).structure
+    measured = measure(con, samples=20)
+    assert measured[1].times[-1] < 1.0
+    with pytest.raises(DesignError, match="'fitted' fits the chain at t = 1"):
+        optimize(con, samples=20, straight_arms=True, start="fitted", measured=measured)
+    auto = optimize(con, samples=20, straight_arms=True, max_iterations=3,
+                    measured=measured)
+    assert "no chain at t = 1 to fit" in auto.message
+    assert not auto.valid

@@ -373,7 +373,8 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         the separation floors are then those of that start. ``"auto"`` optimises an open
         structure from both and returns the better: valid first, then the fewer same-layer
         pairs closer than ``contact``, then the lower E_shape (``time_limit`` is split
-        between the two). Ignored without ``straight_arms``.
+        between the two); an input that stops before t = 1 has no chain to fit and gets
+        ``"kept"`` alone. Ignored without ``straight_arms``.
 
     Returns
     -------
@@ -397,6 +398,13 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
                     time_limit=None if time_limit is None else 0.5 * time_limit,
                     min_beam=min_beam, progress=progress, separation=separation,
                     contact=contact, measured=measured)
+        dep_in = measured[1] if isinstance(measured, tuple) and len(measured) == 2 else None
+        if isinstance(dep_in, Deployment) and dep_in.times[-1] != 1.0:
+            # the chain to fit is the constructed one at t = 1, which it never reaches
+            kept = optimize(structure, start="kept", **both)
+            return replace(kept, message=f"{kept.message}; straight start beam lengths "
+                           f"kept (the input stops at t = {dep_in.times[-1]:.4g}, so "
+                           "there is no chain at t = 1 to fit)")
         fitted = optimize(structure, start="fitted", **both)
         if progress is not None:
             # numbered on from the fitted run, so that live lines never restart at 0
@@ -433,6 +441,9 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     lo, hi = obj.bounds(floor)
     g_in = obj.initial_geometry()
     if start == "fitted":
+        if dep0.times[-1] != 1.0:
+            raise DesignError(f"optimize.start: 'fitted' fits the chain at t = 1, but the "
+                              f"input stops at t = {dep0.times[-1]:.4g}: use 'kept'")
         g_in = fit_straight_arms(structure, _ends(structure, dep0), floor=floor).beams.reshape(-1)
     g0 = np.clip(g_in, lo, hi)
     reshaped = straight or not np.array_equal(g0, g_in)
