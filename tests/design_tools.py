@@ -18,3 +18,12 @@ def load_tool(name: str):
     sys.modules[name] = module
     spec.loader.exec_module(module)
     return module
+
+
+def paper_design(name: str, **sizing):
+    """A make_paper_designs pair (``design_<name>``) at another sizing, as a Design."""
+    from scissorfab.io.design_file import parse_design
+
+    mpd = load_tool("make_paper_designs")
+    design = mpd.finish(getattr(mpd, f"design_{name}")(), mpd.Sizing(**sizing))
+    return parse_design(mpd.to_toml(design))

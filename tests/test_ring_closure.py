@@ -25,6 +25,8 @@ from scissorfab.core.simulate import simulate
 from scissorfab.core.topology import construct
 from scissorfab.errors import TopologyError
 from scissorfab.io.design_file import read_design
+from scissorfab.pipeline import construct_design
+from design_tools import paper_design
 from strategies import simple_polygons
 
 DESIGNS = Path(__file__).resolve().parent.parent / "designs"
@@ -106,3 +108,13 @@ def test_constructed_pins_that_do_not_meet_are_refused(monkeypatch):
     monkeypatch.setattr(topology, "_segment_pins", shifted)
     with pytest.raises(TopologyError, match=r"edge 1 .*apart at t = 0"):
         _quad()
+
+
+def test_round_off_in_a_nearly_flat_joint_unit_is_not_called_a_defect():
+    # e0 half the shortest source edge puts the joint units at the edge of fitting; the
+    # tilt solve there leaves connections about 3e-9 mm apart (1e-11 of the extent),
+    # far below the micrometres of a real construction defect.
+    design = paper_design("line_star_shelf", diagonal=787.0, shrink=0.5, u0=3.0, e0=0.5,
+                          ratio=3.0, at=(0.0, 0.0))
+    structure = construct_design(design).structure
+    assert structure.n_units == 40

@@ -17,7 +17,7 @@ from scissorfab.core.validity import ends
 from scissorfab.errors import DesignError
 from scissorfab.pipeline import construct_design, design_structure
 
-from design_tools import load_tool
+from design_tools import load_tool, paper_design
 
 DESIGNS = Path(__file__).resolve().parent.parent / "designs"
 
@@ -105,19 +105,10 @@ def test_the_star_shelf_has_an_exact_straight_chain_whose_slats_still_collide():
     assert closest < d.fabrication.arm_width
 
 
-def _star_shelf_sized(**sizing):
-    """The star-shelf pair from make_paper_designs at another sizing, as a Design."""
-    from scissorfab.io.design_file import parse_design
-
-    mpd = load_tool("make_paper_designs")
-    design = mpd.finish(mpd.design_line_star_shelf(), mpd.Sizing(**sizing))
-    return parse_design(mpd.to_toml(design))
-
-
 def test_a_straight_design_whose_construction_locks_gets_the_kept_start_alone():
     # With e0 half the shortest source edge, the constructed chain jams at once (unit 2
     # would flip), so there is no chain at t = 1 to fit the straight arms to.
-    design = _star_shelf_sized(diagonal=787.0, shrink=0.5, u0=2.0, e0=0.5, ratio=3.0,
+    design = paper_design("line_star_shelf", diagonal=787.0, shrink=0.5, u0=2.0, e0=0.5, ratio=3.0,
                                at=(0.0, 0.0))
     con = construct_design(design).structure
     measured = measure(con, samples=20)

@@ -74,8 +74,10 @@ SIMPLIFY = 0.005
 MAX_UNITS = 5000
 _MAX_HALVINGS = 8
 #: Constructed connections may differ by round-off: this fraction of the largest
-#: coordinate (about 1e4 machine epsilons), and never less than ``TOL.length``.
-_CLOSURE_RELATIVE = 1e-12
+#: coordinate, and never less than ``TOL.length``. Designs meet to about 1e-16 of it; joint
+#: units at the edge of fitting leave about 1e-11 (the tilt solve is flat there); the
+#: defects this guards against left micrometres, 1e-5 and more.
+_CLOSURE_RELATIVE = 1e-9
 
 
 @dataclass(frozen=True, slots=True)
