@@ -144,8 +144,8 @@ def search(design_text, base, grid=None, *, say=print):
                     elif row["ok"]:
                         key = (row["feasible_margin"], row["L_max"],
                                row["min_gap"] if row["min_gap"] is not None else math.inf)
-                        if best is None or key > best[0]:
-                            best = (key, sizing, row)
+                    if row["ok"] and (best is None or key > best[0]):
+                        best = (key, sizing, row)
         if best is not None:
             return best[1], best[2]
     return None

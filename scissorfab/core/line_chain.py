@@ -1,0 +1,332 @@
+"""Straight-arm chains from a straight line to an open polyline, with the envelope on both.
+
+The paper's wooden pieces (Fig. 15) deploy from a short line into an open polyline with
+straight arms; Table 2 gives the star shelf 12 units and E_shape 0. The regular
+construction (§5) cannot produce that: its straight arms are fitted after the fact
+(:mod:`.straighten`), so the envelope leaves the shapes, and it needs several units per
+edge. Here the straight units are the unknowns instead:
+
+* the chain has ``per_edge`` units on every target edge; the top pin of every unit line
+  (the envelope) lies on the target at t = 1, on its vertices and, for extra units, along
+  its edges, and along the source line, in order, at t = 0;
+* the unknowns are those slides and every line's bottom pin in both states;
+* a unit made of two straight arms crossing at their pivot is rigid exactly when the pivot
+  is as far from each of its four pins at t = 0 as at t = 1 (four equations per unit);
+* hinge rows keep each pivot between ``FRACTION`` and ``1 - FRACTION`` of both arms, every
+  line at least ``min_line`` long and consecutive t = 0 top pins ``min_pitch`` apart;
+  small regularising rows pull lines towards ``u0`` and ``u1`` and along the normals.
+
+A second solve without the regularising rows takes the rigidity to round-off. The
+structure is then built from the t = 0 pins alone, so its arms are rigid and straight by
+construction; the deployment driven by the anchor reproduces the t = 1 state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.sparse import lil_matrix
+
+from .assembly import assemble
+from .geometry import Curve, cross2
+from .structure import Structure
+from .tolerance import TOL
+
+__all__ = ["FRACTION", "LineChain", "construct_line_chain", "is_straight_line"]
+
+#: Each pivot stays between this fraction and one minus it of both of its arms.
+FRACTION = 0.2
+_HINGE = 100.0       # weight of the hinge rows against the rigidity rows
+_LIMIT = 10.0        # weight of the min_line and min_pitch rows
+_REGULARISE = 1e-3   # weight of the pulls towards u0, u1 and the normals (first solve)
+#: Rigidity misfit (mm) under which the chain counts as solved.
+RIGID_TOL = 1e-6
+
+
+@dataclass(frozen=True, slots=True)
+class LineChain:
+    """Outcome of :func:`construct_line_chain`.
+
+    Attributes
+    ----------
+    structure : Structure
+        Straight arms, pins at t = 0; ``per_edge`` units per segment, one segment per
+        target edge.
+    pins_t1 : ndarray, shape (A, 3, 2)
+        Every arm's pins in the solved deployed state.
+    rigidity : float
+        Largest change of a pivot-to-pin distance between the two states (mm).
+    success : bool
+        ``rigidity`` below :data:`RIGID_TOL` and every hinge row satisfied.
+    status : int
+        0 solved, 1 not rigid, 2 a hinge rule (pivot place, line length, pitch) broken.
+    message : str
+    """
+
+    structure: Structure
+    pins_t1: np.ndarray
+    rigidity: float
+    success: bool
+    status: int
+    message: str
+
+
+def is_straight_line(curve: Curve, *, tol: float | None = None) -> bool:
+    """Whether an open curve's vertices lie on the segment between its ends, in order."""
+    p = curve.points
+    if curve.closed or len(p) < 2:
+        return False
+    d = p[-1] - p[0]
+    length = float(np.hypot(*d))
+    if length <= TOL.zero_edge:
+        return False
+    tol = 1e-6 * length if tol is None else tol
+    off = np.abs(cross2(d, p - p[0])) / length
+    along = (p - p[0]) @ d / length
+    return bool(off.max() <= tol and np.all(np.diff(along) > 0))
+
+
+def _normals(points: np.ndarray) -> np.ndarray:
+    """Unit normals on the left of an open polyline, bisectors at its inner vertices;
+    ``points`` (..., n, 2)."""
+    def unit(v):
+        # pins may meet during a solve: a zero vector stays zero instead of NaN
+        return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+
+    t = np.diff(points, axis=-2)
+    n = unit(np.stack([-t[..., 1], t[..., 0]], -1))
+    return unit(np.concatenate([n[..., :1, :], n[..., :-1, :] + n[..., 1:, :],
+                                n[..., -1:, :]], axis=-2))
+
+
+def _pivots(top: np.ndarray, bottom: np.ndarray):
+    """Crossing of A1 (top i -> bottom i+1) and A2 (bottom i -> top i+1) of every unit,
+    and where it lies along each (fractions)."""
+    r, s = bottom[1:] - top[:-1], top[1:] - bottom[:-1]
+    q = bottom[:-1] - top[:-1]
+    den = cross2(r, s)
+    den = np.where(np.abs(den) > 1e-300, den, 1e-300)
+    along1, along2 = cross2(q, s) / den, cross2(q, r) / den
+    return top[:-1] + along1[:, None] * r, along1, along2
+
+
+class _Problem:
+    """Unknowns, residual and Jacobian sparsity for one chain."""
+
+    def __init__(self, source, target, per, u0, u1, min_line, min_pitch):
+        self.a, self.b = source[0], source[-1]
+        self.t = target
+        self.per = per
+        self.m = per * (len(target) - 1)
+        self.u = (u0, u1)
+        self.min_line, self.min_pitch = min_line, min_pitch
+        m, e = self.m, len(target) - 1
+        n_s0, n_s1 = m - 1, e * (per - 1)
+        self.n = n_s0 + n_s1 + 4 * (m + 1)
+        k = np.arange(m + 1)
+        # the unknowns each line k depends on, per state: [slide or -1, bottom x, bottom y]
+        slide0 = np.where((k > 0) & (k < m), k - 1, -1)
+        j, f = np.divmod(k, per)
+        slide1 = np.where(f > 0, n_s0 + np.minimum(j, e - 1) * (per - 1) + f - 1, -1)
+        base = n_s0 + n_s1
+        self.owns = [np.stack([slide0, base + 2 * k, base + 2 * k + 1], 1),
+                     np.stack([slide1, base + 2 * (m + 1) + 2 * k,
+                               base + 2 * (m + 1) + 2 * k + 1], 1)]
+
+    def unpack(self, x):
+        m, per, t = self.m, self.per, self.t
+        s0, k = x[:m - 1], m - 1
+        s1 = x[k:k + (len(t) - 1) * (per - 1)].reshape(len(t) - 1, per - 1)
+        bottom = x[k + s1.size:].reshape(2, m + 1, 2)
+        top0 = np.vstack([self.a, self.a + s0[:, None] * (self.b - self.a), self.b])
+        frac = np.hstack([np.zeros((len(t) - 1, 1)), s1]).reshape(-1)
+        j = np.repeat(np.arange(len(t) - 1), per)
+        top1 = np.vstack([t[j] + frac[:, None] * (t[j + 1] - t[j]), t[-1:]])
+        return (top0, top1), bottom
+
+    def start(self):
+        edge = np.linalg.norm(np.diff(self.t, axis=0), axis=1)
+        along = np.concatenate([[0.0], np.cumsum(np.repeat(edge / self.per, self.per))])
+        s0 = along[1:-1] / along[-1]
+        s1 = np.tile(np.arange(1, self.per) / self.per, (len(self.t) - 1, 1)).ravel()
+        x = np.concatenate([s0, s1, np.zeros(4 * (self.m + 1))])
+        tops, _ = self.unpack(x)
+        bottom = [tops[s] + self.u[s] * _normals(tops[s]) for s in (0, 1)]
+        return np.concatenate([s0, s1, np.ravel(bottom)])
+
+    def rigidity(self, x):
+        tops, bottom = self.unpack(x)
+        reach = []
+        for top, bot in zip(tops, bottom):
+            o = _pivots(top, bot)[0]
+            ends = np.stack([top[:-1], bot[1:], bot[:-1], top[1:]], 1)
+            reach.append(np.linalg.norm(o[:, None] - ends, axis=2))
+        return (reach[0] - reach[1]).ravel()
+
+    def hinges(self, x):
+        """Rows that are 0 when the pivot, line and pitch rules hold (negative otherwise)."""
+        tops, bottom = self.unpack(x)
+        rows = [np.minimum(np.diff(np.linalg.norm(tops[0] - self.a, axis=1))
+                           - self.min_pitch, 0.0)]
+        for top, bot in zip(tops, bottom):
+            _, f1, f2 = _pivots(top, bot)
+            for f in (f1, f2):
+                rows += [np.minimum(f - FRACTION, 0.0), np.minimum(1 - FRACTION - f, 0.0)]
+            rows.append(np.minimum(np.linalg.norm(bot - top, axis=1) - self.min_line, 0.0))
+        return rows
+
+    def residual(self, x, regularise):
+        tops, bottom = self.unpack(x)
+        h = self.hinges(x)
+        rows = [self.rigidity(x), _LIMIT * h[0]]
+        for s in (0, 1):
+            rows += [_HINGE * r for r in h[1 + 5 * s:5 + 5 * s]] + [_LIMIT * h[5 + 5 * s]]
+            if regularise:
+                line = bottom[s] - tops[s]
+                rows += [regularise * (np.linalg.norm(line, axis=1) - self.u[s]),
+                         regularise * cross2(_normals(tops[s]), line)]
+        return np.concatenate(rows)
+
+    def sparsity(self, regularise):
+        """Which unknowns each residual row can depend on (the rows of :meth:`residual`)."""
+        m = self.m
+        both = [np.concatenate([self.owns[0][k], self.owns[1][k]]) for k in range(m + 1)]
+        rows = [np.concatenate([both[i], both[i + 1]]) for i in range(m) for _ in range(4)]
+        rows += [np.concatenate([self.owns[0][k], self.owns[0][k + 1]]) for k in range(m)]
+        for s in (0, 1):
+            own = self.owns[s]
+            unit = [np.concatenate([own[i], own[i + 1]]) for i in range(m)]
+            rows += unit * 4 + [own[k] for k in range(m + 1)]
+            if regularise:
+                # the normal at line k follows the top pins of lines k - 1 to k + 1
+                near = [np.concatenate([own[k]] + [own[q][:1] for q in (k - 1, k + 1)
+                                                   if 0 <= q <= m]) for k in range(m + 1)]
+                rows += [own[k] for k in range(m + 1)] + near
+        pattern = lil_matrix((len(rows), self.n), dtype=int)
+        for r, cols in enumerate(rows):
+            cols = cols[cols >= 0]
+            pattern[r, cols] = 1
+        return pattern.tocsr()
+
+    def pins(self, x):
+        """(U, 2, 3, 2) in both states: A1 from a top pin to the next bottom one, A2 the
+        other way, both through the pivot."""
+        tops, bottom = self.unpack(x)
+        out = []
+        for top, bot in zip(tops, bottom):
+            o = _pivots(top, bot)[0]
+            out.append(np.stack([np.stack([top[:-1], o, bot[1:]], 1),
+                                 np.stack([bot[:-1], o, top[1:]], 1)], 1))
+        return out
+
+
+class _GroupedJacobian:
+    """Forward-difference Jacobian that perturbs every group of columns sharing no row at
+    once (Curtis-Powell-Reid), returned dense: the chain has a few dozen unknowns, where
+    the exact trust-region solver beats an iterative sparse one."""
+
+    def __init__(self, pattern, fun):
+        self.pattern, self.fun = pattern.tocsc(), fun
+        n = pattern.shape[1]
+        self.group = np.full(n, -1)
+        used = []                                  # rows touched by each group so far
+        for c in range(n):
+            rows = set(self.pattern.indices[self.pattern.indptr[c]:self.pattern.indptr[c + 1]])
+            g = next((g for g, taken in enumerate(used) if not taken & rows), len(used))
+            if g == len(used):
+                used.append(set())
+            used[g] |= rows
+            self.group[c] = g
+        self.rows, self.cols = self.pattern.nonzero()
+
+    def __call__(self, x, *args):
+        f0 = self.fun(x)
+        jac = np.zeros((len(f0), len(x)))
+        step = 1.5e-8 * np.maximum(1.0, np.abs(x))
+        for g in range(self.group.max() + 1):
+            cols = np.flatnonzero(self.group == g)
+            dx = np.zeros_like(x)
+            dx[cols] = step[cols]
+            df = self.fun(x + dx) - f0
+            mine = np.isin(self.cols, cols)
+            r, c = self.rows[mine], self.cols[mine]
+            jac[r, c] = df[r] / step[c]
+        return jac
+
+
+def construct_line_chain(source: Curve, target: Curve, *, u0: float, u1: float,
+                         per_edge: int = 1, min_line: float = 0.0,
+                         min_pitch: float = 0.0) -> LineChain:
+    """Solve for a straight-arm chain whose envelope lies on a straight ``source`` at
+    t = 0 and on an open polyline ``target`` at t = 1.
+
+    Parameters
+    ----------
+    source : Curve
+        An open straight line (its inner vertices, if any, are ignored).
+    target : Curve
+        An open polyline; ``per_edge`` units on each of its edges.
+    u0, u1 : float
+        Unit-line lengths the solve is pulled towards at t = 0 and t = 1 (mm).
+    per_edge : int
+    min_line : float
+        Shortest unit line in either state (mm).
+    min_pitch : float
+        Least distance between consecutive envelope pins at t = 0 (mm).
+
+    Returns
+    -------
+    LineChain
+        A chain that is not rigid, or breaks a hinge rule, is returned with ``success``
+        False; only impossible inputs raise.
+
+    Raises
+    ------
+    ValueError
+        When an input is impossible; the message names the parameter.
+    """
+    if not isinstance(source, Curve) or not is_straight_line(source):
+        raise ValueError("source: must be an open straight line (vertices in order on the "
+                         "segment between its ends)")
+    if not isinstance(target, Curve) or target.closed or len(target.points) < 2:
+        raise ValueError("target: must be an open polyline of at least two vertices")
+    for name, value in (("u0", u0), ("u1", u1)):
+        if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value)
+                and value > 0):
+            raise ValueError(f"{name}: must be a positive length, got {value!r}")
+    if isinstance(per_edge, bool) or not isinstance(per_edge, (int, np.integer)) or per_edge < 1:
+        raise ValueError(f"per_edge: must be a whole number of units, at least 1, got "
+                         f"{per_edge!r}")
+    for name, value in (("min_line", min_line), ("min_pitch", min_pitch)):
+        if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value)
+                and value >= 0):
+            raise ValueError(f"{name}: must be a length of at least 0, got {value!r}")
+    src = np.asarray(source.points, float)[[0, -1]]
+    prob = _Problem(src, np.asarray(target.points, float), int(per_edge), float(u0),
+                    float(u1), float(min_line), float(min_pitch))
+    x = prob.start()
+    # The pulls only choose the basin (their optimum is a compromise that converges
+    # slowly); the polish then solves rigidity and hinges alone, to round-off.
+    for weight, tol, budget in ((_REGULARISE, 1e-8, 200), (0.0, 1e-15, 500)):
+        jac = _GroupedJacobian(prob.sparsity(weight), lambda v, w=weight: prob.residual(v, w))
+        x = least_squares(prob.residual, x, jac=jac, args=(weight,), x_scale="jac",
+                          max_nfev=budget, xtol=tol, ftol=tol, gtol=tol).x
+    rigid = float(np.abs(prob.rigidity(x)).max())
+    broken = float(-min(r.min() for r in prob.hinges(x)))
+    p0, p1 = prob.pins(x)
+    per = int(per_edge)
+    segments = [p0[j * per:(j + 1) * per] for j in range(len(target.points) - 1)]
+    structure = assemble(segments, closed=False, anchor_t1=p1[0, :, 0], source=source,
+                         target=target)
+    if broken > 1e-6 * max(u0, u1):
+        status, message = 2, (f"a hinge rule is broken by {broken:.3g} (pivot place, line "
+                              "length or pitch): change u0, u1 or per_edge")
+    elif rigid > RIGID_TOL:
+        status, message = 1, (f"the straight units are not rigid: a pivot moves {rigid:.3g} "
+                              "mm relative to its pins between the two states")
+    else:
+        status, message = 0, f"{structure.n_units} straight units, rigid to {rigid:.2g} mm"
+    return LineChain(structure=structure, pins_t1=p1.reshape(-1, 3, 2), rigidity=rigid,
+                     success=status == 0, status=status, message=message)
