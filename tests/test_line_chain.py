@@ -91,3 +91,37 @@ def test_a_line_with_inner_vertices_in_order_is_straight():
     assert is_straight_line(Curve(np.array([[0.0, 0.0], [50.0, 0.0], [300.0, 0.0]]), False))
     assert not is_straight_line(Curve(np.array([[0.0, 0.0], [350.0, 0.0], [300.0, 0.0]]),
                                       False))
+
+
+ZIGZAG_DESIGN = """
+name = "line-zigzag"
+[source]
+points = [[0, 0], [300, 0]]
+closed = false
+[target]
+points = [[0, 0], [250, 150], [500, 0], [750, 150]]
+closed = false
+[topology]
+method = "line-chain"
+u0 = 200.0
+ratio = 2.5
+[optimize]
+straight_arms = true
+[fabrication]
+process = "wood"
+arm_width = 12.0
+thickness = 6.0
+pin_kind = "m3"
+"""
+
+
+def test_a_line_chain_design_is_built_exact_without_the_optimiser():
+    from scissorfab.io.design_file import parse_design
+    from scissorfab.pipeline import design_structure
+
+    outcome = design_structure(parse_design(ZIGZAG_DESIGN))
+    s = outcome.structure
+    assert outcome.optimization is None
+    assert s.n_units == 3 and s.metrics["u1"] == pytest.approx(80.0)
+    assert s.metrics["E_shape"] < 1e-6 and s.metrics["D_max"] < 1e-6
+    assert any("optimiser is not run" in m for m in outcome.messages)

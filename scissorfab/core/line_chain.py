@@ -43,6 +43,11 @@ _LIMIT = 10.0        # weight of the min_line and min_pitch rows
 _REGULARISE = 1e-3   # weight of the pulls towards u0, u1 and the normals (first solve)
 #: Rigidity misfit (mm) under which the chain counts as solved.
 RIGID_TOL = 1e-6
+#: Evaluations of the pulled solve before the polish (see :func:`construct_line_chain`).
+_PULL_EVALUATIONS = 300
+#: A hinge rule broken by more than this fraction of itself (of ``min_line``, of
+#: ``min_pitch``, or of an arm for the pivot's place) fails the chain.
+HINGE_TOL = 0.02
 
 
 @dataclass(frozen=True, slots=True)
@@ -256,6 +261,24 @@ class _GroupedJacobian:
         return jac
 
 
+def _polish(prob: _Problem, x: np.ndarray, *, steps: int = 20) -> np.ndarray:
+    """Gauss-Newton on the rigidity rows alone, each step the least change (the rows are
+    fewer than the unknowns); returns the most rigid iterate. Near a flat unit the rows
+    are steep (a pivot slides fast along nearly parallel arms), so one step may overshoot
+    before the next ones converge: steps are not required to improve."""
+    jac = _GroupedJacobian(prob.sparsity(0.0)[:4 * prob.m], prob.rigidity)
+    r = prob.rigidity(x)
+    best = (np.abs(r).max(), x)
+    for _ in range(steps):
+        if best[0] <= 1e-12 or not np.isfinite(r).all():
+            break
+        x = x - np.linalg.lstsq(jac(x), r, rcond=None)[0]
+        r = prob.rigidity(x)
+        if np.abs(r).max() < best[0]:
+            best = (np.abs(r).max(), x)
+    return best[1]
+
+
 def construct_line_chain(source: Curve, target: Curve, *, u0: float, u1: float,
                          per_edge: int = 1, min_line: float = 0.0,
                          min_pitch: float = 0.0) -> LineChain:
@@ -307,22 +330,29 @@ def construct_line_chain(source: Curve, target: Curve, *, u0: float, u1: float,
     prob = _Problem(src, np.asarray(target.points, float), int(per_edge), float(u0),
                     float(u1), float(min_line), float(min_pitch))
     x = prob.start()
-    # The pulls only choose the basin (their optimum is a compromise that converges
-    # slowly); the polish then solves rigidity and hinges alone, to round-off.
-    for weight, tol, budget in ((_REGULARISE, 1e-8, 200), (0.0, 1e-15, 500)):
-        jac = _GroupedJacobian(prob.sparsity(weight), lambda v, w=weight: prob.residual(v, w))
-        x = least_squares(prob.residual, x, jac=jac, args=(weight,), x_scale="jac",
-                          max_nfev=budget, xtol=tol, ftol=tol, gtol=tol).x
+    # The pulled solve chooses the basin and keeps the hinge rules; its optimum is a
+    # compromise that converges slowly and rests on hinge kinks. The polish then solves
+    # the rigidity rows alone (smooth, with more unknowns than rows) by the least change,
+    # which moves the pins by about the misfit left, far below any hinge's margin.
+    pulled = _GroupedJacobian(prob.sparsity(_REGULARISE),
+                              lambda v: prob.residual(v, _REGULARISE))
+    x = least_squares(prob.residual, x, jac=pulled, args=(_REGULARISE,), x_scale="jac",
+                      max_nfev=_PULL_EVALUATIONS).x
+    x = _polish(prob, x)
     rigid = float(np.abs(prob.rigidity(x)).max())
-    broken = float(-min(r.min() for r in prob.hinges(x)))
+    h = prob.hinges(x)
+    # as fractions of each rule: the pivot rows are fractions of an arm already
+    line = max(prob.min_line, TOL.length)
+    scale = [max(prob.min_pitch, TOL.length)] + ([1.0] * 4 + [line]) * 2
+    broken = float(-min((r / q).min() for r, q in zip(h, scale)))
     p0, p1 = prob.pins(x)
     per = int(per_edge)
     segments = [p0[j * per:(j + 1) * per] for j in range(len(target.points) - 1)]
     structure = assemble(segments, closed=False, anchor_t1=p1[0, :, 0], source=source,
                          target=target)
-    if broken > 1e-6 * max(u0, u1):
-        status, message = 2, (f"a hinge rule is broken by {broken:.3g} (pivot place, line "
-                              "length or pitch): change u0, u1 or per_edge")
+    if broken > HINGE_TOL:
+        status, message = 2, (f"a hinge rule (pivot place, line length or pitch) is broken "
+                              f"by {broken:.1%} of itself: change u0, u1 or per_edge")
     elif rigid > RIGID_TOL:
         status, message = 1, (f"the straight units are not rigid: a pivot moves {rigid:.3g} "
                               "mm relative to its pins between the two states")

@@ -35,7 +35,10 @@ __all__ = ["Design", "read_design", "parse_design", "MAX_VERTICES", "PRIMITIVES"
 TOP_KEYS = ("name", "description", "source", "target", "topology", "optimize", "fabrication")
 # key -> (rule of design_rules.check_value, default)
 TOPOLOGY_KEYS = {"correspondence": ("correspondence", "auto"), "u0": ("length", None),
-                 "e0": ("length", None), "ratio": ("length", 2.0)}
+                 "e0": ("length", None), "ratio": ("length", 2.0),
+                 "method": ("method", "scissor"), "units_per_edge": ("count1", 1)}
+#: Keys of the paper's construction that a line chain does not use.
+_SCISSOR_ONLY = ("e0", "correspondence")
 OPTIMIZE_KEYS = {"samples": ("samples", 100), "weight": ("nonnegative", 0.001),
                  "straight_arms": ("bool", False), "optimizer": ("optimizer", "fast"),
                  "max_iterations": ("count1", 200), "time_limit": ("length", 300.0)}
@@ -55,8 +58,9 @@ class Design:
         The compact shape (t = 0) and the deployed shape (t = 1), in mm.
     topology : Mapping
         ``correspondence`` (``"auto"`` or a tuple of ``(source_vertex, target_vertex)``
-        int pairs), ``u0``, ``e0`` (float or None: the topology's default) and ``ratio``
-        (float, default 2).
+        int pairs), ``u0``, ``e0`` (float or None: the topology's default), ``ratio``
+        (float, default 2), ``method`` (``"scissor"``, the paper's construction, or
+        ``"line-chain"``) and ``units_per_edge`` (int, line chains only, default 1).
     optimize : Mapping
         ``samples`` (int), ``weight`` (float), ``straight_arms`` (bool), ``optimizer``
         (``"fast"`` or ``"paper"``), ``max_iterations`` (int), ``time_limit`` (float, s).
@@ -80,9 +84,31 @@ def _topology(audit: Audit, table, source, target) -> dict:
     for k in ("u0", "e0", "ratio"):
         if k in table:
             out[k] = check_value(audit, f"topology.{k}", "length", table[k])
+    for k in ("method", "units_per_edge"):
+        if k in table:
+            out[k] = check_value(audit, f"topology.{k}", TOPOLOGY_KEYS[k][0], table[k])
+    if out["method"] == "line-chain":
+        for k in _SCISSOR_ONLY:
+            if k in table:
+                audit.add(f"topology.{k}", "is not used by method = 'line-chain' (its units "
+                                           "sit on the target's vertices): leave it out")
+        _check_line_chain_shapes(audit, source, target)
+        return out
+    if "units_per_edge" in table:
+        audit.add("topology.units_per_edge", "is only used by method = 'line-chain'")
     if "correspondence" in table:
         out["correspondence"] = _correspondence(audit, table["correspondence"], source, target)
     return out
+
+
+def _check_line_chain_shapes(audit: Audit, source, target) -> None:
+    from ..core.line_chain import is_straight_line
+
+    if source is not None and not is_straight_line(source):
+        audit.add("source.points", "method = 'line-chain' needs an open straight line (every "
+                                   "vertex, in order, on the segment between its ends)")
+    if target is not None and target.closed:
+        audit.add("target.closed", "method = 'line-chain' needs an open target")
 
 
 def _correspondence(audit: Audit, v, source, target):

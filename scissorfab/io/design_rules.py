@@ -12,10 +12,13 @@ import math
 from ..errors import DesignError
 
 __all__ = ["Audit", "check_value", "unknown_keys", "table_of", "show", "type_name",
-           "is_number", "finite", "REQUIRED", "WRONG", "OPTIMIZERS", "MAX_SAMPLES",
+           "is_number", "finite", "REQUIRED", "WRONG", "OPTIMIZERS", "METHODS", "MAX_SAMPLES",
            "MAX_COUNT"]
 
 OPTIMIZERS = ("fast", "paper")
+#: ``[topology] method``: the paper's construction (§5), or straight units solved onto a
+#: line and an open polyline (:mod:`scissorfab.core.line_chain`).
+METHODS = ("scissor", "line-chain")
 MAX_SAMPLES = 10_000
 MAX_COUNT = 10**9  # any whole-number key
 #: Default of a key that must be given.
@@ -112,12 +115,13 @@ def check_value(audit: Audit, key: str, rule: str, v):
             return v
         audit.add(key, f"must be true or false, got {type_name(v)} ({show(v)})")
         return None
-    if rule == "optimizer":
-        if v in OPTIMIZERS:
+    if rule in ("optimizer", "method"):
+        choices = OPTIMIZERS if rule == "optimizer" else METHODS
+        if v in choices:
             return v
-        close = difflib.get_close_matches(str(v), OPTIMIZERS, n=1)
+        close = difflib.get_close_matches(str(v), choices, n=1)
         hint = f"; did you mean {close[0]!r}?" if close else ""
-        audit.add(key, f"must be one of {', '.join(map(repr, OPTIMIZERS))}, got {show(v)}{hint}")
+        audit.add(key, f"must be one of {', '.join(map(repr, choices))}, got {show(v)}{hint}")
         return None
     if rule == "string":
         if isinstance(v, str) and v.strip():
