@@ -55,7 +55,8 @@ def test_minimal_file_reads_with_every_default(tmp_path):
     assert d.name == "square-grow" and d.path == path
     np.testing.assert_array_equal(d.source.points, [[0, 0], [40, 0], [40, 40], [0, 40]])
     assert d.source.closed and d.target.closed
-    assert dict(d.topology) == {"correspondence": "auto", "u0": None, "e0": None, "ratio": 2.0}
+    assert dict(d.topology) == {"correspondence": "auto", "u0": None, "e0": None, "ratio": 2.0,
+                                "method": "scissor", "units_per_edge": 1}
     assert dict(d.optimize) == {"samples": 100, "weight": 0.001, "straight_arms": False,
                                 "optimizer": "fast", "max_iterations": 200,
                                 "time_limit": 300.0}

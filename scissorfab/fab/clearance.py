@@ -25,8 +25,10 @@ ends; the confirmation and the mesh gap use the rectangles themselves.
 
 Pairs never tested: an arm and its own joints (the pin goes through its hole) and parts
 whose z-ranges do not overlap. Arms of different layers never overlap in z; pin heads,
-caps, washers and nuts lie outside the stack of both layers, so against arms of either
-layer they are exempt by z as well, and are tested against each other (head on head).
+caps, washers and nuts lie outside the stack, so against arms they are exempt by z as
+well, and are tested against each other (head on head). With four layers
+(:mod:`.layers`) a joint's shaft and spacer span only its own layers, and flush hardware
+stays inside its arms.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ from ..core.structure import Structure
 from ..core.tolerance import TOL
 from ..errors import FabricationError
 from .params import MM, FabricationParams
+from .layers import arm_layers, layer_bottoms
 from .pins import PinPlan, plan_pins
 from .solids import arm_footprint, check_structure, circle_points
 
@@ -183,7 +186,7 @@ def _far_ends(pins: np.ndarray, params: FabricationParams) -> np.ndarray:
 
 def _pieces(structure: Structure, params: FabricationParams, plan: PinPlan) -> _Pieces:
     a, c = structure.n_arms, plan.n_joints
-    t, g = params.thickness, params.layer_gap
+    t = params.thickness
     k = np.arange(a)
     arm_ends = np.stack([3 * k + 1, 3 * k, 3 * k + 1, 3 * k + 2], axis=1).reshape(-1, 2)
     flat = structure.pin_positions
@@ -192,14 +195,14 @@ def _pieces(structure: Structure, params: FabricationParams, plan: PinPlan) -> _
         far = 3 * a + c + np.stack([2 * k, 2 * k + 1], axis=1).reshape(-1)
         arm_ends = np.stack([arm_ends[:, 0], far], axis=1)
         flat = np.concatenate([flat, np.zeros((c, 2)), _far_ends(structure.pins, params).reshape(-1, 2)])
-    top = np.repeat(structure.topology.arm_side == 1, 2)
-    arm_z = np.where(top[:, None], [t + g, 2 * t + g], [0.0, t])
-    z_n = len(plan.zones)
+    bottom = np.repeat(layer_bottoms(params)[arm_layers(structure, params.layers)], 2)
+    arm_z = np.stack([bottom, bottom + t], axis=1)
+    zones = plan.joint_zones.reshape(-1, 3)
+    z_n = plan.joint_zones.shape[1]
     joint_pt = np.repeat(3 * a + np.arange(c), z_n)
     ends = np.concatenate([arm_ends, np.stack([joint_pt, joint_pt], axis=1)])
-    radius = np.concatenate([np.full(2 * a, params.arm_width / 2),
-                             np.tile(plan.zones[:, 2], c)])
-    z = np.concatenate([arm_z, np.tile(plan.zones[:, :2], (c, 1))])
+    radius = np.concatenate([np.full(2 * a, params.arm_width / 2), zones[:, 2]])
+    z = np.concatenate([arm_z, zones[:, :2]])
     part = np.concatenate([np.repeat(k, 2), a + np.repeat(np.arange(c), z_n)])
     arm = np.concatenate([np.repeat(k, 2), np.full(c * z_n, -1)])
     joint = np.concatenate([np.full(2 * a, -1), np.repeat(np.arange(c), z_n)])

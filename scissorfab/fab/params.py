@@ -16,6 +16,9 @@ __all__ = ["MM", "FabricationParams", "PROCESSES", "PIN_KINDS"]
 MM = 1.0
 PROCESSES = ("print", "wood")
 PIN_KINDS = ("printed", "m3")
+#: Arm layers: the paper's two (A1 over A2), or four for wood, where neighbouring units
+#: take turns on the lower and the upper pair (:mod:`scissorfab.fab.layers`).
+LAYER_COUNTS = (2, 4)
 WALL = 0.8 * MM  # least printed wall between a hole and an edge or another hole
 # Sums of decimal millimetres round in binary (2.2 + 2 x 0.8 > 3.8): sizes that meet a
 # rule within this much meet it.
@@ -63,6 +66,10 @@ class FabricationParams:
         Printed pins: diameter and height of the head on each side of the stack (mm).
     engrave_depth : float
         Depth of the arm id engraved on an arm's outer face (mm); 0 for none.
+    layers : int
+        2 (A1 arms over A2 arms, paper §7) or 4 (wood with M3 hardware: neighbouring units
+        alternate between the lower and the upper pair of layers, so that same-layer
+        arms are two units apart; joints inside the stack are set flush).
     """
 
     process: str = "print"
@@ -83,6 +90,7 @@ class FabricationParams:
     head_diameter: float = 5.5 * MM
     head_height: float = 1.2 * MM
     engrave_depth: float = 0.4 * MM
+    layers: int = 2
 
     @property
     def hole_diameter(self) -> float:
@@ -91,8 +99,8 @@ class FabricationParams:
 
     @property
     def stack_height(self) -> float:
-        """Height of the two arm layers and the gap between them (mm)."""
-        return 2.0 * self.thickness + self.layer_gap
+        """Height of the arm layers and the gaps between them (mm)."""
+        return self.layers * self.thickness + (self.layers - 1) * self.layer_gap
 
     def problems(self) -> list:
         """Every rule the values break, as ``key: rule`` sentences (empty when valid)."""
@@ -122,6 +130,13 @@ class FabricationParams:
                 p.append(f"{name}: must be true or false")
         if not isinstance(self.material, str) or not self.material:
             p.append("material: must be a non-empty string")
+        if isinstance(self.layers, bool) or self.layers not in LAYER_COUNTS:
+            p.append(f"layers: must be one of {', '.join(map(str, LAYER_COUNTS))}, "
+                     f"got {self.layers!r}")
+        elif self.layers != 2 and (self.process != "wood" or self.pin_kind != "m3"):
+            p.append(f"layers: {self.layers} layers are built from wood with M3 hardware "
+                     f"(process \"wood\", pin_kind \"m3\"), got process {self.process!r} "
+                     f"and pin_kind {self.pin_kind!r}")
         if p:
             return p
         wall = WALL

@@ -9,6 +9,12 @@ washer on each side and a lock nut underneath; its length comes from the stack h
 
 Each joint must join one top (A1) arm to one bottom (A2) arm (NOTES item 1); the plan
 reports every joint that does not, and every arm pin used by more than one joint.
+
+Four wooden layers (:mod:`scissorfab.fab.layers`): a joint's screw runs from the upper to
+the lower of its two arms, over a spacer through any layer between them. Hardware may
+stand out only on the outer faces of the stack, so where a joint ends inside it the
+screw is countersunk into its upper arm (ISO 10642) or a thin nut (ISO 4035) sits in a
+counterbore of its lower arm, and such a screw is cut to end inside that arm.
 """
 
 from __future__ import annotations
@@ -20,17 +26,24 @@ import manifold3d as m3d
 import numpy as np
 
 from ..core.structure import PIN_NAMES, Structure
-from .bom import M3_NUT_HEIGHT, M3_WASHER_THICKNESS, select_hardware
+from ..errors import FabricationError
+from .bom import M3_LENGTHS, M3_NUT_HEIGHT, M3_WASHER_THICKNESS, select_hardware
+from .layers import arm_layers, layer_bottoms
 from .params import MM, FabricationParams
 from .solids import Part, checked, circle_points, circle_segments, translation
 
-__all__ = ["M3_HEAD", "M3_WASHER_OD", "M3_NUT_FLATS", "PinPlan", "plan_pins", "pin_solids",
-           "joint_parts"]
+__all__ = ["M3_HEAD", "M3_WASHER_OD", "M3_NUT_FLATS", "M3_COUNTERSUNK_HEAD", "M3_THIN_NUT",
+           "COUNTERBORE", "SPACER_OD", "PinPlan", "plan_pins", "pin_solids", "joint_parts"]
 
 M3_HEAD = (5.5 * MM, 3.0 * MM)        # ISO 4762 socket head: diameter, height
 M3_WASHER_OD = 7.0 * MM               # ISO 7089 M3 washer, 3.2 x 7 x 0.5
 M3_WASHER_ID = 3.2 * MM
 M3_NUT_FLATS = 5.5 * MM               # ISO 10511 M3 lock nut, across flats
+M3_COUNTERSUNK_HEAD = 6.72 * MM       # ISO 10642 M3 countersunk head diameter (90 degrees)
+M3_THIN_NUT = (5.5 * MM, 1.8 * MM)    # ISO 4035 M3 thin nut: across flats, height
+COUNTERBORE = (6.5 * MM, 2.0 * MM)    # seat of a thin nut: diameter, depth
+THREAD_ENGAGED = 1.0 * MM             # a flush screw ends this far past the thin nut's top
+SPACER_OD = 7.0 * MM                  # M3 spacer sleeve between two arms a layer apart
 TIP_CHAMFER = 0.3 * MM                # eases the pin into the cap
 
 
@@ -57,9 +70,20 @@ class PinPlan:
         ``"printed"`` or ``"m3"``.
     zones : ndarray, shape (Z, 3)
         The z-range and radius ``(z0, z1, radius)`` of every piece of one joint in the
-        assembly (shaft, heads, washers, nut), the same for every joint (mm).
+        two-layer assembly (shaft, heads, washers, nut), the same for every joint (mm).
     screw_length : float or None
-        Standard M3 screw length (mm), for ``"m3"``.
+        Standard M3 screw length (mm), for ``"m3"`` with two layers.
+    layers : ndarray of int, shape (C, 2)
+        Lower and upper layer of each joint's two arms.
+    joint_zones : ndarray, shape (C, Z', 3)
+        Every joint's own pieces, as ``zones`` (unused rows have zero height and radius).
+    heads, nuts : tuple of str, length C
+        ``"socket"`` or ``"countersunk"``, and ``"lock"`` or ``"thin"`` (M3); both
+        ``"printed"`` for printed pins.
+    screw_lengths : ndarray, shape (C,)
+        Each joint's M3 screw (mm; NaN for printed pins); a flush one is cut to length.
+    spacers : ndarray, shape (C,)
+        Length of each joint's spacer sleeve between its two arms (mm; 0 for none).
     """
 
     ids: tuple
@@ -72,9 +96,16 @@ class PinPlan:
     kind: str
     zones: np.ndarray
     screw_length: float | None
+    layers: np.ndarray
+    joint_zones: np.ndarray
+    heads: tuple
+    nuts: tuple
+    screw_lengths: np.ndarray
+    spacers: np.ndarray
 
     def __post_init__(self):
-        for name in ("arms", "top", "bottom", "positions", "zones"):
+        for name in ("arms", "top", "bottom", "positions", "zones", "layers", "joint_zones",
+                     "screw_lengths", "spacers"):
             arr = np.array(getattr(self, name), copy=True)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
@@ -138,8 +169,68 @@ def plan_pins(structure: Structure, params: FabricationParams) -> PinPlan:
     flat = structure.pin_positions
     positions = (flat[conn[:, 0]] + flat[conn[:, 1]]) / 2
     zones, screw = _zones(params)
+    layer = np.sort(arm_layers(structure, params.layers)[arms], axis=1)
+    if params.layers == 2:
+        c = len(conn)
+        kind = "printed" if params.pin_kind == "printed" else None
+        hw = ((kind,) * c, (kind,) * c) if kind else (("socket",) * c, ("lock",) * c)
+        lengths = np.full(c, np.nan if screw is None else screw)
+        joint = (np.broadcast_to(zones, (c,) + zones.shape), *hw, lengths, np.zeros(c))
+    else:
+        joint = _stacked_joints(layer, params)
     return PinPlan(ids, arms, t_arm, b_arm, positions, names, tuple(problems),
-                   params.pin_kind, zones, screw)
+                   params.pin_kind, zones, screw, layer, *joint)
+
+
+def _stacked_joints(layer: np.ndarray, params: FabricationParams) -> tuple:
+    """Pieces and hardware of every joint of a stack of more than two layers: each joint
+    spans its own two layers, standing out only where they are outer faces."""
+    bottoms = layer_bottoms(params)
+    t, w, top_layer = params.thickness, M3_WASHER_THICKNESS, params.layers - 1
+    shaft = params.pin_diameter / 2
+    outer_r = max(M3_WASHER_OD, M3_HEAD[0]) / 2
+    zones, heads, nuts, lengths, spacers = [], [], [], [], []
+    for la, lb in layer:
+        z0, z1 = bottoms[la], bottoms[lb] + t
+        grip = z1 - z0
+        rows = [[z0, z1, shaft]]
+        head_out, nut_out = lb == top_layer, la == 0
+        if head_out:
+            rows.append([z1, z1 + w + M3_HEAD[1], outer_r])
+        if nut_out:
+            length = _stock_length(grip + (w if head_out else 0.0) + w + M3_NUT_HEIGHT)
+            nut_bottom = z0 - w - M3_NUT_HEIGHT
+            rows.append([nut_bottom, z0, M3_WASHER_OD / 2])
+            tip = z1 + (w if head_out else 0.0) - length
+            if tip < nut_bottom:
+                rows.append([tip, nut_bottom, shaft])
+        else:
+            # ends inside the lower arm, THREAD_ENGAGED past the seated thin nut's top
+            seat = COUNTERBORE[1] - M3_THIN_NUT[1]
+            length = grip - (seat + M3_THIN_NUT[1] - THREAD_ENGAGED) + (w if head_out else 0.0)
+        spacer = bottoms[lb] - (bottoms[la] + t) if lb > la + 1 else 0.0
+        if spacer:
+            rows.append([bottoms[la] + t, bottoms[lb], SPACER_OD / 2])
+        zones.append(rows)
+        heads.append("socket" if head_out else "countersunk")
+        nuts.append("lock" if nut_out else "thin")
+        lengths.append(length)
+        spacers.append(spacer)
+    z_n = max(len(r) for r in zones)
+    table = np.zeros((len(zones), z_n, 3))
+    for k, rows in enumerate(zones):
+        table[k, :len(rows)] = rows
+        table[k, len(rows):, :2] = rows[0][0]        # empty: no height, no radius
+    return table, tuple(heads), tuple(nuts), np.array(lengths), np.array(spacers)
+
+
+def _stock_length(needed: float) -> float:
+    fits = [x for x in M3_LENGTHS if x >= needed - 1e-9]
+    if not fits:
+        raise FabricationError(f"fabrication.layers: joints need M3 screws of at least "
+                               f"{needed:g} mm, longer than the longest stocked "
+                               f"{M3_LENGTHS[-1]} mm")
+    return float(fits[0])
 
 
 def _revolve(profile, radius: float, what: str) -> m3d.Manifold:

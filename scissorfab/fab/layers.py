@@ -1,0 +1,50 @@
+"""Which layer every arm lies on, and where the layers are in z.
+
+Two layers (paper §7, Fig. 11): every A1 arm on the top layer, every A2 arm on the bottom
+one, so each joint joins a top arm to a bottom arm (NOTES item 1).
+
+Four layers (wood): units take turns along the chain. Even units (0, 2, ... from the
+anchor) lie on the lower pair, A2 at layer 0 and A1 at layer 1; odd units on the upper
+pair, A2 at layer 2 and A1 at layer 3. Same-layer arms are then two units apart instead
+of neighbours: the neighbours that meet across a sharp vertex of the target (a star's tip)
+or stand side by side in a compact line no longer share a plane. Each unit's revolute
+joint joins its own pair; a joint between units joins layers 1 and 2 (A1 of an even unit
+to A2 of the next) or 0 and 3 (through the other two, on a spacer). Hardware stands out
+of the stack only on its outer faces: a joint that ends inside the stack is set flush
+(:mod:`scissorfab.fab.pins`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.structure import Structure
+from .params import FabricationParams
+
+__all__ = ["arm_layers", "layer_bottoms"]
+
+
+def arm_layers(structure: Structure, layers: int) -> np.ndarray:
+    """Layer of every arm, 0 the bottom; shape (A,) int.
+
+    Parameters
+    ----------
+    structure : Structure
+    layers : {2, 4}
+    """
+    topo = structure.topology
+    upper = (topo.arm_side == 1).astype(int)           # A1 over A2 within a pair
+    if layers == 2:
+        return upper
+    if layers != 4:
+        raise ValueError(f"layers: must be 2 or 4, got {layers!r}")
+    position = np.empty(structure.n_arms, dtype=int)
+    for k, (a1, a2) in enumerate(topo.units):
+        position[[a1, a2]] = k
+    return 2 * (position % 2) + upper
+
+
+def layer_bottoms(params: FabricationParams) -> np.ndarray:
+    """z of every layer's lower face (mm); shape (layers,). Layer l spans
+    ``[z_l, z_l + thickness]``, with ``layer_gap`` between neighbours."""
+    return np.arange(params.layers) * (params.thickness + params.layer_gap)
