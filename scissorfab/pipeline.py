@@ -146,7 +146,7 @@ def construct_design(design):
 
 #: Line chains: the default t = 0 unit line, as a multiple of the mean target edge, and
 #: the least line and t = 0 pitch, as multiples of the arm width (slats side by side).
-LINE_CHAIN_U0, LINE_CHAIN_SPACING = 1.2, 1.3
+LINE_CHAIN_U0, LINE_CHAIN_SPACING = 0.5, 1.3
 
 
 def _construct_line_chain(design):

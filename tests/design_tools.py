@@ -20,10 +20,17 @@ def load_tool(name: str):
     return module
 
 
-def paper_design(name: str, **sizing):
-    """A make_paper_designs pair (``design_<name>``) at another sizing, as a Design."""
+def paper_design(name: str, *, scissor: bool = False, **sizing):
+    """A make_paper_designs pair (``design_<name>``) at another sizing, as a Design.
+
+    ``scissor`` drops the pair's own ``[topology]`` (the star shelf's line chain), so that
+    the sizing's u0 and e0 give the paper's construction.
+    """
     from scissorfab.io.design_file import parse_design
 
     mpd = load_tool("make_paper_designs")
-    design = mpd.finish(getattr(mpd, f"design_{name}")(), mpd.Sizing(**sizing))
+    traced = getattr(mpd, f"design_{name}")()
+    if scissor:
+        traced.tables.pop("topology", None)
+    design = mpd.finish(traced, mpd.Sizing(**sizing))
     return parse_design(mpd.to_toml(design))

@@ -21,6 +21,7 @@ from scissorfab.core.metrics import coverage, shape_error
 from scissorfab.core.simulate import simulate
 from scissorfab.core.topology import construct
 from scissorfab.io.design_file import read_design
+from scissorfab.pipeline import construct_design
 
 from design_tools import load_tool
 
@@ -42,6 +43,8 @@ def _paper(path: Path) -> bool:
 
 def _build(design, *, scale_target=True):
     top = dict(design.topology)
+    if top["method"] == "line-chain":
+        return construct_design(design)     # solved onto both shapes: never scaled
     keys = {k: top[k] for k in ("u0", "e0") if top.get(k) is not None}
     return construct(design.source, design.target, correspondence=top["correspondence"],
                      ratio=top["ratio"], scale_target=scale_target, **keys)

@@ -114,7 +114,7 @@ def test_round_off_in_a_nearly_flat_joint_unit_is_not_called_a_defect():
     # e0 half the shortest source edge puts the joint units at the edge of fitting; the
     # tilt solve there leaves connections about 3e-9 mm apart (1e-11 of the extent),
     # far below the micrometres of a real construction defect.
-    design = paper_design("line_star_shelf", diagonal=787.0, shrink=0.5, u0=3.0, e0=0.5,
-                          ratio=3.0, at=(0.0, 0.0))
+    design = paper_design("line_star_shelf", scissor=True, diagonal=787.0, shrink=0.5,
+                          u0=3.0, e0=0.5, ratio=3.0, at=(0.0, 0.0))
     structure = construct_design(design).structure
     assert structure.n_units == 40

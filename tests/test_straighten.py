@@ -33,10 +33,17 @@ def test_a_chain_that_is_straight_already_is_fitted_as_it_is():
     assert fit.miss.max() < 1e-6
 
 
+def _star_shelf_scissor():
+    """The star shelf as the paper's construction builds it (the committed file, before
+    session 7 made it a line chain): 50 units, u0 0.8 and e0 0.1 x the source edge."""
+    return paper_design("line_star_shelf", scissor=True, diagonal=None, shrink=0.3, u0=0.8,
+                        e0=0.1, at=(0.0, 0.0))
+
+
 def test_the_fitted_start_keeps_the_star_shelf_where_the_construction_put_it():
     # Straightening in place turns every joint unit, and the anchored chain swings round
     # (its shape term several times the construction's); the fit keeps both ends close.
-    con = construct_design(DESIGNS / "line-star-shelf.toml").structure
+    con = construct_design(_star_shelf_scissor()).structure
     obj = DeploymentObjective(con, samples=20, weight=1e-3, straight_arms=True,
                               smoothing=1.0)
     fitted = fit_straight_arms(con, _end_pins(con), floor=np.zeros((con.n_arms, 2)))
@@ -108,8 +115,8 @@ def test_the_star_shelf_has_an_exact_straight_chain_whose_slats_still_collide():
 def test_a_straight_design_whose_construction_locks_gets_the_kept_start_alone():
     # With e0 half the shortest source edge, the constructed chain jams at once (unit 2
     # would flip), so there is no chain at t = 1 to fit the straight arms to.
-    design = paper_design("line_star_shelf", diagonal=787.0, shrink=0.5, u0=2.0, e0=0.5, ratio=3.0,
-                               at=(0.0, 0.0))
+    design = paper_design("line_star_shelf", scissor=True, diagonal=787.0, shrink=0.5,
+                          u0=2.0, e0=0.5, ratio=3.0, at=(0.0, 0.0))
     con = construct_design(design).structure
     measured = measure(con, samples=20)
     assert measured[1].times[-1] < 1.0

@@ -2,7 +2,10 @@
 
 Every count comes from the structure: one arm per arm record, one pin (or screw, nut and
 two washers) per connection, since each connection joins one top arm to one bottom arm
-through the stack of both layers (paper §7, NOTES item 1).
+through the stack of both layers (paper §7, NOTES item 1). Four wooden layers give every
+joint its own hardware (:func:`scissorfab.fab.pins.plan_pins`): socket screws and lock
+nuts on the stack's outer faces, countersunk screws and thin nuts set flush inside it,
+and spacer sleeves through the layers a joint passes.
 """
 
 from __future__ import annotations
@@ -252,6 +255,10 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
             lines.append(BomLine("pin", f"pin {params.pin_diameter:g} mm (dowel, clevis pin "
                                  f"or rivet), grip {hw.grip:g} mm", n_pins, "pcs",
                                  "one per joint, held on each side"))
+    elif params.layers > 2:
+        stacked, (n_screws, n_nuts, n_washers) = _stacked_hardware(structure, params)
+        n_pins = 0
+        lines += stacked
     else:
         n_pins, n_screws, n_nuts = 0, n_joints, n_joints
         n_washers = WASHERS_PER_JOINT * n_joints
@@ -306,6 +313,49 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
                      paths=paths)
 
 
+def _stacked_hardware(structure: Structure, params: FabricationParams):
+    """BOM lines of a stack of more than two layers, each joint's own hardware
+    (:func:`scissorfab.fab.pins.plan_pins`), and the screw, nut and washer counts."""
+    from .pins import COUNTERBORE, M3_THIN_NUT, SPACER_OD, plan_pins
+
+    plan = plan_pins(structure, params)
+    heads, nuts = np.array(plan.heads), np.array(plan.nuts)
+    lengths = np.round(plan.screw_lengths, 1)
+    lines = []
+    kinds = {"socket": ("socket head cap screw, ISO 4762", "head on the stack's top face"),
+             "countersunk": ("countersunk screw, ISO 10642",
+                             "head flush in a countersink of the upper arm")}
+    for head, (name, where) in kinds.items():
+        for nut in ("lock", "thin"):
+            mine = (heads == head) & (nuts == nut)
+            for length in np.unique(lengths[mine]):
+                n = int(np.count_nonzero(mine & (lengths == length)))
+                stock = next(x for x in M3_LENGTHS if x >= length - 1e-9)
+                end_note = (f"cut to {length:g} mm to end inside the lower arm" if nut == "thin"
+                            else "through a lock nut under the stack")
+                lines.append(BomLine("screw", f"M3 x {stock:g} {name}", n, "pcs",
+                                     f"{where}; {end_note}"))
+    socket = heads == "socket"
+    n_lock = int(np.count_nonzero(nuts == "lock"))
+    n_thin = int(np.count_nonzero(nuts == "thin"))
+    if n_lock:
+        lines.append(BomLine("nut", "M3 nylon-insert lock nut, ISO 10511", n_lock, "pcs",
+                             "under the bottom layer; tighten until the joint turns freely"))
+    if n_thin:
+        lines.append(BomLine("nut", f"M3 thin nut, ISO 4035 ({M3_THIN_NUT[1]:g} mm)", n_thin,
+                             "pcs", f"in a {COUNTERBORE[0]:g} x {COUNTERBORE[1]:g} mm "
+                             "counterbore of the lower arm; a drop of medium threadlocker"))
+    n_washers = int(np.count_nonzero(socket)) + n_lock
+    lines.append(BomLine("washer", "M3 flat washer 3.2 x 7 x 0.5, ISO 7089", n_washers,
+                         "pcs", "under each socket head and each lock nut"))
+    spacers = np.round(plan.spacers[plan.spacers > 0], 1)
+    for length in np.unique(spacers):
+        lines.append(BomLine("spacer", f"M3 spacer sleeve 3.2 x {SPACER_OD:g} x {length:g} mm",
+                             int(np.count_nonzero(spacers == length)), "pcs",
+                             "between the two arms of a joint, through the layers between"))
+    return lines, (len(plan.heads), len(plan.nuts), n_washers)
+
+
 def _qty(x) -> str:
     return f"{x:g}" if isinstance(x, float) else str(x)
 
@@ -333,7 +383,7 @@ def _markdown(lines, name: str, params: FabricationParams) -> str:
     out = [f"# Bill of materials: {name}", "",
            f"Process: {params.process}. Arms {params.arm_width:g} mm wide, "
            f"{params.thickness:g} mm thick; stack height {params.stack_height:g} mm "
-           f"(two layers and a {params.layer_gap:g} mm gap); holes "
+           f"({params.layers} layers, {params.layer_gap:g} mm apart); holes "
            f"{params.hole_diameter:g} mm.", "",
            "| item | size | qty | unit | note |", "|---|---|---:|---|---|"]
     out += [f"| {ln.item} | {ln.size} | {_qty(ln.qty)} | {ln.unit} | {ln.note} |"

@@ -213,9 +213,15 @@ def _md_text(rows: list, groups: PartGroups, params: FabricationParams, name: st
 
 
 def write_cutlist(groups: PartGroups, params: FabricationParams, out_dir, *,
-                  name: str = "scissorfab") -> list:
-    """Write ``cutlist.csv`` and ``cutlist.md`` into ``out_dir``; returns their paths."""
+                  name: str = "scissorfab", notes=None) -> list:
+    """Write ``cutlist.csv`` and ``cutlist.md`` into ``out_dir``; returns their paths.
+
+    ``notes`` (lines of Markdown) are appended to ``cutlist.md``.
+    """
     out_dir = Path(out_dir)
     rows = cutlist_rows(groups, params)
+    md = _md_text(rows, groups, params, name)
+    if notes:
+        md += "\n".join(notes) + "\n"
     return [write_text(out_dir / "cutlist.csv", _csv_text(rows)),
-            write_text(out_dir / "cutlist.md", _md_text(rows, groups, params, name))]
+            write_text(out_dir / "cutlist.md", md)]

@@ -27,6 +27,11 @@ LAYERS = {
     "ENGRAVE": (5, "score: part labels and grain arrows"),
     "NOTES": (8, "sheet border and title: never cut"),
 }
+#: Added when joints are set flush (four wooden layers, :func:`.pins.flush_features`).
+SEAT_LAYERS = {
+    "COUNTERSINK": (6, "countersink 90 deg for an M3 countersunk head, on the engraved face"),
+    "COUNTERBORE": (4, "counterbore 6.5 mm x 2 mm deep for an M3 thin nut, on the back face"),
+}
 TEXT_WIDTH = 0.9      # advance of a capital in the standard font, per unit of text height
 LABEL_MARGIN = 0.5 * MM
 MIN_TEXT = 0.8 * MM
@@ -143,7 +148,7 @@ def _arrow_entities(msp, to_model, shaft: np.ndarray, size: float, layer: str) -
 
 
 def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: FabricationParams,
-              title: str) -> Path:
+              title: str, seats: np.ndarray | None = None) -> Path:
     """Write the laid-out arms to ``path`` (R2010, millimetres), audited, atomically.
 
     Parameters
@@ -156,15 +161,21 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
         From :func:`scissorfab.fab.nesting.nest_rectangles` on :func:`part_size`.
     title : str
         First line of every sheet's title.
+    seats : ndarray of int, shape (A, 3), optional
+        Seats for flush hardware at every pin (:func:`scissorfab.fab.pins.flush_features`),
+        drawn as their outer circles on the :data:`SEAT_LAYERS`.
     """
     import ezdxf
+
+    from .pins import COUNTERBORE, COUNTERBORE_SEAT, COUNTERSINK, M3_COUNTERSUNK_HEAD
     from ezdxf.enums import TextEntityAlignment
 
     frames = bar_frames(pins)
     doc = ezdxf.new("R2010", setup=True)
     doc.units = ezdxf.units.MM
     doc.header["$MEASUREMENT"] = 1
-    for name, (colour, description) in LAYERS.items():
+    has_seats = seats is not None and bool(np.any(seats))
+    for name, (colour, description) in {**LAYERS, **(SEAT_LAYERS if has_seats else {})}.items():
         layer = doc.layers.add(name, color=colour)
         layer.description = description
     msp = doc.modelspace()
@@ -179,8 +190,15 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
         msp.add_lwpolyline([(float(x), float(y), float(b)) for (x, y), b in zip(world, bulges)],
                            format="xyb", close=True, dxfattribs={"layer": "CUT"})
         centres = to_model(np.column_stack([frames.x[k] + g / 2, np.full(3, g / 2)]))
-        for c in centres:
+        for i, c in enumerate(centres):
             msp.add_circle((float(c[0]), float(c[1])), r_hole, dxfattribs={"layer": "DRILL"})
+            seat = int(seats[k, i]) if has_seats else 0
+            if seat == COUNTERSINK:
+                msp.add_circle((float(c[0]), float(c[1])), M3_COUNTERSUNK_HEAD / 2 + 0.15 * MM,
+                               dxfattribs={"layer": "COUNTERSINK"})
+            elif seat == COUNTERBORE_SEAT:
+                msp.add_circle((float(c[0]), float(c[1])), COUNTERBORE[0] / 2,
+                               dxfattribs={"layer": "COUNTERBORE"})
         label = f"{ids[k]} {parts[k]}"
         at, height, arrow = _label_and_arrow(frames.x[k], params, label)
         text = msp.add_text(label, height=height,

@@ -33,7 +33,8 @@ from .params import MM, FabricationParams
 from .solids import Part, checked, circle_points, circle_segments, translation
 
 __all__ = ["M3_HEAD", "M3_WASHER_OD", "M3_NUT_FLATS", "M3_COUNTERSUNK_HEAD", "M3_THIN_NUT",
-           "COUNTERBORE", "SPACER_OD", "PinPlan", "plan_pins", "pin_solids", "joint_parts"]
+           "COUNTERBORE", "SPACER_OD", "NO_SEAT", "COUNTERSINK", "COUNTERBORE_SEAT", "PinPlan",
+           "plan_pins", "flush_features", "pin_solids", "joint_parts"]
 
 M3_HEAD = (5.5 * MM, 3.0 * MM)        # ISO 4762 socket head: diameter, height
 M3_WASHER_OD = 7.0 * MM               # ISO 7089 M3 washer, 3.2 x 7 x 0.5
@@ -222,6 +223,29 @@ def _stacked_joints(layer: np.ndarray, params: FabricationParams) -> tuple:
         table[k, :len(rows)] = rows
         table[k, len(rows):, :2] = rows[0][0]        # empty: no height, no radius
     return table, tuple(heads), tuple(nuts), np.array(lengths), np.array(spacers)
+
+
+#: :func:`flush_features` codes.
+NO_SEAT, COUNTERSINK, COUNTERBORE_SEAT = 0, 1, 2
+
+
+def flush_features(structure: Structure, plan: PinPlan,
+                   params: FabricationParams) -> np.ndarray:
+    """Seat machined at every arm pin for flush hardware; shape (A, 3) int.
+
+    :data:`COUNTERSINK` on the arm's top face for a countersunk head, and
+    :data:`COUNTERBORE_SEAT` on its bottom face for a thin nut (:data:`COUNTERBORE`).
+    """
+    out = np.zeros((structure.n_arms, 3), dtype=int)
+    conn = structure.topology.connections
+    layer = arm_layers(structure, params.layers)
+    for k, (p, q) in enumerate(conn):
+        upper, lower = (p, q) if layer[p // 3] > layer[q // 3] else (q, p)
+        if plan.heads[k] == "countersunk":
+            out[upper // 3, upper % 3] = COUNTERSINK
+        if plan.nuts[k] == "thin":
+            out[lower // 3, lower % 3] = COUNTERBORE_SEAT
+    return out
 
 
 def _stock_length(needed: float) -> float:

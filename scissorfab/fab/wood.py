@@ -171,7 +171,37 @@ def write_wood_outputs(structure: Structure, params: FabricationParams, out_dir,
     plan = plan_wood(structure, params, tol=tol)
     out_dir = Path(out_dir)
     parts = [plan.groups.parts[g].name for g in plan.groups.part_of]
+    seats, notes = None, None
+    if params.layers > 2:
+        seats, notes = _layer_notes(structure, params, parts)
     dxf = write_dxf(out_dir / "cutlist.dxf", pins=structure.pins, ids=structure.topology.ids,
                     parts=parts, layout=plan.layout, params=params,
-                    title=f"scissorfab cut list: {name}")
-    return [dxf, *write_cutlist(plan.groups, params, out_dir, name=name)]
+                    title=f"scissorfab cut list: {name}", seats=seats)
+    return [dxf, *write_cutlist(plan.groups, params, out_dir, name=name, notes=notes)]
+
+
+def _layer_notes(structure: Structure, params: FabricationParams, parts: list):
+    """Seats of every arm (:func:`.pins.flush_features`) and the cut list's section on
+    layers and seats, one row per arm (arms of one part may differ in their seats)."""
+    from ..core.structure import PIN_NAMES
+    from .layers import arm_layers
+    from .pins import COUNTERBORE, COUNTERBORE_SEAT, COUNTERSINK, flush_features, plan_pins
+
+    seats = flush_features(structure, plan_pins(structure, params), params)
+    layer = arm_layers(structure, params.layers)
+    frames = bar_frames(structure.pins)
+    lines = ["", f"## Layers and seats ({params.layers} layers)", "",
+             f"Layer 1 is the bottom of the stack. Seats are drawn in cutlist.dxf: "
+             f"COUNTERSINK (90 deg, for an M3 countersunk head) on the engraved face, "
+             f"COUNTERBORE ({COUNTERBORE[0]:g} mm, {COUNTERBORE[1]:g} mm deep, for an M3 thin "
+             f"nut) on the back face. Positions are along the arm from its l end.", "",
+             "| arm | part | layer | countersink at (mm) | counterbore at (mm) |",
+             "|---|---|---:|---|---|"]
+    for k, ident in enumerate(structure.topology.ids):
+        x = frames.x[k] - frames.x[k, 0]
+        def at(code, k=k, x=x):
+            return ", ".join(f"{PIN_NAMES[i]} {abs(x[i]):.2f}" for i in range(3)
+                             if seats[k, i] == code) or "-"
+        lines.append(f"| {ident} | {parts[k]} | {layer[k] + 1} | {at(COUNTERSINK)} | "
+                     f"{at(COUNTERBORE_SEAT)} |")
+    return seats, lines
