@@ -527,16 +527,22 @@ def _named(design, exc):
 
 def _describe_packing(design, structure) -> str:
     """Why arms collide whatever the optimiser does: at t = 0 the units stand closer than an
-    arm is wide (the source's length shared among them), or "" when they do not."""
+    arm is wide (the source's length shared among them; with four layers, same-layer arms
+    are two units apart), or "" when they do not."""
     if structure.source is None:
         return ""
+    params = design.fabrication
+    apart = 2 if params.layers == 4 else 1
     spacing = structure.source.length / structure.n_units
-    width = design.fabrication.arm_width
-    if spacing >= width:
+    width = params.arm_width
+    if apart * spacing >= width:
         return ""
+    more = ("; or set fabrication.layers = 4, so that neighbouring units are on different "
+            "layers" if params.process == "wood" and params.layers == 2
+            and params.pin_kind == "m3" else "")
     return (f"; at t = 0 its {structure.n_units} units stand {spacing:.3g} mm apart along "
             f"the source on average, closer than fabrication.arm_width {width:g} mm: make "
-            "the arms narrower or the shapes larger")
+            f"the arms narrower or the shapes larger{more}")
 
 
 def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, pictures, say):

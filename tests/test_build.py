@@ -200,8 +200,10 @@ def test_a_refusal_says_when_units_stand_closer_than_an_arm_is_wide(tmp_path):
 
     packed = parse_design(_wood_tong(20.0, 20.0).replace("e0 = 30.0", "e0 = 10.0"))
     with pytest.raises(BuildError, match=r"its 22 units stand 5\.45 mm apart along the "
-                       r"source on average, closer than fabrication\.arm_width 20 mm"):
+                       r"source on average, closer than fabrication\.arm_width 20 mm") as hint:
         build(packed, out=tmp_path / "packed", pictures=False)
+    four = "or set fabrication.layers = 4"
+    assert (four in str(hint.value)) == (packed.fabrication.pin_kind == "m3")
     with pytest.raises(BuildError, match="colliding pair") as refused:
         build(parse_design(_wood_tong(80.0, 20.0)), out=tmp_path / "tall", pictures=False)
     assert "arm_width" not in str(refused.value)

@@ -17,6 +17,10 @@ bottom pin in both states. One least-squares problem holds:
     python designs/tools/straight_chain_study.py --separation 21  # rigidity gives way
 
 The second takes a few minutes (finite-difference Jacobians).
+
+Session 7 made the exact chain part of the package (``[topology] method = "line-chain"``,
+:mod:`scissorfab.core.line_chain`, whose pivots and normals this script uses) and built
+the star shelf on four layers; this script stays for the separation study.
 """
 
 from __future__ import annotations
@@ -29,33 +33,13 @@ from scipy.optimize import least_squares
 
 from scissorfab.core.assembly import assemble
 from scissorfab.core.geometry import cross2
+from scissorfab.core.line_chain import normals, pivots
 from scissorfab.core.separation import SameLayerPairs, deployed_pins, segment_distance
 from scissorfab.core.simulate import simulate
 from scissorfab.io.design_file import read_design
 
 DESIGN = Path(__file__).resolve().parents[1] / "line-star-shelf.toml"
 FRACTION, REACH, HINGE = 0.2, 4, 100.0
-
-
-def normals(points: np.ndarray) -> np.ndarray:
-    """Unit normals on the left of an open polyline, bisectors at its inner vertices."""
-    def unit(v):
-        # pins may meet during the solve: a zero vector stays zero instead of NaN
-        return v / np.maximum(np.linalg.norm(v, axis=1), 1e-12)[:, None]
-
-    t = np.diff(points, axis=0)
-    n = unit(np.stack([-t[:, 1], t[:, 0]], 1))
-    return unit(np.vstack([n[:1], n[:-1] + n[1:], n[-1:]]))
-
-
-def pivots(top: np.ndarray, bottom: np.ndarray):
-    """Crossing of A1 (top i -> bottom i+1) and A2 (bottom i -> top i+1), and where it
-    lies along each, for every unit."""
-    r, s = bottom[1:] - top[:-1], top[1:] - bottom[:-1]
-    q = bottom[:-1] - top[:-1]
-    den = cross2(r, s)
-    along1, along2 = cross2(q, s) / den, cross2(q, r) / den
-    return top[:-1] + along1[:, None] * r, along1, along2
 
 
 class Chain:

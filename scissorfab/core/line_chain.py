@@ -34,7 +34,8 @@ from .geometry import Curve, cross2
 from .structure import Structure
 from .tolerance import TOL
 
-__all__ = ["FRACTION", "LineChain", "construct_line_chain", "is_straight_line"]
+__all__ = ["FRACTION", "LineChain", "construct_line_chain", "is_straight_line", "normals",
+           "pivots"]
 
 #: Each pivot stays between this fraction and one minus it of both of its arms.
 FRACTION = 0.2
@@ -93,7 +94,7 @@ def is_straight_line(curve: Curve, *, tol: float | None = None) -> bool:
     return bool(off.max() <= tol and np.all(np.diff(along) > 0))
 
 
-def _normals(points: np.ndarray) -> np.ndarray:
+def normals(points: np.ndarray) -> np.ndarray:
     """Unit normals on the left of an open polyline, bisectors at its inner vertices;
     ``points`` (..., n, 2)."""
     def unit(v):
@@ -106,7 +107,7 @@ def _normals(points: np.ndarray) -> np.ndarray:
                                 n[..., -1:, :]], axis=-2))
 
 
-def _pivots(top: np.ndarray, bottom: np.ndarray):
+def pivots(top: np.ndarray, bottom: np.ndarray):
     """Crossing of A1 (top i -> bottom i+1) and A2 (bottom i -> top i+1) of every unit,
     and where it lies along each (fractions)."""
     r, s = bottom[1:] - top[:-1], top[1:] - bottom[:-1]
@@ -158,14 +159,14 @@ class _Problem:
         s1 = np.tile(np.arange(1, self.per) / self.per, (len(self.t) - 1, 1)).ravel()
         x = np.concatenate([s0, s1, np.zeros(4 * (self.m + 1))])
         tops, _ = self.unpack(x)
-        bottom = [tops[s] + self.u[s] * _normals(tops[s]) for s in (0, 1)]
+        bottom = [tops[s] + self.u[s] * normals(tops[s]) for s in (0, 1)]
         return np.concatenate([s0, s1, np.ravel(bottom)])
 
     def rigidity(self, x):
         tops, bottom = self.unpack(x)
         reach = []
         for top, bot in zip(tops, bottom):
-            o = _pivots(top, bot)[0]
+            o = pivots(top, bot)[0]
             ends = np.stack([top[:-1], bot[1:], bot[:-1], top[1:]], 1)
             reach.append(np.linalg.norm(o[:, None] - ends, axis=2))
         return (reach[0] - reach[1]).ravel()
@@ -176,7 +177,7 @@ class _Problem:
         rows = [np.minimum(np.diff(np.linalg.norm(tops[0] - self.a, axis=1))
                            - self.min_pitch, 0.0)]
         for top, bot in zip(tops, bottom):
-            _, f1, f2 = _pivots(top, bot)
+            _, f1, f2 = pivots(top, bot)
             for f in (f1, f2):
                 rows += [np.minimum(f - FRACTION, 0.0), np.minimum(1 - FRACTION - f, 0.0)]
             rows.append(np.minimum(np.linalg.norm(bot - top, axis=1) - self.min_line, 0.0))
@@ -191,7 +192,7 @@ class _Problem:
             if regularise:
                 line = bottom[s] - tops[s]
                 rows += [regularise * (np.linalg.norm(line, axis=1) - self.u[s]),
-                         regularise * cross2(_normals(tops[s]), line)]
+                         regularise * cross2(normals(tops[s]), line)]
         return np.concatenate(rows)
 
     def sparsity(self, regularise):
@@ -221,7 +222,7 @@ class _Problem:
         tops, bottom = self.unpack(x)
         out = []
         for top, bot in zip(tops, bottom):
-            o = _pivots(top, bot)[0]
+            o = pivots(top, bot)[0]
             out.append(np.stack([np.stack([top[:-1], o, bot[1:]], 1),
                                  np.stack([bot[:-1], o, top[1:]], 1)], 1))
         return out
