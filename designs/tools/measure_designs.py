@@ -35,24 +35,29 @@ def measure_design(path: Path, *, optimise: bool) -> dict:
     from scissorfab.core.optimize import measure
     from scissorfab.core.topology import construct
     from scissorfab.io.design_file import read_design
-    from scissorfab.pipeline import DENSE_SAMPLES, BuildError, design_structure
+    from scissorfab.pipeline import DENSE_SAMPLES, BuildError, construct_design, design_structure
 
     d = read_design(path)
     top, opt = dict(d.topology), dict(d.optimize)
     t0 = time.perf_counter()
-    con = construct(d.source, d.target, correspondence=top["correspondence"],
-                    u0=top.get("u0"), e0=top.get("e0"), ratio=top["ratio"])
+    if top["method"] == "line-chain":
+        con = construct_design(d)
+    else:
+        con = construct(d.source, d.target, correspondence=top["correspondence"],
+                        u0=top.get("u0"), e0=top.get("e0"), ratio=top["ratio"])
     build_ms = 1000 * (time.perf_counter() - t0)
     before, _ = measure(con.structure, samples=opt["samples"], weight=opt["weight"],
                         dense=DENSE_SAMPLES, time_ms=build_ms)
     row = {"name": d.name, "file": path.name,
            "source": "closed" if d.source.closed else "open",
            "target": "closed" if d.target.closed else "open",
-           "vertices": int(con.correspondence.n_vertices), "arms": con.structure.topology.n_arms,
+           "vertices": (len(d.target.points) if con.correspondence is None
+                        else int(con.correspondence.n_vertices)),
+           "arms": con.structure.topology.n_arms,
            "build_ms": build_ms, "target_scale": float(con.target_scale),
            "E_shape_t0": float(con.quality["E_shape_t0"]),
            "E_shape_t1": float(con.quality["E_shape_t1"]),
-           "diagonal_t1": float(con.quality["diagonal_t1"]),
+           "diagonal_t1": float(con.quality.get("diagonal_t1", d.target.diagonal)),
            "straight_arms": bool(opt["straight_arms"]), "top": before.to_dict(), "opt": None}
     if optimise:
         t0 = time.perf_counter()
