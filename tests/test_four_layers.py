@@ -66,6 +66,7 @@ def test_every_joint_spans_its_own_layers_and_stands_out_only_on_outer_faces():
 
 @pytest.mark.parametrize("values, match", [
     ({"layers": 3}, "layers: must be one of 2, 4"),
+    ({"layers": 4.0, "process": "wood", "pin_kind": "m3"}, "layers: must be one of 2, 4"),
     ({"layers": 4}, "layers: 4 layers are built from wood with M3 hardware"),
     ({"layers": 4, "process": "wood"}, "pin_kind 'printed'"),
 ])

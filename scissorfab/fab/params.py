@@ -130,7 +130,8 @@ class FabricationParams:
                 p.append(f"{name}: must be true or false")
         if not isinstance(self.material, str) or not self.material:
             p.append("material: must be a non-empty string")
-        if isinstance(self.layers, bool) or self.layers not in LAYER_COUNTS:
+        if (isinstance(self.layers, bool) or not isinstance(self.layers, int)
+                or self.layers not in LAYER_COUNTS):
             p.append(f"layers: must be one of {', '.join(map(str, LAYER_COUNTS))}, "
                      f"got {self.layers!r}")
         elif self.layers != 2 and (self.process != "wood" or self.pin_kind != "m3"):

@@ -194,7 +194,8 @@ def _layer_notes(structure: Structure, params: FabricationParams, parts: list):
              f"Layer 1 is the bottom of the stack. Seats are drawn in cutlist.dxf: "
              f"COUNTERSINK (90 deg, for an M3 countersunk head) on the engraved face, "
              f"COUNTERBORE ({COUNTERBORE[0]:g} mm, {COUNTERBORE[1]:g} mm deep, for an M3 thin "
-             f"nut) on the back face. Positions are along the arm from its l end.", "",
+             f"nut) on the back face, so every arm goes in engraved face up. Positions are "
+             f"along the arm from its l end.", "",
              "| arm | part | layer | countersink at (mm) | counterbore at (mm) |",
              "|---|---|---:|---|---|"]
     for k, ident in enumerate(structure.topology.ids):
