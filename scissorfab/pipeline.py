@@ -120,7 +120,9 @@ def construct_design(design):
     design = _load(design)
     top = dict(design.topology)
     if top.get("method") == "line-chain":
-        return _construct_line_chain(design)
+        from .line_chains import construct_line_chain_design
+
+        return construct_line_chain_design(design)
     try:
         con = construct(design.source, design.target,
                         correspondence=top.get("correspondence", "auto"), u0=top.get("u0"),
@@ -142,47 +144,6 @@ def construct_design(design):
     if top.get("u0") is None and design.fabrication.process == "print":
         con = _fit_units_to_arms(design, con)
     return con
-
-
-#: Line chains: the default t = 0 unit line, as a multiple of the mean target edge, and
-#: the least line and t = 0 pitch, as multiples of the arm width (slats side by side).
-LINE_CHAIN_U0, LINE_CHAIN_SPACING = 0.5, 1.3
-
-
-def _construct_line_chain(design):
-    """``[topology] method = "line-chain"``: straight units solved onto the source line and
-    the target's vertices (:mod:`scissorfab.core.line_chain`), as a Construction."""
-    import numpy as np
-
-    from .core.line_chain import construct_line_chain
-    from .core.metrics import coverage, shape_error
-    from .core.topology import Construction
-    from .errors import TopologyError
-
-    top = design.topology
-    edges = np.linalg.norm(np.diff(design.target.points, axis=0), axis=1)
-    u0 = top.get("u0") or LINE_CHAIN_U0 * float(edges.mean())
-    u1 = u0 / top.get("ratio", 2.0)
-    spacing = LINE_CHAIN_SPACING * design.fabrication.arm_width
-    chain = construct_line_chain(design.source, design.target, u0=u0, u1=u1,
-                                 per_edge=top.get("units_per_edge", 1), min_line=spacing,
-                                 min_pitch=spacing)
-    where = design.path or "<design>"
-    if not chain.success:
-        raise TopologyError(f"{where}: topology.method: the line chain is not solved: "
-                            f"{chain.message}")
-    s = chain.structure
-    counts = np.bincount(s.topology.arm_segment[::2])
-    quality = {"E_shape_t0": shape_error(s, s.pins, s.source),
-               "E_shape_t1": shape_error(s, chain.pins_t1, s.target),
-               "coverage_t0": coverage(s, s.pins, s.source),
-               "coverage_t1": coverage(s, chain.pins_t1, s.target)}
-    return Construction(structure=s, pins_t1=chain.pins_t1, target_scale=1.0,
-                        source=design.source, target=design.target, correspondence=None,
-                        u0=float(u0), u1=float(u1), e0=np.zeros((len(counts), 2)),
-                        counts=counts, quality=quality,
-                        messages=(f"line chain: {chain.message} (u0 {u0:.4g} mm, "
-                                  f"u1 {u1:.4g} mm)",))
 
 
 #: Fabrication-aware default unit size: while the default construction's printed arms

@@ -16,7 +16,8 @@ from scissorfab.errors import FabricationError
 from scissorfab.fab.clearance import check_clearance
 from scissorfab.fab.layers import arm_layers, layer_bottoms
 from scissorfab.fab.params import FabricationParams
-from scissorfab.fab.pins import COUNTERBORE_SEAT, COUNTERSINK, flush_features, plan_pins
+from scissorfab.fab.params import NUT_POCKET
+from scissorfab.fab.pins import COUNTERSINK, MIN_ENGAGED, NUT_SEAT, flush_features, plan_pins
 from scissorfab.io.design_file import read_design
 from scissorfab.pipeline import design_structure
 
@@ -54,14 +55,13 @@ def test_every_joint_spans_its_own_layers_and_stands_out_only_on_outer_faces():
         assert plan.nuts[k] == ("lock" if la == 0 else "thin")
         assert (plan.spacers[k] > 0) == (lb > la + 1)
         if plan.nuts[k] == "thin":
-            # cut to end inside the lower arm, with a millimetre through the seated nut
-            grip = lb * (t + g) + t - la * (t + g)
-            head = 0.5 if plan.heads[k] == "socket" else 0.0
-            assert plan.screw_lengths[k] == pytest.approx(grip - 1.0 + head)
-            assert plan.screw_lengths[k] < grip + head
+            # ends inside the lower arm, holding at least MIN_ENGAGED of the pressed-in nut
+            reach = lb * (t + g) + t - la * (t + g) + (0.5 if plan.heads[k] == "socket" else 0)
+            tip = reach - plan.screw_lengths[k]            # above the lower arm's lower face
+            assert NUT_POCKET[1] - 1.8 - 1e-9 <= tip <= NUT_POCKET[1] - MIN_ENGAGED + 1e-9
     seats = flush_features(tong, plan, WOOD4)
     assert (seats == COUNTERSINK).sum() == plan.heads.count("countersunk")
-    assert (seats == COUNTERBORE_SEAT).sum() == plan.nuts.count("thin")
+    assert (seats == NUT_SEAT).sum() == plan.nuts.count("thin")
 
 
 @pytest.mark.parametrize("values, match", [
@@ -69,6 +69,12 @@ def test_every_joint_spans_its_own_layers_and_stands_out_only_on_outer_faces():
     ({"layers": 4.0, "process": "wood", "pin_kind": "m3"}, "layers: must be one of 2, 4"),
     ({"layers": 4}, "layers: 4 layers are built from wood with M3 hardware"),
     ({"layers": 4, "process": "wood"}, "pin_kind 'printed'"),
+    ({"layers": 4, "process": "wood", "pin_kind": "m3", "arm_width": 12.0, "thickness": 3.0},
+     "thickness: 4 layers seat flush nuts and heads 2 mm deep in the arms, with 1.5 mm under "
+     "them: at least 3.5 mm, got 3"),
+    ({"layers": 4, "process": "wood", "pin_kind": "m3", "arm_width": 8.0, "thickness": 6.0},
+     "arm_width: 4 layers countersink M3 heads 7.02 mm wide into the arms, with 0.8 mm walls: "
+     "at least 8.62 mm, got 8"),
 ])
 def test_a_layer_count_the_build_cannot_make_is_refused(values, match):
     with pytest.raises(FabricationError, match=match):
@@ -104,7 +110,7 @@ def test_the_star_shelf_builds_on_four_layers_with_no_option(tmp_path):
     import ezdxf
 
     layers = {e.dxf.layer for e in ezdxf.readfile(out / "cutlist.dxf").modelspace()}
-    assert {"COUNTERSINK", "COUNTERBORE", "CUT", "DRILL"} <= layers
+    assert {"COUNTERSINK", "NUT_POCKET", "CUT", "DRILL"} <= layers
     md = (out / "cutlist.md").read_text()
     assert "## Layers and seats (4 layers)" in md
     assert f"for an M3 thin nut" in md and "| S01U01A1 | P1 | 2 |" in md

@@ -65,7 +65,8 @@ class LineChain:
     rigidity : float
         Largest change of a pivot-to-pin distance between the two states (mm).
     success : bool
-        ``rigidity`` below :data:`RIGID_TOL` and every hinge row satisfied.
+        ``rigidity`` below :data:`RIGID_TOL` and no hinge rule broken by more than
+        :data:`HINGE_TOL` of itself.
     status : int
         0 solved, 1 not rigid, 2 a hinge rule (pivot place, line length, pitch) broken.
     message : str
@@ -88,7 +89,7 @@ def is_straight_line(curve: Curve, *, tol: float | None = None) -> bool:
     length = float(np.hypot(*d))
     if length <= TOL.zero_edge:
         return False
-    tol = 1e-6 * length if tol is None else tol
+    tol = TOL.constraint * 1e3 * length if tol is None else tol   # 1e-6 of the line
     off = np.abs(cross2(d, p - p[0])) / length
     along = (p - p[0]) @ d / length
     return bool(off.max() <= tol and np.all(np.diff(along) > 0))
@@ -99,7 +100,7 @@ def normals(points: np.ndarray) -> np.ndarray:
     ``points`` (..., n, 2)."""
     def unit(v):
         # pins may meet during a solve: a zero vector stays zero instead of NaN
-        return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+        return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), TOL.length)
 
     t = np.diff(points, axis=-2)
     n = unit(np.stack([-t[..., 1], t[..., 0]], -1))
@@ -113,7 +114,8 @@ def pivots(top: np.ndarray, bottom: np.ndarray):
     r, s = bottom[1:] - top[:-1], top[1:] - bottom[:-1]
     q = bottom[:-1] - top[:-1]
     den = cross2(r, s)
-    den = np.where(np.abs(den) > 1e-300, den, 1e-300)
+    tiny = np.finfo(float).tiny         # parallel arms: no crossing, a huge fraction instead
+    den = np.where(np.abs(den) > tiny, den, tiny)
     along1, along2 = cross2(q, s) / den, cross2(q, r) / den
     return top[:-1] + along1[:, None] * r, along1, along2
 
@@ -142,6 +144,8 @@ class _Problem:
                                base + 2 * (m + 1) + 2 * k + 1], 1)]
 
     def unpack(self, x):
+        """Top pins ``(top0, top1)``, each (m + 1, 2), and bottom pins (2, m + 1, 2) of
+        every unit line in both states, from the unknowns ``x`` (n,)."""
         m, per, t = self.m, self.per, self.t
         s0, k = x[:m - 1], m - 1
         s1 = x[k:k + (len(t) - 1) * (per - 1)].reshape(len(t) - 1, per - 1)
@@ -153,6 +157,7 @@ class _Problem:
         return (top0, top1), bottom
 
     def start(self):
+        """Unknowns (n,): pins evenly along both shapes, lines along the normals."""
         edge = np.linalg.norm(np.diff(self.t, axis=0), axis=1)
         along = np.concatenate([[0.0], np.cumsum(np.repeat(edge / self.per, self.per))])
         s0 = along[1:-1] / along[-1]
@@ -163,6 +168,7 @@ class _Problem:
         return np.concatenate([s0, s1, np.ravel(bottom)])
 
     def rigidity(self, x):
+        """Change of every pivot-to-pin distance between the states (4 m,), mm."""
         tops, bottom = self.unpack(x)
         reach = []
         for top, bot in zip(tops, bottom):
@@ -184,6 +190,7 @@ class _Problem:
         return rows
 
     def residual(self, x, regularise):
+        """Rigidity, pitch, pivot and line rows, and with ``regularise`` the pulls."""
         tops, bottom = self.unpack(x)
         h = self.hinges(x)
         rows = [self.rigidity(x), _LIMIT * h[0]]
@@ -271,7 +278,7 @@ def _polish(prob: _Problem, x: np.ndarray, *, steps: int = 20) -> np.ndarray:
     r = prob.rigidity(x)
     best = (np.abs(r).max(), x)
     for _ in range(steps):
-        if best[0] <= 1e-12 or not np.isfinite(r).all():
+        if best[0] <= 1e-3 * TOL.length or not np.isfinite(r).all():
             break
         x = x - np.linalg.lstsq(jac(x), r, rcond=None)[0]
         r = prob.rigidity(x)
@@ -353,7 +360,7 @@ def construct_line_chain(source: Curve, target: Curve, *, u0: float, u1: float,
                          target=target)
     if broken > HINGE_TOL:
         status, message = 2, (f"a hinge rule (pivot place, line length or pitch) is broken "
-                              f"by {broken:.1%} of itself: change u0, u1 or per_edge")
+                              f"by {broken:.1%} of itself")
     elif rigid > RIGID_TOL:
         status, message = 1, (f"the straight units are not rigid: a pivot moves {rigid:.3g} "
                               "mm relative to its pins between the two states")

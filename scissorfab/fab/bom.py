@@ -19,6 +19,7 @@ import numpy as np
 
 from ..core.geometry import cross2
 from ..core.structure import Structure
+from ..core.tolerance import TOL
 from ..errors import FabricationError
 from ..io.atomic import write_text
 from .cutlist import GROUP_TOL, group_parts
@@ -316,7 +317,8 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
 def _stacked_hardware(structure: Structure, params: FabricationParams):
     """BOM lines of a stack of more than two layers, each joint's own hardware
     (:func:`scissorfab.fab.pins.plan_pins`), and the screw, nut and washer counts."""
-    from .pins import COUNTERBORE, M3_THIN_NUT, SPACER_OD, plan_pins
+    from .params import M3_THIN_NUT, NUT_POCKET
+    from .pins import SPACER_OD, plan_pins
 
     plan = plan_pins(structure, params)
     heads, nuts = np.array(plan.heads), np.array(plan.nuts)
@@ -330,9 +332,10 @@ def _stacked_hardware(structure: Structure, params: FabricationParams):
             mine = (heads == head) & (nuts == nut)
             for length in np.unique(lengths[mine]):
                 n = int(np.count_nonzero(mine & (lengths == length)))
-                stock = next(x for x in M3_LENGTHS if x >= length - 1e-9)
-                end_note = (f"cut to {length:g} mm to end inside the lower arm" if nut == "thin"
-                            else "through a lock nut under the stack")
+                stock = next(x for x in M3_LENGTHS if x >= length - TOL.length)
+                end_note = ("through a lock nut under the stack" if nut == "lock" else
+                            "ends inside the lower arm" if length == stock else
+                            f"cut to {length:g} mm to end inside the lower arm")
                 lines.append(BomLine("screw", f"M3 x {stock:g} {name}", n, "pcs",
                                      f"{where}; {end_note}"))
     socket = heads == "socket"
@@ -343,8 +346,9 @@ def _stacked_hardware(structure: Structure, params: FabricationParams):
                              "under the bottom layer; tighten until the joint turns freely"))
     if n_thin:
         lines.append(BomLine("nut", f"M3 thin nut, ISO 4035 ({M3_THIN_NUT[1]:g} mm)", n_thin,
-                             "pcs", f"in a {COUNTERBORE[0]:g} x {COUNTERBORE[1]:g} mm "
-                             "counterbore of the lower arm; a drop of medium threadlocker"))
+                             "pcs", f"pressed into a {NUT_POCKET[0]:g} mm hex pocket, "
+                             f"{NUT_POCKET[1]:g} mm deep, of the lower arm; medium threadlocker "
+                             "on the screw, turned in until the joint turns freely"))
     n_washers = int(np.count_nonzero(socket)) + n_lock
     lines.append(BomLine("washer", "M3 flat washer 3.2 x 7 x 0.5, ISO 7089", n_washers,
                          "pcs", "under each socket head and each lock nut"))
@@ -383,7 +387,7 @@ def _markdown(lines, name: str, params: FabricationParams) -> str:
     out = [f"# Bill of materials: {name}", "",
            f"Process: {params.process}. Arms {params.arm_width:g} mm wide, "
            f"{params.thickness:g} mm thick; stack height {params.stack_height:g} mm "
-           f"({params.layers} layers, {params.layer_gap:g} mm apart); holes "
+           f"({params.layers} layers with {params.layer_gap:g} mm gaps); holes "
            f"{params.hole_diameter:g} mm.", "",
            "| item | size | qty | unit | note |", "|---|---|---:|---|---|"]
     out += [f"| {ln.item} | {ln.size} | {_qty(ln.qty)} | {ln.unit} | {ln.note} |"

@@ -30,7 +30,8 @@ LAYERS = {
 #: Added when joints are set flush (four wooden layers, :func:`.pins.flush_features`).
 SEAT_LAYERS = {
     "COUNTERSINK": (6, "countersink 90 deg for an M3 countersunk head, on the engraved face"),
-    "COUNTERBORE": (4, "counterbore 6.5 mm x 2 mm deep for an M3 thin nut, on the back face"),
+    "NUT_POCKET": (4, "hex pocket {0:g} mm across flats, {1:g} mm deep, for an M3 thin nut "
+                      "pressed in, on the back face"),
 }
 TEXT_WIDTH = 0.9      # advance of a capital in the standard font, per unit of text height
 LABEL_MARGIN = 0.5 * MM
@@ -167,7 +168,8 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
     """
     import ezdxf
 
-    from .pins import COUNTERBORE, COUNTERBORE_SEAT, COUNTERSINK, M3_COUNTERSUNK_HEAD
+    from .params import COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET
+    from .pins import COUNTERSINK, NUT_SEAT
     from ezdxf.enums import TextEntityAlignment
 
     frames = bar_frames(pins)
@@ -176,6 +178,7 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
     doc.header["$MEASUREMENT"] = 1
     has_seats = seats is not None and bool(np.any(seats))
     for name, (colour, description) in {**LAYERS, **(SEAT_LAYERS if has_seats else {})}.items():
+        description = description.format(*NUT_POCKET)
         layer = doc.layers.add(name, color=colour)
         layer.description = description
     msp = doc.modelspace()
@@ -194,11 +197,16 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
             msp.add_circle((float(c[0]), float(c[1])), r_hole, dxfattribs={"layer": "DRILL"})
             seat = int(seats[k, i]) if has_seats else 0
             if seat == COUNTERSINK:
-                msp.add_circle((float(c[0]), float(c[1])), M3_COUNTERSUNK_HEAD / 2 + 0.15 * MM,
+                radius = (M3_COUNTERSUNK_HEAD[0] + COUNTERSINK_CLEARANCE) / 2
+                msp.add_circle((float(c[0]), float(c[1])), radius,
                                dxfattribs={"layer": "COUNTERSINK"})
-            elif seat == COUNTERBORE_SEAT:
-                msp.add_circle((float(c[0]), float(c[1])), COUNTERBORE[0] / 2,
-                               dxfattribs={"layer": "COUNTERBORE"})
+            elif seat == NUT_SEAT:
+                # flats across the bar, so the pocket leaves the most wood beside it
+                a = np.pi / 6 + np.arange(6) * np.pi / 3 + np.radians(deg[k])
+                corner = NUT_POCKET[0] / np.sqrt(3.0)
+                msp.add_lwpolyline([(float(c[0] + corner * np.cos(x)),
+                                     float(c[1] + corner * np.sin(x))) for x in a],
+                                   close=True, dxfattribs={"layer": "NUT_POCKET"})
         label = f"{ids[k]} {parts[k]}"
         at, height, arrow = _label_and_arrow(frames.x[k], params, label)
         text = msp.add_text(label, height=height,

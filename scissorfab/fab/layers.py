@@ -7,7 +7,9 @@ Four layers (wood): units take turns along the chain. Even units (0, 2, ... from
 anchor) lie on the lower pair, A2 at layer 0 and A1 at layer 1; odd units on the upper
 pair, A2 at layer 2 and A1 at layer 3. Same-layer arms are then two units apart instead
 of neighbours: the neighbours that meet across a sharp vertex of the target (a star's tip)
-or stand side by side in a compact line no longer share a plane. Each unit's revolute
+or stand side by side in a compact line no longer share a plane. (A closed ring of an odd
+number of units has one pair of neighbours on the same pair, its last and first units;
+the clearance check judges them like any other pair.) Each unit's revolute
 joint joins its own pair; a joint between units joins layers 1 and 2 (A1 of an even unit
 to A2 of the next) or 0 and 3 (through the other two, on a spacer). Hardware stands out
 of the stack only on its outer faces: a joint that ends inside the stack is set flush
@@ -39,8 +41,7 @@ def arm_layers(structure: Structure, layers: int) -> np.ndarray:
     if layers != 4:
         raise ValueError(f"layers: must be 2 or 4, got {layers!r}")
     position = np.empty(structure.n_arms, dtype=int)
-    for k, (a1, a2) in enumerate(topo.units):
-        position[[a1, a2]] = k
+    position[topo.units] = np.arange(len(topo.units))[:, None]
     return 2 * (position % 2) + upper
 
 

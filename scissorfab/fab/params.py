@@ -24,6 +24,13 @@ WALL = 0.8 * MM  # least printed wall between a hole and an edge or another hole
 # rule within this much meet it.
 FIT = 1e-9 * MM
 LIP = 0.5 * MM  # least rim of a pin head around its hole
+# Seats of the flush joints inside a four-layer stack (:mod:`scissorfab.fab.pins`); here so
+# that the parameters can check that an arm holds them.
+M3_COUNTERSUNK_HEAD = (6.72 * MM, 1.86 * MM)  # ISO 10642 M3 head: diameter, height (90 deg)
+COUNTERSINK_CLEARANCE = 0.3 * MM              # the countersink's diameter over the head's
+M3_THIN_NUT = (5.5 * MM, 1.8 * MM)            # ISO 4035 M3 thin nut: across flats, height
+NUT_POCKET = (5.6 * MM, 2.0 * MM)             # hex pocket: across flats (a press fit), depth
+SEAT_FLOOR = 1.5 * MM                          # least wood left under a seat
 WOOD_MATERIAL = "birch plywood"
 WOOD_DENSITY = 0.68  # g/cm^3, birch plywood
 
@@ -138,6 +145,8 @@ class FabricationParams:
             p.append(f"layers: {self.layers} layers are built from wood with M3 hardware "
                      f"(process \"wood\", pin_kind \"m3\"), got process {self.process!r} "
                      f"and pin_kind {self.pin_kind!r}")
+        elif self.layers != 2 and _number(self.thickness) and _number(self.arm_width):
+            p += self._seat_problems()
         if p:
             return p
         wall = WALL
@@ -162,6 +171,21 @@ class FabricationParams:
         if self.process == "wood" and self.spacing < self.kerf:
             p.append(f"spacing: {self.spacing:g} mm is smaller than the kerf "
                      f"{self.kerf:g} mm, so neighbouring cuts would merge")
+        return p
+
+    def _seat_problems(self) -> list:
+        """A four-layer stack sets joints flush inside its arms: the seats must fit."""
+        p = []
+        deepest = max(NUT_POCKET[1], M3_COUNTERSUNK_HEAD[1])
+        if self.thickness + FIT < deepest + SEAT_FLOOR:
+            p.append(f"thickness: {self.layers} layers seat flush nuts and heads {deepest:g} mm "
+                     f"deep in the arms, with {SEAT_FLOOR:g} mm under them: at least "
+                     f"{deepest + SEAT_FLOOR:g} mm, got {self.thickness:g}")
+        seat = M3_COUNTERSUNK_HEAD[0] + COUNTERSINK_CLEARANCE
+        if self.arm_width + FIT < seat + 2 * WALL:
+            p.append(f"arm_width: {self.layers} layers countersink M3 heads {seat:g} mm wide "
+                     f"into the arms, with {WALL:g} mm walls: at least {seat + 2 * WALL:g} mm, "
+                     f"got {self.arm_width:g}")
         return p
 
     def beam_problems(self, beam_lengths, ids) -> list:

@@ -13,8 +13,11 @@ reports every joint that does not, and every arm pin used by more than one joint
 Four wooden layers (:mod:`scissorfab.fab.layers`): a joint's screw runs from the upper to
 the lower of its two arms, over a spacer through any layer between them. Hardware may
 stand out only on the outer faces of the stack, so where a joint ends inside it the
-screw is countersunk into its upper arm (ISO 10642) or a thin nut (ISO 4035) sits in a
-counterbore of its lower arm, and such a screw is cut to end inside that arm.
+screw is countersunk into its upper arm (ISO 10642), or a thin nut (ISO 4035) is pressed
+into a hex pocket of its lower arm, which holds it while the screw is turned in until the
+joint turns freely (threadlocker keeps it there). Such a screw must end inside that arm:
+the longest stock length that does, cut shorter only when it would hold less than
+:data:`MIN_ENGAGED` of thread.
 """
 
 from __future__ import annotations
@@ -26,24 +29,22 @@ import manifold3d as m3d
 import numpy as np
 
 from ..core.structure import PIN_NAMES, Structure
+from ..core.tolerance import TOL
 from ..errors import FabricationError
 from .bom import M3_LENGTHS, M3_NUT_HEIGHT, M3_WASHER_THICKNESS, select_hardware
 from .layers import arm_layers, layer_bottoms
-from .params import MM, FabricationParams
+from .params import (M3_COUNTERSUNK_HEAD, M3_THIN_NUT, MM, NUT_POCKET, FabricationParams)
 from .solids import Part, checked, circle_points, circle_segments, translation
 
 __all__ = ["M3_HEAD", "M3_WASHER_OD", "M3_NUT_FLATS", "M3_COUNTERSUNK_HEAD", "M3_THIN_NUT",
-           "COUNTERBORE", "SPACER_OD", "NO_SEAT", "COUNTERSINK", "COUNTERBORE_SEAT", "PinPlan",
+           "NUT_POCKET", "SPACER_OD", "NO_SEAT", "COUNTERSINK", "NUT_SEAT", "PinPlan",
            "plan_pins", "flush_features", "pin_solids", "joint_parts"]
 
 M3_HEAD = (5.5 * MM, 3.0 * MM)        # ISO 4762 socket head: diameter, height
 M3_WASHER_OD = 7.0 * MM               # ISO 7089 M3 washer, 3.2 x 7 x 0.5
 M3_WASHER_ID = 3.2 * MM
 M3_NUT_FLATS = 5.5 * MM               # ISO 10511 M3 lock nut, across flats
-M3_COUNTERSUNK_HEAD = 6.72 * MM       # ISO 10642 M3 countersunk head diameter (90 degrees)
-M3_THIN_NUT = (5.5 * MM, 1.8 * MM)    # ISO 4035 M3 thin nut: across flats, height
-COUNTERBORE = (6.5 * MM, 2.0 * MM)    # seat of a thin nut: diameter, depth
-THREAD_ENGAGED = 1.0 * MM             # a flush screw ends this far past the thin nut's top
+MIN_ENGAGED = 1.0 * MM                # least thread of a flush screw in its thin nut
 SPACER_OD = 7.0 * MM                  # M3 spacer sleeve between two arms a layer apart
 TIP_CHAMFER = 0.3 * MM                # eases the pin into the cap
 
@@ -206,9 +207,7 @@ def _stacked_joints(layer: np.ndarray, params: FabricationParams) -> tuple:
             if tip < nut_bottom:
                 rows.append([tip, nut_bottom, shaft])
         else:
-            # ends inside the lower arm, THREAD_ENGAGED past the seated thin nut's top
-            seat = COUNTERBORE[1] - M3_THIN_NUT[1]
-            length = grip - (seat + M3_THIN_NUT[1] - THREAD_ENGAGED) + (w if head_out else 0.0)
+            length = _flush_length(z1 + (w if head_out else 0.0) - z0)
         spacer = bottoms[lb] - (bottoms[la] + t) if lb > la + 1 else 0.0
         if spacer:
             rows.append([bottoms[la] + t, bottoms[lb], SPACER_OD / 2])
@@ -226,7 +225,7 @@ def _stacked_joints(layer: np.ndarray, params: FabricationParams) -> tuple:
 
 
 #: :func:`flush_features` codes.
-NO_SEAT, COUNTERSINK, COUNTERBORE_SEAT = 0, 1, 2
+NO_SEAT, COUNTERSINK, NUT_SEAT = 0, 1, 2
 
 
 def flush_features(structure: Structure, plan: PinPlan,
@@ -234,7 +233,7 @@ def flush_features(structure: Structure, plan: PinPlan,
     """Seat machined at every arm pin for flush hardware; shape (A, 3) int.
 
     :data:`COUNTERSINK` on the arm's top face for a countersunk head, and
-    :data:`COUNTERBORE_SEAT` on its bottom face for a thin nut (:data:`COUNTERBORE`).
+    :data:`NUT_SEAT` on its bottom face: a hex pocket (:data:`NUT_POCKET`) for a thin nut.
     """
     out = np.zeros((structure.n_arms, 3), dtype=int)
     conn = structure.topology.connections
@@ -244,12 +243,25 @@ def flush_features(structure: Structure, plan: PinPlan,
         if plan.heads[k] == "countersunk":
             out[upper // 3, upper % 3] = COUNTERSINK
         if plan.nuts[k] == "thin":
-            out[lower // 3, lower % 3] = COUNTERBORE_SEAT
+            out[lower // 3, lower % 3] = NUT_SEAT
     return out
 
 
+def _flush_length(reach: float) -> float:
+    """Screw for a thin nut pressed into the lower arm's pocket, ``reach`` mm from where
+    its length starts (under a socket head's washer, or a countersunk head's top) down to
+    that arm's lower face: the longest stock length whose tip stays inside the nut's far
+    face, or one cut to end there when that stock length holds too little thread."""
+    far = NUT_POCKET[1] - M3_THIN_NUT[1]            # the nut's far face above the arm's face
+    full = reach - far
+    fits = [x for x in M3_LENGTHS if x <= full + TOL.length]
+    if fits and fits[-1] - (reach - NUT_POCKET[1]) >= MIN_ENGAGED - TOL.length:
+        return float(fits[-1])
+    return float(full)
+
+
 def _stock_length(needed: float) -> float:
-    fits = [x for x in M3_LENGTHS if x >= needed - 1e-9]
+    fits = [x for x in M3_LENGTHS if x >= needed - TOL.length]
     if not fits:
         raise FabricationError(f"fabrication.layers: joints need M3 screws of at least "
                                f"{needed:g} mm, longer than the longest stocked "

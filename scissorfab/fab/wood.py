@@ -185,7 +185,8 @@ def _layer_notes(structure: Structure, params: FabricationParams, parts: list):
     layers and seats, one row per arm (arms of one part may differ in their seats)."""
     from ..core.structure import PIN_NAMES
     from .layers import arm_layers
-    from .pins import COUNTERBORE, COUNTERBORE_SEAT, COUNTERSINK, flush_features, plan_pins
+    from .params import NUT_POCKET
+    from .pins import COUNTERSINK, NUT_SEAT, flush_features, plan_pins
 
     seats = flush_features(structure, plan_pins(structure, params), params)
     layer = arm_layers(structure, params.layers)
@@ -193,16 +194,14 @@ def _layer_notes(structure: Structure, params: FabricationParams, parts: list):
     lines = ["", f"## Layers and seats ({params.layers} layers)", "",
              f"Layer 1 is the bottom of the stack. Seats are drawn in cutlist.dxf: "
              f"COUNTERSINK (90 deg, for an M3 countersunk head) on the engraved face, "
-             f"COUNTERBORE ({COUNTERBORE[0]:g} mm, {COUNTERBORE[1]:g} mm deep, for an M3 thin "
-             f"nut) on the back face, so every arm goes in engraved face up. Positions are "
-             f"along the arm from its l end.", "",
-             "| arm | part | layer | countersink at (mm) | counterbore at (mm) |",
+             f"NUT_POCKET (hex, {NUT_POCKET[0]:g} mm across flats, {NUT_POCKET[1]:g} mm deep, "
+             f"for an M3 thin nut pressed in) on the back face, so every arm goes in engraved "
+             f"face up. Positions are along the arm from its l end.", "",
+             "| arm | part | layer | countersink at (mm) | nut pocket at (mm) |",
              "|---|---|---:|---|---|"]
+    along = np.abs(frames.x - frames.x[:, :1])
     for k, ident in enumerate(structure.topology.ids):
-        x = frames.x[k] - frames.x[k, 0]
-        def at(code, k=k, x=x):
-            return ", ".join(f"{PIN_NAMES[i]} {abs(x[i]):.2f}" for i in range(3)
-                             if seats[k, i] == code) or "-"
-        lines.append(f"| {ident} | {parts[k]} | {layer[k] + 1} | {at(COUNTERSINK)} | "
-                     f"{at(COUNTERBORE_SEAT)} |")
+        cells = [", ".join(f"{PIN_NAMES[i]} {along[k, i]:.2f}" for i in range(3)
+                           if seats[k, i] == code) or "-" for code in (COUNTERSINK, NUT_SEAT)]
+        lines.append(f"| {ident} | {parts[k]} | {layer[k] + 1} | {cells[0]} | {cells[1]} |")
     return seats, lines

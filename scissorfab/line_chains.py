@@ -1,0 +1,69 @@
+"""``[topology] method = "line-chain"``: a design's straight chain, as a Construction.
+
+The solve is :func:`scissorfab.core.line_chain.construct_line_chain`; this module turns a
+design's keys into its options, refuses what it cannot solve in the design's own words,
+and reports the result as :func:`scissorfab.pipeline.construct_design` reports the paper's
+construction, so that the rest of the build needs no second path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["LINE_CHAIN_U0", "LINE_CHAIN_SPACING", "construct_line_chain_design"]
+
+#: Line chains: the default t = 0 unit line, as a multiple of the mean target edge, and
+#: the least line and t = 0 pitch, as multiples of the arm width (slats side by side).
+LINE_CHAIN_U0, LINE_CHAIN_SPACING = 0.5, 1.3
+
+
+def construct_line_chain_design(design):
+    """Straight units solved onto the design's source line and its target's vertices.
+
+    Only the line's two ends matter: the envelope pins slide along it. Returns a
+    :class:`~scissorfab.core.topology.Construction` (no correspondence, no joint units).
+
+    Raises
+    ------
+    TopologyError
+        When the line cannot hold the units at their pitch, or the chain is not solved;
+        the message names the design file and the key to change.
+    """
+    from .core.line_chain import construct_line_chain
+    from .core.metrics import coverage, shape_error
+    from .core.topology import Construction
+    from .errors import TopologyError
+
+    top = design.topology
+    edges = np.linalg.norm(np.diff(design.target.points, axis=0), axis=1)
+    u0 = top.get("u0") or LINE_CHAIN_U0 * float(edges.mean())
+    u1 = u0 / top.get("ratio", 2.0)
+    spacing = LINE_CHAIN_SPACING * design.fabrication.arm_width
+    per = top.get("units_per_edge", 1)
+    where = design.path or "<design>"
+    units = per * (len(design.target.points) - 1)
+    line = float(np.hypot(*(design.source.points[-1] - design.source.points[0])))
+    if units * spacing > line:
+        # refused up front: the solve would only find it out (its Jacobian grows as units^2)
+        raise TopologyError(
+            f"{where}: topology.units_per_edge: {units} units whose envelope pins stand at "
+            f"least {spacing:g} mm apart ({LINE_CHAIN_SPACING:g} x fabrication.arm_width) "
+            f"need a source line of {units * spacing:g} mm, it is {line:.4g} mm")
+    chain = construct_line_chain(design.source, design.target, u0=u0, u1=u1, per_edge=per,
+                                 min_line=spacing, min_pitch=spacing)
+    if not chain.success:
+        raise TopologyError(f"{where}: topology.method: the line chain is not solved: "
+                            f"{chain.message}: change [topology] u0, ratio or "
+                            "units_per_edge")
+    s = chain.structure
+    counts = np.bincount(s.topology.arm_segment[::2])
+    quality = {"E_shape_t0": shape_error(s, s.pins, s.source),
+               "E_shape_t1": shape_error(s, chain.pins_t1, s.target),
+               "coverage_t0": coverage(s, s.pins, s.source),
+               "coverage_t1": coverage(s, chain.pins_t1, s.target)}
+    return Construction(structure=s, pins_t1=chain.pins_t1, target_scale=1.0,
+                        source=design.source, target=design.target, correspondence=None,
+                        u0=float(u0), u1=float(u1), e0=np.zeros((len(counts), 2)),
+                        counts=counts, quality=quality,
+                        messages=(f"line chain: {chain.message} (u0 {u0:.4g} mm, "
+                                  f"u1 {u1:.4g} mm)",))
