@@ -111,6 +111,8 @@ def test_the_star_shelf_builds_on_four_layers_with_no_option(tmp_path):
 
     layers = {e.dxf.layer for e in ezdxf.readfile(out / "cutlist.dxf").modelspace()}
     assert {"COUNTERSINK", "NUT_POCKET", "CUT", "DRILL"} <= layers
+    for picture in ("deployment.svg", "viewer.html"):
+        assert "A1 (upper of a pair)" in (out / picture).read_text()
     md = (out / "cutlist.md").read_text()
     assert "## Layers and seats (4 layers)" in md
     assert f"for an M3 thin nut" in md and "| S01U01A1 | P1 | 2 |" in md

@@ -18,6 +18,7 @@ from .structure import Structure
 from .tolerance import TOL
 
 __all__ = [
+    "arm_entries",
     "Style",
     "STYLE",
     "View",
@@ -217,6 +218,14 @@ def structure_group(structure: Structure, arm_pins: np.ndarray, view: View, *,
     return "\n".join(out)
 
 
+def arm_entries(structure: Structure) -> list:
+    """Legend entries of the two arm colours: A1 over A2, within each pair of layers when
+    the structure's fabrication record stacks four."""
+    if structure.fabrication.get("layers", 2) == 4:
+        return [("a1", "A1 (upper of a pair)"), ("a2", "A2 (lower of a pair)")]
+    return [("a1", "A1 (top)"), ("a2", "A2 (bottom)")]
+
+
 def legend_group(entries, *, at, style: Style = STYLE, spacing: float = 150.0) -> str:
     """A row of legend entries at pixel ``at``; ``entries`` are (kind, text) pairs.
 
@@ -307,7 +316,7 @@ def structure_svg(structure: Structure, arm_pins: np.ndarray | None = None, *,
     view = View.fit(lo, hi, box=(0, 0, width, height), margin=margin)
     body = structure_group(structure, pose, view, style=style, source=source, target=target)
     if legend:
-        entries = [("a1", "A1 (top)"), ("a2", "A2 (bottom)"), ("anchor", "anchor unit")]
+        entries = arm_entries(structure) + [("anchor", "anchor unit")]
         entries += [(k, k) for k, c, on in (("source", structure.source, source),
                                              ("target", structure.target, target))
                     if on and c is not None]

@@ -6,7 +6,7 @@ import io
 
 import numpy as np
 
-from ..core.drawing import (STYLE, Style, View, interpolated_pins, legend_group,
+from ..core.drawing import (STYLE, Style, View, arm_entries, interpolated_pins, legend_group,
                             structure_bounds, structure_group, svg_document)
 from ..core.geometry import rotation
 from ..core.simulate import Deployment
@@ -123,7 +123,7 @@ def deployment_svg(structure: Structure, deployment: Deployment, *, times=FIG13_
         parts.append(structure_group(structure, pose, view, style=style,
                                      source=(i == 0), target=(i == n - 1),
                                      label=name, label_at=(x0 + fw / 2, label_y)))
-    entries = [("a1", "A1 (top)"), ("a2", "A2 (bottom)"), ("anchor", "anchor unit")]
+    entries = arm_entries(structure) + [("anchor", "anchor unit")]
     entries += [(k, f"{k} curve") for k, c in (("source", structure.source),
                                                 ("target", structure.target)) if c is not None]
     spacing = min(150.0, (width - 20) / len(entries))

@@ -14,7 +14,7 @@ from importlib import resources
 
 import numpy as np
 
-from ..core.drawing import structure_bounds
+from ..core.drawing import arm_entries, structure_bounds
 from ..core.simulate import Deployment
 from ..core.structure import Structure
 from ..errors import StructureError
@@ -22,7 +22,7 @@ from .deployment import all_poses
 
 __all__ = ["viewer_data", "viewer_html"]
 
-_PLACEHOLDER = re.compile(r"/\*SCISSORFAB_DATA\*/null|__TITLE__")
+_PLACEHOLDER = re.compile(r"/\*SCISSORFAB_DATA\*/null|__TITLE__|__A1__|__A2__")
 # Deflections above this fraction of the drawing's size are ringed in the viewer: far
 # above the solver's round-off, so an exact mechanism shows no ring.
 _VISIBLE = 1e-6
@@ -93,5 +93,6 @@ def viewer_html(structure: Structure, deployment: Deployment, *,
     # "</" would end the script element early.
     data = data.replace("</", "<\\/")
     template = resources.files("scissorfab").joinpath("data/viewer.html").read_text("utf-8")
-    values = {"__TITLE__": escape(title)}
+    (_, a1), (_, a2) = arm_entries(structure)
+    values = {"__TITLE__": escape(title), "__A1__": escape(a1), "__A2__": escape(a2)}
     return _PLACEHOLDER.sub(lambda m: values.get(m.group(0), data), template)
