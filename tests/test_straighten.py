@@ -72,10 +72,19 @@ def test_a_start_the_optimiser_cannot_use_is_refused_by_name(kwargs, match):
         optimize(lazy_tong(4), samples=4, **kwargs)
 
 
+def _chair_scissor():
+    """The chair as the paper's construction builds it (the committed file until session 7
+    made it a line chain): make_paper_designs' SIZING entry, 18 units."""
+    from dataclasses import asdict
+
+    sizing = asdict(load_tool("make_paper_designs").SIZING["line-chair"])
+    return paper_design("line_chair", scissor=True, **sizing)
+
+
 def test_a_fitted_start_whose_slats_touch_loses_to_the_kept_one():
     # On the chair the fitted start fits far better but brings neighbouring slats within
     # an arm width of each other; the build must keep the start whose slats clear.
-    outcome = design_structure(DESIGNS / "line-chair.toml")
+    outcome = design_structure(_chair_scissor())
     message = outcome.optimization.message
     assert "straight start beam lengths kept" in message
     assert "same-layer pairs touching" in message

@@ -208,13 +208,17 @@ def design_line_chair() -> Design:
     src, tgt = _line_to(chair(), False, spacing=1e9)
     return Design("line-chair", """\
 Paper Fig. 15a (Table 2 row 15a, L_max^arm 200 mm): a short line deploys into a chair.
-Source: an open straight line, one vertex per chair vertex, each edge the same fraction
-of its target edge (below).
+Source: an open straight line 0.375 of the chair's profile long (below); a line chain
+uses only its ends, and its inner vertices mark the chair's vertices at that scale.
 Target: the side profile of a cantilever chair as one open polyline: backrest top at
 850 mm, seat rear at 430 mm, seat front, front foot, and the floor runner back under the
-seat. Straight arms for woodwork (paper Sec. 7); two such structures joined by cross bars
-make the chair, as in the paper.""", src, False, tgt, False,
-                  {"optimize": {"straight_arms": True}, "fabrication": dict(WOOD)})
+seat. Straight arms for woodwork (paper Sec. 7): two straight units per edge solved onto
+the line and the profile's vertices (method line-chain), on the paper's two layers; two
+such structures joined by cross bars make the chair, as in the paper.""", src, False, tgt,
+                  False,
+                  {"topology": {"method": "line-chain", "units_per_edge": 2, "u0": 250.0,
+                                "ratio": 3.0},
+                   "optimize": {"straight_arms": True}, "fabrication": dict(WOOD)})
 
 
 def design_line_star_shelf() -> Design:
@@ -299,7 +303,9 @@ SIZING = {
     "square-car": Sizing(diagonal=1000.0, shrink=0.4, u0=0.6, e0=0.2),
     # Wood: the clearing straight-arm structure with the least E_shape (sizing.py) over
     # ratio 2.5-3.25 x --grid shrink=0.35,0.375,0.4 u0=0.5,0.55,0.6 e0=0.2,0.25 (ratio
-    # 1.2-2 with 200 mm arms scales the target 1.1-2.2 x or misses the bar at t = 1)
+    # 1.2-2 with 200 mm arms scales the target 1.1-2.2 x or misses the bar at t = 1). Since
+    # session 7 the chair is a line chain and only its shrink (the line) is used; u0, e0
+    # and ratio give the paper's construction of the pair (tests/test_straighten.py).
     "line-chair": Sizing(diagonal=None, shrink=0.375, u0=0.55, e0=0.2, ratio=2.75,
                          at=(200.0, 430.0)),
     "line-star-shelf": Sizing(diagonal=None, shrink=0.3, u0=0.8, e0=0.1, at=(0.0, 0.0)),
