@@ -25,7 +25,7 @@ from ..io.atomic import write_text
 from .cutlist import GROUP_TOL, group_parts
 from .params import MM, FabricationParams
 
-__all__ = ["M3_LENGTHS", "Hardware", "BomLine", "BomResult", "select_hardware",
+__all__ = ["M3_LENGTHS", "Hardware", "BomLine", "BomResult", "stock_length", "select_hardware",
            "printed_pin_volume", "arm_areas", "write_bom"]
 
 # ISO 4762 M3 socket head cap screws, preferred lengths (mm).
@@ -119,18 +119,29 @@ class BomResult:
     paths: tuple
 
 
-def select_hardware(params: FabricationParams) -> Hardware:
-    """Pin or screw for one joint, from the stack height of the two layers."""
-    grip = params.stack_height
-    if params.pin_kind == "printed":
-        return Hardware(kind="printed", grip=grip, screw_length=None, needed=grip)
-    needed = grip + WASHERS_PER_JOINT * M3_WASHER_THICKNESS + M3_NUT_HEIGHT
-    fits = [x for x in M3_LENGTHS if x >= needed]
+def stock_length(needed: float) -> float:
+    """The shortest stocked M3 screw (:data:`M3_LENGTHS`) at least ``needed`` mm long.
+
+    Raises
+    ------
+    FabricationError
+        When none is that long (the stack is too thick).
+    """
+    fits = [x for x in M3_LENGTHS if x >= needed - TOL.length]
     if not fits:
         raise FabricationError(f"fabrication.thickness: joints need M3 screws of at least "
                                f"{needed:g} mm, longer than the longest stocked "
                                f"{M3_LENGTHS[-1]} mm")
-    return Hardware(kind="m3", grip=grip, screw_length=float(fits[0]), needed=needed)
+    return float(fits[0])
+
+
+def select_hardware(params: FabricationParams) -> Hardware:
+    """Pin or screw for a joint through the whole stack, from the stack height."""
+    grip = params.stack_height
+    if params.pin_kind == "printed":
+        return Hardware(kind="printed", grip=grip, screw_length=None, needed=grip)
+    needed = grip + WASHERS_PER_JOINT * M3_WASHER_THICKNESS + M3_NUT_HEIGHT
+    return Hardware(kind="m3", grip=grip, screw_length=stock_length(needed), needed=needed)
 
 
 def printed_pin_volume(params: FabricationParams) -> float:
@@ -332,7 +343,7 @@ def _stacked_hardware(structure: Structure, params: FabricationParams):
             mine = (heads == head) & (nuts == nut)
             for length in np.unique(lengths[mine]):
                 n = int(np.count_nonzero(mine & (lengths == length)))
-                stock = next(x for x in M3_LENGTHS if x >= length - TOL.length)
+                stock = stock_length(length)
                 end_note = ("through a lock nut under the stack" if nut == "lock" else
                             "ends inside the lower arm" if length == stock else
                             f"cut to {length:g} mm to end inside the lower arm")

@@ -30,8 +30,8 @@ import numpy as np
 
 from ..core.structure import PIN_NAMES, Structure
 from ..core.tolerance import TOL
-from ..errors import FabricationError
-from .bom import M3_LENGTHS, M3_NUT_HEIGHT, M3_WASHER_THICKNESS, select_hardware
+from .bom import (M3_LENGTHS, M3_NUT_HEIGHT, M3_WASHER_THICKNESS, select_hardware,
+                  stock_length)
 from .layers import arm_layers, layer_bottoms
 from .params import (M3_COUNTERSUNK_HEAD, M3_THIN_NUT, MM, NUT_POCKET, FabricationParams)
 from .solids import Part, checked, circle_points, circle_segments, translation
@@ -200,7 +200,7 @@ def _stacked_joints(layer: np.ndarray, params: FabricationParams) -> tuple:
         if head_out:
             rows.append([z1, z1 + w + M3_HEAD[1], outer_r])
         if nut_out:
-            length = _stock_length(grip + (w if head_out else 0.0) + w + M3_NUT_HEIGHT)
+            length = stock_length(grip + (w if head_out else 0.0) + w + M3_NUT_HEIGHT)
             nut_bottom = z0 - w - M3_NUT_HEIGHT
             rows.append([nut_bottom, z0, M3_WASHER_OD / 2])
             tip = z1 + (w if head_out else 0.0) - length
@@ -258,15 +258,6 @@ def _flush_length(reach: float) -> float:
     if fits and fits[-1] - (reach - NUT_POCKET[1]) >= MIN_ENGAGED - TOL.length:
         return float(fits[-1])
     return float(full)
-
-
-def _stock_length(needed: float) -> float:
-    fits = [x for x in M3_LENGTHS if x >= needed - TOL.length]
-    if not fits:
-        raise FabricationError(f"fabrication.layers: joints need M3 screws of at least "
-                               f"{needed:g} mm, longer than the longest stocked "
-                               f"{M3_LENGTHS[-1]} mm")
-    return float(fits[0])
 
 
 def _revolve(profile, radius: float, what: str) -> m3d.Manifold:
