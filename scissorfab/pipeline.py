@@ -402,6 +402,9 @@ def _check_envelope(design, structure, metrics, quality, *, straight: bool) -> N
                     f"most {allowed / curve.diagonal:.1%}"
                     + ("; with straight arms it deploys into another shape): set [optimize] "
                        "straight_arms = false or change the shapes" if straight else
+                       "): driven by its anchor the line chain deploys on another branch; "
+                       "change [topology] u0, ratio or units_per_edge"
+                       if design.topology.get("method") == "line-chain" else
                        "): driven by its anchor it does not reach that shape; change the "
                        "shapes or [topology] u0"))
 

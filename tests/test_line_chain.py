@@ -125,3 +125,18 @@ def test_a_line_chain_design_is_built_exact_without_the_optimiser():
     assert s.n_units == 3 and s.metrics["u1"] == pytest.approx(80.0)
     assert s.metrics["E_shape"] < 1e-6 and s.metrics["D_max"] < 1e-6
     assert any("optimiser is not run" in m for m in outcome.messages)
+
+
+def test_a_line_chain_that_deploys_on_another_branch_is_refused_with_its_keys():
+    # One unit per chair edge at u0 = 300 mm solves exactly, but driven by its anchor the
+    # chain swings into another shape, 15 % of the diagonal off the chair at t = 1.
+    from dataclasses import replace
+
+    from scissorfab.pipeline import BuildError, design_structure
+
+    chair = read_design(DESIGNS / "line-chair.toml")
+    design = replace(chair, topology={**chair.topology, "units_per_edge": 1, "u0": 300.0,
+                                      "ratio": 2.0})
+    with pytest.raises(BuildError, match=r"the line chain deploys on another branch; "
+                       r"change \[topology\] u0, ratio or units_per_edge"):
+        design_structure(design)
