@@ -106,7 +106,7 @@ def test_straight_arms_may_miss_the_shapes_a_little_but_not_deploy_into_another_
 
     square = Curve(points=[[0, 0], [100, 0], [100, 100], [0, 100]], closed=True)
     structure = SimpleNamespace(source=None, target=square)
-    design = SimpleNamespace(name="shelf")
+    design = SimpleNamespace(name="shelf", topology={})
     d = square.diagonal
 
     def metrics(shape, cover):
