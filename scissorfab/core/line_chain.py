@@ -167,23 +167,26 @@ class _Problem:
         bottom = [tops[s] + self.u[s] * normals(tops[s]) for s in (0, 1)]
         return np.concatenate([s0, s1, np.ravel(bottom)])
 
-    def rigidity(self, x):
-        """Change of every pivot-to-pin distance between the states (4 m,), mm."""
+    def states(self, x):
+        """``(tops, bottom, crossings)``: :meth:`unpack` and, per state, :func:`pivots`."""
         tops, bottom = self.unpack(x)
+        return tops, bottom, [pivots(top, bot) for top, bot in zip(tops, bottom)]
+
+    def rigidity(self, x, states=None):
+        """Change of every pivot-to-pin distance between the states (4 m,), mm."""
+        tops, bottom, crossings = states or self.states(x)
         reach = []
-        for top, bot in zip(tops, bottom):
-            o = pivots(top, bot)[0]
+        for top, bot, (o, _, _) in zip(tops, bottom, crossings):
             ends = np.stack([top[:-1], bot[1:], bot[:-1], top[1:]], 1)
             reach.append(np.linalg.norm(o[:, None] - ends, axis=2))
         return (reach[0] - reach[1]).ravel()
 
-    def hinges(self, x):
+    def hinges(self, x, states=None):
         """Rows that are 0 when the pivot, line and pitch rules hold (negative otherwise)."""
-        tops, bottom = self.unpack(x)
+        tops, bottom, crossings = states or self.states(x)
         rows = [np.minimum(np.diff(np.linalg.norm(tops[0] - self.a, axis=1))
                            - self.min_pitch, 0.0)]
-        for top, bot in zip(tops, bottom):
-            _, f1, f2 = pivots(top, bot)
+        for top, bot, (_, f1, f2) in zip(tops, bottom, crossings):
             for f in (f1, f2):
                 rows += [np.minimum(f - FRACTION, 0.0), np.minimum(1 - FRACTION - f, 0.0)]
             rows.append(np.minimum(np.linalg.norm(bot - top, axis=1) - self.min_line, 0.0))
@@ -191,9 +194,10 @@ class _Problem:
 
     def residual(self, x, regularise):
         """Rigidity, pitch, pivot and line rows, and with ``regularise`` the pulls."""
-        tops, bottom = self.unpack(x)
-        h = self.hinges(x)
-        rows = [self.rigidity(x), _LIMIT * h[0]]
+        states = self.states(x)
+        tops, bottom, _ = states
+        h = self.hinges(x, states)
+        rows = [self.rigidity(x, states), _LIMIT * h[0]]
         for s in (0, 1):
             rows += [_HINGE * r for r in h[1 + 5 * s:5 + 5 * s]] + [_LIMIT * h[5 + 5 * s]]
             if regularise:
@@ -226,10 +230,9 @@ class _Problem:
     def pins(self, x):
         """(U, 2, 3, 2) in both states: A1 from a top pin to the next bottom one, A2 the
         other way, both through the pivot."""
-        tops, bottom = self.unpack(x)
+        tops, bottom, crossings = self.states(x)
         out = []
-        for top, bot in zip(tops, bottom):
-            o = pivots(top, bot)[0]
+        for top, bot, (o, _, _) in zip(tops, bottom, crossings):
             out.append(np.stack([np.stack([top[:-1], o, bot[1:]], 1),
                                  np.stack([bot[:-1], o, top[1:]], 1)], 1))
         return out
@@ -252,20 +255,19 @@ class _GroupedJacobian:
                 used.append(set())
             used[g] |= rows
             self.group[c] = g
-        self.rows, self.cols = self.pattern.nonzero()
+        rows, cols = self.pattern.nonzero()
+        # per group: its columns, and the pattern's entries in them
+        self.entries = [(np.flatnonzero(self.group == g), rows[self.group[cols] == g],
+                         cols[self.group[cols] == g]) for g in range(len(used))]
 
     def __call__(self, x, *args):
         f0 = self.fun(x)
         jac = np.zeros((len(f0), len(x)))
         step = 1.5e-8 * np.maximum(1.0, np.abs(x))
-        for g in range(self.group.max() + 1):
-            cols = np.flatnonzero(self.group == g)
+        for cols, r, c in self.entries:
             dx = np.zeros_like(x)
             dx[cols] = step[cols]
-            df = self.fun(x + dx) - f0
-            mine = np.isin(self.cols, cols)
-            r, c = self.rows[mine], self.cols[mine]
-            jac[r, c] = df[r] / step[c]
+            jac[r, c] = (self.fun(x + dx) - f0)[r] / step[c]
         return jac
 
 
