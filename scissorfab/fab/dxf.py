@@ -170,6 +170,7 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
 
     from .params import COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET
     from .pins import COUNTERSINK, NUT_SEAT
+    from .solids import circle_points
     from ezdxf.enums import TextEntityAlignment
 
     frames = bar_frames(pins)
@@ -201,12 +202,12 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
                 msp.add_circle((float(c[0]), float(c[1])), radius,
                                dxfattribs={"layer": "COUNTERSINK"})
             elif seat == NUT_SEAT:
-                # flats across the bar, so the pocket leaves the most wood beside it
-                a = np.pi / 6 + np.arange(6) * np.pi / 3 + np.radians(deg[k])
-                corner = NUT_POCKET[0] / np.sqrt(3.0)
-                msp.add_lwpolyline([(float(c[0] + corner * np.cos(x)),
-                                     float(c[1] + corner * np.sin(x))) for x in a],
-                                   close=True, dxfattribs={"layer": "NUT_POCKET"})
+                # corners along the bar and flats across it, so the pocket is only its
+                # across-flats size wide and leaves the most wood beside it
+                hexagon = circle_points(c, NUT_POCKET[0] / 2, outside=True, n=6,
+                                        start=float(np.radians(deg[k])))
+                msp.add_lwpolyline([tuple(map(float, q)) for q in hexagon], close=True,
+                                   dxfattribs={"layer": "NUT_POCKET"})
         label = f"{ids[k]} {parts[k]}"
         at, height, arrow = _label_and_arrow(frames.x[k], params, label)
         text = msp.add_text(label, height=height,
