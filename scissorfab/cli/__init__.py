@@ -2,6 +2,9 @@
 
 Every subcommand lives in its own module with ``register(subparsers)``; a user error
 (:class:`~scissorfab.errors.ScissorfabError`) becomes one line on stderr and exit status 2.
+Anything else is a bug of ours or of a library: it too becomes one line, naming the
+exception, with exit status 1; ``--debug`` (anywhere on the command line) shows the
+traceback instead.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ import importlib
 import os
 import signal
 import sys
+import traceback
 
 from .. import __version__
 from ..errors import ScissorfabError
@@ -20,8 +24,10 @@ __all__ = ["main", "run_command_line"]
 # Modules of scissorfab.cli, each defining register(subparsers).
 COMMANDS = ("simulate", "fabricate", "coupon", "build", "design")
 
+EXIT_INTERNAL_ERROR = 1
 EXIT_USER_ERROR = 2
 EXIT_INTERRUPTED = 130
+DEBUG_FLAG = "--debug"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -36,6 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
                      description="Design planar deployable scissor structures and make them.",
                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"scissorfab {__version__}")
+    parser.add_argument(DEBUG_FLAG, action="store_true",
+                        help="show the traceback of an internal error (may stand anywhere "
+                             "on the command line)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMANDS:
         importlib.import_module(f"{__name__}.{name}").register(sub)
@@ -73,6 +82,10 @@ def main(argv=None) -> int:
         return 0
     # Our dense solves are small: one BLAS thread is faster than two fighting over two cores.
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    # Taken out before parsing so that it works after the subcommand too, where a user
+    # adds it to the command that just failed.
+    debug = DEBUG_FLAG in argv
+    argv = [a for a in argv if a != DEBUG_FLAG]
     parser = build_parser()
     args = parser.parse_args(argv)
     _interrupt_on_sigterm()
@@ -98,6 +111,13 @@ def main(argv=None) -> int:
         print(f"scissorfab {args.command}: interrupted; earlier outputs were left as they were",
               file=sys.stderr)
         return EXIT_INTERRUPTED
+    except Exception as exc:  # noqa: BLE001 - the one place a bug meets the user
+        if debug:
+            traceback.print_exc()
+        what = f"{type(exc).__name__}: {exc}".splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"scissorfab {args.command}: internal error: {what} (run again with "
+              f"{DEBUG_FLAG} for the traceback, and please report it)", file=sys.stderr)
+        return EXIT_INTERNAL_ERROR
 
 
 def run_command_line() -> None:

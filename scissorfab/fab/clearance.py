@@ -397,9 +397,9 @@ def _footprint(pins, params: FabricationParams) -> m3d.CrossSection:
         d = end - pins[1]
         n = np.array([-d[1], d[0]]) * (w / max(float(np.hypot(*d)), TOL.length))
         rects.append(np.array([pins[1] - n, end - n, end + n, pins[1] + n]))
-    outline = m3d.CrossSection(rects, m3d.FillRule.Positive)
+    outline = m3d.CrossSection(rects)
     holes = m3d.CrossSection([circle_points(p, params.hole_diameter / 2, outside=True)
-                              for p in pins], m3d.FillRule.Positive)
+                              for p in pins])
     return outline - holes
 
 

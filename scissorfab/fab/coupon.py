@@ -90,7 +90,7 @@ def coupon_parts(params: FabricationParams, *, steps: int = 5,
     rects = np.concatenate([text_polygons(s, height=height, stroke=TEXT_STROKE,
                                           centre=(x + r_max + WALL + text_len / 2, 0.0))
                             for s, x in zip(labels, xs)])
-    text = m3d.CrossSection(list(rects), m3d.FillRule.Positive).simplify(SIMPLIFY)
+    text = m3d.CrossSection(list(rects)).simplify(SIMPLIFY)
     footprint = (bar - holes).simplify(SIMPLIFY)
     if not (text - footprint).is_empty():
         raise FabricationError("fabrication.arm_width: the coupon's labels do not fit on it")

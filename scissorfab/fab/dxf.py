@@ -240,7 +240,7 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
     auditor = doc.audit()
     if auditor.has_errors:
         raise GeometryError(f"ezdxf audit found {len(auditor.errors)} error(s) in the cut "
-                            f"list DXF: {auditor.errors[0]}")
+                            f"list DXF: {auditor.errors[0].message}")
     path = Path(path)
     with atomic_path(path) as tmp:
         doc.saveas(tmp)

@@ -152,13 +152,12 @@ def arm_outline(pins, half_width: float) -> m3d.CrossSection:
     """Union of the two capsules o–l and o–r: the arm's outline without holes."""
     l, o, r = np.asarray(pins, dtype=float)
     return m3d.CrossSection([capsule_points(o, l, half_width),
-                             capsule_points(o, r, half_width)], m3d.FillRule.Positive)
+                             capsule_points(o, r, half_width)])
 
 
 def _holes(pins, params: FabricationParams) -> m3d.CrossSection:
     r = params.hole_diameter / 2
-    return m3d.CrossSection([circle_points(p, r, outside=True) for p in np.asarray(pins)],
-                            m3d.FillRule.Positive)
+    return m3d.CrossSection([circle_points(p, r, outside=True) for p in np.asarray(pins)])
 
 
 def arm_footprint(pins, params: FabricationParams) -> m3d.CrossSection:
@@ -214,7 +213,7 @@ def arm_solid(pins, params: FabricationParams, *, label: str = "", what: str = "
         return checked(footprint.extrude(params.thickness), what), "", 0.0
     height, centre, angle = frame
     rects = text_polygons(label, height=height, stroke=TEXT_STROKE, centre=centre, angle=angle)
-    text = m3d.CrossSection(list(rects), m3d.FillRule.Positive).simplify(SIMPLIFY)
+    text = m3d.CrossSection(list(rects)).simplify(SIMPLIFY)
     if not (text - footprint).is_empty():
         return checked(footprint.extrude(params.thickness), what), "", 0.0
     solid = pocketed_prism(footprint, text, params.thickness, params.engrave_depth)
