@@ -1,4 +1,4 @@
-"""Design files (FORMATS.md §1): what a valid file gives, and how a bad one is refused.
+"""Design files (docs/formats.md §1): what a valid file gives, and how a bad one is refused.
 
 Every bad-input case of tests/bad/ is also checked, message for message, by
 tests/test_bad_inputs.py; the tests here pin behaviour that a single message cannot show.

@@ -1,4 +1,4 @@
-"""Structure files (FORMATS.md §2): exact round trip and clear errors."""
+"""Structure files (docs/formats.md §2): exact round trip and clear errors."""
 
 from __future__ import annotations
 

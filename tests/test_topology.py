@@ -68,7 +68,7 @@ def test_joint_unit_top_side_at_t1_is_eq9_as_corrected():
     u0, u1, e0, t0, t1 = 10.0, 5.0, 8.0, 0.6, -0.4
     sol = solve_joint_units(u0, u1, np.array([e0]), np.array([t0]), np.array([t1]))
     d2 = (u0 * math.cos(t0 / 2)) ** 2 + (e0 - u0 * math.sin(t0 / 2)) ** 2      # Eq. 8
-    e1 = math.sqrt(d2 - (u1 * math.cos(t1 / 2)) ** 2) + u1 * math.sin(t1 / 2)  # NOTES 2
+    e1 = math.sqrt(d2 - (u1 * math.cos(t1 / 2)) ** 2) + u1 * math.sin(t1 / 2)  # docs/paper-notes.md §2
     assert sol.ok[0] and math.isclose(sol.e1[0], e1, rel_tol=1e-12)
     assert math.isclose(sol.d[0], math.sqrt(d2), rel_tol=1e-12)
 
@@ -91,7 +91,7 @@ def test_transition_units_solve_eq10_and_deploy_as_parallel_units(n_ideal):
     d, nrm = np.array([1.0, 0.0]), np.array([0.0, -1.0])
     pins = []
     for phi, u, span in ((par.phi0[0], u0, span0), (par.phi1[0], u1, span1)):
-        # NOTES 5: u = 2 a cos(phi), L = 2 a sin(phi) + 2 (n - 1) b sin(phi)
+        # docs/paper-notes.md §5: u = 2 a cos(phi), L = 2 a sin(phi) + 2 (n - 1) b sin(phi)
         assert math.isclose(2 * a * math.cos(phi), u, rel_tol=1e-12)
         assert math.isclose(2 * a * math.sin(phi) + 2 * (n - 1) * b * math.sin(phi), span,
                             rel_tol=1e-12)

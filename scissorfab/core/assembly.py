@@ -1,4 +1,4 @@
-"""Connect scissor units into one structure (paper Eqs. 1-2, with NOTES item 1).
+"""Connect scissor units into one structure (paper Eqs. 1-2, with docs/paper-notes.md §1).
 
 Inside a segment (Eq. 1) and across joint unit lines (Eq. 2 as corrected), consecutive
 units connect the same way: A1.r of a unit joins A2.l of the next, and A2.r joins A1.l.

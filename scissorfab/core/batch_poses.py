@@ -4,7 +4,7 @@ The samples of a deployment are independent once the arm shapes are fixed, so th
 matrix of all of them is block diagonal: stacked, it is one band matrix with the bandwidth
 of a single pose (reverse Cuthill-McKee order of :class:`PoseProblem`), and one LAPACK
 band Cholesky solves every sample together. The unknowns of a sample are those of
-:class:`PoseProblem` (rotations scaled to length units, NOTES item 9, then translations of
+:class:`PoseProblem` (rotations scaled to length units, docs/paper-notes.md §9, then translations of
 the non-anchor arms); a pin with arm-frame position v moves to R(theta) v + P + tau, P
 being the arm's pivot: its anchor pin for the two anchor arms (placed by Eq. 3), its
 joint o otherwise.

@@ -1,4 +1,4 @@
-"""Symmetric joint units (paper §5.2.1, Eqs. 8-9 with NOTES items 2-4).
+"""Symmetric joint units (paper §5.2.1, Eqs. 8-9 with docs/paper-notes.md §2-4).
 
 A joint unit's four pins form an isosceles trapezoid whose legs are its two unit lines
 (length u each) and whose top side e joins the two envelope pins p1l and p2r. In the
@@ -10,9 +10,9 @@ origin at the middle of the top side) the pins are::
     o   = (0, z)
 
 theta is the signed angle between the two unit lines; theta > 0 when they converge on the
-body side (a convex corner on the body's side), theta < 0 at a reflex corner (NOTES 4).
+body side (a convex corner on the body's side), theta < 0 at a reflex corner (docs/paper-notes.md §4).
 The arm chord d = |p1l p1r| (Eq. 8) is the same in both states, which gives e at t = 1
-(Eq. 9 as corrected in NOTES 2). The revolute joint lies on the symmetry axis in both
+(Eq. 9 as corrected in docs/paper-notes.md §2). The revolute joint lies on the symmetry axis in both
 states (that makes b1l = b2r and b1r = b2l) and at the same place on the rigid arm; see
 :func:`solve_joint_units` for how the four equations are solved.
 """
@@ -105,7 +105,7 @@ def solve_joint_units(u0, u1, e0, theta0, theta1) -> JointSolution:
     d2 = (u0 * c0) ** 2 + (e0 - u0 * s0) ** 2                       # Eq. 8
     under = d2 - (u1 * c1) ** 2
     real = under >= 0
-    e1 = np.sqrt(np.where(real, under, 0.0)) + u1 * s1              # Eq. 9 (NOTES 2)
+    e1 = np.sqrt(np.where(real, under, 0.0)) + u1 * s1              # Eq. 9 (docs/paper-notes.md §2)
     d = np.sqrt(d2)
 
     def axis_in_chord_frame(e, u, s, c):

@@ -7,7 +7,7 @@ Every arm k moves rigidly: a pin p (t = 0 position) goes to
 with pivot c_k. The two anchor arms pivot on their anchor pin, whose placement at time t is
 prescribed (Eq. 3), so their translations are not unknowns: the anchor constraint holds
 exactly and the solver only spreads deflection over the connections (Eqs. 4-6).
-Rotations are solved as s_k = theta_k * rho_k, in length units (NOTES item 9).
+Rotations are solved as s_k = theta_k * rho_k, in length units (docs/paper-notes.md §9).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ def anchor_placement(structure: Structure, t: float) -> np.ndarray:
     """Positions of the two anchor pins at time ``t``; shape (2, 2).
 
     The anchor line's length is u(t) = (1 - t) u0 + t u1, its midpoint moves linearly and
-    its direction turns linearly the shorter way round (FORMATS.md).
+    its direction turns linearly the shorter way round (docs/formats.md).
     """
     (ax0, ay0), (bx0, by0) = structure.anchor_t0.tolist()
     (ax1, ay1), (bx1, by1) = structure.anchor_t1.tolist()

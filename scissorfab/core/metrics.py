@@ -1,7 +1,7 @@
 """How well a structure's envelope follows its shapes (paper Eqs. 13-14), and coverage.
 
 * :func:`shape_error` is Eq. 13: the mean of first-power distances from the envelope pins
-  to the polygonal shape (NOTES item 6).
+  to the polygonal shape (docs/paper-notes.md §6).
 * :func:`e_shape` is Eq. 14: its sum over the two end states.
 * :func:`coverage` is the other direction: the largest distance from a point of the shape
   to the polyline through the envelope pins, so that a structure whose pins all sit on

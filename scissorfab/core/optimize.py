@@ -5,7 +5,7 @@ default ``"fast"`` method is Gauss-Newton / Levenberg-Marquardt with variable pr
 the poses of all K + 1 samples are re-solved exactly for each geometry (one banded system),
 and the geometry step uses the exact reduced Jacobian of :mod:`.objective`: per sample only
 the 2C - n_vars deflection directions the poses cannot absorb (four for a closed chain),
-plus the envelope pins' rows by implicit differentiation (NOTES item 8); the loop is in
+plus the envelope pins' rows by implicit differentiation (docs/paper-notes.md §8); the loop is in
 :mod:`.fast_method`, the validity checks in :mod:`.validity`. ``"paper"`` is the
 paper's own method, BFGS on finite-difference gradients with the simulator re-run for
 every evaluation (:mod:`.paper_baseline`), kept only as a baseline to measure against.
@@ -46,7 +46,7 @@ OPTIMIZERS = ("fast", "paper")
 DENSE_SAMPLES = 1001
 # Wall left around a pin hole in a beam (mm), as the fabrication checks use.
 _WALL = 0.8
-# delta of the smooth distance, relative to the median beam (NOTES item 6). Near 0 the
+# delta of the smooth distance, relative to the median beam (docs/paper-notes.md §6). Near 0 the
 # IRLS weights 1 / sqrt(d^2 + delta^2) of pins on the curve grow to 1 / delta: at 1e-5
 # they held those pins like constraints and the closure crept (duck-bird stopped at
 # D_max 1.0e-2 after 18 iterations; with 1e-2 it reaches 4.4e-3 in 8). The first-power

@@ -2,7 +2,7 @@
 
 BFGS on finite-difference gradients of E (Eq. 15), with the plain simulator re-run for
 every evaluation: one evaluation per geometry parameter per gradient, which is why the
-paper took minutes per shape (NOTES item 8).
+paper took minutes per shape (docs/paper-notes.md §8).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Parallel units along an edge (paper §5.2.2, Eq. 10 in the form of NOTES item 5).
+"""Parallel units along an edge (paper §5.2.2, Eq. 10 in the form of docs/paper-notes.md §5).
 
 Between the two joint units of a segment the unit lines are perpendicular to the segment's
 axis in both states. n straight units span the axis: a transition unit with half-beams a
@@ -77,7 +77,7 @@ def choose_count(ideal) -> np.ndarray:
 
 
 def solve_parallel(span0, span1, u0, u1, count=None) -> ParallelSolution:
-    """Solve the four equations of Eq. 10 (NOTES 5) for every segment, vectorised.
+    """Solve the four equations of Eq. 10 (docs/paper-notes.md §5) for every segment, vectorised.
 
     Parameters
     ----------

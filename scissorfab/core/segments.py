@@ -2,7 +2,7 @@
 
 The structure's body lies on the right of the direction of travel; its envelope pins (A1.l
 of every unit) follow the curve. In each state, every matched vertex j carries a joint unit
-line on the vertex's angle bisector b_j (NOTES 3-4): its envelope pin is P_j = V_j + s_j b_j
+line on the vertex's angle bisector b_j (docs/paper-notes.md §3-4): its envelope pin is P_j = V_j + s_j b_j
 and its body-side pin P_j + u b_j. Segment j runs from the joint line at vertex j to the one
 at vertex j + 1: a symmetric joint unit at each end, and between them parallel units whose
 lines are perpendicular to the segment's axis.

@@ -2,7 +2,7 @@
 
 Every count comes from the structure: one arm per arm record, one pin (or screw, nut and
 two washers) per connection, since each connection joins one top arm to one bottom arm
-through the stack of both layers (paper §7, NOTES item 1). Four wooden layers give every
+through the stack of both layers (paper §7, docs/paper-notes.md §1). Four wooden layers give every
 joint its own hardware (:func:`scissorfab.fab.pins.plan_pins`): socket screws and lock
 nuts on the stack's outer faces, countersunk screws and thin nuts set flush inside it,
 and spacer sleeves through the layers a joint passes.

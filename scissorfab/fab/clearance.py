@@ -12,7 +12,7 @@ At each sampled time every piece is moved by the simulated arm transforms
 1. broad phase: bounding circles of all pieces at all times in one k-d tree, with the
    samples stacked along a third axis far enough apart never to pair across samples;
 2. narrow phase: vectorised exact segment distances, for pairs whose bounding circles come
-   within ``search_length`` of each other (the bound on ``min_gap`` search, NOTES);
+   within ``search_length`` of each other (the bound on ``min_gap`` search, docs/paper-notes.md);
 3. a pair that overlaps is confirmed with a manifold3d CrossSection intersection of the
    two placed polygons (the outlines that are actually printed); the minimum gap is
    cross-checked with ``Manifold.min_gap`` on the two placed prisms, with a search length

@@ -3,7 +3,7 @@
 A short straight arm piece, as wide and thick as the arms, with holes whose clearance per
 side steps by 0.05 mm around the chosen one, each hole's clearance engraved beside it,
 plus one printed pin (and its cap) of the chosen pin diameter, printed in the same
-orientation as the real parts (NOTES). The tightest hole in which the pin turns freely
+orientation as the real parts (docs/paper-notes.md). The tightest hole in which the pin turns freely
 gives the clearance to use.
 """
 

@@ -1,7 +1,7 @@
 """Which layer every arm lies on, and where the layers are in z.
 
 Two layers (paper §7, Fig. 11): every A1 arm on the top layer, every A2 arm on the bottom
-one, so each joint joins a top arm to a bottom arm (NOTES item 1).
+one, so each joint joins a top arm to a bottom arm (docs/paper-notes.md §1).
 
 Four layers (wood): units take turns along the chain. Even units (0, 2, ... from the
 anchor) lie on the lower pair, A2 at layer 0 and A1 at layer 1; odd units on the upper

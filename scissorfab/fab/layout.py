@@ -15,7 +15,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from ..errors import FabricationError
-from .params import MM
+from .params import FIT, MM
 
 __all__ = ["EDGE", "Layout", "min_area_rotation", "lay_out"]
 
@@ -109,7 +109,8 @@ def lay_out(outlines, names, *, plate, spacing: float, headings=None) -> Layout:
         same rectangle, the one that keeps the text reading left to right is used.
     """
     width, depth = float(plate[0]), float(plate[1])
-    room_w, room_d = width - 2 * EDGE, depth - 2 * EDGE
+    # A part exactly as wide as the room fits, whatever the outline's round-off.
+    room_w, room_d = width - 2 * EDGE + FIT, depth - 2 * EDGE + FIT
     n = len(outlines)
     turns, sizes, lows = np.zeros(n), np.zeros((n, 2)), np.zeros((n, 2))
     for k, pts in enumerate(outlines):

@@ -48,7 +48,7 @@ class FabricationParams:
     pin_diameter : float
         Diameter of the pin or bolt shank (mm).
     hole_clearance : float
-        Radial play per side between pin and hole (mm); FDM 0.2-0.3 (NOTES).
+        Radial play per side between pin and hole (mm); FDM 0.2-0.3 (docs/paper-notes.md).
     layer_gap : float
         Gap between the top (A1) and bottom (A2) layers (mm).
     pin_kind : str

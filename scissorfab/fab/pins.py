@@ -7,7 +7,7 @@ the joint has a head on each side. An M3 joint is a socket head screw from the t
 washer on each side and a lock nut underneath; its length comes from the stack height
 (:func:`scissorfab.fab.bom.select_hardware`, shared with the bill of materials).
 
-Each joint must join one top (A1) arm to one bottom (A2) arm (NOTES item 1); the plan
+Each joint must join one top (A1) arm to one bottom (A2) arm (docs/paper-notes.md §1); the plan
 reports every joint that does not, and every arm pin used by more than one joint.
 
 Four wooden layers (:mod:`scissorfab.fab.layers`): a joint's screw runs from the upper to

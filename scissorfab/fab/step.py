@@ -1,6 +1,6 @@
 """``assembly.step``: the structure at t = 0 as B-rep solids, one named solid per part.
 
-build123d (OpenCASCADE) costs about 2 s and 400 MB to import (NOTES), so it is imported
+build123d (OpenCASCADE) costs about 2 s and 400 MB to import (docs/paper-notes.md), so it is imported
 here only, inside :func:`write_step`. Arm outlines are exact lines and arcs, and the pin
 holes exact circles of ``hole_diameter``; the engraved ids are left to the mesh files.
 The file carries no pcurves (readers rebuild them), which makes it a third faster to write.

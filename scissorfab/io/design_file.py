@@ -1,4 +1,4 @@
-"""Read design files (TOML, FORMATS.md §1): two shapes and the options to join them.
+"""Read design files (TOML, docs/formats.md §1): two shapes and the options to join them.
 
 Reading audits the whole file and reports every problem it finds; the error's message is
 one line, ``FILE: KEY: RULE``, and ``.problems`` holds every such line.

@@ -1,4 +1,4 @@
-"""The shapes of a design file: ``[source]`` and ``[target]`` (FORMATS.md §1).
+"""The shapes of a design file: ``[source]`` and ``[target]`` (docs/formats.md §1).
 
 A shape comes from exactly one of
 

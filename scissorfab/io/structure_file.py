@@ -1,4 +1,4 @@
-"""Read and write ``scissorfab/structure@1`` files (FORMATS.md §2).
+"""Read and write ``scissorfab/structure@1`` files (docs/formats.md §2).
 
 Reading audits the whole file and reports every problem it finds; the error's message is
 one line naming the file, the key and the rule broken.
@@ -300,7 +300,7 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
 
 
 def _check_sizes(audit: _Audit, pins: np.ndarray, anchor: np.ndarray) -> None:
-    """Millimetres as a design file allows them (FORMATS.md: all lengths are mm), and no
+    """Millimetres as a design file allows them (docs/formats.md: all lengths are mm), and no
     arm with a beam of zero length; far outside, the deflections lose their meaning."""
     from .design_shapes import MAX_COORDINATE, MIN_SIZE
 
