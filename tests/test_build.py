@@ -30,6 +30,7 @@ def default_build(tmp_path_factory):
     return code, out
 
 
+@pytest.mark.slow
 def test_default_build_writes_every_output(default_build, capsys):
     code, out = default_build
     assert code == 0
@@ -52,6 +53,7 @@ def test_default_build_writes_every_output(default_build, capsys):
     ET.parse(out / "deflection.svg")
 
 
+@pytest.mark.slow
 def test_default_build_prints_a_summary_with_the_files(tmp_path, capsys):
     code = main(["build", "--out", str(tmp_path / "o"), "--quiet", "--no-optimize"])
     text = capsys.readouterr().out
@@ -97,6 +99,7 @@ def test_every_subcommand_has_help_with_examples(capsys):
 FAST_PAPER = ("line-mickey", "s-g")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", FAST_PAPER)
 def test_paper_design_builds_with_no_option(name, tmp_path):
     out = tmp_path / name
@@ -171,6 +174,7 @@ def _wood_tong(u0: float, width: float) -> str:
             f"hole_clearance = 0.2\n")
 
 
+@pytest.mark.slow
 def test_wood_build_whose_slats_overlap_is_refused_and_nothing_written(tmp_path):
     """20 mm slats on units 80 mm tall at t = 0 lie on each other near t = 0."""
     from scissorfab.fab.clearance import check_clearance
@@ -191,6 +195,7 @@ def test_wood_build_whose_slats_overlap_is_refused_and_nothing_written(tmp_path)
                                                                    out.iterdir()}
 
 
+@pytest.mark.slow
 def test_a_refusal_says_when_units_stand_closer_than_an_arm_is_wide(tmp_path):
     """22 units on a 120 mm line are 5.5 mm apart at t = 0: no geometry clears 20 mm slats,
     and the refusal names the key to change; 6 units (20 mm apart) collide for another

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from scissorfab.cli import main
 from scissorfab.core.simulate import simulate
 from scissorfab.io.structure_file import read_structure
@@ -31,6 +33,7 @@ def test_design_writes_a_structure_that_deploys_and_prints_the_summary(tmp_path,
     assert dep.success and dep.D_max <= 1e-6
 
 
+@pytest.mark.slow
 def test_design_optimises_a_closed_design_and_writes_table_2(tmp_path, capsys):
     out = tmp_path / "s.json"
     assert main(["design", str(ROOT / "designs" / "circle-star.toml"), "-o", str(out),
@@ -68,8 +71,8 @@ def test_a_ring_that_deploys_onto_another_branch_is_refused_and_nothing_is_writt
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_an_optimised_ring_that_misses_its_target_is_refused():
-    import pytest
 
     from scissorfab.io.design_file import read_design
     from scissorfab.pipeline import BuildError, design_structure
@@ -81,8 +84,8 @@ def test_an_optimised_ring_that_misses_its_target_is_refused():
         design_structure(design)
 
 
+@pytest.mark.slow
 def test_a_ring_whose_deployment_depends_on_the_time_step_is_refused():
-    import pytest
 
     from scissorfab.io.design_file import read_design
     from scissorfab.pipeline import BuildError, design_structure
@@ -99,7 +102,6 @@ def test_straight_arms_may_miss_the_shapes_a_little_but_not_deploy_into_another_
     # was asked for ends a whole diagonal off and must be refused, not built.
     from types import SimpleNamespace
 
-    import pytest
 
     from scissorfab.core.geometry import Curve
     from scissorfab.pipeline import BuildError, _check_envelope

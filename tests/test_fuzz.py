@@ -22,6 +22,7 @@ import os
 import tempfile
 from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, event, given, note, settings
 
 from fuzzing import designs, design_text, run_case
@@ -42,6 +43,7 @@ RESIMULATE = {"ci": 101, "long": 201}
 #: A run longer than this (s) is a hang; generous, since CI machines are shared.
 HANG = 900.0
 
+@pytest.mark.slow
 @FUZZ_SETTINGS
 @given(design=designs())
 def test_design_path_ends_in_a_valid_structure_or_a_clear_error(design):

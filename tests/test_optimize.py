@@ -403,10 +403,14 @@ def test_segment_distance_matches_dense_sampling():
     q2[:20] = p2[:20]                       # points against segments
     q1[20:40] = p1[20:40] + 0.5 * (q2[20:40] - p2[20:40])   # parallel segments
     d = segment_distance(p1, q1, p2, q2)
+    # Dense points along the first segment, each at its exact distance from the second
+    # (the clamped projection): within the points' spacing of the true distance.
     s = np.linspace(0, 1, 801)
     a = p1[:, None] + s[None, :, None] * (q1 - p1)[:, None]
-    b = p2[:, None] + s[None, :, None] * (q2 - p2)[:, None]
-    brute = np.linalg.norm(a[:, :, None] - b[:, None], axis=-1).min(axis=(1, 2))
+    e = (q2 - p2)[:, None]
+    length2 = np.maximum((e * e).sum(-1), 1e-300)
+    u = np.clip(((a - p2[:, None]) * e).sum(-1) / length2, 0.0, 1.0)
+    brute = np.linalg.norm(a - (p2[:, None] + u[..., None] * e), axis=-1).min(axis=1)
     assert np.all(d <= brute + 1e-12)
     assert np.all(brute - d <= 2e-2)    # the grid's spacing bounds its error
 

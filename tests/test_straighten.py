@@ -99,6 +99,7 @@ def test_the_two_straight_starts_report_progress_as_one_count():
     assert len(seen) >= 2 and seen == list(range(len(seen)))
 
 
+@pytest.mark.slow
 def test_the_star_shelf_has_an_exact_straight_chain_whose_slats_still_collide():
     # designs/README, session 6: pins on both shapes, rigid to 2e-4 mm, deploying to the
     # solved star; what refuses the shelf is its same-layer neighbours, not the fit.

@@ -22,7 +22,7 @@ from ..errors import ScissorfabError
 __all__ = ["main", "run_command_line"]
 
 # Modules of scissorfab.cli, each defining register(subparsers).
-COMMANDS = ("simulate", "fabricate", "coupon", "build", "design")
+COMMANDS = ("simulate", "fabricate", "coupon", "build", "design", "sweep")
 
 EXIT_INTERNAL_ERROR = 1
 EXIT_USER_ERROR = 2
