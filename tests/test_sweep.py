@@ -4,11 +4,7 @@ cluster and from a real Dask scheduler with two worker processes on this machine
 from __future__ import annotations
 
 import csv
-import os
-import socket
-import subprocess
 import sys
-import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -220,49 +216,14 @@ def test_a_local_sweep_writes_every_candidate_the_front_and_the_best_designs(loc
     assert design.fabrication.arm_width == float(best_row["fabrication.arm_width"])
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture
-def dask_cluster(tmp_path):
-    """A real scheduler and two single-threaded worker processes on 127.0.0.1."""
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
-    log = open(tmp_path / "dask.log", "w")
-    procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
-                               "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                              stdout=log, stderr=subprocess.STDOUT, env=env, cwd=tmp_path)]
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=1).close()
-                break
-            except OSError:
-                if time.monotonic() > deadline or procs[0].poll() is not None:
-                    pytest.fail(f"the scheduler did not start: {(tmp_path / 'dask.log').read_text()}")
-                time.sleep(0.2)
-        for k in range(2):
-            procs.append(subprocess.Popen(
-                [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
-                 "--nworkers", "1", "--no-dashboard", "--name", f"w{k}",
-                 "--death-timeout", "60", "--local-directory", str(tmp_path / f"w{k}")],
-                stdout=log, stderr=subprocess.STDOUT, env=env, cwd=tmp_path))
+def dask_cluster():
+    """A real scheduler and two single-threaded worker processes on 127.0.0.1, stopped at
+    the end of the test."""
+    from scissorfab.sweep.processes import local_processes
+
+    with local_processes(2, start_timeout=60) as address:
         yield address
-    finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in reversed(procs):
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=10)
-        log.close()
 
 
 def test_a_sweep_through_a_scheduler_gives_the_local_sweeps_rows(local_sweep, dask_cluster,
@@ -285,6 +246,35 @@ def test_a_sweep_through_a_scheduler_gives_the_local_sweeps_rows(local_sweep, da
 def test_an_unreachable_scheduler_is_one_clear_error():
     cands = grid_candidates(design_data(CHAIR), [parse_vary("topology.u0=150")])
     from scissorfab.sweep import SweepError
+    from scissorfab.sweep.processes import free_port
 
     with pytest.raises(SweepError, match="--scheduler tcp://127.0.0.1:.*cannot connect"):
-        run_sweep(cands, scheduler=f"tcp://127.0.0.1:{_free_port()}", connect_timeout=2)
+        run_sweep(cands, scheduler=f"tcp://127.0.0.1:{free_port()}", connect_timeout=2)
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_the_sweep_and_writes_what_finished(tmp_path):
+    import signal
+    import subprocess
+
+    out = tmp_path / "sweep"
+    argv = [sys.executable, "-m", "scissorfab", "sweep", str(CHAIR), "--workers", "1",
+            "--out", str(out), "--vary", "fabrication.arm_width=16,20,24",
+            "--vary", "topology.u0=150:300:4"]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for line in proc.stderr:              # not a terminal: one progress line each
+            if line.startswith("[") and " 2/12 done" in line:
+                proc.send_signal(signal.SIGINT)
+                break
+        rest_out, rest_err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130
+    assert "interrupted; the candidates that finished are written" in rest_err
+    rows = list(csv.DictReader((out / "sweep.csv").read_text().splitlines()))
+    statuses = [r["status"] for r in rows]
+    assert len(rows) == 12 and statuses.count("not run") >= 1
+    assert all(s in ("built", "refused") for s in statuses[:2])
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".partial")]

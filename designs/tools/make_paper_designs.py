@@ -8,6 +8,7 @@ Usage::
     python designs/tools/make_paper_designs.py --list     # names and vertex counts only
     python designs/tools/make_paper_designs.py --check    # and whether each one passes
     python designs/tools/make_paper_designs.py --search s-g [--grid e0=0.3,0.33 ...]
+        [--workers N | --scheduler tcp://HOST:PORT]     # candidates built on Dask
 
 The paper's figures are photographs and renderings, not coordinates, so every shape here is
 traced by hand from simple primitives (circle arcs, straight strokes, Bezier strokes) to
@@ -23,12 +24,16 @@ Sec. 5), and the target never needs the tool's automatic scaling. ``SIZING`` fix
 design's size and unit proportions (see ``Sizing``).
 
 Writing the files is numpy only: no scissorfab import, so they can be regenerated without
-the package. ``--check`` and ``--search`` build the designs with scissorfab (``evaluate``):
-a sizing passes when the constructed structure deploys without a lock, meets issue 3's
-envelope bar, and its printed parts, with the design's own ``[fabrication]``, clear each
-other by ``MARGIN`` at the 53 times ``scissorfab build`` checks (``check_clearance``); a
-wood design passes when the straight-arm structure ``build`` makes from it clears by
-``sizing.WOOD_MARGIN``, and ``--search`` then keeps the best-fitting (least E_shape).
+the package. ``--check`` checks each design's constructed structure (``evaluate``), and
+``--search`` builds every sizing of its grid as ``scissorfab build`` does, on Dask
+(``scissorfab.sweep``, as ``scissorfab sweep``). With ``--check``, a sizing passes when
+the constructed structure deploys without a lock, meets the envelope bar, and its printed
+parts, with the design's own ``[fabrication]``, clear each other by ``MARGIN`` at the 53
+times ``scissorfab build`` checks (``check_clearance``); a wood design passes when the
+straight-arm structure ``build`` makes from it clears by ``sizing.WOOD_MARGIN``. With
+``--search``, a candidate passes when ``scissorfab build`` builds it (printed: with a least
+gap of ``MARGIN``); the smallest size with a passing candidate wins, and among its
+candidates the longest arms (printed) or the best fit (wood).
 """
 
 from __future__ import annotations
@@ -359,11 +364,13 @@ def evaluate(d: Design) -> dict:
     return sizing_rules.evaluate(to_toml(d))
 
 
-def search(make, base: Sizing, grid=None, *, say=print):
-    """The best passing :class:`Sizing` for the design ``make()`` over ``grid`` (default
-    ``sizing.GRID``); see ``sizing.search``. Returns ``(sizing, row)`` or None."""
+def search(make, base: Sizing, grid=None, *, say=print, workers=None, scheduler=None):
+    """The best :class:`Sizing` for the design ``make()`` over ``grid`` (default
+    ``sizing.GRID``), each candidate built on Dask as ``scissorfab sweep`` builds it; see
+    ``sizing.search``. Returns ``(sizing, record)`` or None."""
     traced = make()
-    return sizing_rules.search(lambda sz: to_toml(finish(traced, sz)), base, grid, say=say)
+    return sizing_rules.search(lambda sz: to_toml(finish(traced, sz)), base, grid, say=say,
+                               workers=workers, scheduler=scheduler)
 
 
 # --------------------------------------------------------------------------- TOML
@@ -436,6 +443,9 @@ def main(argv=None) -> int:
     ap.add_argument("--grid", action="append", default=[], metavar="KEY=V,V",
                     help="with --search: replace one axis of GRID (scale, shrink, u0, e0), "
                          "for example --grid e0=0.3,0.33,0.36 (repeatable)")
+    ap.add_argument("--workers", type=int,
+                    help="with --search: Dask worker processes (default: one per core)")
+    ap.add_argument("--scheduler", help="with --search: a Dask scheduler's address instead")
     ap.add_argument("names", nargs="*", help="only these designs")
     args = ap.parse_args(argv)
     if args.search:
@@ -448,7 +458,8 @@ def main(argv=None) -> int:
             grid[key] = tuple(float(v) for v in values.split(","))
         for name in args.names or list(makers):
             print(f"{name}:")
-            found = search(makers[name], SIZING[name], grid)
+            found = search(makers[name], SIZING[name], grid, workers=args.workers,
+                           scheduler=args.scheduler)
             if found is None:
                 print(f"  {name}: nothing in the grid passes")
             else:

@@ -1,9 +1,11 @@
 """The sizing rules of the paper's designs: does a design pass, and the grid search.
 
 Used by ``make_paper_designs.py --check`` and ``--search``. Unlike the rest of the tools
-this needs the scissorfab package: :func:`evaluate` builds a design as ``scissorfab build``
-does (topology construction, a simulation at the 53 times the build's clearance check
-uses, issue 3's envelope bar, ``check_clearance`` with the design's ``[fabrication]``).
+this needs the scissorfab package: :func:`evaluate` checks the constructed structure
+(topology construction, a simulation at the 53 times the build's clearance check uses,
+the envelope bar, ``check_clearance`` with the design's ``[fabrication]``), and
+:func:`search` builds every candidate as ``scissorfab build`` does, on Dask, through
+:mod:`scissorfab.sweep`.
 """
 
 from __future__ import annotations
@@ -114,38 +116,42 @@ def evaluate(text: str) -> dict:
     return row
 
 
-def search(design_text, base, grid=None, *, say=print):
-    """The best passing sizing over ``grid`` (default ``GRID``; keys replace its axes).
+def search(design_text, base, grid=None, *, say=print, workers=None, scheduler=None):
+    """The best sizing over ``grid`` (default ``GRID``; keys replace its axes), each
+    candidate built by ``scissorfab sweep``'s machinery (:func:`scissorfab.sweep.run_sweep`,
+    which runs ``scissorfab build`` on Dask: a local cluster, or ``scheduler``'s).
 
     ``design_text(sizing)`` gives the design's TOML for a sizing; sizings are ``base``
     with ``diagonal``, ``shrink``, ``u0`` and ``e0`` replaced (``dataclasses.replace``).
-    Sizes are tried smallest first and the search stops at the first size where some
-    configuration passes :func:`evaluate`; among those it keeps one with the feasibility
-    margin if any, then the longest arms (fewest units), then the widest least gap.
-    Returns ``(sizing, row)`` or None.
+    Sizes are tried smallest first, every configuration of one size in one sweep, and the
+    search stops at the first size where some candidate builds (and, printed, clears by
+    ``MARGIN``); among those it keeps, printed, the longest arms (fewest units) then the
+    widest least gap, and wooden, the best fit. Returns ``(sizing, record)`` or None.
     """
+    from scissorfab.sweep import Candidate, run_sweep
+
     grid = {**GRID, **(grid or {})}
-    best = None
     for scale in grid["scale"]:
         diagonal = None if base.diagonal is None else round(base.diagonal * scale, 1)
-        for shrink in grid["shrink"]:
-            for u0 in grid["u0"]:
-                for e0 in grid["e0"]:
-                    sizing = replace(base, diagonal=diagonal, shrink=shrink, u0=u0, e0=e0)
-                    row = evaluate(design_text(sizing))
-                    say(f"  diagonal {diagonal} shrink {shrink:g} u0 {u0:g} e0 {e0:g}: "
-                        + (f"ok, {row['units']} units, L_max {row['L_max']:.1f} mm, "
-                           f"min_gap {row['min_gap']}, 10 % margin {row['feasible_margin']}, "
-                           f"E_shape {row['E_shape']:.1f}"
-                           if row["ok"] else f"{row['units']} units: " + row["why"][:110]))
-                    if row["ok"] and "E_shape_constructed" in row:
-                        # wood: the straight-arm fit decides (the grid sets the arms)
-                        key = (True, -row["E_shape"], row["L_max"])
-                    elif row["ok"]:
-                        key = (row["feasible_margin"], row["L_max"],
-                               row["min_gap"] if row["min_gap"] is not None else math.inf)
-                    if row["ok"] and (best is None or key > best[0]):
-                        best = (key, sizing, row)
+        sizings = [replace(base, diagonal=diagonal, shrink=shrink, u0=u0, e0=e0)
+                   for shrink in grid["shrink"] for u0 in grid["u0"] for e0 in grid["e0"]]
+        candidates = [Candidate(k + 1, {}, design_text(sz)) for k, sz in enumerate(sizings)]
+        run = run_sweep(candidates, workers=workers, scheduler=scheduler)
+        best = None
+        for k, sz in enumerate(sizings, start=1):
+            r = run.records[k]
+            wood = "process = \"wood\"" in candidates[k - 1].text
+            gap = r["least_gap"]
+            ok = r["status"] == "built" and (wood or gap is None or gap >= MARGIN)
+            say(f"  diagonal {diagonal} shrink {sz.shrink:g} u0 {sz.u0:g} e0 {sz.e0:g}: "
+                + (f"ok, {r['units']} units, L_max {r['L_max_arm']:.1f} mm, least gap "
+                   f"{gap}, E_shape {r['E_shape']:.3g}" if ok else
+                   f"{r['status']}: {(r['reason'] or f'least gap {gap} mm < {MARGIN:g}')[:110]}"))
+            if ok:
+                key = ((-r["E_shape"], r["L_max_arm"]) if wood else
+                       (r["L_max_arm"], gap if gap is not None else math.inf))
+                if best is None or key > best[0]:
+                    best = (key, sz, r)
         if best is not None:
             return best[1], best[2]
     return None
