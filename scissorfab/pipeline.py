@@ -21,7 +21,7 @@ from .errors import FabricationError, ScissorfabError
 from .io.staging import move_in, staging_folder
 
 __all__ = ["DesignOutcome", "Result", "BuildError", "construct_design", "design_structure",
-           "build", "default_design_path", "DENSE_SAMPLES"]
+           "build", "check_build_folder", "default_design_path", "DENSE_SAMPLES"]
 
 
 class BuildError(ScissorfabError):
@@ -462,7 +462,7 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
             {k: v for k, v in design.fabrication.to_dict().items()
              if k not in ("material", "density")}, process=process)
         design = replace(design, fabrication=params)
-    out_dir = Path(out) if out is not None else Path("output") / design.name
+    out_dir = check_build_folder(design, out)
     outcome = design_structure(design, optimize=optimize, progress=progress)
     # Everything is made in a staging folder beside out_dir and moved in at the end, so an
     # interrupted or failed build leaves the previous outputs as they were.
@@ -479,6 +479,16 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
     return Result(name=design.name, out_dir=out_dir, structure=structure, outcome=outcome,
                   metrics=metrics, paths=tuple(dict.fromkeys(paths)), fabrication=fab_result,
                   bom=bom, warnings=tuple(warnings))
+
+
+def check_build_folder(design, out=None) -> Path:
+    """The folder ``build`` writes, checked before any work (``io.output_paths``): ``out``,
+    else ``output/<name>``; never a folder holding the user's own files or an input."""
+    from .io.output_paths import BUILD_OUTPUTS, check_default_folder, check_output_folder
+
+    folder = Path(out) if out is not None else check_default_folder(design.name)
+    return check_output_folder(folder, flag="--out" if out is not None else "",
+                               outputs=BUILD_OUTPUTS, inputs=design.inputs)
 
 
 def _named(design, exc):

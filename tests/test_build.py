@@ -10,6 +10,7 @@ import pytest
 
 import scissorfab
 from scissorfab.cli import main
+from scissorfab.io.output_paths import MANIFEST, read_manifest
 from scissorfab.core.simulate import simulate
 from scissorfab.io.structure_file import read_structure
 
@@ -36,7 +37,8 @@ def test_default_build_writes_every_output(default_build, capsys):
     assert code == 0
     names = {p.name for p in out.iterdir()}
     assert PRINT_FILES <= names
-    assert not [n for n in names if n.startswith(".") or n.endswith(".partial")]
+    assert not [n for n in names if n.startswith(".") and n != MANIFEST or n.endswith(".partial")]
+    assert sorted(read_manifest(out)) == sorted(names - {MANIFEST})
     # What it wrote deploys as it claims, by the plain simulator.
     s = read_structure(out / "structure.json")
     dep = simulate(s, samples=201)

@@ -20,6 +20,8 @@ import time
 
 import pytest
 
+from scissorfab.io.output_paths import MANIFEST
+
 from builds import ROOT, file_bytes, reference_build, start_build
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="POSIX signals")
@@ -51,7 +53,6 @@ def test_interrupted_build_keeps_the_previous_outputs(tmp_path, signum):
     # ones, so that a file the interrupted build replaced shows.
     for f in out.iterdir():
         f.write_bytes(f.read_bytes() + b"\nprevious build\n")
-    (out / "notes.txt").write_text("the user's own file\n")
     before = file_bytes(out)
     proc = start_build(out)
     staging = _wait_for_staging(proc, tmp_path)
@@ -63,8 +64,8 @@ def test_interrupted_build_keeps_the_previous_outputs(tmp_path, signum):
     assert "Traceback" not in stderr
     assert file_bytes(out) == before
     assert not any(p.exists() for p in staging)
-    leftovers = [p for p in tmp_path.rglob("*")
-                 if p.name.startswith(".") or p.suffix in (".partial", ".tmp")]
+    leftovers = [p for p in tmp_path.rglob("*") if p.name != MANIFEST
+                 and (p.name.startswith(".") or p.suffix in (".partial", ".tmp"))]
     assert leftovers == []
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
@@ -126,19 +127,47 @@ def test_a_signal_held_under_the_default_action_still_ends_the_process():
     assert done.stdout.splitlines() == ["every file moved"]
 
 
-def test_a_build_with_fewer_plates_removes_the_extra_old_plates(tmp_path):
-    # Plates left from an earlier build with more plates would be printed twice.
-    from scissorfab.io.staging import remove_stale_plates
+def test_a_build_with_fewer_plates_removes_the_extra_old_plates_and_nothing_else(tmp_path):
+    # Plates left from an earlier build with more plates would be printed twice; a file
+    # named like a plate that no run of ours wrote is the user's, and stays.
+    from scissorfab.io.output_paths import read_manifest
+    from scissorfab.io.staging import move_in, staging_folder
 
-    old = ["plate.3mf", "plate.stl", "plate-2.3mf", "plate-2.stl", "plate-3.stl",
-           "plate-x.stl", "notes.txt"]
-    for name in old:
-        (tmp_path / name).write_text("old")
-    remove_stale_plates(tmp_path, [tmp_path / "plate.3mf", tmp_path / "plate.stl"])
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "plate-x.stl",
-                                                          "plate.3mf", "plate.stl"]
-    remove_stale_plates(tmp_path, [tmp_path / "cutlist.dxf"])   # wood: no plates made
-    assert (tmp_path / "plate.3mf").exists()
+    out = tmp_path / "out"
+
+    def run(names):
+        with staging_folder(out) as stage:
+            for name in names:
+                (stage / name).write_text("new")
+            return move_in(stage, out, [stage / n for n in names])
+
+    run(["plate.3mf", "plate.stl", "plate-2.3mf", "plate-2.stl", "plate-3.stl"])
+    (out / "plate-7.stl").write_text("the user's")
+    run(["plate.3mf", "plate.stl"])
+    assert sorted(p.name for p in out.iterdir()) == [".scissorfab-outputs.json",
+                                                     "plate-7.stl", "plate.3mf", "plate.stl"]
+    assert read_manifest(out) == ["plate.3mf", "plate.stl"]
+    run(["cutlist.dxf"])
+    assert sorted(p.name for p in out.iterdir()) == [".scissorfab-outputs.json",
+                                                     "cutlist.dxf", "plate-7.stl"]
+
+
+def test_a_staging_folder_left_by_a_killed_run_is_removed_by_the_next(tmp_path):
+    from scissorfab.io.staging import staging_folder
+
+    out = tmp_path / "out"
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True).stdout.strip()
+    left = tmp_path / ".out.abc123.partial"
+    left.mkdir()
+    (left / ".owner").write_text(dead)
+    (left / "plate.3mf").write_text("half")
+    live = tmp_path / ".out.def456.partial"       # another run, still going
+    live.mkdir()
+    (live / ".owner").write_text(str(os.getpid()))
+    with staging_folder(out) as stage:
+        assert not left.exists() and live.exists() and stage.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".out.def456.partial"]
 
 
 def test_an_interrupt_inside_exec_code_still_exits_130(tmp_path):

@@ -320,7 +320,7 @@ def test_fabricate_command_refuses_wood_slats_that_collide(tmp_path, capsys):
     assert main(["fabricate", str(path), "--out", str(out), "--samples", "11"]) == 1
     err = capsys.readouterr().err
     assert "slats collide during the deployment" in err
-    assert [p.name for p in out.iterdir()] == ["clearance.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".scissorfab-outputs.json", "clearance.json"]
     assert json.loads((out / "clearance.json").read_text())["collisions"]
     assert main(["fabricate", str(path), "--out", str(out), "--samples", "11",
                  "--allow-collisions"]) == 0

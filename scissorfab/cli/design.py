@@ -55,16 +55,31 @@ def _progress(stage, info=None):
         print(f"{stage}{': ' + detail if detail else ''}", file=sys.stderr, flush=True)
 
 
+def _check_outputs(args, design) -> tuple:
+    """The structure file and the report beside it, both checked before any work."""
+    from ..io.output_paths import OutputPathError, check_output_file
+
+    out = check_output_file(args.output, flag="-o", inputs=design.inputs)
+    report = out.with_name("report.json")
+    if out.name == "report.json":
+        raise OutputPathError(f"-o {out}: report.json is written beside the structure file: "
+                              "give the structure file another name")
+    check_output_file(report, flag=f"-o {out}: report.json beside it,", inputs=design.inputs)
+    return out, report
+
+
 def run(args) -> int:
     from ..errors import DesignError
-    from ..io.atomic import write_text
     from ..io.design_file import read_design
+    from ..io.staging import move_in, staging_folder
+    from ..io.atomic import write_text
     from ..io.structure_file import write_structure
     from ..pipeline import design_structure
 
     if args.samples is not None and args.samples < 2:
         raise DesignError(f"--samples: must be at least 2, got {args.samples}")
     design = read_design(args.design)
+    out, report_path = _check_outputs(args, design)
     start = time.perf_counter()
     outcome = design_structure(design, optimize=not args.no_optimize,
                                optimizer=args.optimizer, samples=args.samples,
@@ -74,13 +89,17 @@ def run(args) -> int:
     messages = list(outcome.messages)
     if args.no_optimize:
         messages.append("geometry optimisation skipped (--no-optimize)")
-    out = Path(args.output)
-    write_structure(structure, out)
-    write_text(out.with_name("report.json"),
-               json.dumps(outcome.report, indent=1, default=float) + "\n")
+    # Both files are made in a staging folder and moved in together: never one without
+    # the other, and never half of either.
+    folder = out.parent
+    with staging_folder(folder / "scissorfab-design") as stage:
+        files = [write_structure(structure, stage / out.name),
+                 write_text(stage / report_path.name,
+                            json.dumps(outcome.report, indent=1, default=float) + "\n")]
+        move_in(stage, folder, files, manifest=False)
     m = dict(structure.metrics)
-    report = {"design": design.name, "output": str(out), "closed": structure.closed,
-              "seconds": seconds, "messages": messages, **m,
+    report = {"design": design.name, "output": str(out), "report": str(report_path),
+              "closed": structure.closed, "seconds": seconds, "messages": messages, **m,
               "table2": outcome.report, "success": not m["locks"]}
     if args.json:
         print(json.dumps(report, default=float))
@@ -97,6 +116,7 @@ def _print_summary(r: dict, diag0: float, diag1: float) -> None:
     kind = "closed" if r["closed"] else "open"
     print(f"{r['design']}: {r['units']} units, {r['arms']} arms, {kind} "
           f"({r['seconds']:.1f} s) -> {r['output']}")
+    print(f"  wrote    {r['output']} and {r['report']}")
     for m in r["messages"]:
         print(f"  note     {m}")
     e1 = r["E_shape_t1"]

@@ -99,92 +99,105 @@ def run(args) -> int:
     from pathlib import Path
 
     from ..errors import FabricationError
+    from ..io.output_paths import BUILD_OUTPUTS, check_output_folder
+    from ..io.staging import move_in, staging_folder
     from ..io.structure_file import read_structure
 
+    out = check_output_folder(Path(args.out), flag="--out", outputs=BUILD_OUTPUTS,
+                              inputs=[args.structure])
     structure = read_structure(args.structure)
     if args.samples < 0:
         raise FabricationError(f"--samples: must be zero or more, got {args.samples}")
     params = _params(args.structure, dict(structure.fabrication), overrides(args))
-    out = Path(args.out)
     name = Path(args.structure).name.split(".")[0]
-    if params.process == "wood":
-        from ..fab.wood import check_wood_clearance, write_wood_outputs
+    # Everything is made in a staging folder and moved in at the end: an interrupted or
+    # failed run leaves the folder's earlier outputs as they were.
+    with staging_folder(out) as stage:
+        if params.process == "wood":
+            from ..fab.wood import check_wood_clearance, write_wood_outputs
 
-        try:
-            checked = check_wood_clearance(structure, params, out, samples=args.samples,
-                                           allow_collisions=args.allow_collisions)
-            if not checked.success:
-                _report_wood_collisions(args.structure, checked)
+            try:
+                checked = check_wood_clearance(structure, params, stage, samples=args.samples,
+                                               allow_collisions=args.allow_collisions)
+                if not checked.success:
+                    (kept,) = move_in(stage, out, [checked.path])
+                    _report_wood_collisions(args.structure, checked, kept)
+                    return 1
+                files = [checked.path] + list(write_wood_outputs(structure, params, stage,
+                                                                 name=name))
+            except FabricationError as exc:
+                if str(exc).startswith("arms:"):  # the structure's arms, not a parameter
+                    raise FabricationError(f"{args.structure}: {exc}") from None
+                raise
+            pin_volume = None
+            lines = [f"{args.structure}: {structure.n_arms} arms, wood"]
+            lines += [f"  warning     {w}" for w in checked.warnings]
+        else:
+            from ..fab.print_job import fabricate_print
+
+            result = fabricate_print(structure, params, stage,
+                                     allow_collisions=args.allow_collisions,
+                                     samples=args.samples,
+                                     progress=lambda msg: print(f"  {msg}", file=sys.stderr))
+            if not result.success:
+                (kept,) = move_in(stage, out, result.files[:1])
+                _report_print(args.structure, structure, params, result, kept)
                 return 1
-            files = [checked.path] + list(write_wood_outputs(structure, params, out,
-                                                             name=name))
-        except FabricationError as exc:
-            if str(exc).startswith("arms:"):  # the structure's arms, not a parameter
-                raise FabricationError(f"{args.structure}: {exc}") from None
-            raise
-        pin_volume = None
-        print(f"{args.structure}: {structure.n_arms} arms, wood")
-        for w in checked.warnings:
-            print(f"  warning     {w}")
-        for f in files:
-            print(f"  wrote {f}")
-    else:
-        from ..fab.print_job import fabricate_print
+            lines = _report_print(args.structure, structure, params, result, None)
+            files = list(result.files)
+            pin_volume = result.pin_volume if params.pin_kind == "printed" else None
+        from ..fab.bom import write_bom
 
-        result = fabricate_print(structure, params, out, allow_collisions=args.allow_collisions,
-                                 samples=args.samples,
-                                 progress=lambda msg: print(f"  {msg}", file=sys.stderr))
-        _report_print(args.structure, structure, params, result)
-        if not result.success:
-            return 1
-        pin_volume = result.pin_volume if params.pin_kind == "printed" else None
-    from ..fab.bom import write_bom
-
-    bom = write_bom(structure, params, out, name=name, pin_volume=pin_volume)
+        bom = write_bom(structure, params, stage, name=name, pin_volume=pin_volume)
+        paths = move_in(stage, out, files + list(bom.paths))
+    for line in lines:
+        print(line)
     print(bom.table)
-    for f in bom.paths:
+    for f in paths:
         print(f"  wrote {f}")
     return 0
 
 
-def _report_wood_collisions(name, checked) -> None:
+def _report_wood_collisions(name, checked, kept) -> None:
     c = checked.clearance
     print(f"  collisions  {len(c.collisions)} colliding pair(s):")
     for col in c.collisions[:SHOWN]:
         print(f"    {col.describe()}")
     if len(c.collisions) > SHOWN:
-        print(f"    ... and {len(c.collisions) - SHOWN} more in {checked.path}")
+        print(f"    ... and {len(c.collisions) - SHOWN} more in {kept}")
     print(f"scissorfab fabricate: error: {name}: slats collide during the deployment; "
-          f"nothing built but {checked.path} (use --allow-collisions to build anyway, "
+          f"nothing built but {kept} (use --allow-collisions to build anyway, "
           f"or change --arm-width, --pin-diameter)", file=sys.stderr)
 
 
-def _report_print(name, structure, params, result) -> None:
+def _report_print(name, structure, params, result, kept) -> list:
+    """The summary lines of a print run; for a failed one (``kept`` is the clearance
+    report moved in) they are printed with the error, else returned to print later."""
     c = result.clearance
-    print(f"{name}: {structure.n_units} units, {structure.n_arms} arms, "
-          f"{result.plan.n_joints} joints ({params.pin_kind} pins)")
+    where = kept if kept is not None else "clearance.json"
+    lines = [f"{name}: {structure.n_units} units, {structure.n_arms} arms, "
+             f"{result.plan.n_joints} joints ({params.pin_kind} pins)"]
     if c.min_gap is None:
-        print(f"  min gap     over {c.search_length:g} mm (no two parts come closer)")
+        lines.append(f"  min gap     over {c.search_length:g} mm (no two parts come closer)")
     else:
         mesh = f", printed polygons {c.min_gap_mesh:.4g} mm" if c.min_gap_mesh is not None else ""
-        print(f"  min gap     {c.min_gap:.4g} mm between {c.min_gap_parts[0]} and "
-              f"{c.min_gap_parts[1]} at t = {c.min_gap_t:.4g}{mesh}")
-    print(f"  deflection  D_max {c.D_max:.3g} mm = {result.deflection_ratio:.3g} x the hole "
-          f"clearance {params.hole_clearance:g} mm")
-    for w in result.warnings:
-        print(f"  warning     {w}")
+        lines.append(f"  min gap     {c.min_gap:.4g} mm between {c.min_gap_parts[0]} and "
+                     f"{c.min_gap_parts[1]} at t = {c.min_gap_t:.4g}{mesh}")
+    lines.append(f"  deflection  D_max {c.D_max:.3g} mm = {result.deflection_ratio:.3g} x the "
+                 f"hole clearance {params.hole_clearance:g} mm")
+    lines += [f"  warning     {w}" for w in result.warnings]
     if c.collisions:
-        print(f"  collisions  {len(c.collisions)} colliding pair(s):")
-        for col in c.collisions[:SHOWN]:
-            print(f"    {col.describe()}")
+        lines.append(f"  collisions  {len(c.collisions)} colliding pair(s):")
+        lines += [f"    {col.describe()}" for col in c.collisions[:SHOWN]]
         if len(c.collisions) > SHOWN:
-            print(f"    ... and {len(c.collisions) - SHOWN} more in {result.files[0]}")
+            lines.append(f"    ... and {len(c.collisions) - SHOWN} more in {where}")
     if not result.success:
+        for line in lines:
+            print(line)
         print(f"scissorfab fabricate: error: {name}: parts collide during the deployment; "
-              f"nothing built but {result.files[0]} (use --allow-collisions to build anyway, "
+              f"nothing built but {where} (use --allow-collisions to build anyway, "
               f"or change --arm-width, --pin-diameter, --head-diameter)", file=sys.stderr)
-        return
-    print(f"  parts       {result.n_parts} to print on {result.n_plates} plate(s) of "
-          f"{params.plate[0]:g} x {params.plate[1]:g} mm")
-    for f in result.files:
-        print(f"  wrote {f}")
+        return lines
+    lines.append(f"  parts       {result.n_parts} to print on {result.n_plates} plate(s) of "
+                 f"{params.plate[0]:g} x {params.plate[1]:g} mm")
+    return lines

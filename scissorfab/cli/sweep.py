@@ -73,6 +73,7 @@ def run(args) -> int:
 
     from ..errors import DesignError
     from ..io.design_file import parse_design
+    from ..io.output_paths import SWEEP_OUTPUTS, check_default_folder, check_output_folder
     from ..io.staging import move_in, staging_folder
     from ..sweep import (design_data, grid_candidates, parse_vary, random_candidates,
                          run_sweep, write_sweep)
@@ -97,7 +98,11 @@ def run(args) -> int:
         raise DesignError(f"{args.design}: no candidate is a valid design; candidate "
                           f"{c.index} ({values}): {str(exc).partition(': ')[2] or exc}")
     name = str(data.get("name", Path(args.design).stem))
-    out_dir = Path(args.out) if args.out else Path("output") / f"{name}-sweep"
+    inputs = [Path(args.design)] + [Path(data[t]["svg"]) for t in ("source", "target")
+                                    if isinstance(data.get(t), dict) and "svg" in data[t]]
+    out_dir = check_output_folder(
+        Path(args.out) if args.out else check_default_folder(f"{name}-sweep"),
+        flag="--out" if args.out else "", outputs=SWEEP_OUTPUTS, inputs=inputs)
     if not args.quiet:
         print(f"sweep of {args.design}: {len(candidates)} candidates over "
               f"{', '.join(keys)}", file=sys.stderr)

@@ -83,11 +83,8 @@ def write_plates(parts, layout: Layout, out_dir) -> list:
     out_dir : path
     """
     out_dir = Path(out_dir)
-    # plates left over from an earlier run with more plates would be printed twice
-    for stale in out_dir.glob("plate-*.*"):
-        number = stale.stem.partition("-")[2]
-        if stale.suffix in (".3mf", ".stl") and number.isdigit() and int(number) > layout.n_plates:
-            stale.unlink()
+    # Plates of an earlier run are the caller's to remove: the output folder's manifest
+    # says which files an earlier run wrote (scissorfab.io.staging.move_in).
     paths = []
     for p, (name_3mf, name_stl) in enumerate(zip(plate_names(layout.n_plates, "3mf"),
                                                  plate_names(layout.n_plates, "stl"))):

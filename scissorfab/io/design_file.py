@@ -13,6 +13,7 @@ from __future__ import annotations
 import re
 import sys
 import types
+import unicodedata
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Mapping
@@ -65,6 +66,9 @@ class Design:
         ``samples`` (int), ``weight`` (float), ``straight_arms`` (bool), ``optimizer``
         (``"fast"`` or ``"paper"``), ``max_iterations`` (int), ``time_limit`` (float, s).
     fabrication : FabricationParams
+    inputs : tuple of Path
+        Every file read to make it: the design file and the SVG files of its shapes, so
+        that no output of the run is written over one.
     """
 
     name: str
@@ -74,6 +78,7 @@ class Design:
     topology: Mapping
     optimize: Mapping
     fabrication: FabricationParams
+    inputs: tuple = ()
 
 
 def _topology(audit: Audit, table, source, target) -> dict:
@@ -262,9 +267,10 @@ def parse_design(text: str, *, path: Path | None = None) -> Design:
     name = path.stem if path is not None else "design"
     if "name" in data:
         name = check_value(audit, "name", "string", data["name"])
-        if name is not None and (re.search(r"[/\\\x00-\x1f]", name) or len(name) > 120):
-            audit.add("name", "must be at most 120 characters with no '/', '\\' or control "
-                              "characters (it names output folders)")
+        if name is not None and not _safe_folder_name(name):
+            audit.add("name", "must be at most 120 characters, not '.' or '..', with no '/', "
+                              "'\\', control, line-separator or text-direction characters "
+                              "(it names output folders)")
     if "description" in data:
         check_value(audit, "description", "string", data["description"])
     base = path.parent if path is not None else None
@@ -274,9 +280,23 @@ def parse_design(text: str, *, path: Path | None = None) -> Design:
     optimize = _optimize(audit, table_of(audit, data, "optimize"))
     fabrication = _fabrication(audit, table_of(audit, data, "fabrication"))
     audit.raise_if_any()
+    inputs = ((path,) if path is not None else ()) + tuple(
+        (base / data[t]["svg"]) if base is not None else Path(data[t]["svg"])
+        for t in ("source", "target")
+        if isinstance(data.get(t), dict) and isinstance(data[t].get("svg"), str))
     return Design(name=name, path=path, source=source, target=target,
                   topology=types.MappingProxyType(topology),
-                  optimize=types.MappingProxyType(optimize), fabrication=fabrication)
+                  optimize=types.MappingProxyType(optimize), fabrication=fabrication,
+                  inputs=inputs)
+
+
+def _safe_folder_name(name: str) -> bool:
+    """A name that is one folder everywhere: no separators, no '.' or '..', and no
+    character that is invisible or reorders text (controls, line separators, bidi)."""
+    if not name or len(name) > 120 or name in (".", "..") or re.search(r"[/\\]", name):
+        return False
+    return not any(unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp", "Cs", "Co")
+                   for c in name)
 
 
 def read_design(path) -> Design:
