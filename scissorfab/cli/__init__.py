@@ -15,6 +15,7 @@ import os
 import signal
 import sys
 import traceback
+import warnings
 
 from .. import __version__
 from ..errors import ScissorfabError
@@ -48,6 +49,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMANDS:
         importlib.import_module(f"{__name__}.{name}").register(sub)
+    from .limits import LIMITS_HELP
+
+    for command in sub.choices.values():
+        command.epilog = f"{command.epilog or ''}\n{LIMITS_HELP}\n"
     return parser
 
 
@@ -93,7 +98,12 @@ def main(argv=None) -> int:
         parser.print_help()
         return EXIT_USER_ERROR
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            if not debug:
+                # numpy's RuntimeWarnings on extreme inputs are not for the user: the input
+                # is refused in one line, or the result is checked, either way.
+                warnings.simplefilter("ignore", RuntimeWarning)
+            return int(args.func(args) or 0)
     except ScissorfabError as exc:
         print(f"scissorfab {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR

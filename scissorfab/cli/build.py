@@ -69,9 +69,9 @@ def _fmt(v, unit="") -> str:
 def run(args) -> int:
     from ..errors import DesignError
     from ..pipeline import build
+    from .limits import check_samples
 
-    if args.samples < 1:
-        raise DesignError(f"--samples: must be at least 1, got {args.samples}")
+    check_samples(args.samples, least=1, error=DesignError)
     t0 = time.perf_counter()
     result = build(args.design, out=args.out, process=args.process,
                    optimize=not args.no_optimize, samples=args.samples,

@@ -75,9 +75,9 @@ def run(args) -> int:
     from ..io.atomic import write_text
     from ..io.structure_file import write_structure
     from ..pipeline import design_structure
+    from .limits import check_samples
 
-    if args.samples is not None and args.samples < 2:
-        raise DesignError(f"--samples: must be at least 2, got {args.samples}")
+    check_samples(args.samples, least=2, error=DesignError)
     design = read_design(args.design)
     out, report_path = _check_outputs(args, design)
     start = time.perf_counter()

@@ -102,12 +102,12 @@ def run(args) -> int:
     from ..io.output_paths import BUILD_OUTPUTS, check_output_folder
     from ..io.staging import move_in, staging_folder
     from ..io.structure_file import read_structure
+    from .limits import check_samples
 
     out = check_output_folder(Path(args.out), flag="--out", outputs=BUILD_OUTPUTS,
                               inputs=[args.structure])
     structure = read_structure(args.structure)
-    if args.samples < 0:
-        raise FabricationError(f"--samples: must be zero or more, got {args.samples}")
+    check_samples(args.samples, least=0, error=FabricationError)
     params = _params(args.structure, dict(structure.fabrication), overrides(args))
     name = Path(args.structure).name.split(".")[0]
     # Everything is made in a staging folder and moved in at the end: an interrupted or

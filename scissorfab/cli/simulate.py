@@ -27,9 +27,9 @@ def run(args) -> int:
     from ..core.simulate import simulate
     from ..errors import StructureError
     from ..io.structure_file import read_structure
+    from .limits import check_samples
 
-    if args.samples < 2:
-        raise StructureError(f"--samples: must be at least 2, got {args.samples}")
+    check_samples(args.samples, least=2, error=StructureError)
     structure = read_structure(args.structure)
     dep = simulate(structure, samples=args.samples)
     report = {

@@ -24,6 +24,7 @@ from ..fab.params import FabricationParams
 from .design_rules import (OPTIMIZERS, WRONG, Audit, check_value, finite, show, table_of,
                            unknown_keys)
 from .design_shapes import MAX_VERTICES, PRIMITIVES, SHAPE_KEYS, read_shape
+from .input_files import read_input_bytes
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -254,6 +255,7 @@ def parse_design(text: str, *, path: Path | None = None) -> Design:
     """
     path = Path(path) if path is not None else None
     audit = Audit(str(path) if path is not None else "<design>")
+    _check_key_lengths(audit, text)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -290,6 +292,26 @@ def parse_design(text: str, *, path: Path | None = None) -> Design:
                   inputs=inputs)
 
 
+#: Dotted keys longer than this are refused before parsing: TOML readers take time
+#: quadratic in a key's parts (50,000 parts: minutes), and no design key has more than 2.
+MAX_KEY_PARTS = 16
+
+
+def _check_key_lengths(audit: Audit, text: str) -> None:
+    for number, line in enumerate(text.splitlines(), start=1):
+        s = line.lstrip()
+        if re.match(r"\[\[?\s*[A-Za-z_\"']", s):       # a table header
+            key = s.partition("]")[0]
+        elif "=" in s and not s.startswith("#"):
+            key = s.partition("=")[0]
+        else:
+            continue
+        if key.count(".") >= MAX_KEY_PARTS:
+            audit.add(f"line {number}", f"a dotted key of more than {MAX_KEY_PARTS} parts "
+                                        "(design keys have at most two)")
+            audit.raise_if_any()
+
+
 def _safe_folder_name(name: str) -> bool:
     """A name that is one folder everywhere: no separators, no '.' or '..', and no
     character that is invisible or reorders text (controls, line separators, bidi)."""
@@ -302,15 +324,10 @@ def _safe_folder_name(name: str) -> bool:
 def read_design(path) -> Design:
     """Read and validate a design file; raises :class:`DesignError` with one clear line."""
     path = Path(path)
+    data = read_input_bytes(path, what="design file", error=DesignError)
     try:
-        text = path.read_bytes().decode("utf-8-sig")  # -sig: Notepad's byte-order mark
-    except FileNotFoundError:
-        raise DesignError(f"{path}: file not found") from None
-    except IsADirectoryError:
-        raise DesignError(f"{path}: is a folder, not a design file") from None
+        text = data.decode("utf-8-sig")  # -sig: Notepad's byte-order mark
     except UnicodeDecodeError as exc:
         raise DesignError(f"{path}: not UTF-8 text (byte {exc.start}); save the design "
                           "file as UTF-8") from None
-    except OSError as exc:
-        raise DesignError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     return parse_design(text, path=path)

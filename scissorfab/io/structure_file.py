@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -15,8 +16,13 @@ import numpy as np
 from ..core.geometry import Curve
 from ..core.structure import PIN_INDEX, PIN_NAMES, Structure, Topology
 from ..core.tolerance import TOL
+from ..core.topology import MAX_UNITS
 from ..errors import ScissorfabError, StructureError
 from .atomic import write_text
+from .input_files import read_input_bytes
+
+#: What an arm id may be: it is engraved on the arm and names objects in 3MF and STEP.
+ARM_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,31}")
 
 __all__ = ["FORMAT", "structure_to_dict", "structure_from_dict", "read_structure",
            "write_structure", "dumps_structure"]
@@ -138,6 +144,24 @@ def _ref(audit: _Audit, key: str, v, n_arms: int):
     return 3 * arm + PIN_INDEX[pin]
 
 
+def _check_closed(audit: _Audit, n_arms: int, pairs, revolute) -> None:
+    """A ring marked ``closed`` must be one: every unit joined to two others."""
+    unit_of = np.full(n_arms, -1)
+    for u, (i, j) in enumerate(revolute):
+        unit_of[i] = unit_of[j] = u
+    neighbours = [set() for _ in revolute]
+    for i, j in pairs:
+        a, b = unit_of[i // 3], unit_of[j // 3]
+        if a >= 0 and b >= 0 and a != b:
+            neighbours[a].add(b)
+            neighbours[b].add(a)
+    ends = [u for u, nb in enumerate(neighbours) if len(nb) < 2]
+    if len(revolute) >= 3 and ends:
+        audit.add("closed", f"is true, but the chain is open: unit{'s' * (len(ends) > 1)} "
+                            f"{', '.join(map(str, ends[:4]))} join{'s' * (len(ends) == 1)} "
+                            "fewer than two others")
+
+
 def _curve(audit: _Audit, key: str, v):
     if v is None:
         return None
@@ -178,9 +202,15 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
     if not isinstance(arms, list) or len(arms) < 2:
         audit.add("arms", "must be a list of at least 2 arms")
         audit.raise_if_any()
+    if len(arms) > 2 * MAX_UNITS:
+        # The construction's own limit: past it a simulation would take minutes.
+        audit.add("arms", f"{len(arms):,} arms, more than the {2 * MAX_UNITS:,} of "
+                          f"{MAX_UNITS:,} units a structure may have")
+        audit.raise_if_any()
     n = len(arms)
     pins = np.zeros((n, 3, 2))
     seg, unit, side, ids = np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), [None] * n
+    given: dict = {}                       # id -> the arm that has it
     described = True
     for k, arm in enumerate(arms):
         if not isinstance(arm, dict):
@@ -197,8 +227,8 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
             v = arm.get(key)
             if v is None:
                 described = False
-            elif isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                audit.add(f"arms[{k}].{key}", "must be a non-negative integer")
+            elif isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < 2**31:
+                audit.add(f"arms[{k}].{key}", "must be a non-negative integer below 2^31")
             else:
                 dest[k] = v
         if "arm" in arm and arm.get("arm") not in (1, 2):
@@ -210,10 +240,16 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
                 layer != ("top" if arm["arm"] == 1 else "bottom"):
             audit.add(f"arms[{k}].layer", 'must be "top" for arm 1 and "bottom" for arm 2')
         if arm.get("id") is not None:
-            if not isinstance(arm["id"], str) or not arm["id"]:
-                audit.add(f"arms[{k}].id", "must be a non-empty string")
+            if not isinstance(arm["id"], str) or not ARM_ID.fullmatch(arm["id"]):
+                audit.add(f"arms[{k}].id", "must be 1 to 32 letters, digits, '-', '_' or "
+                                           "'.', starting with a letter or digit (ids are "
+                                           "engraved and name files' objects)")
+            elif arm["id"] in given:
+                audit.add(f"arms[{k}].id", f"{arm['id']!r} is also the id of arm "
+                                           f"{given[arm['id']]}: ids must be unique")
             else:
                 ids[k] = arm["id"]
+                given[arm["id"]] = k
     conns = data["connections"]
     pairs = []
     if not isinstance(conns, list) or not conns:
@@ -266,12 +302,20 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
             audit.add(key, "must be an object")
     audit.raise_if_any()
     _check_sizes(audit, pins, np.array([t0, t1]))
+    audit.raise_if_any()
+    for key, pts in (("t0", t0), ("t1", t1)):
+        if math.dist(*pts) <= TOL.zero_edge:
+            audit.add(f"anchor.{key}", "its two pins coincide: the anchor unit line must "
+                                       "have a length")
     _check_linkage(audit, n, pairs, a)
     audit.raise_if_any()
 
     connections = np.array(pairs, dtype=np.int64).reshape(-1, 2)
     revolute = [(i // 3, j // 3) for i, j in pairs if i % 3 == 1 and j % 3 == 1]
     units = np.array(revolute, dtype=np.int64).reshape(-1, 2)
+    if closed is True:
+        _check_closed(audit, n, pairs, revolute)
+        audit.raise_if_any()
     if not described:
         seg[:] = 0
         side[:] = 1
@@ -367,12 +411,12 @@ def _nonfinite(token: str) -> float:
 def read_structure(path) -> Structure:
     """Read a structure file; raises :class:`StructureError` with one clear line."""
     path = Path(path)
+    data = read_input_bytes(path, what="structure file", error=StructureError)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise StructureError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise StructureError(f"{path}: cannot be read ({exc.__class__.__name__})") from None
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise StructureError(f"{path}: cannot be read (not UTF-8 text at byte "
+                             f"{exc.start})") from None
     try:
         data = json.loads(text, parse_constant=_nonfinite)
     except ValueError as exc:

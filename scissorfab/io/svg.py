@@ -30,7 +30,9 @@ Conventions, chosen to match what the user sees in Inkscape:
 
 from __future__ import annotations
 
+import io
 import math
+import re
 from pathlib import Path
 from xml.etree.ElementTree import ParseError
 
@@ -38,6 +40,7 @@ import numpy as np
 
 from ..core.geometry import Curve
 from ..errors import DesignError
+from .input_files import read_input_bytes
 
 __all__ = ["SVGError", "PX_PER_INCH", "MM_PER_PX", "read_svg_curve", "flatten_subpaths",
            "simplify_polyline"]
@@ -59,6 +62,71 @@ class SVGError(DesignError):
     def __init__(self, message: str, *, key: str = "svg"):
         super().__init__(message)
         self.key = key
+
+
+#: Elements a document may hold, and elements its ``<use>`` clones may add when expanded:
+#: svgelements takes about a millisecond per element, and nested clones multiply (a
+#: 1.6 KB file with ten clones per level over six levels would be a million).
+MAX_ELEMENTS = 100_000
+MAX_USE_CLONES = 5_000
+_XLINK_HREF = "{http://www.w3.org/1999/xlink}href"
+
+
+def check_expansion(data: bytes, name: str) -> None:
+    """Refuse a document too large to parse once its ``<use>`` clones are expanded.
+
+    Counts, without expanding, the elements each ``<use>`` would copy (the referenced
+    element's subtree, its own clones included), memoised per element.
+    """
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(data)
+    elements = list(root.iter())
+    if len(elements) > MAX_ELEMENTS:
+        raise SVGError(f"{name} has {len(elements):,} elements, more than {MAX_ELEMENTS:,}")
+    for e in elements:
+        if e.get("transform") is not None and not _finite_transform(e.get("transform")):
+            label = f"<{e.tag.rpartition('}')[2]}>" + (f" {e.get('id')!r}" if e.get("id")
+                                                      else "")
+            raise SVGError(f"{label} in {name} has a transform whose numbers are not all "
+                           f"finite: {e.get('transform')[:60]!r}")
+    by_id = {e.get("id"): e for e in elements if e.get("id")}
+    sizes: dict = {}
+
+    def size(e, active) -> int:
+        key = id(e)
+        if key in sizes:
+            return sizes[key]
+        if key in active:
+            raise SVGError(f"{name}: a <use> refers, directly or through others, to itself")
+        active.add(key)
+        total = 1 + sum(size(child, active) for child in e)
+        ref = (e.get(_XLINK_HREF) or e.get("href") or "") if e.tag.endswith("use") else ""
+        if ref.startswith("#") and ref[1:] in by_id:
+            total += size(by_id[ref[1:]], active)
+        active.discard(key)
+        sizes[key] = total
+        if total - 1 > MAX_ELEMENTS + MAX_USE_CLONES:
+            raise SVGError(f"{name}: its <use> clones expand to more than "
+                           f"{MAX_USE_CLONES:,} elements")
+        return total
+
+    clones = size(root, set()) - len(elements)
+    if clones > MAX_USE_CLONES:
+        raise SVGError(f"{name}: its <use> clones expand to {clones:,} elements, more than "
+                       f"{MAX_USE_CLONES:,}")
+
+
+_TRANSFORM_WORDS = re.compile(r"matrix|translate|scale|rotate|skewX|skewY")
+_NUMBER = re.compile(r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?")
+
+
+def _finite_transform(text: str) -> bool:
+    """No NaN, no infinity and no number too large for a float in a ``transform``."""
+    rest = _TRANSFORM_WORDS.sub(" ", text)
+    if re.search(r"[A-Za-z]", _NUMBER.sub(" ", rest)):     # nan, inf, Infinity, ...
+        return False
+    return all(math.isfinite(float(v)) for v in _NUMBER.findall(rest))
 
 
 def _svgelements():
@@ -296,19 +364,18 @@ def read_svg_curve(path, *, tolerance: float = 0.1, element_id: str | None = Non
     if not name.isprintable():
         name = repr(name)
     try:
-        kind = "file" if path.is_file() else "folder" if path.is_dir() else None
-    except (OSError, ValueError):  # a name too long, or with a NUL in it
-        kind = None
-    if kind is None:
-        raise SVGError(f"no such file {name} (svg paths are relative to the design file)")
-    if kind == "folder":
-        raise SVGError(f"{name} is a folder, not an SVG file")
+        path.stat()
+    except (OSError, ValueError):  # missing, a name too long, or with a NUL in it
+        raise SVGError(f"no such file {name} (svg paths are relative to the design "
+                       "file)") from None
+    data = read_input_bytes(path, what="SVG file", error=SVGError)
     tol_px = tolerance / MM_PER_PX
     try:
+        check_expansion(data, name)
         # Not reified: svgelements evaluates an arc under a shear or an unequal scale from
         # the wrong ellipse, so we flatten in the element's own coordinates and apply its
         # transform (which includes the viewBox and every parent's) to the points.
-        svg = se.SVG.parse(str(path), reify=False, ppi=_PARSE_PPI)
+        svg = se.SVG.parse(io.BytesIO(data), reify=False, ppi=_PARSE_PPI)
         if not isinstance(svg, se.SVG):
             raise SVGError(f"{name} is not an SVG file (its root element is "
                            f"<{_tag(svg)}>, not <svg>)")
