@@ -258,3 +258,37 @@ def test_printed_pin_volume_matches_the_print_solids_of_one_joint():
     # Polygonal circles and the shaft tip's chamfer make the solids a little smaller.
     assert sum(m.volume() for m in solids.values()) == pytest.approx(
         printed_pin_volume(params), rel=0.02)
+
+
+def test_user_text_in_csv_and_markdown_cannot_run_or_break_the_table(tmp_path):
+    """A material named like a formula is text in every CSV; a '|' stays inside its cell."""
+    import csv as csv_module
+
+    from scissorfab.core.examples import lazy_tong
+    from scissorfab.fab.bom import write_bom
+    from scissorfab.fab.cutlist import group_parts, write_cutlist
+    from scissorfab.fab.params import FabricationParams
+
+    structure = lazy_tong(3)
+    params = FabricationParams(process="wood", material="=HYPERLINK(\"x\")|oak")
+    bom = write_bom(structure, params, tmp_path, name="tong")
+    write_cutlist(group_parts(structure), params, tmp_path, name="tong")
+    for name in ("bom.csv", "cutlist.csv"):
+        cells = [c for row in csv_module.reader((tmp_path / name).read_text().splitlines())
+                 for c in row]
+        assert not [c for c in cells if c.startswith(("=", "+", "@"))], name
+        assert any(c.startswith("'=HYPERLINK") or "=HYPERLINK" in c for c in cells), name
+    for name in ("bom.md", "cutlist.md"):
+        rows = [ln for ln in (tmp_path / name).read_text().splitlines() if ln.startswith("|")]
+        widths = {len(ln.replace("\\|", "").split("|")) for ln in rows}
+        assert len(widths) == 1, (name, widths)       # every row has the header's cells
+    assert bom.paths
+
+
+@pytest.mark.parametrize("material", ["birch\nplywood", "x" * 61, ""])
+def test_a_material_that_is_not_one_short_line_is_refused(material):
+    from scissorfab.errors import FabricationError
+    from scissorfab.fab.params import FabricationParams
+
+    with pytest.raises(FabricationError, match="material"):
+        FabricationParams.from_mapping({"material": material})

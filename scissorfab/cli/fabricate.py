@@ -69,12 +69,39 @@ def _params(path, record: dict, flags: dict):
     try:
         return FabricationParams.from_mapping(record, **flags)
     except FabricationError as exc:
-        key, _, rule = str(exc).partition(": ")
-        name = key.removeprefix("fabrication.")
-        if name in flags:
-            flag = {dest: f for f, dest, *_ in OVERRIDES}.get(name, "--" + name.replace("_", "-"))
-            raise FabricationError(f"{flag}: {rule}") from None
-        raise FabricationError(f"{path}: {exc}", [f"{path}: {p}" for p in exc.problems]) from None
+        raise _named(exc, path, flags) from None
+
+
+def _named(exc, path, flags):
+    """A fabrication error led by the flag that gave the value, else by the file."""
+    key, _, rule = str(exc).partition(": ")
+    name = key.removeprefix("fabrication.")
+    if name in flags:
+        flag = {dest: f for f, dest, *_ in OVERRIDES}.get(name, "--" + name.replace("_", "-"))
+        return type(exc)(f"{flag}: {rule}")
+    return type(exc)(f"{path}: {exc}", [f"{path}: {p}" for p in exc.problems])
+
+
+def _check_before_simulating(structure, params, path, flags) -> None:
+    """Everything about the parts that needs no simulation: the arms against the
+    parameters, every arm against the plate (print) or the sheet (wood)."""
+    from ..errors import FabricationError
+
+    try:
+        if params.process == "wood":
+            from ..fab.wood import plan_wood
+
+            plan_wood(structure, params)
+        else:
+            from ..fab.layout import check_plate
+            from ..fab.solids import check_structure
+
+            check_structure(structure, params)
+            check_plate(structure.pins, structure.topology.ids, params)
+    except FabricationError as exc:
+        if str(exc).startswith("arms:"):  # the structure's arms, not a parameter
+            raise FabricationError(f"{path}: {exc}") from None
+        raise _named(exc, path, flags) from None
 
 
 def register(sub) -> None:
@@ -108,7 +135,9 @@ def run(args) -> int:
                               inputs=[args.structure])
     structure = read_structure(args.structure)
     check_samples(args.samples, least=0, error=FabricationError)
-    params = _params(args.structure, dict(structure.fabrication), overrides(args))
+    flags = overrides(args)
+    params = _params(args.structure, dict(structure.fabrication), flags)
+    _check_before_simulating(structure, params, args.structure, flags)
     name = Path(args.structure).name.split(".")[0]
     # Everything is made in a staging folder and moved in at the end: an interrupted or
     # failed run leaves the folder's earlier outputs as they were.

@@ -22,6 +22,7 @@ from ..core.structure import Structure
 from ..core.tolerance import TOL
 from ..errors import FabricationError
 from ..io.atomic import write_text
+from .cells import csv_cell, md_cell
 from .cutlist import GROUP_TOL, group_parts
 from .params import MM, FabricationParams
 
@@ -380,7 +381,8 @@ def _csv(lines) -> str:
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(CSV_COLUMNS)
     for ln in lines:
-        writer.writerow([ln.item, ln.size, _qty(ln.qty), ln.unit, ln.note])
+        writer.writerow([csv_cell(v) for v in (ln.item, ln.size, _qty(ln.qty), ln.unit,
+                                               ln.note)])
     return buf.getvalue()
 
 
@@ -401,6 +403,7 @@ def _markdown(lines, name: str, params: FabricationParams) -> str:
            f"({params.layers} layers with {params.layer_gap:g} mm gaps); holes "
            f"{params.hole_diameter:g} mm.", "",
            "| item | size | qty | unit | note |", "|---|---|---:|---|---|"]
-    out += [f"| {ln.item} | {ln.size} | {_qty(ln.qty)} | {ln.unit} | {ln.note} |"
+    out += [f"| {md_cell(ln.item)} | {md_cell(ln.size)} | {_qty(ln.qty)} | {md_cell(ln.unit)} "
+            f"| {md_cell(ln.note)} |"
             for ln in lines]
     return "\n".join(out) + "\n"

@@ -17,6 +17,7 @@ import numpy as np
 from ..core.structure import Structure
 from ..errors import FabricationError
 from ..io.atomic import write_text
+from .cells import csv_cell, md_cell
 from .params import MM, FabricationParams
 
 __all__ = ["GROUP_TOL", "Part", "PartGroups", "arm_signatures", "group_parts",
@@ -181,7 +182,7 @@ def _csv_text(rows: list) -> str:
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n")
     writer.writeheader()
-    writer.writerows(rows)
+    writer.writerows({k: csv_cell(v) for k, v in row.items()} for row in rows)
     return buf.getvalue()
 
 
@@ -193,7 +194,7 @@ def _md_text(rows: list, groups: PartGroups, params: FabricationParams, name: st
         f"{n} arms in **{m} distinct part{'s' * (m != 1)}** (arms identical within "
         f"{groups.tol:g} mm share a row): {m} part{'s' * (m != 1)} to set up instead of {n}.",
         "",
-        f"Material: {params.material}, {params.thickness:g} mm thick. L runs along the grain. "
+        f"Material: {md_cell(params.material)}, {params.thickness:g} mm thick. L runs along the grain. "
         f"Hole positions are centres measured from one end along the part's axis; drill "
         f"{params.hole_diameter:g} mm for {params.pin_diameter:g} mm pins. "
         f"Ends: {'square (hand sawing)' if params.square_ends else 'rounded'}.",
@@ -205,9 +206,10 @@ def _md_text(rows: list, groups: PartGroups, params: FabricationParams, name: st
         ids = row["arms"].split()
         shown = " ".join(ids[:MD_MAX_IDS]) + (f" … (+{len(ids) - MD_MAX_IDS})"
                                                if len(ids) > MD_MAX_IDS else "")
-        lines.append(f"| {row['part']} | {row['qty']} | {row['L_mm']} × {row['W_mm']} × "
-                     f"{row['T_mm']} | {row['holes_from_end_mm']} | "
-                     f"{row['hole_diameter_mm']} | {row['material']} | {shown} |")
+        lines.append(f"| {md_cell(row['part'])} | {row['qty']} | {row['L_mm']} × "
+                     f"{row['W_mm']} × {row['T_mm']} | {row['holes_from_end_mm']} | "
+                     f"{row['hole_diameter_mm']} | {md_cell(row['material'])} | "
+                     f"{md_cell(shown)} |")
     lines.append(f"| **total** | **{n}** | | | | | |")
     return "\n".join(lines) + "\n"
 

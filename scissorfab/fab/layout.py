@@ -17,7 +17,7 @@ from scipy.spatial import ConvexHull
 from ..errors import FabricationError
 from .params import FIT, MM
 
-__all__ = ["EDGE", "Layout", "min_area_rotation", "lay_out"]
+__all__ = ["EDGE", "Layout", "min_area_rotation", "lay_out", "check_plate"]
 
 EDGE = 5.0 * MM   # keeps skirts and brims on the plate
 
@@ -146,3 +146,28 @@ def lay_out(outlines, names, *, plate, spacing: float, headings=None) -> Layout:
         x += w + spacing
         row_h = max(row_h, h)
     return Layout(plate_of, transforms, boxes, (width, depth), int(plate_of.max()) + 1 if n else 0)
+
+
+def check_plate(pins: np.ndarray, ids, params) -> None:
+    """Refuse, before any solid is made, a plate too small for some arm.
+
+    Each arm's outline is the hull of three discs of the arm's half width around its pins;
+    their inscribed 64-gons are never larger than the printed outline, so an arm refused
+    here does not fit as printed either.
+
+    Parameters
+    ----------
+    pins : ndarray of shape (A, 3, 2)
+    ids : sequence of str, length A
+    params : FabricationParams
+    """
+    width, depth = (float(v) for v in params.plate)
+    room = sorted((width - 2 * EDGE + FIT, depth - 2 * EDGE + FIT))
+    a = 2 * math.pi * np.arange(64) / 64
+    disc = 0.5 * params.arm_width * np.stack([np.cos(a), np.sin(a)], axis=1)
+    for k, arm in enumerate(np.asarray(pins, dtype=float)):
+        _, w, h = min_area_rotation((arm[:, None, :] + disc[None]).reshape(-1, 2))
+        if min(w, h) > room[0] or max(w, h) > room[1]:
+            raise FabricationError(
+                f"fabrication.plate: part {ids[k]} ({w:.1f} x {h:.1f} mm) does not fit "
+                f"on a {width:g} x {depth:g} mm plate with {EDGE:g} mm edges")

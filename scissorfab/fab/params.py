@@ -23,6 +23,7 @@ WALL = 0.8 * MM  # least printed wall between a hole and an edge or another hole
 # Sums of decimal millimetres round in binary (2.2 + 2 x 0.8 > 3.8): sizes that meet a
 # rule within this much meet it.
 FIT = 1e-9 * MM
+MIN_THICKNESS = 0.4 * MM  # an arm: two layers of a 0.2 mm print
 LIP = 0.5 * MM  # least rim of a pin head around its hole
 # Seats of the flush joints inside a four-layer stack (:mod:`scissorfab.fab.pins`); here so
 # that the parameters can check that an arm holds them.
@@ -135,8 +136,11 @@ class FabricationParams:
         for name in ("grain", "square_ends"):
             if not isinstance(getattr(self, name), bool):
                 p.append(f"{name}: must be true or false")
-        if not isinstance(self.material, str) or not self.material:
+        if not isinstance(self.material, str) or not self.material.strip():
             p.append("material: must be a non-empty string")
+        elif len(self.material) > 60 or not self.material.isprintable():
+            p.append("material: must be one line of at most 60 printable characters (it is "
+                     "written into cut lists, BOMs and the DXF title)")
         if (isinstance(self.layers, bool) or not isinstance(self.layers, int)
                 or self.layers not in LAYER_COUNTS):
             p.append(f"layers: must be one of {', '.join(map(str, LAYER_COUNTS))}, "
@@ -162,6 +166,12 @@ class FabricationParams:
         if self.pin_kind == "m3" and abs(self.pin_diameter - 3.0 * MM) > 1e-9:
             p.append(f"pin_diameter: must be 3 mm for pin_kind \"m3\", "
                      f"got {self.pin_diameter:g}")
+        if self.thickness < MIN_THICKNESS:
+            p.append(f"thickness: must be at least {MIN_THICKNESS:g} mm (two printed layers, "
+                     f"or the thinnest sheet worth cutting), got {self.thickness:g}")
+        if self.pin_kind == "printed" and self.head_height < MIN_THICKNESS / 2:
+            p.append(f"head_height: must be at least {MIN_THICKNESS / 2:g} mm (one printed "
+                     f"layer), got {self.head_height:g}")
         if self.engrave_depth > self.thickness / 2:
             p.append(f"engrave_depth: {self.engrave_depth:g} mm is more than half the "
                      f"{self.thickness:g} mm thickness")

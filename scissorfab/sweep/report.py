@@ -16,12 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..fab.cells import csv_cell
 from .evaluate import RECORD_FIELDS
 
 __all__ = ["OBJECTIVES", "pareto_front", "csv_text", "pareto_svg", "write_sweep"]
 
 OBJECTIVES = ("E_shape", "distinct_parts", "diagonal")
-_SPREADSHEET_FORMULA = ("=", "+", "-", "@", "\t", "\r")
 
 
 def _cell(v) -> str:
@@ -33,10 +33,7 @@ def _cell(v) -> str:
         return repr(v)
     if isinstance(v, (list, tuple)):
         return " ".join(_cell(x) for x in v)
-    text = str(v)
-    if isinstance(v, str) and text.startswith(_SPREADSHEET_FORMULA):
-        return "'" + text  # shown as text, never run as a formula by a spreadsheet
-    return text
+    return str(csv_cell(v))
 
 
 def pareto_front(records: dict) -> list:
