@@ -7,7 +7,12 @@ least_squares needs seconds per 100-unit pose (its sparse path is LSMR, which co
 slowly on these ill-conditioned normal equations), so it solves only the first
 ``--baseline-states`` samples of the same warm-started march; its rate is states over time.
 
+Then the cost against the unit count: open lazy tongs of 625 to 5,000 units over the same
+samples, with the exponent fitted to time ~ units^k (1 is linear; the goal is the 5,000-unit
+tong in a few seconds).
+
     python bench/simulate.py [--units 100] [--samples 101] [--repeat 5] [--baseline-states 3]
+                             [--tongs 625,1250,2500,5000]
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from scissorfab.core import PoseProblem, simulate
-from scissorfab.core.examples import hoberman_ring
+from scissorfab.core.examples import hoberman_ring, lazy_tong
 
 
 def baseline(problem: PoseProblem, times: np.ndarray, tol: float):
@@ -61,12 +66,29 @@ def run(structure, label: str, samples: int, repeat: int, baseline_states: int) 
     print(f"  speed-up       {theirs / ours:9.1f}x")
 
 
+def scaling(units, samples: int) -> None:
+    print(f"open lazy tongs, {samples} samples:")
+    rows = []
+    for n in units:
+        structure = lazy_tong(n)
+        t0 = time.perf_counter()
+        dep = simulate(structure, samples=samples)
+        seconds = time.perf_counter() - t0
+        rows.append((n, seconds))
+        print(f"  {n:6d} units  {seconds:7.2f} s  {dep.iterations.mean():5.2f} it/state  "
+              f"{dep.message}")
+    n, t = np.log([r[0] for r in rows]), np.log([r[1] for r in rows])
+    print(f"  fitted exponent: time ~ units^{np.polyfit(n, t, 1)[0]:.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--units", type=int, default=100)
     ap.add_argument("--samples", type=int, default=101)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--baseline-states", type=int, default=3)
+    ap.add_argument("--tongs", default="625,1250,2500,5000",
+                    help="unit counts of the scaling run (empty to skip)")
     args = ap.parse_args()
     n = args.units
     # Joint radii chosen so the arms stay about 60 mm long whatever n is.
@@ -75,6 +97,8 @@ def main() -> None:
         args.samples, args.repeat, args.baseline_states)
     run(hoberman_ring(n, beam=30.0, radii=(r0 * 0.6, r0 * 0.62), straight=True),
         "straight-arm ring (over-constrained)", args.samples, args.repeat, args.baseline_states)
+    if args.tongs:
+        scaling([int(v) for v in args.tongs.split(",")], args.samples)
 
 
 if __name__ == "__main__":

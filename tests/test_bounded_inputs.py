@@ -2,7 +2,8 @@
 bounded and refused up front in one line, exit 2.
 
 Commands that could hang are run in a subprocess with a timeout, so that a regression
-fails the test instead of stopping the suite."""
+fails the test instead of stopping the suite; "up front" is shown by the expensive step
+never being reached, not by a stopwatch."""
 
 from __future__ import annotations
 
@@ -11,7 +12,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -30,10 +30,8 @@ radius = 120
 
 
 def _run(args, timeout=60):
-    start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "scissorfab", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "scissorfab", *args], capture_output=True,
                           text=True, timeout=timeout, cwd=ROOT)
-    return done, time.perf_counter() - start
 
 
 def _one_line(err: str) -> str:
@@ -44,14 +42,14 @@ def _one_line(err: str) -> str:
 def test_a_fifo_as_the_design_is_refused_at_once(tmp_path):
     fifo = tmp_path / "design.toml"
     os.mkfifo(fifo)
-    done, seconds = _run(["design", str(fifo), "-o", str(tmp_path / "s.json")], timeout=30)
-    assert done.returncode == 2 and seconds < 10      # the interpreter's start included
+    done = _run(["design", str(fifo), "-o", str(tmp_path / "s.json")], timeout=30)
+    assert done.returncode == 2
     assert "is a FIFO, not a design file" in _one_line(done.stderr)
 
 
 def test_dev_zero_as_the_design_is_refused_at_once(tmp_path):
-    done, seconds = _run(["design", "/dev/zero", "-o", str(tmp_path / "s.json")], timeout=30)
-    assert done.returncode == 2 and seconds < 10
+    done = _run(["design", "/dev/zero", "-o", str(tmp_path / "s.json")], timeout=30)
+    assert done.returncode == 2
     assert "/dev/zero: is a device, not a design file" in _one_line(done.stderr)
 
 
@@ -72,15 +70,19 @@ def _use_bomb(levels: int, fan: int = 10) -> str:
             f'<use href="#l{levels}"/><path d="M0 0 L50 0 L50 50 Z"/></svg>')
 
 
-def test_a_use_bomb_is_refused_in_seconds(tmp_path, capsys):
+def test_a_use_bomb_is_refused_before_it_is_expanded(tmp_path, capsys, monkeypatch):
+    import svgelements
+
+    def expand(*args, **kwargs):
+        raise AssertionError("the document was parsed and its clones expanded")
+
+    monkeypatch.setattr(svgelements.SVG, "parse", expand)
     (tmp_path / "bomb.svg").write_text(_use_bomb(6))        # a million clones
     design = tmp_path / "d.toml"
     design.write_text('[source]\nsvg = "bomb.svg"\n' + SQUARE_TO_CIRCLE.partition("[target]")[1]
                       + SQUARE_TO_CIRCLE.partition("[target]")[2])
     assert len((tmp_path / "bomb.svg").read_bytes()) < 2000
-    start = time.perf_counter()
     assert main(["design", str(design), "-o", str(tmp_path / "s.json")]) == 2
-    assert time.perf_counter() - start < 5
     assert "<use> clones expand to" in _one_line(capsys.readouterr().err)
 
 
@@ -92,12 +94,17 @@ def test_a_few_use_clones_still_read(tmp_path):
     assert len(curve.points) >= 3
 
 
-def test_a_dotted_key_of_fifty_thousand_parts_is_refused_at_once(tmp_path, capsys):
+def test_a_dotted_key_of_fifty_thousand_parts_is_refused_before_parsing(tmp_path, capsys,
+                                                                        monkeypatch):
+    import scissorfab.io.design_file as design_file
+
+    def parse(text):
+        raise AssertionError("the TOML reader was given the file")
+
+    monkeypatch.setattr(design_file.tomllib, "loads", parse)
     design = tmp_path / "d.toml"
     design.write_text(SQUARE_TO_CIRCLE + "[topology]\n" + "a" + ".a" * 50_000 + " = 1\n")
-    start = time.perf_counter()
     assert main(["design", str(design), "-o", str(tmp_path / "s.json")]) == 2
-    assert time.perf_counter() - start < 2
     assert "a dotted key of more than 16 parts" in _one_line(capsys.readouterr().err)
 
 
@@ -109,9 +116,7 @@ def test_a_dotted_key_of_fifty_thousand_parts_is_refused_at_once(tmp_path, capsy
 ])
 def test_samples_beyond_the_design_files_cap_are_refused(tmp_path, capsys, command):
     argv = [a.replace("{tmp}", str(tmp_path)) for a in command] + ["--samples", "10000000"]
-    start = time.perf_counter()
     assert main(argv) == 2
-    assert time.perf_counter() - start < 2
     assert "--samples: must be at most 10,000" in _one_line(capsys.readouterr().err)
     assert list(tmp_path.iterdir()) == []
 
@@ -183,7 +188,7 @@ def test_a_nan_svg_transform_is_named(tmp_path, capsys):
 def test_numpy_warnings_do_not_reach_the_user(tmp_path):
     design = tmp_path / "d.toml"
     design.write_text(SQUARE_TO_CIRCLE + "[topology]\nu0 = 5e-324\n")
-    done, _ = _run(["design", str(design), "-o", str(tmp_path / "s.json")])
+    done = _run(["design", str(design), "-o", str(tmp_path / "s.json")])
     assert done.returncode == 2
     assert "RuntimeWarning" not in done.stderr
     _one_line(done.stderr)
@@ -199,7 +204,7 @@ TONG = ROOT / "designs" / "lazy-tong.structure.json"
 ])
 def test_fabricate_refuses_bad_flags_before_simulating_in_one_line(tmp_path, flags, words):
     out = tmp_path / "out"
-    done, _ = _run(["fabricate", str(TONG), "--out", str(out), *flags])
+    done = _run(["fabricate", str(TONG), "--out", str(out), *flags])
     assert done.returncode == 2
     assert words in _one_line(done.stderr)            # no progress line before it
     assert done.stdout == "" and not out.exists()

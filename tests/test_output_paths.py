@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import stat
-import time
 from pathlib import Path
 
 import pytest
@@ -27,20 +26,30 @@ points = [[0, 0], [150, 0]]
 """
 
 
+@pytest.fixture
+def no_design_work(monkeypatch):
+    """Fail if the run gets as far as constructing a structure."""
+    import scissorfab.pipeline as pipeline
+
+    def construct(*args, **kwargs):
+        raise AssertionError("the output path was checked only after the design work")
+
+    monkeypatch.setattr(pipeline, "design_structure", construct)
+
+
 def _one_line(capsys) -> str:
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err, err
     return err
 
 
-def test_a_device_as_the_structure_file_is_refused_and_stays_a_device(tmp_path, capsys):
+def test_a_device_as_the_structure_file_is_refused_and_stays_a_device(tmp_path, capsys,
+                                                                      no_design_work):
     if os.geteuid() != 0:
         pytest.skip("making a device node needs root")
     null = tmp_path / "null"
     os.mknod(null, stat.S_IFCHR | 0o666, os.makedev(1, 3))   # a second /dev/null
-    start = time.perf_counter()
     assert main(["design", str(LINE_ARC), "-o", str(null), "--no-optimize"]) == 2
-    assert time.perf_counter() - start < 1.0                   # before any construction
     assert "is a device, not a file" in _one_line(capsys)
     assert stat.S_ISCHR(os.stat(null).st_mode)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["null"]
@@ -80,13 +89,12 @@ def test_design_names_both_files_it_writes_and_leaves_no_staging(tmp_path, capsy
     assert sorted(p.name for p in out.parent.iterdir()) == ["report.json", "tong.json"]
 
 
-def test_build_into_the_designs_own_folder_is_refused_before_any_work(tmp_path, capsys):
+def test_build_into_the_designs_own_folder_is_refused_before_any_work(tmp_path, capsys,
+                                                                       no_design_work):
     design = tmp_path / "d.toml"
     design.write_text(TONG)
     (tmp_path / "deployment.svg").write_text("<svg/>")       # the user's own picture
-    start = time.perf_counter()
     assert main(["build", str(design), "--out", str(tmp_path)]) == 2
-    assert time.perf_counter() - start < 2.0
     assert "holds d.toml, an input of this run" in _one_line(capsys)
     assert (tmp_path / "deployment.svg").read_text() == "<svg/>"
 

@@ -199,3 +199,14 @@ def test_simulate_can_start_after_zero_and_reports_requested_times():
     dep = simulate(lazy_tong(3), times=[0.25, 0.5, 1.0])
     assert np.allclose(dep.times, [0.25, 0.5, 1.0])
     assert dep.deflections.shape[0] == 3
+
+
+def test_a_long_open_chain_solves_each_state_in_about_one_newton_step():
+    """The cost of a deployment is linear in the unit count only if the iterations per
+    state do not grow with it: an undamped Gauss-Newton step is exact for an open chain,
+    and a floor added to every diagonal (once needed against singular systems) made a
+    2,500-unit tong take 2.5 iterations per state and a 5,000-unit one minutes."""
+    dep = simulate(lazy_tong(2500), samples=101)
+    assert dep.success and dep.D_max < 1e-9
+    assert dep.iterations.mean() < 1.2
+    assert len(dep.times) == 101

@@ -186,7 +186,12 @@ def _lm(problem: PoseProblem, x0: np.ndarray, t: float, opts: SolverOptions) -> 
         rhs = -grad[problem.perm]
         while True:
             ab_try = ab.copy()
-            ab_try[band] += max(mu, floor)
+            # Undamped first: the normal equations of a long chain have a condition number
+            # far above 1e14, and a floor of 1e-14 of the largest diagonal on every step
+            # turned Gauss-Newton into a slow damped iteration (a 5,000-unit tong took
+            # minutes). The floor is for systems Cholesky refuses.
+            if mu > 0:
+                ab_try[band] += max(mu, floor)
             _, dp, info = _PBSV(ab_try, rhs, lower=0, overwrite_ab=1)
             if info != 0:
                 mu = max(10 * mu, 1e-10 * diag_max)
