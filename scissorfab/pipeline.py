@@ -264,8 +264,12 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     fab = design.fabrication.to_dict()
     structure0 = con.structure.with_records(fabrication=fab)
     say("simulate", {"samples": DENSE_SAMPLES})
+    t_measure = time.perf_counter()
     before, dep0 = measure(structure0, samples=samples, weight=weight, dense=DENSE_SAMPLES,
                            time_ms=build_ms)
+    # time_limit bounds the whole step: the optimiser gets what is left, less a dense check.
+    now = time.perf_counter()
+    left = float(opts.get("time_limit") or 300.0) - (now - t0) - (now - t_measure)
     messages = list(con.messages)
     result = None
     straight = bool(opts.get("straight_arms", False))
@@ -279,7 +283,7 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
         result = run_optimizer(
             structure0, samples=samples, weight=weight, straight_arms=straight,
             optimizer=optimizer or opts.get("optimizer", "fast"),
-            max_iterations=opts.get("max_iterations"), time_limit=opts.get("time_limit"),
+            max_iterations=opts.get("max_iterations"), time_limit=max(left, 1e-6),
             progress=lambda it, e, d: say("iteration", {"iteration": it, "E": e, "D_max": d}),
             measured=(before, dep0), **_separation(design, structure0))
         messages.append(result.message)

@@ -5,6 +5,7 @@ Also the regression tests of the bugs the hardening found in the core.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -136,3 +137,27 @@ def test_a_non_finite_metric_is_written_as_null_not_as_a_crash(tmp_path):
     assert "Infinity" not in path.read_text() and "NaN" not in path.read_text()
     assert dict(read_structure(path).metrics) == {"E_conn": None, "D_max": 0.5,
                                                   "by_t": [None, 1.0]}
+
+
+def test_the_time_limit_bounds_the_whole_design_step_not_only_the_optimiser(monkeypatch):
+    """The optimiser is given what construction and the first dense check left of
+    [optimize] time_limit, less one more dense check for its own result."""
+    import importlib
+
+    optimize_module = importlib.import_module("scissorfab.core.optimize")
+    given = {}
+
+    class Stop(Exception):
+        pass
+
+    def capture(structure, **kwargs):
+        given["time_limit"] = kwargs["time_limit"]
+        raise Stop
+
+    monkeypatch.setattr(optimize_module, "optimize", capture)
+    text = RING + "\n[optimize]\nsamples = 20\ntime_limit = 30\n"
+    t0 = time.perf_counter()
+    with pytest.raises(Stop):
+        design_structure(parse_design(text, path=Path("ring.toml")), optimize=True)
+    spent = time.perf_counter() - t0
+    assert 0 < given["time_limit"] <= 30 - spent
