@@ -89,13 +89,19 @@ def pareto_svg(records: dict, front, *, title: str) -> str:
             return lambda x: (lo_px + hi_px) / 2
         return lambda x: lo_px + (x - lo) / (hi - lo) * (hi_px - lo_px)
 
-    sx, sy = scale(e, pad, width - pad), scale(n, height - pad, pad)
+    # The fit often spans orders of magnitude (an exact line chain beside a bent one).
+    log = bool(e.min() > 0 and e.max() > 100 * e.min())
+    ex = np.log10(e) if log else e
+    to_x = scale(ex, pad, width - pad)
+    sx = (lambda v: to_x(np.log10(v))) if log else to_x
+    sy = scale(n, height - pad, pad)
     dmin, dmax = float(d.min()), float(d.max())
     parts += [f'<line x1="{pad}" y1="{height - pad}" x2="{width - pad}" y2="{height - pad}" '
               'stroke="black"/>',
               f'<line x1="{pad}" y1="{pad}" x2="{pad}" y2="{height - pad}" stroke="black"/>',
-              f'<text x="{width / 2}" y="{height - 18}" text-anchor="middle">E_shape (mm): '
-              f'{e.min():.3g} to {e.max():.3g}, smaller fits better</text>',
+              f'<text x="{width / 2}" y="{height - 18}" text-anchor="middle">E_shape (mm'
+              f'{", log scale" if log else ""}): {e.min():.3g} to {e.max():.3g}, smaller fits '
+              'better</text>',
               f'<text x="18" y="{height / 2}" text-anchor="middle" transform="rotate(-90 18 '
               f'{height / 2})">distinct parts: {n.min():.0f} to {n.max():.0f}</text>',
               f'<text x="{width - pad}" y="44" text-anchor="end">disc size: deployed '
