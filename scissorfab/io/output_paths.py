@@ -130,10 +130,10 @@ def check_output_folder(folder, *, flag: str, outputs: re.Pattern, inputs=()) ->
                               "the outputs to another folder")
     if folder.is_dir():
         ours = set(read_manifest(folder))
+        # Hidden files (.DS_Store, our manifest) are never written over: no output is hidden.
         foreign = sorted(e.name for e in folder.iterdir()
-                         if e.name != MANIFEST and e.name not in ours
-                         and not outputs.fullmatch(e.name)
-                         and not (e.name.startswith(".") and e.name.endswith(".partial")))
+                         if not e.name.startswith(".") and e.name not in ours
+                         and not outputs.fullmatch(e.name))
         if foreign:
             more = f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
             raise OutputPathError(f"{shown}: holds files that are not scissorfab's outputs "
