@@ -292,3 +292,36 @@ def test_a_material_that_is_not_one_short_line_is_refused(material):
 
     with pytest.raises(FabricationError, match="material"):
         FabricationParams.from_mapping({"material": material})
+
+
+def test_the_thickness_is_said_once_and_a_cut_list_of_distinct_arms_says_so(tmp_path):
+    from dataclasses import replace
+
+    import ezdxf
+
+    from scissorfab.core.examples import lazy_tong
+    from scissorfab.fab.cutlist import group_parts
+    from scissorfab.fab.params import FabricationParams
+    from scissorfab.fab.wood import write_wood_outputs
+
+    params = FabricationParams(process="wood", material="birch plywood 6 mm", thickness=6.0,
+                               arm_width=20.0, pin_diameter=6.0, head_diameter=9.0)
+    assert params.stock == "birch plywood 6 mm"
+    assert replace(params, material="oak").stock == "oak 6 mm"
+    tong = lazy_tong(2)
+    pins = tong.pins.copy()
+    # Lengthen every arm's right beam by its own amount (the left pins, the anchor's, stay):
+    # no two arms alike.
+    k = np.arange(len(pins))[:, None]
+    pins[:, 2] = pins[:, 1] + (pins[:, 2] - pins[:, 1]) * (1 + 0.05 * k)
+    distinct = replace(tong, pins=pins)
+    groups = group_parts(distinct)
+    assert groups.n_distinct == groups.n_arms
+    write_wood_outputs(distinct, params, tmp_path, name="tong")
+    text = (tmp_path / "cutlist.md").read_text()
+    assert "no two arms are alike" in text and "instead of" not in text
+    assert "birch plywood 6 mm." in text and "6 mm 6 mm" not in text
+    titles = [e.dxf.text for e in ezdxf.readfile(tmp_path / "cutlist.dxf").modelspace()
+              if e.dxftype() == "TEXT"]
+    assert any("birch plywood 6 mm, sheet" in t for t in titles)
+    assert not any("6 mm 6 mm" in t for t in titles)

@@ -523,3 +523,12 @@ def test_a_measured_input_is_not_simulated_again_and_the_result_carries_its_depl
         opt.optimize(ring, samples=7, max_iterations=1, measured=measured)   # other times
     with pytest.raises(DesignError, match="optimize.measured"):
         opt.optimize(ring, samples=10, max_iterations=1, measured=measured[1])
+
+
+def test_a_worse_result_is_never_said_to_be_worse_than_the_same_number():
+    from scissorfab.core.validity import distinct_digits
+
+    assert distinct_digits(1.607351, 1.6073501) == ("1.607351", "1.60735")
+    assert distinct_digits(2.5, 1.25) == ("2.5", "1.25")
+    a, b = distinct_digits(1.0 + 1e-12, 1.0)
+    assert a != b and float(a) > float(b)

@@ -33,7 +33,7 @@ from .simulate import Deployment, simulate
 from .straighten import fit_straight_arms
 from .structure import Structure
 from .tolerance import TOL
-from .validity import deflection_rounding
+from .validity import deflection_rounding, distinct_digits
 from .validity import ends as _ends, envelope as _envelope, envelope_limits as _envelope_limits
 from .validity import problems as _problems
 
@@ -231,8 +231,10 @@ def never_worse_problems(row: Table2Row, reference: Table2Row, *,
         if name == "D_max":
             old = max(old, rounding)
         if math.isfinite(old) and not new <= old * (1 + 1e-9) + TOL.length:
-            p.append(f"{name} {new:.6g} mm is worse than the input's {old:.6g} mm")
+            a, b = distinct_digits(new, old)
+            p.append(f"{name} {a} mm is worse than the input's {b} mm")
     return p
+
 
 
 # Iterates no worse than the input that are checked densely, best first.
@@ -512,11 +514,12 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         # the sampled one): not worth a dense simulation.
         problems = []
         if not shape_ok(last[2]):
-            problems.append(f"E_shape {last[2]:.6g} mm is worse than the input's "
-                            f"{reference.E_shape:.6g} mm")
+            a, b = distinct_digits(last[2], reference.E_shape)
+            problems.append(f"E_shape {a} mm is worse than the input's {b} mm")
         if not closure_ok(last[3]):
-            problems.append(f"D_max {last[3]:.6g} mm (objective samples) is worse than the "
-                            f"input's {reference.D_max:.6g} mm")
+            a, b = distinct_digits(last[3], reference.D_max)
+            problems.append(f"D_max {a} mm (objective samples) is worse than the input's "
+                            f"{b} mm")
         only_worse = True
     else:
         after, dep1 = measure(candidate, samples=samples, weight=weight,

@@ -14,7 +14,7 @@ from .structure import Structure
 from .tolerance import TOL
 
 __all__ = ["problems", "ends", "envelope", "envelope_limits", "envelope_exceeds",
-           "OPEN_DEFLECTION", "deflection_rounding"]
+           "OPEN_DEFLECTION", "deflection_rounding", "distinct_digits"]
 
 # An open structure deflects only by solver rounding: above this (relative to L_max^arm)
 # something is wrong.
@@ -127,3 +127,13 @@ def envelope_exceeds(structure: Structure, end_pins, limits: dict) -> bool:
     more than ``limits`` allows: the check of :func:`envelope_problems` on given poses."""
     return any(value > limits.get(key, np.inf) * (1 + 1e-9)
                for key, value in envelope(structure, end_pins).items())
+
+
+def distinct_digits(new: float, old: float) -> tuple:
+    """``new`` and ``old`` as text with the fewest significant digits (at least 6) that
+    tell them apart, so that a message never says 1.60735 is worse than 1.60735."""
+    for digits in range(6, 18):
+        a, b = f"{new:.{digits}g}", f"{old:.{digits}g}"
+        if a != b:
+            return a, b
+    return a, b

@@ -192,9 +192,11 @@ def _md_text(rows: list, groups: PartGroups, params: FabricationParams, name: st
         f"# Cut list: {name}",
         "",
         f"{n} arms in **{m} distinct part{'s' * (m != 1)}** (arms identical within "
-        f"{groups.tol:g} mm share a row): {m} part{'s' * (m != 1)} to set up instead of {n}.",
+        f"{groups.tol:g} mm share a row): "
+        + (f"{m} part{'s' * (m != 1)} to set up instead of {n}." if m < n else
+           "no two arms are alike, so each is set up on its own."),
         "",
-        f"Material: {md_cell(params.material)}, {params.thickness:g} mm thick. L runs along the grain. "
+        f"Material: {md_cell(params.stock)}. L runs along the grain. "
         f"Hole positions are centres measured from one end along the part's axis; drill "
         f"{params.hole_diameter:g} mm for {params.pin_diameter:g} mm pins. "
         f"Ends: {'square (hand sawing)' if params.square_ends else 'rounded'}.",

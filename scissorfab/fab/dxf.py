@@ -222,7 +222,7 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
         msp.add_lwpolyline([tuple(c) for c in corners], close=True,
                            dxfattribs={"layer": "NOTES"})
         lines = [f"{title} - sheet {s + 1} of {layout.n_sheets}",
-                 f"{params.material} {params.thickness:g} mm, sheet {w:g} x {h:g} mm, "
+                 f"{params.stock}, sheet {w:g} x {h:g} mm, "
                  f"kerf {params.kerf:g} mm (outlines +kerf/2, holes -kerf/2), units mm"]
         for i, line in enumerate(lines):
             y = h + TITLE_HEIGHT * (0.8 + 1.6 * (len(lines) - 1 - i))

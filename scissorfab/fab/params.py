@@ -101,6 +101,12 @@ class FabricationParams:
     layers: int = 2
 
     @property
+    def stock(self) -> str:
+        """The material with its thickness, said once: ``birch plywood 6 mm``."""
+        size = f"{self.thickness:g} mm"
+        return self.material if size in self.material else f"{self.material} {size}"
+
+    @property
     def hole_diameter(self) -> float:
         """Pin hole diameter: pin_diameter + 2 * hole_clearance (mm)."""
         return self.pin_diameter + 2.0 * self.hole_clearance
