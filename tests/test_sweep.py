@@ -278,3 +278,14 @@ def test_ctrl_c_stops_the_sweep_and_writes_what_finished(tmp_path):
     assert len(rows) == 12 and statuses.count("not run") >= 1
     assert all(s in ("built", "refused") for s in statuses[:2])
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".partial")]
+
+
+def test_a_design_that_is_not_a_regular_file_is_refused_like_build_refuses_it(tmp_path,
+                                                                            capsys):
+    import os
+
+    fifo = tmp_path / "d.toml"
+    os.mkfifo(fifo)
+    assert main(["sweep", str(fifo), "--vary", "topology.u0=1,2"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is a FIFO, not a design file" in err

@@ -165,15 +165,13 @@ def parse_vary(spec: str) -> Vary:
 
 def design_data(path) -> dict:
     """A design file's TOML data, with every ``svg`` path made absolute."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_bytes().decode("utf-8-sig"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-        # The design reader says what is wrong, in its own words.
-        from ..io.design_file import read_design
+    from ..io.design_file import read_design
 
-        read_design(path)
-        raise
+    path = Path(path)
+    # The design reader refuses what is not a design (a FIFO, a huge file, bad TOML or
+    # keys) in its own words; only a valid design is varied.
+    read_design(path)
+    data = tomllib.loads(path.read_bytes().decode("utf-8-sig"))
     for table in SHAPE_TABLES:
         shape = data.get(table)
         if isinstance(shape, dict) and isinstance(shape.get("svg"), str):
