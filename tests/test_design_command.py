@@ -91,8 +91,11 @@ def test_a_ring_whose_deployment_depends_on_the_time_step_is_refused():
     from scissorfab.pipeline import BuildError, design_structure
 
     design = read_design(Path(__file__).parent / "fixtures" / "fuzz-bifurcating-ring.toml")
+    # At 101 samples the march jams or, near the bifurcation, fails to converge (which of
+    # the two depends on the solver's damping); at 1,001 it deploys: refused either way.
     with pytest.raises(BuildError, match=r"^bifurcating-ring: the deployment depends on the "
-                                         r"time step: with 101 samples the structure jams"):
+                                         r"time step: with 101 samples (the structure jams|"
+                                         r"some poses did not converge)"):
         design_structure(design, optimize=False)
 
 
