@@ -8,6 +8,7 @@ spreads the deflection over all connections.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -147,6 +148,13 @@ class Deployment:
         """World positions of ``pins`` (A, 3, 2) at sample ``k``; shape (A, 3, 2)."""
         return np.einsum("aij,apj->api", rotation(self.angles[k]), pins) + self.offsets[k][:, None]
 
+
+#: The march stops when the poses stop converging: after this many accepted steps in a row
+#: that did not converge, or this many failed solves within STALL_WINDOW of t (both far
+#: beyond a deployment's occasional slow pose; a jammed ring near a bifurcation fails
+#: hundreds of solves within 0.005 of t, each costing every iteration).
+MAX_UNCONVERGED = 25
+STALL_WINDOW = 0.02
 
 def unit_crossings(structure: Structure, arm_pins: np.ndarray) -> np.ndarray:
     """Signed crossing of every unit's beams; shape (U, 2) for the l and r sides.
@@ -288,12 +296,19 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
     start_crossing = np.abs(crossing0)
     t_cur, history, locks = 0.0, [(0.0, sol.x)], []
     reached = [(0.0, sol)] if times[0] == 0.0 else []
-    all_ok = sol.success
+    all_ok, stalled, unconverged = sol.success, None, 0
+    failed_at = deque(maxlen=2 * MAX_UNCONVERGED)
     for t_goal in times[times > 0.0]:
         dt = t_goal - t_cur
         while t_cur < t_goal:
             t_try = min(t_cur + dt, t_goal)
             cand = _lm(problem, _predict(history, t_try), t_try, options)
+            if not cand.success:
+                failed_at.append(t_try)
+                if (len(failed_at) == failed_at.maxlen
+                        and failed_at[-1] - failed_at[0] < STALL_WINDOW):
+                    stalled = t_cur
+                    break
             sign = np.sign(unit_crossings(structure, problem.arm_pins(cand.x, t_try)))
             flipped = (sign * ref < 0).any(axis=1)
             turn = np.abs(cand.x[: problem.n_arms] - sol.x[: problem.n_arms]) / problem.rho
@@ -322,12 +337,16 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
             all_ok &= cand.success
             ref = np.where(sign == 0, ref, sign)
             sol, t_cur = cand, t_try
+            unconverged = 0 if cand.success else unconverged + 1
+            if unconverged >= MAX_UNCONVERGED:
+                stalled = t_cur
+                break
             history = (history + [(t_cur, sol.x)])[-3:]
             dt = 2 * dt
-        if locks:
+        if locks or stalled is not None:
             break
         reached.append((t_cur, sol))
-    return _deployment(problem, reached, tuple(locks), all_ok)
+    return _deployment(problem, reached, tuple(locks), all_ok, stalled=stalled)
 
 
 def _predict(history: list, t: float) -> np.ndarray:
@@ -343,7 +362,8 @@ def _predict(history: list, t: float) -> np.ndarray:
     return guess
 
 
-def _deployment(problem: PoseProblem, reached: list, locks: tuple, converged) -> Deployment:
+def _deployment(problem: PoseProblem, reached: list, locks: tuple, converged,
+                stalled: float | None = None) -> Deployment:
     n, k = problem.n_arms, len(reached)
     ts = np.array([t for t, _ in reached])
     angles = np.empty((k, n))
@@ -360,6 +380,10 @@ def _deployment(problem: PoseProblem, reached: list, locks: tuple, converged) ->
         # Hundreds of units can lock at one step; the first names the place, locks has all.
         more = f" (and {len(locks) - 1} more units)" if len(locks) > 1 else ""
         status, message = 2, locks[0].describe() + more
+    elif stalled is not None:
+        status, message = 1, (f"some poses did not converge to the solver's tolerance: they "
+                              f"stopped converging near t = {stalled:.4g}, where the "
+                              "deployment was stopped")
     elif not converged:
         status, message = 1, "some poses did not converge to the solver's tolerance"
     else:
