@@ -19,6 +19,7 @@ from typing import Callable, Mapping
 from .core.optimize import DENSE_SAMPLES
 from .errors import FabricationError, ScissorfabError
 from .io.staging import move_in, staging_folder
+from .part_sharing import share_parts
 
 __all__ = ["DesignOutcome", "Result", "BuildError", "construct_design", "design_structure",
            "build", "check_build_folder", "default_design_path", "DENSE_SAMPLES"]
@@ -300,6 +301,14 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
                              f"{dep0.message}")
     if result is None or result.structure is structure0:
         _check_ends(design, dep, optimised=result is not None)
+    parts = None
+    if result is not None:
+        left = float(opts.get("time_limit") or 300.0) - (time.perf_counter() - t0)
+        parts, structure, after, dep = _share(
+            design, con, structure, after, dep, say=say, time_left=left, options=dict(
+                samples=samples, weight=weight, straight_arms=straight,
+                **_separation(design, structure0)))
+        messages.append(parts.message)
     _check_coarse_grids(design, structure)
     metrics = _metrics(structure, after, dep, con)
     _check_envelope(design, structure, metrics, con.quality, straight=straight)
@@ -311,10 +320,30 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     if result is not None:
         report["optimizer"] = {"name": result.optimizer, "success": result.success,
                                "status": result.status, "message": result.message}
+    if parts is not None:
+        report["parts"] = parts.to_dict()
     report["messages"] = messages
     return DesignOutcome(structure=structure, topology=structure0, construction=con,
                          optimization=result, deployment=dep, topology_deployment=dep0,
                          report=report, messages=tuple(messages))
+
+
+def _share(design, con, structure, after, dep, *, options, time_left, say):
+    """Few distinct parts (:mod:`.part_sharing`), kept only when the build's own checks
+    pass on the shared structure. Returns ``(outcome, structure, after, deployment)``."""
+    say("share", {"parts": structure.n_arms})
+    parts = share_parts(design, structure, after, dep, say=say, time_left=time_left,
+                        optimize_options=options)
+    if not parts.tolerance:
+        return parts, structure, after, dep
+    try:
+        _check_coarse_grids(design, parts.structure)
+        _check_envelope(design, parts.structure,
+                        _metrics(parts.structure, parts.after, parts.deployment, con),
+                        con.quality, straight=bool(options.get("straight_arms")))
+    except BuildError as err:
+        return parts.refused(str(err)), structure, after, dep
+    return parts, parts.structure, parts.after, parts.deployment
 
 
 def _separation(design, structure) -> dict:

@@ -32,6 +32,7 @@ from .separation import SameLayerPairs, SeparationRule, deployed_pins
 from .simulate import Deployment, simulate
 from .straighten import fit_straight_arms
 from .structure import Structure
+from .tied import ShapeTie, TiedObjective
 from .tolerance import TOL
 from .validity import deflection_rounding, distinct_digits
 from .validity import ends as _ends, envelope as _envelope, envelope_limits as _envelope_limits
@@ -326,7 +327,7 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
              min_beam: float | None = None, progress=None,
              separation: float | None = None,
              contact: float | None = None, measured=None,
-             start: str = "auto") -> OptimizeResult:
+             start: str = "auto", shapes=None) -> OptimizeResult:
     """Optimise every arm's shape for closure during deployment and shape fit (Eq. 15).
 
     Parameters
@@ -377,6 +378,9 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         pairs closer than ``contact``, then the lower E_shape (``time_limit`` is split
         between the two); an input that stops before t = 1 has no chain to fit and gets
         ``"kept"`` alone. Ignored without ``straight_arms``.
+    shapes : ndarray of int, shape (A,), optional
+        Shape group of every arm (``"fast"`` only): arms of one group keep one shape, up
+        to a mirror image (:mod:`.tied`), so the result has that many distinct parts.
 
     Returns
     -------
@@ -448,6 +452,14 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
                               f"input stops at t = {dep0.times[-1]:.4g}: use 'kept'")
         g_in = fit_straight_arms(structure, _ends(structure, dep0), floor=floor).beams.reshape(-1)
     g0 = np.clip(g_in, lo, hi)
+    fast_obj = obj
+    if shapes is not None:
+        if optimizer != "fast":
+            raise DesignError("optimize.shapes: shared shapes need the 'fast' optimizer")
+        tie = ShapeTie.of(obj, g0, shapes)
+        h0 = tie.reduce(g0)
+        lo, hi = tie.bounds(lo, hi, h0)
+        fast_obj, g0 = TiedObjective(obj, tie), tie.expand(h0)
     reshaped = straight or not np.array_equal(g0, g_in)
     layout0 = layout_of(obj, structure, g0) if reshaped else structure
 
@@ -499,7 +511,7 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
 
     if optimizer == "fast":
         g, batch, iterations, converged, reason = _fast(
-            obj, g0, batch, lo, hi, max_iterations=max_iterations, deadline=deadline,
+            fast_obj, g0 if shapes is None else h0, batch, lo, hi, max_iterations=max_iterations, deadline=deadline,
             record=record, rule=rule, limits=limits, path=path, excess=excess)
         candidate = structure.with_pins(batch.pins[0])
     else:

@@ -43,7 +43,8 @@ TOPOLOGY_KEYS = {"correspondence": ("correspondence", "auto"), "u0": ("length", 
 _SCISSOR_ONLY = ("e0", "correspondence")
 OPTIMIZE_KEYS = {"samples": ("samples", 100), "weight": ("nonnegative", 0.001),
                  "straight_arms": ("bool", False), "optimizer": ("optimizer", "fast"),
-                 "max_iterations": ("count1", 200), "time_limit": ("length", 300.0)}
+                 "max_iterations": ("count1", 200), "time_limit": ("length", 300.0),
+                 "part_tolerance": ("nonnegative", 1.0), "part_slack": ("nonnegative", 0.1)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,7 +66,9 @@ class Design:
         ``"line-chain"``) and ``units_per_edge`` (int, line chains only, default 1).
     optimize : Mapping
         ``samples`` (int), ``weight`` (float), ``straight_arms`` (bool), ``optimizer``
-        (``"fast"`` or ``"paper"``), ``max_iterations`` (int), ``time_limit`` (float, s).
+        (``"fast"`` or ``"paper"``), ``max_iterations`` (int), ``time_limit`` (float, s),
+        ``part_tolerance`` (float, mm: arms this alike share one shape; 0 for none) and
+        ``part_slack`` (float: how much worse, relative, the shared shapes may fit).
     fabrication : FabricationParams
     inputs : tuple of Path
         Every file read to make it: the design file and the SVG files of its shapes, so

@@ -1,0 +1,158 @@
+"""Few distinct parts: the build's policy for sharing arm shapes after the optimiser.
+
+The optimiser gives every arm its own dimensions. Here arms whose shapes lie within
+``[optimize] part_tolerance`` of each other (:func:`.core.sharing.share_shapes`) are made
+one shape and optimised again with those shapes tied (:mod:`.core.tied`). The shared
+structure is kept when it still closes within the pin play and fits its shapes within
+``part_slack`` of the untied result; otherwise a smaller tolerance is tried, and at the end
+the untied structure is kept.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+from .core.sharing import share_arm_shapes
+from .core.tolerance import TOL
+
+__all__ = ["SharingOutcome", "share_parts", "count_parts", "PLAY_SHARE", "TOLERANCE_STEPS",
+           "FEW_PARTS"]
+
+#: Shared shapes may add deflection up to this fraction of the hole clearance: well inside
+#: the play that print_job warns about (half the clearance), so the fit is kept.
+PLAY_SHARE = 0.2
+#: Tolerances tried, as fractions of ``part_tolerance``, largest first.
+TOLERANCE_STEPS = (1.0, 0.5, 0.25)
+#: At most this many distinct arms are few already: sharing is not worth its seconds.
+FEW_PARTS = 8
+#: Seconds one tied optimisation may take.
+TRY_SECONDS = 30.0
+
+
+@dataclass(frozen=True, slots=True)
+class SharingOutcome:
+    """What sharing did.
+
+    Attributes
+    ----------
+    structure, after, deployment
+        The kept structure, its Table 2 row and dense deployment (the input's when no
+        shared structure passed).
+    parts_before, parts_after : int
+        Distinct arms before and after (grouped as the bill of materials groups them).
+    tolerance : float
+        Tolerance of the kept sharing (mm); 0 when none was kept.
+    message : str
+        One line for the build's notes.
+    """
+
+    structure: object
+    after: object
+    deployment: object
+    parts_before: int
+    parts_after: int
+    tolerance: float
+    message: str
+
+    def refused(self, reason: str) -> "SharingOutcome":
+        """Nothing shared after all: a later check of the build refused the shared
+        structure for ``reason``."""
+        return SharingOutcome(None, None, None, self.parts_before, self.parts_before, 0.0,
+                              f"parts: {self.parts_before} distinct arms; the shared "
+                              f"structure was refused ({reason})")
+
+    def to_dict(self) -> dict:
+        return {"before": self.parts_before, "after": self.parts_after,
+                "tolerance_mm": self.tolerance, "message": self.message}
+
+
+def count_parts(structure) -> int:
+    """Distinct arms of ``structure``, grouped as the bill of materials groups them."""
+    from .fab.cutlist import group_parts  # the BOM's grouping is the one a maker sees
+
+    return group_parts(structure).n_distinct
+
+
+def share_parts(design, structure, after, deployment, *, optimize_options: dict,
+                time_left: float = math.inf, say=None) -> SharingOutcome:
+    """Share arm shapes of an optimised ``structure`` when the result stays good enough.
+
+    Parameters
+    ----------
+    design : Design
+    structure : Structure
+        The optimiser's result, with its Table 2 ``after`` row and dense ``deployment``.
+    optimize_options : dict
+        Keyword arguments for :func:`.core.optimize.optimize` (samples, weight, separation,
+        contact).
+    time_left : float
+        Seconds left of ``[optimize] time_limit``; every try gets at most
+        :data:`TRY_SECONDS` of them.
+    say : callable, optional
+        ``say(stage, info)`` progress.
+    """
+    from .core.optimize import measure, optimize
+
+    say = say or (lambda stage, info=None: None)
+    tol = float(design.optimize.get("part_tolerance", 1.0))
+    slack = float(design.optimize.get("part_slack", 0.1))
+    before = count_parts(structure)
+    keep = SharingOutcome(structure, after, deployment, before, before, 0.0,
+                          f"parts: {before} distinct arms (shapes not shared)")
+    if tol <= 0 or not math.isfinite(after.E_shape):
+        return keep
+    if before <= FEW_PARTS:
+        return replace(keep, message=f"parts: {before} distinct arms, few already (at most "
+                                     f"{FEW_PARTS}): shapes not shared")
+    play = PLAY_SHARE * design.fabrication.hole_clearance
+    d_bar = max(after.D_max, play)
+    e_bar = after.E_shape * (1.0 + slack) + TOL.length
+    if optimize_options.get("straight_arms"):
+        # the snapped arms are straight already: no second, fitted start
+        optimize_options = dict(optimize_options, start="kept")
+    samples = optimize_options.get("samples", 100)
+    weight = optimize_options.get("weight", 1e-3)
+    tried = []
+    deadline = time.perf_counter() + time_left
+    for step in TOLERANCE_STEPS:
+        left = deadline - time.perf_counter()
+        if left <= 1.0:
+            tried.append("the time limit was reached")
+            break
+        t_try = tol * step
+        snapped, shared = share_arm_shapes(structure, tol=t_try)
+        if shared.n_shapes >= before:
+            break
+        say("share", {"tolerance": t_try, "shapes": shared.n_shapes})
+        clock = time.perf_counter()
+        measured = measure(snapped, samples=samples, weight=weight)
+        result = optimize(snapped, shapes=shared.labels, measured=measured,
+                          time_limit=min(TRY_SECONDS, left), **optimize_options)
+        row = result.after
+        if result.valid and result.structure is not snapped:
+            n = count_parts(result.structure)
+            if row.D_max <= d_bar and row.E_shape <= e_bar and n < before:
+                return SharingOutcome(
+                    result.structure, row, result.deployment, before, n, t_try,
+                    f"parts: {before} distinct arms -> {n} (shapes shared within {t_try:g} mm"
+                    f" and optimised again in {time.perf_counter() - clock:.1f} s; E_shape "
+                    f"{after.E_shape:.4g} -> {row.E_shape:.4g} mm, D_max {after.D_max:.3g} -> "
+                    f"{row.D_max:.3g} mm)")
+        tried.append(f"{t_try:g} mm: {_why(result, row, d_bar, e_bar)}")
+    if not tried:
+        return keep
+    return SharingOutcome(structure, after, deployment, before, before, 0.0,
+                          f"parts: {before} distinct arms; sharing shapes did not keep the "
+                          f"fit ({'; '.join(tried)})")
+
+
+def _why(result, row, d_bar: float, e_bar: float) -> str:
+    if not result.valid:
+        return result.message
+    if row.D_max > d_bar:
+        return f"D_max {row.D_max:.3g} mm above {d_bar:.3g} mm"
+    if row.E_shape > e_bar:
+        return f"E_shape {row.E_shape:.4g} mm above {e_bar:.4g} mm"
+    return "no fewer parts"

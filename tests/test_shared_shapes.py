@@ -1,0 +1,132 @@
+"""Few distinct parts: arms snapped to shared shapes, and optimised with the shapes tied."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from scissorfab.core.objective import DeploymentObjective
+from scissorfab.core.optimize import measure, optimize
+from scissorfab.core.sharing import posed_at_start, shape_coordinates, share_arm_shapes, share_shapes
+from scissorfab.core.simulate import simulate
+from scissorfab.core.tied import ShapeTie, TiedObjective
+from scissorfab.errors import DesignError, StructureError
+from test_optimize import _edge_midpoint_polygon, _polished, perturbed_ring
+
+
+def _arm(b_l, b_r, phi, *, heading=0.0, side=1.0, o=(0.0, 0.0)):
+    o = np.asarray(o, dtype=float)
+    a, b = heading, heading + side * phi
+    return np.array([o + b_l * np.array([np.cos(a), np.sin(a)]), o,
+                     o + b_r * np.array([np.cos(b), np.sin(b)])])
+
+
+def test_arms_within_the_tolerance_get_one_shape_and_others_keep_theirs():
+    pins = np.stack([_arm(10.0, 12.0, 2.5), _arm(10.05, 11.97, 2.5, heading=1.0),
+                     _arm(12.02, 10.0, 2.5, heading=-2.0),  # the same part end for end
+                     _arm(10.0, 12.0, 2.5, side=-1.0),      # its mirror image
+                     _arm(10.0, 14.0, 2.5)])
+    shared = share_shapes(pins, tol=0.1)
+    assert shared.labels.tolist() == [0, 0, 0, 0, 1]
+    coords = shape_coordinates(shared.pins)
+    np.testing.assert_allclose(coords[:4], coords[[0]].repeat(4, axis=0), atol=1e-12)
+    # the fifth arm is alone, so it is not changed at all
+    np.testing.assert_allclose(shared.pins[4], pins[4], atol=1e-12)
+    # each snapped arm sits where the old one was, on the same side and end for end
+    assert shared.moved < 0.1
+    assert np.linalg.norm(shared.pins[2, 0] - shared.pins[2, 1]) > 11.9
+
+
+def test_a_straight_arm_stays_straight_and_is_never_merged_with_a_bent_one():
+    pins = np.stack([_arm(10.0, 12.0, np.pi), _arm(10.02, 12.0, np.pi, heading=0.3),
+                     _arm(10.0, 12.0, np.pi - 1e-3)])
+    shared = share_shapes(pins, tol=0.5)
+    assert shared.labels.tolist() == [0, 0, 1]
+    assert np.all(shape_coordinates(shared.pins)[:2, 2] <= 1e-9)
+
+
+def test_the_bend_coordinate_bounds_how_far_a_pin_moves():
+    # near straight, a 0.1 mm change of the l-r chord would allow a 5 degree bend; the
+    # bend coordinate (pi - phi) x long beam keeps the far pin within the tolerance
+    pins = np.stack([_arm(20.0, 22.0, np.pi - 0.004), _arm(20.0, 22.0, np.pi - 0.0)])
+    pins[1] = _arm(20.0, 22.0, np.pi - 0.0085)
+    shared = share_shapes(pins, tol=0.1)
+    assert shared.n_shapes == 1 and shared.moved <= 0.1
+
+
+@pytest.mark.parametrize("tol", [-1.0, float("nan"), "0.1"])
+def test_a_bad_tolerance_is_refused_by_name(tol):
+    with pytest.raises(StructureError, match="^tol:"):
+        share_shapes(np.stack([_arm(10.0, 12.0, 2.5)] * 2), tol=tol)
+
+
+def test_shared_structure_is_reposed_at_the_start_and_keeps_its_shapes():
+    ring = perturbed_ring(8, amplitude=0.3, radii=(40.0, 45.0))
+    snapped, shared = share_arm_shapes(ring, tol=0.5)
+    assert shared.n_shapes < ring.n_arms
+    dep = simulate(snapped, samples=11)
+    posed = posed_at_start(snapped, dep)
+    np.testing.assert_allclose(shape_coordinates(posed.pins), shape_coordinates(snapped.pins),
+                               atol=1e-9)
+    again = simulate(posed, samples=11)
+    np.testing.assert_allclose(again.deflections, dep.deflections, atol=1e-9)
+
+
+def _tied_ring():
+    ring = perturbed_ring(8, amplitude=0.3, radii=(40.0, 45.0))
+    ring = replace(ring, source=_edge_midpoint_polygon(ring.source.points),
+                   target=_edge_midpoint_polygon(ring.target.points))
+    snapped, shared = share_arm_shapes(ring, tol=0.6)
+    obj = DeploymentObjective(snapped, samples=10, weight=1e-4, straight_arms=False,
+                              smoothing=1e-3)
+    g = obj.initial_geometry()
+    tie = ShapeTie.of(obj, g, shared.labels)
+    return snapped, obj, g, tie
+
+
+def test_a_tie_reproduces_the_geometry_of_arms_that_already_share_shapes():
+    _, obj, g, tie = _tied_ring()
+    assert tie.n_h == 3 * (int(tie.labels.max()) + 1) < obj.n_geo
+    np.testing.assert_allclose(tie.expand(tie.reduce(g)), g, atol=1e-9)
+    # every row follows exactly one shared parameter
+    assert np.all((tie.matrix != 0).sum(axis=1) == 1)
+
+
+def test_tied_gradient_matches_central_differences_in_the_shared_parameters():
+    snapped, obj, g, tie = _tied_ring()
+    tied = TiedObjective(obj, tie)
+    h = tie.reduce(g)
+    dep = simulate(snapped, times=obj.times)
+    batch = _polished(obj, g, obj.pose_from_deployment(dep.angles, dep.offsets))
+    model = tied.least_squares_model(h, batch)
+    grad = model.jac.T @ model.f
+    rng = np.random.default_rng(7)
+    direction = rng.standard_normal(tie.n_h)
+    step = 1e-4
+    up = obj.value(_polished(obj, tie.expand(h + step * direction), batch.x))["E"]
+    down = obj.value(_polished(obj, tie.expand(h - step * direction), batch.x))["E"]
+    assert grad @ direction == pytest.approx((up - down) / (2 * step), rel=1e-6)
+
+
+def test_tied_optimisation_keeps_the_shared_shapes_and_closes_the_ring():
+    ring = perturbed_ring(12)
+    snapped, shared = share_arm_shapes(ring, tol=0.6)
+    groups = shared.n_shapes
+    assert groups < ring.n_arms
+    before, _ = measure(snapped)
+    result = optimize(snapped, shapes=shared.labels)
+    assert result.valid
+    assert result.after.D_max < 0.5 * before.D_max
+    coords = shape_coordinates(result.structure.pins)
+    for g in range(groups):
+        members = coords[shared.labels == g]
+        np.testing.assert_allclose(members, members[[0]].repeat(len(members), axis=0),
+                                   atol=1e-7)
+
+
+def test_shared_shapes_need_the_fast_optimizer():
+    ring = perturbed_ring(8, amplitude=0.3, radii=(40.0, 45.0))
+    with pytest.raises(DesignError, match="optimize.shapes"):
+        optimize(ring, shapes=np.zeros(ring.n_arms, dtype=int), optimizer="paper")
