@@ -9,6 +9,7 @@ import pytest
 
 from scissorfab.cli import main
 from scissorfab.core.simulate import simulate
+from scissorfab.fab.cutlist import group_parts
 from scissorfab.io.structure_file import read_structure
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -49,6 +50,14 @@ def test_design_optimises_a_closed_design_and_writes_table_2(tmp_path, capsys):
     s = read_structure(out)
     assert s.metrics["D_max"] == report["D_max"] == after["D_max"]
     assert simulate(s, samples=201).D_max <= 1.01 * after["D_max"] + 1e-9
+    # Few distinct parts: the optimiser's all-different arms share shapes, and the
+    # structure written has as many distinct arms as the report says, within the play.
+    parts = table["parts"]
+    assert parts["after"] < parts["before"] and parts["tolerance_mm"] > 0
+    assert group_parts(s).n_distinct == parts["after"]
+    assert after["D_max"] <= 0.2 * 0.25
+    assert any(m.startswith(f"parts: {parts['before']} distinct arms -> {parts['after']}")
+               for m in table["messages"])
 
 
 def test_design_refuses_a_missing_file_without_output(tmp_path, capsys):
