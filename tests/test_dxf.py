@@ -285,3 +285,8 @@ def test_librecad_renders_the_dxf_to_a_pdf_that_is_not_blank(tmp_path):
     red = (rgb[..., 0] > 150) & (rgb[..., 1] < 100) & (rgb[..., 2] < 100)
     assert ink.mean() > 0.002   # drawn, not a blank page
     assert red.sum() > 100      # the CUT layer came through in red
+    # Nothing above the sheet's top border at the page's left edge: LibreCAD drew a small
+    # circle over a title that started exactly at the drawing's left extent.
+    border = int(np.argmax(ink[: ink.shape[0] // 2].sum(axis=1)))
+    assert ink[:border].sum(axis=1).max() > 20   # the title is there
+    assert not ink[: border - 1, : max(2, int(0.012 * ink.shape[1]))].any()

@@ -37,6 +37,9 @@ TEXT_WIDTH = 0.9      # advance of a capital in the standard font, per unit of t
 LABEL_MARGIN = 0.5 * MM
 MIN_TEXT = 0.8 * MM
 TITLE_HEIGHT = 7.0 * MM  # LibreCAD 2.2 draws a stray arc in 'sc' at 5-6 mm
+# The title starts this far in from the sheet's left edge: LibreCAD's dxf2pdf draws a small
+# circle over text that starts exactly at the drawing's left extent.
+TITLE_INSET = 5.0 * MM
 
 
 @dataclass(frozen=True, slots=True)
@@ -228,7 +231,7 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
             y = h + TITLE_HEIGHT * (0.8 + 1.6 * (len(lines) - 1 - i))
             msp.add_text(line, height=TITLE_HEIGHT * (1.0 if i == 0 else 0.6),
                          dxfattribs={"layer": "NOTES"}).set_placement(
-                             (float(off[0]), float(off[1] + y)))
+                             (float(off[0] + TITLE_INSET), float(off[1] + y)))
         if params.grain:
             y0 = off[1] - 1.2 * TITLE_HEIGHT
             shaft = np.array([[off[0], y0], [off[0] + 50 * MM, y0]])
