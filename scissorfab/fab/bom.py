@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import io
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,6 +25,7 @@ from ..errors import FabricationError
 from ..io.atomic import write_text
 from .cells import csv_cell, md_cell
 from .cutlist import GROUP_TOL, group_parts
+from .marks import compact_ids, plan_marks
 from .params import MM, FabricationParams
 
 __all__ = ["M3_LENGTHS", "Hardware", "BomLine", "BomResult", "stock_length", "select_hardware",
@@ -34,7 +36,8 @@ M3_LENGTHS = (4, 5, 6, 8, 10, 12, 16, 20, 25, 30, 35, 40, 45, 50)
 M3_NUT_HEIGHT = 4.0 * MM      # ISO 10511 nylon-insert lock nut: holds a turning joint
 M3_WASHER_THICKNESS = 0.5 * MM  # ISO 7089, 3.2 x 7 x 0.5
 WASHERS_PER_JOINT = 2           # one under the head, one under the nut
-CSV_COLUMNS = ("item", "size", "qty", "unit", "note")
+CSV_COLUMNS = ("item", "size", "qty", "unit", "note", "mark", "arms")
+TABLE_WIDTH = 100               # the printed table wraps a part's arm ids at this width
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,13 +64,19 @@ class Hardware:
 
 @dataclass(frozen=True, slots=True)
 class BomLine:
-    """One row of the bill: ``qty`` of ``item`` of ``size``, in ``unit``."""
+    """One row of the bill: ``qty`` of ``item`` of ``size``, in ``unit``.
+
+    A part's row also says how its arms are marked (``mark``) and which they are
+    (``arms``, their ids: ``qty`` of them).
+    """
 
     item: str
     size: str
     qty: float
     unit: str
     note: str = ""
+    mark: str = ""
+    arms: tuple = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,6 +90,8 @@ class BomResult:
         Arms in total, and distinct parts among them (grouped within ``tol``).
     parts : tuple of (str, int)
         Every part's name and quantity.
+    part_arms : tuple of (str, tuple of str)
+        Every part's name and the ids of its arms, in arm order.
     n_joints, n_revolute : int
         Connections, and those that are a unit's revolute joint (o with o).
     n_pins, n_screws, n_nuts, n_washers : int
@@ -118,6 +129,7 @@ class BomResult:
     lines: tuple
     table: str
     paths: tuple
+    part_arms: tuple = ()
 
 
 def stock_length(needed: float) -> float:
@@ -251,12 +263,7 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
     conn = top.connections
     n_joints = int(conn.shape[0])
     n_revolute = int(np.count_nonzero((conn[:, 0] % 3 == 1) & (conn[:, 1] % 3 == 1)))
-    lines = []
-    for part in groups.parts:
-        size, note = _part_size(part, params)
-        lines.append(BomLine(f"arm {part.name}", size, part.qty, "pcs", note))
-    lines.append(BomLine("arms", "total", groups.n_arms, "pcs",
-                         f"{groups.n_distinct} distinct part(s), grouped within {tol:g} mm"))
+    lines = _arm_lines(structure, params, groups)
     if hw.kind == "printed":
         n_pins, n_screws, n_nuts, n_washers = n_joints, 0, 0, 0
         if params.process == "print":
@@ -323,7 +330,34 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
                      n_revolute=n_revolute, n_pins=n_pins, n_screws=n_screws, n_nuts=n_nuts,
                      n_washers=n_washers, hardware=hw, volume_mm3=volume, mass_g=mass,
                      stock_length_mm=stock, n_sheets=sheets, lines=tuple(lines), table=table,
-                     paths=paths)
+                     paths=paths, part_arms=tuple((p.name, p.ids) for p in groups.parts))
+
+
+def _part_marks(structure: Structure, params: FabricationParams, groups) -> list:
+    """How the arms of each part are marked, in words (one string per part)."""
+    if params.process == "wood":
+        return ["id and part engraved (cutlist.dxf, ENGRAVE)"] * groups.n_distinct
+    marks = plan_marks(structure, params, groups)
+    out = []
+    for part in groups.parts:
+        said = {}
+        for k in part.arms:
+            said[marks[k].describe()] = said.get(marks[k].describe(), 0) + 1
+        out.append(next(iter(said)) if len(said) == 1 else
+                   ", ".join(f"{what} on {n}" for what, n in said.items()))
+    return out
+
+
+def _arm_lines(structure: Structure, params: FabricationParams, groups) -> list:
+    """A row per part (its size, mark and arms) and the total."""
+    lines = []
+    for part, mark in zip(groups.parts, _part_marks(structure, params, groups)):
+        size, note = _part_size(part, params)
+        lines.append(BomLine(f"arm {part.name}", size, part.qty, "pcs", note, mark, part.ids))
+    lines.append(BomLine("arms", "total", groups.n_arms, "pcs",
+                         f"{groups.n_distinct} distinct part(s), grouped within "
+                         f"{groups.tol:g} mm"))
+    return lines
 
 
 def _stacked_hardware(structure: Structure, params: FabricationParams):
@@ -382,18 +416,34 @@ def _csv(lines) -> str:
     writer.writerow(CSV_COLUMNS)
     for ln in lines:
         writer.writerow([csv_cell(v) for v in (ln.item, ln.size, _qty(ln.qty), ln.unit,
-                                               ln.note)])
+                                               ln.note, ln.mark, " ".join(ln.arms))])
     return buf.getvalue()
 
 
 def _table(lines, name: str, params: FabricationParams) -> str:
+    def note(ln):
+        return "; ".join(x for x in (ln.note, ln.mark and f"marked: {ln.mark}") if x)
     rows = [("item", "size", "qty", "note")] + [
-        (ln.item, ln.size, f"{_qty(ln.qty)} {ln.unit}", ln.note) for ln in lines]
+        (ln.item, ln.size, f"{_qty(ln.qty)} {ln.unit}", note(ln)) for ln in lines]
     widths = [max(len(r[i]) for r in rows) for i in range(3)]
     out = [f"Bill of materials: {name} (process {params.process})"]
-    for r in rows:
+    for r, ln in zip(rows, (None, *lines)):
         out.append("  ".join(c.ljust(wd) for c, wd in zip(r[:3], widths)) + "  " + r[3])
+        if ln is not None and ln.arms:
+            out += textwrap.wrap(compact_ids(ln.arms), TABLE_WIDTH, initial_indent="    arms ",
+                                 subsequent_indent=" " * 9, break_on_hyphens=False)
     return "\n".join(s.rstrip() for s in out)
+
+
+def _legend(lines) -> list:
+    """What the mark and arms columns of ``bom.md`` mean."""
+    if not any(ln.arms for ln in lines):
+        return []
+    return ["", "Every arm is marked on its outer face: its id where it fits, otherwise "
+            "its part name; on the shortest arms a tally of the part number, one bar for "
+            "five and one dimple for each one more, dimples in pairs across the arm "
+            "(P7: one bar, two dimples). Arm ids are listed in order; `S01U02A1/2` stands "
+            "for S01U02A1 and S01U02A2. bom.csv lists every id in full."]
 
 
 def _markdown(lines, name: str, params: FabricationParams) -> str:
@@ -402,8 +452,8 @@ def _markdown(lines, name: str, params: FabricationParams) -> str:
            f"{params.thickness:g} mm thick; stack height {params.stack_height:g} mm "
            f"({params.layers} layers with {params.layer_gap:g} mm gaps); holes "
            f"{params.hole_diameter:g} mm.", "",
-           "| item | size | qty | unit | note |", "|---|---|---:|---|---|"]
+           "| item | size | qty | unit | note | mark | arms |", "|---|---|---:|---|---|---|---|"]
     out += [f"| {md_cell(ln.item)} | {md_cell(ln.size)} | {_qty(ln.qty)} | {md_cell(ln.unit)} "
-            f"| {md_cell(ln.note)} |"
+            f"| {md_cell(ln.note)} | {md_cell(ln.mark)} | {md_cell(compact_ids(ln.arms))} |"
             for ln in lines]
-    return "\n".join(out) + "\n"
+    return "\n".join(out + _legend(lines)) + "\n"

@@ -18,6 +18,7 @@ from ..core.structure import Structure
 from ..errors import FabricationError
 from ..io.atomic import write_text
 from .cells import csv_cell, md_cell
+from .marks import compact_ids
 from .params import MM, FabricationParams
 
 __all__ = ["GROUP_TOL", "Part", "PartGroups", "arm_signatures", "group_parts",
@@ -26,7 +27,6 @@ __all__ = ["GROUP_TOL", "Part", "PartGroups", "arm_signatures", "group_parts",
 GROUP_TOL = 0.1 * MM
 CSV_COLUMNS = ("part", "qty", "L_mm", "W_mm", "T_mm", "holes_from_end_mm",
                "hole_diameter_mm", "ends", "material", "arms")
-MD_MAX_IDS = 6
 
 
 @dataclass(frozen=True, slots=True)
@@ -205,14 +205,15 @@ def _md_text(rows: list, groups: PartGroups, params: FabricationParams, name: st
         "|---|---:|---|---|---:|---|---|",
     ]
     for row in rows:
-        ids = row["arms"].split()
-        shown = " ".join(ids[:MD_MAX_IDS]) + (f" … (+{len(ids) - MD_MAX_IDS})"
-                                               if len(ids) > MD_MAX_IDS else "")
+        shown = compact_ids(row["arms"].split())
         lines.append(f"| {md_cell(row['part'])} | {row['qty']} | {row['L_mm']} × "
                      f"{row['W_mm']} × {row['T_mm']} | {row['holes_from_end_mm']} | "
                      f"{row['hole_diameter_mm']} | {md_cell(row['material'])} | "
                      f"{md_cell(shown)} |")
     lines.append(f"| **total** | **{n}** | | | | | |")
+    lines += ["", "Arm ids are listed in order; `S01U02A1/2` stands for S01U02A1 and S01U02A2. "
+              "cutlist.csv lists every id in full, and each part carries its id and part "
+              "name on the ENGRAVE layer of cutlist.dxf."]
     return "\n".join(lines) + "\n"
 
 

@@ -28,7 +28,7 @@ from .layout import Layout, lay_out
 from .mesh_export import write_assembly_stl, write_plates
 from .params import FabricationParams
 from .pins import PinPlan, joint_parts, plan_pins
-from .solids import build_arms, check_structure
+from .solids import build_arms, check_structure, unmarked_warnings
 from .step import write_step
 
 __all__ = ["RATIO_WARNING", "PrintResult", "clearance_report", "fabricate_print"]
@@ -193,10 +193,7 @@ def fabricate_print(structure: Structure, params: FabricationParams, out_dir, *,
     say(f"building {structure.n_arms} arms and {plan.n_joints} joints")
     arms = build_arms(structure, params)
     joints = joint_parts(plan, params)
-    blank = [p.id for p in arms if not p.label]
-    if blank:
-        warnings.append(f"engraving: {len(blank)} arm(s) too small for a legible id "
-                        f"({', '.join(blank[:3])}{'...' if len(blank) > 3 else ''})")
+    warnings += unmarked_warnings(arms)
     parts = arms + joints
     printed = [p for p in parts if p.printed]
     pin_volume = float(sum(p.volume for p in joints[:2] if p.printed)) if joints else 0.0

@@ -2,7 +2,8 @@
 
 An arm is its two beams as rounded bars (the hull of the end circles, i.e. a capsule),
 joined at o with the arm's bend angle, extruded to the thickness, with the pin holes at
-l, o and r cut by boolean subtraction and its id engraved on its outer face.
+l, o and r cut by boolean subtraction and its mark (its id, or on a short arm its part name
+or a tally of its part number: :mod:`scissorfab.fab.marks`) engraved on its outer face.
 
 Every :class:`Part` is held in its print orientation (resting on z = 0, engraved face up)
 with the rigid transform ``place`` that puts it in the assembly at t = 0. A1 arms sit on
@@ -26,18 +27,16 @@ import numpy as np
 
 from ..core.structure import Structure
 from ..errors import FabricationError, GeometryError
-from .font import CELL_HEIGHT, text_polygons, text_width
-from .params import MM, WALL, FabricationParams
+from .cutlist import group_parts
+from .marks import MIN_TEXT_HEIGHT, TEXT_STROKE, Mark, choose_mark, label_frame, mark_polygons
+from .params import MM, FabricationParams
 
-__all__ = ["CHORD", "MIN_TEXT_HEIGHT", "Part", "circle_segments", "circle_points",
-           "capsule_points", "arm_outline", "arm_footprint", "label_frame", "arm_solid",
-           "pocketed_prism",
-           "arm_part", "build_arms", "check_structure", "checked", "translation",
-           "turn_over"]
+__all__ = ["CHORD", "MIN_TEXT_HEIGHT", "TEXT_STROKE", "Part", "circle_segments",
+           "circle_points", "capsule_points", "arm_outline", "arm_footprint", "label_frame",
+           "marked_arm", "arm_solid", "pocketed_prism", "arm_part", "build_arms",
+           "check_structure", "checked", "translation", "turn_over", "unmarked_warnings"]
 
 CHORD = 0.01 * MM            # largest gap between a true arc and its polygon
-MIN_TEXT_HEIGHT = 1.5 * MM   # below this an engraved id is not legible on FDM prints
-TEXT_STROKE = 0.5 * MM       # about one nozzle width and a bit
 SIMPLIFY = 1e-6 * MM         # Clipper leaves vertices nanometres apart; slicers choke on them
 
 
@@ -63,6 +62,10 @@ class Part:
     text_angle : float
         Direction of the text's baseline in the print frame (rad), so that a layout can
         keep it readable.
+    mark : Mark or None
+        How an arm is marked (:mod:`scissorfab.fab.marks`); None for other parts.
+    part : str
+        The arm's part name (``"P2"``), ``""`` for other parts.
     """
 
     id: str
@@ -72,6 +75,8 @@ class Part:
     printed: bool = True
     label: str = ""
     text_angle: float = 0.0
+    mark: Mark | None = None
+    part: str = ""
 
     def __post_init__(self):
         place = np.array(self.place, dtype=float)
@@ -165,59 +170,49 @@ def arm_footprint(pins, params: FabricationParams) -> m3d.CrossSection:
     return (arm_outline(pins, params.arm_width / 2) - _holes(pins, params)).simplify(SIMPLIFY)
 
 
-def label_frame(pins, text: str, params: FabricationParams):
-    """Where ``text`` fits on the longer beam, between the hole walls.
-
-    Returns
-    -------
-    (height, centre, angle) or None
-        Text height (mm), centre (2,), baseline direction (rad, reading left to right in
-        the plane of ``pins``); None when it would be smaller than ``MIN_TEXT_HEIGHT``.
-    """
-    l, o, r = np.asarray(pins, dtype=float)
-    lengths = np.hypot(*(l - o)), np.hypot(*(r - o))
-    end = l if lengths[0] >= lengths[1] else r
-    b = max(lengths)
-    keep = params.hole_diameter / 2 + WALL   # text stays this far from each hole centre
-    room = b - 2 * keep - TEXT_STROKE
-    across = params.arm_width - 2 * WALL - TEXT_STROKE
-    height = min(0.6 * params.arm_width, across,
-                 room * CELL_HEIGHT / max(text_width(len(text)), 1e-9))
-    if not text or height < MIN_TEXT_HEIGHT:
-        return None
-    d = (end - o) / b
-    centre = o + d * (keep + room / 2 + TEXT_STROKE / 2)
-    angle = math.atan2(d[1], d[0])
-    if d[0] < -1e-12 or (abs(d[0]) <= 1e-12 and d[1] < 0):
-        angle += math.pi     # read left to right
-    return height, centre, angle
-
-
-def arm_solid(pins, params: FabricationParams, *, label: str = "", what: str = "arm"):
-    """The arm with holes, extruded to the thickness, ``label`` engraved on top (z = T).
+def marked_arm(pins, params: FabricationParams, *, ident: str = "", part: str = "",
+               what: str = "arm"):
+    """The arm with holes, extruded to the thickness, its mark cut into the top (z = T).
 
     Parameters
     ----------
     pins : ndarray, shape (3, 2)
         l, o, r in the plane the solid is built in (mm).
+    ident, part : str
+        The arm's id and its part name: the mark is chosen by
+        :func:`scissorfab.fab.marks.choose_mark`.
+
+    Returns
+    -------
+    (manifold3d.Manifold, Mark, float)
+        The solid, the mark actually cut (kind ``"none"`` when none fitted) and the
+        direction it reads along (rad).
+    """
+    footprint = arm_footprint(pins, params)
+    mark = choose_mark(pins, ident, part, params)
+    polygons, angle = mark_polygons(pins, mark, params)
+    if not polygons:
+        return checked(footprint.extrude(params.thickness), what), mark, 0.0
+    pocket = m3d.CrossSection(polygons).simplify(SIMPLIFY)
+    if not (pocket - footprint).is_empty():
+        mark = Mark("none", reason=f"its {mark.describe()} would cross the arm's outline")
+        return checked(footprint.extrude(params.thickness), what), mark, 0.0
+    solid = pocketed_prism(footprint, pocket, params.thickness, params.engrave_depth)
+    return checked(solid, f"{what}: engraving"), mark, angle
+
+
+def arm_solid(pins, params: FabricationParams, *, label: str = "", part: str = "",
+              what: str = "arm"):
+    """:func:`marked_arm` with ``label`` as the id, returning the engraved text.
 
     Returns
     -------
     (manifold3d.Manifold, str, float)
-        The solid, the text actually engraved (``""`` when it did not fit) and the
-        direction of its baseline (rad).
+        The solid, the text actually engraved (``""`` when no text was: none fitted, or
+        the arm carries a tally) and the direction of the mark (rad).
     """
-    footprint = arm_footprint(pins, params)
-    frame = label_frame(pins, label, params) if params.engrave_depth > 0 else None
-    if frame is None:
-        return checked(footprint.extrude(params.thickness), what), "", 0.0
-    height, centre, angle = frame
-    rects = text_polygons(label, height=height, stroke=TEXT_STROKE, centre=centre, angle=angle)
-    text = m3d.CrossSection(list(rects)).simplify(SIMPLIFY)
-    if not (text - footprint).is_empty():
-        return checked(footprint.extrude(params.thickness), what), "", 0.0
-    solid = pocketed_prism(footprint, text, params.thickness, params.engrave_depth)
-    return checked(solid, f"{what}: engraving"), label, angle
+    solid, mark, angle = marked_arm(pins, params, ident=label, part=part, what=what)
+    return solid, (mark.text if mark.kind in ("id", "part") else ""), angle
 
 
 def pocketed_prism(footprint: m3d.CrossSection, pocket: m3d.CrossSection, height: float,
@@ -276,20 +271,24 @@ def pocketed_prism(footprint: m3d.CrossSection, pocket: m3d.CrossSection, height
     return m3d.Manifold(mesh)
 
 
-def arm_part(structure: Structure, k: int, params: FabricationParams) -> Part:
-    """Arm ``k`` as a printable part, with its placement in the assembly at t = 0."""
+def arm_part(structure: Structure, k: int, params: FabricationParams, *,
+             part: str = "") -> Part:
+    """Arm ``k`` as a printable part, with its placement in the assembly at t = 0.
+
+    ``part`` is its part name, engraved (or counted in a tally) when its id does not fit.
+    """
     top = structure.topology
     ident = top.ids[k]
     pins = structure.pins[k]
     if top.arm_side[k] == 1:
-        solid, text, angle = arm_solid(pins, params, label=ident, what=f"arm {ident}")
         place = translation(z=params.thickness + params.layer_gap)
     else:
         # built mirrored and turned over in place: the engraved face ends up underneath
-        solid, text, angle = arm_solid(pins * np.array([1.0, -1.0]), params, label=ident,
-                                what=f"arm {ident}")
+        pins = pins * np.array([1.0, -1.0])
         place = turn_over(params.thickness)
-    return Part(ident, "arm", solid, place, True, text, angle)
+    solid, mark, angle = marked_arm(pins, params, ident=ident, part=part, what=f"arm {ident}")
+    text = mark.text if mark.kind in ("id", "part") else ""
+    return Part(ident, "arm", solid, place, True, text, angle, mark, part)
 
 
 def check_structure(structure: Structure, params: FabricationParams) -> FabricationParams:
@@ -306,4 +305,21 @@ def check_structure(structure: Structure, params: FabricationParams) -> Fabricat
 def build_arms(structure: Structure, params: FabricationParams) -> tuple:
     """Every arm as a :class:`Part`, in arm order."""
     check_structure(structure, params)
-    return tuple(arm_part(structure, k, params) for k in range(structure.n_arms))
+    groups = group_parts(structure)     # the bill of materials' parts, at its tolerance
+    return tuple(arm_part(structure, k, params, part=groups.parts[g].name)
+                 for k, g in enumerate(groups.part_of))
+
+
+def unmarked_warnings(arms) -> list:
+    """One warning naming the arms of ``arms`` (:class:`Part`) that carry no mark, and why."""
+    blank = [p for p in arms if p.mark is not None and not p.mark.marked]
+    if not blank:
+        return []
+    reasons = {}
+    for p in blank:
+        reasons.setdefault(p.mark.reason, []).append(f"{p.id} {p.part}".strip())
+    said = "; ".join(f"{', '.join(ids[:3])}{'...' if len(ids) > 3 else ''}: {reason}"
+                     for reason, ids in list(reasons.items())[:3])
+    if len(reasons) > 3:
+        said += f"; and {len(reasons) - 3} more reasons"
+    return [f"marking: {len(blank)} arm(s) carry neither their id nor a part mark ({said})"]
