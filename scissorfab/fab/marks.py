@@ -37,6 +37,7 @@ __all__ = ["MIN_TEXT_HEIGHT", "MIN_MARK_HEIGHT", "TEXT_STROKE", "DOT", "BAR_WIDT
 MIN_TEXT_HEIGHT = 1.5 * MM   # below this an engraved id is not legible on FDM prints
 MIN_MARK_HEIGHT = 3.0 * MM   # a part name this tall reads at a glance (0.5 mm strokes)
 TEXT_STROKE = 0.5 * MM       # about one nozzle width and a bit
+TEXT_OVERHANG = math.sqrt(2) * TEXT_STROKE   # strokes beyond the grid box, both ends
 DOT = 1.2 * MM               # tally dimple: three 0.4 mm extrusions across
 BAR_WIDTH = 0.8 * MM         # tally bar: two extrusions wide
 CODE_GAP = 0.8 * MM          # ridge left between two tally marks
@@ -126,8 +127,10 @@ def label_frame(pins, text: str, params: FabricationParams, *,
         the plane of ``pins``); None when it would be smaller than ``min_height``.
     """
     o, d, keep, span = beam_room(pins, params)
-    room = span - TEXT_STROKE
-    across = params.arm_width - 2 * WALL - TEXT_STROKE
+    # a square cap's corner lies stroke / sqrt(2) from the end of its stroke, so the
+    # strokes stay that close to the glyphs' grid box and no closer to a wall
+    room = span - TEXT_OVERHANG
+    across = params.arm_width - 2 * WALL - TEXT_OVERHANG
     height = min(0.6 * params.arm_width, across,
                  room * CELL_HEIGHT / max(text_width(len(text)), 1e-9))
     if not text or height < min_height:
@@ -198,7 +201,7 @@ def choose_mark(pins, ident: str, part: str, params: FabricationParams) -> Mark:
         frame = label_frame(pins, part, params)
         if frame is not None:
             return Mark("part", part, frame[0])
-    need = MIN_TEXT_HEIGHT * text_width(len(part or ident)) / CELL_HEIGHT + TEXT_STROKE
+    need = MIN_TEXT_HEIGHT * text_width(len(part or ident)) / CELL_HEIGHT + TEXT_OVERHANG
     if number is not None:
         need = min(need, code_length(number, params))
     return Mark("none", reason=f"{max(span, 0.0):.2f} mm of its longer beam lies between "
