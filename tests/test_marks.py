@@ -197,3 +197,12 @@ def test_marks_of_random_arms_stay_inside_the_arm_and_clear_of_every_hole_wall()
         else:
             assert "between the hole walls" in mark.reason
     assert kinds == {"id", "part", "code", "none"}
+
+
+def test_an_arm_too_narrow_for_a_dimple_says_so_whatever_its_length():
+    narrow = FabricationParams(pin_diameter=0.6, arm_width=2.4, hole_clearance=0.1)
+    arm = Arm.from_beams(20.0, math.pi, 20.0)
+    mark = choose_mark(arm.pins, "S01U01A1", "P3", narrow)
+    assert not mark.marked and "too narrow for a 1.2 mm dimple" in mark.reason
+    wider = replace(narrow, pin_diameter=0.8, arm_width=2.8)   # 1.2 mm between the walls
+    assert choose_mark(arm.pins, "S01U01A1", "P3", wider).kind == "code"

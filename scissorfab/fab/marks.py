@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .font import CELL_HEIGHT, text_polygons, text_width
-from .params import MM, WALL, FabricationParams
+from .params import FIT, MM, WALL, FabricationParams
 
 __all__ = ["MIN_TEXT_HEIGHT", "MIN_MARK_HEIGHT", "TEXT_STROKE", "DOT", "BAR_WIDTH",
            "CODE_GAP", "Mark", "beam_room", "label_frame", "code_counts", "code_length",
@@ -146,7 +146,7 @@ def code_counts(number: int) -> tuple:
 
 def _dot_rows(params: FabricationParams) -> int:
     """Dimples side by side across the beam: two (in pairs, as on a domino) when they fit."""
-    return 2 if 2 * DOT + CODE_GAP <= params.arm_width - 2 * WALL else 1
+    return 2 if 2 * DOT + CODE_GAP <= params.arm_width - 2 * WALL + FIT else 1
 
 
 def _code_columns(number: int, params: FabricationParams) -> list:
@@ -194,13 +194,17 @@ def choose_mark(pins, ident: str, part: str, params: FabricationParams) -> Mark:
     span = beam_room(pins, params)[3]
     number = _part_number(part)
     code_fits = (number is not None and code_length(number, params) <= span
-                 and DOT <= params.arm_width - 2 * WALL)
+                 and DOT <= params.arm_width - 2 * WALL + FIT)
     if code_fits:
         return Mark("code", part)
     if part:
         frame = label_frame(pins, part, params)
         if frame is not None:
             return Mark("part", part, frame[0])
+    if params.arm_width - 2 * WALL + FIT < min(DOT, MIN_TEXT_HEIGHT + TEXT_OVERHANG):
+        return Mark("none", reason=f"{params.arm_width:g} mm arms leave "
+                    f"{params.arm_width - 2 * WALL:.2f} mm between their edge walls, too "
+                    f"narrow for a {DOT:g} mm dimple or {MIN_TEXT_HEIGHT:g} mm text")
     need = MIN_TEXT_HEIGHT * text_width(len(part or ident)) / CELL_HEIGHT + TEXT_OVERHANG
     if number is not None:
         need = min(need, code_length(number, params))
