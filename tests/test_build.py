@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -51,6 +52,12 @@ def test_default_build_writes_every_output(default_build, capsys):
     # The file says which geometry was made, and the metrics are that geometry's.
     built = report[{"topology": "topology", "optimized": "optimized"}[report["built"]]]
     assert s.metrics["D_max"] == built["D_max"]
+    # every printed arm carries a mark, and the bill says which arms each part is
+    assert not [n for n in report["notes"] if n.startswith(("engraving:", "marking:"))]
+    with open(out / "bom.csv", newline="") as fh:
+        listed = [i for r in csv.DictReader(fh) if r["item"].startswith("arm ")
+                  for i in r["arms"].split()]
+    assert sorted(listed) == sorted(s.topology.ids)
     ET.parse(out / "deployment.svg")
     ET.parse(out / "deflection.svg")
 
