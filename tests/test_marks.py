@@ -181,9 +181,9 @@ def test_marks_of_random_arms_stay_inside_the_arm_and_clear_of_every_hole_wall()
     rng = np.random.default_rng(20)
     keep = PRINT.hole_diameter / 2 + WALL
     kinds = set()
-    for _ in range(60):
+    for _ in range(80):
         b_l, b_r = rng.uniform(4.3, 24.0, 2)
-        arm = Arm.from_beams(b_l, rng.uniform(math.radians(100), math.pi), b_r,
+        arm = Arm.from_beams(b_l, rng.uniform(math.radians(30), math.pi), b_r,
                              heading=rng.uniform(-math.pi, math.pi), bend=rng.choice([1, -1]))
         part = f"P{rng.integers(1, 15)}"
         solid, mark, _ = marked_arm(arm.pins, PRINT, ident="S01U01A1", part=part)
@@ -195,7 +195,7 @@ def test_marks_of_random_arms_stay_inside_the_arm_and_clear_of_every_hole_wall()
             assert clearance_to_holes(polygons, arm.pins) >= keep - 1e-9, mark
             assert (m3d.CrossSection(polygons) - arm_footprint(arm.pins, PRINT)).is_empty()
         else:
-            assert "between the hole walls" in mark.reason
+            assert "between the hole walls" in mark.reason or "its bend" in mark.reason
     assert kinds == {"id", "part", "code", "none"}
 
 
@@ -206,3 +206,19 @@ def test_an_arm_too_narrow_for_a_dimple_says_so_whatever_its_length():
     assert not mark.marked and "too narrow for a 1.2 mm dimple" in mark.reason
     wider = replace(narrow, pin_diameter=0.8, arm_width=2.8)   # 1.2 mm between the walls
     assert choose_mark(arm.pins, "S01U01A1", "P3", wider).kind == "code"
+
+
+def test_a_sharp_bend_keeps_the_mark_off_the_shorter_beams_end_hole():
+    # at 28 degrees the 6 mm beam's end hole lies beside the 20 mm beam: the id and the
+    # part name would reach its wall, the narrower tally does not
+    keep = PRINT.hole_diameter / 2 + WALL
+    arm = Arm.from_beams(6.0, math.radians(28), 20.0)
+    mark = choose_mark(arm.pins, "S01U01A1", "P12", PRINT)
+    assert mark.kind == "code"
+    polygons, _ = mark_polygons(arm.pins, mark, PRINT)
+    assert clearance_to_holes(polygons, arm.pins) >= keep - 1e-9
+    solid, built, _ = marked_arm(arm.pins, PRINT, ident="S01U01A1", part="P12")
+    assert built == mark and solid.genus() == 3
+    sharper = Arm.from_beams(8.0, math.radians(25), 20.0)
+    none = choose_mark(sharper.pins, "S01U01A1", "P12", PRINT)
+    assert not none.marked and "its bend brings the end hole" in none.reason

@@ -15,6 +15,9 @@ check) nor a hole wall. In order of preference:
 4. ``"part"`` again, smaller, down to ``MIN_TEXT_HEIGHT``, when the tally is too long.
 5. ``"none"``, with the reason, when not even that fits.
 
+Each keeps the wall's distance from every hole, the shorter beam's end hole included
+(a sharp bend brings it over the longer beam).
+
 Only arithmetic here (no solids), so the bill of materials can say how every arm is
 marked without building it; :func:`scissorfab.fab.solids.arm_solid` cuts the pockets.
 """
@@ -170,6 +173,55 @@ def _bar_length(params: FabricationParams) -> float:
     return min(0.5 * params.arm_width, params.arm_width - 2 * WALL)
 
 
+def _code_across(number: int, params: FabricationParams) -> float:
+    """Width of the tally across the beam (mm)."""
+    bars, _ = code_counts(number)
+    rows = max((n for _, n in _code_columns(number, params)), default=0)
+    dots = rows * DOT + max(rows - 1, 0) * CODE_GAP
+    return max(_bar_length(params) if bars else 0.0, dots)
+
+
+def _candidates(pins, ident: str, part: str, params: FabricationParams) -> list:
+    """Marks that fit between the hole walls of the longer beam, best first, each with
+    its length along the beam and its width across it (mm)."""
+    out = []
+
+    def text(kind, what, least):
+        frame = label_frame(pins, what, params, min_height=least)
+        if frame is not None:
+            h = frame[0]
+            out.append((Mark(kind, what, h),
+                        text_width(len(what)) * h / CELL_HEIGHT + TEXT_OVERHANG,
+                        h + TEXT_OVERHANG))
+
+    text("id", ident, MIN_TEXT_HEIGHT)
+    if part:
+        text("part", part, MIN_MARK_HEIGHT)
+    number = _part_number(part)
+    if (number is not None and code_length(number, params) <= beam_room(pins, params)[3]
+            and DOT <= params.arm_width - 2 * WALL + FIT):
+        out.append((Mark("code", part), code_length(number, params),
+                    _code_across(number, params)))
+    if part:
+        text("part", part, MIN_TEXT_HEIGHT)
+    return out
+
+
+def _clear_of_the_far_hole(pins, params: FabricationParams, along: float,
+                           across: float) -> bool:
+    """Whether a mark ``along`` x ``across`` mm, centred between the walls of the longer
+    beam, keeps clear of the wall of the shorter beam's end hole (a sharp bend brings it
+    over the longer beam)."""
+    l, _, r = np.asarray(pins, dtype=float)
+    o, d, keep, span = beam_room(pins, params)
+    far = r if np.hypot(*(l - o)) >= np.hypot(*(r - o)) else l     # as beam_room chose
+    q = far - o
+    u = float(q @ d) - (keep + span / 2)
+    v = float(q @ np.array([-d[1], d[0]]))
+    gap = math.hypot(max(abs(u) - along / 2, 0.0), max(abs(v) - across / 2, 0.0))
+    return gap >= keep - FIT
+
+
 def choose_mark(pins, ident: str, part: str, params: FabricationParams) -> Mark:
     """The most telling mark that fits arm ``pins`` (see the module docstring).
 
@@ -184,27 +236,19 @@ def choose_mark(pins, ident: str, part: str, params: FabricationParams) -> Mark:
     """
     if params.engrave_depth <= 0:
         return Mark("none", reason="engrave_depth is 0")
-    frame = label_frame(pins, ident, params)
-    if frame is not None:
-        return Mark("id", ident, frame[0])
-    if part:
-        frame = label_frame(pins, part, params, min_height=MIN_MARK_HEIGHT)
-        if frame is not None:
-            return Mark("part", part, frame[0])
-    span = beam_room(pins, params)[3]
-    number = _part_number(part)
-    code_fits = (number is not None and code_length(number, params) <= span
-                 and DOT <= params.arm_width - 2 * WALL + FIT)
-    if code_fits:
-        return Mark("code", part)
-    if part:
-        frame = label_frame(pins, part, params)
-        if frame is not None:
-            return Mark("part", part, frame[0])
     if params.arm_width - 2 * WALL + FIT < min(DOT, MIN_TEXT_HEIGHT + TEXT_OVERHANG):
         return Mark("none", reason=f"{params.arm_width:g} mm arms leave "
                     f"{params.arm_width - 2 * WALL:.2f} mm between their edge walls, too "
                     f"narrow for a {DOT:g} mm dimple or {MIN_TEXT_HEIGHT:g} mm text")
+    candidates = _candidates(pins, ident, part, params)
+    for mark, along, across in candidates:
+        if _clear_of_the_far_hole(pins, params, along, across):
+            return mark
+    if candidates:
+        return Mark("none", reason="its bend brings the end hole of its shorter beam over "
+                    "its longer beam, where the mark would go")
+    span = beam_room(pins, params)[3]
+    number = _part_number(part)
     need = MIN_TEXT_HEIGHT * text_width(len(part or ident)) / CELL_HEIGHT + TEXT_OVERHANG
     if number is not None:
         need = min(need, code_length(number, params))

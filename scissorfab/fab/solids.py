@@ -29,7 +29,7 @@ from ..core.structure import Structure
 from ..errors import FabricationError, GeometryError
 from .cutlist import group_parts
 from .marks import MIN_TEXT_HEIGHT, TEXT_STROKE, Mark, choose_mark, label_frame, mark_polygons
-from .params import MM, FabricationParams
+from .params import MM, WALL, FabricationParams
 
 __all__ = ["CHORD", "MIN_TEXT_HEIGHT", "TEXT_STROKE", "Part", "circle_segments",
            "circle_points", "capsule_points", "arm_outline", "arm_footprint", "label_frame",
@@ -194,8 +194,13 @@ def marked_arm(pins, params: FabricationParams, *, ident: str = "", part: str = 
     if not polygons:
         return checked(footprint.extrude(params.thickness), what), mark, 0.0
     pocket = m3d.CrossSection(polygons).simplify(SIMPLIFY)
-    if not (pocket - footprint).is_empty():
-        mark = Mark("none", reason=f"its {mark.describe()} would cross the arm's outline")
+    # the mark sits between the walls of its beam's holes; on a sharply bent arm the other
+    # beam's end hole can come near it too
+    walls = m3d.CrossSection([circle_points(p, params.hole_diameter / 2 + WALL)
+                              for p in np.asarray(pins)])
+    if not (pocket - footprint).is_empty() or (pocket ^ walls).area() > CHORD ** 2:
+        mark = Mark("none", reason=f"its {mark.describe()} would cross the arm's outline "
+                    f"or a hole's wall")
         return checked(footprint.extrude(params.thickness), what), mark, 0.0
     solid = pocketed_prism(footprint, pocket, params.thickness, params.engrave_depth)
     return checked(solid, f"{what}: engraving"), mark, angle
