@@ -336,7 +336,7 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
 def _part_marks(structure: Structure, params: FabricationParams, groups) -> list:
     """How the arms of each part are marked, in words (one string per part)."""
     if params.process == "wood":
-        return ["id and part engraved (cutlist.dxf, ENGRAVE)"] * groups.n_distinct
+        return ["id and part name scored (cutlist.dxf, ENGRAVE)"] * groups.n_distinct
     marks = plan_marks(structure, params, groups)
     out = []
     for part in groups.parts:
@@ -435,15 +435,21 @@ def _table(lines, name: str, params: FabricationParams) -> str:
     return "\n".join(s.rstrip() for s in out)
 
 
-def _legend(lines) -> list:
+def _legend(lines, params: FabricationParams) -> list:
     """What the mark and arms columns of ``bom.md`` mean."""
     if not any(ln.arms for ln in lines):
         return []
-    return ["", "Every arm is marked on its outer face: its id where it fits, otherwise "
-            "its part name; on the shortest arms a tally of the part number, one bar for "
-            "five and one dimple for each one more, dimples in pairs across the arm "
-            "(P7: one bar, two dimples). Arm ids are listed in order; `S01U02A1/2` stands "
-            "for S01U02A1 and S01U02A2. bom.csv lists every id in full."]
+    if params.process == "wood":
+        said = "Every part is scored with its arm id and part name (cutlist.dxf, ENGRAVE). "
+    else:
+        said = ("Every arm is marked on its outer face: its id where it fits, otherwise its "
+                "part name. ")
+        if any("dimple" in ln.mark or " bar" in ln.mark for ln in lines):
+            said += ("The shortest carry a tally of the part number: one bar across the arm "
+                     "for five, one dimple for each one more, dimples in pairs across the "
+                     "arm (P7: one bar, two dimples). ")
+    return ["", said + "Arm ids are listed in order; `S01U02A1/2` stands for S01U02A1 and "
+            "S01U02A2. bom.csv lists every id in full."]
 
 
 def _markdown(lines, name: str, params: FabricationParams) -> str:
@@ -456,4 +462,4 @@ def _markdown(lines, name: str, params: FabricationParams) -> str:
     out += [f"| {md_cell(ln.item)} | {md_cell(ln.size)} | {_qty(ln.qty)} | {md_cell(ln.unit)} "
             f"| {md_cell(ln.note)} | {md_cell(ln.mark)} | {md_cell(compact_ids(ln.arms))} |"
             for ln in lines]
-    return "\n".join(out + _legend(lines)) + "\n"
+    return "\n".join(out + _legend(lines, params)) + "\n"
