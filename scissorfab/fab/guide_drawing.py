@@ -1,0 +1,257 @@
+"""Drawings and text layout of ``assembly.pdf`` (:mod:`scissorfab.fab.guide`).
+
+Pure functions from an assembly plan to :mod:`scissorfab.fab.pdf` items, in mm on the
+page. A segment's drawing is turned so that its run of units lies along the page, and
+scaled to fill its box; arm labels are placed one at a time where they cover the least
+of the labels placed before, the joint markers and the other arms.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .pdf import PT, Circle, Clip, Line, Polygon, Polyline, Style, Text, text_width
+
+__all__ = ["TOP_COLOR", "BOTTOM_COLOR", "wrap", "flow_text", "draw_chunk", "draw_overview"]
+
+TOP_COLOR = (0.05, 0.2, 0.55)
+BOTTOM_COLOR = (0.85, 0.42, 0.0)
+BOTTOM_TEXT = (0.62, 0.28, 0.0)      # the bottom colour, darker, for small text
+BUILT_COLOR = (0.74, 0.74, 0.74)
+WHITE = (1.0, 1.0, 1.0)
+BOTTOM_DASH = (1.6, 1.0)
+LABEL_SIZE = 6.5                     # pt
+JOINT_SIZE = 6.0
+JOINT_RADIUS = 2.3                   # mm on the page
+MARGIN = 8.0                         # mm kept free around a drawing, for labels
+
+
+def wrap(text: str, width: float, size: float, font: str = "regular") -> list:
+    """``text`` broken at spaces into lines at most ``width`` mm wide at ``size`` pt."""
+    lines, line = [], ""
+    for word in text.split(" "):
+        trial = f"{line} {word}" if line else word
+        if text_width(trial, size, font) <= width or not line:
+            line = trial
+        else:
+            lines.append(line)
+            line = "  " + word
+    while line and text_width(line, size, font) > width and len(line) > 1:
+        cut = len(line)
+        while cut > 1 and text_width(line[:cut], size, font) > width:
+            cut -= 1
+        lines.append(line[:cut])
+        line = "  " + line[cut:]
+    return lines + ([line] if line.strip() else [])
+
+
+def flow_text(lines, *, first, then) -> list:
+    """Lay ``lines`` ((text, size pt, font) each, wrapped to fit) into column boxes
+    (x0, y0, x1, y1): ``first`` on the first page, ``then`` on every later one; with no
+    ``then`` what does not fit ends in "...". Returns a list of item lists, one per page."""
+    pages, boxes, k = [[]], list(first), 0
+    y = boxes[0][3]
+    for text, size, font in lines:
+        step = size * 1.35 / PT
+        gap = size * 0.6 / PT if font == "bold" and y < boxes[k][3] else 0.0
+        for n, piece in enumerate(wrap(text, boxes[k][2] - boxes[k][0], size, font)):
+            y -= step + (gap if n == 0 else 0.0)
+            if y < boxes[k][1]:
+                k += 1
+                if k == len(boxes):
+                    if not then:
+                        if pages[-1]:
+                            last = pages[-1][-1]
+                            pages[-1][-1] = Text(last.at, last.text + " ...", last.size,
+                                                 last.font)
+                        return pages
+                    pages.append([])
+                    boxes, k = list(then), 0
+                y = boxes[k][3] - step
+            pages[-1].append(Text((boxes[k][0], y), piece, size=size, font=font))
+    return pages
+
+
+class _View:
+    """A turn by ``angle`` about ``centre`` and a scale into the page box ``box``."""
+
+    def __init__(self, points, box, *, angle=0.0, margin=MARGIN):
+        c, s = np.cos(-angle), np.sin(-angle)
+        self.rot = np.array([[c, -s], [s, c]])
+        q = points @ self.rot.T
+        lo, hi = q.min(axis=0), q.max(axis=0)
+        x0, y0, x1, y1 = box
+        span = np.maximum(hi - lo, 1e-9)
+        self.scale = float(min((x1 - x0 - 2 * margin) / span[0],
+                               (y1 - y0 - 2 * margin) / span[1]))
+        self.offset = (np.array([x0 + x1, y0 + y1]) / 2
+                       - self.scale * (lo + hi) / 2)
+
+    def __call__(self, p) -> np.ndarray:
+        return np.asarray(p, float) @ self.rot.T * self.scale + self.offset
+
+
+def _arm_style(top: bool) -> Style:
+    if top:
+        return Style(stroke=TOP_COLOR, width=0.75)
+    return Style(stroke=BOTTOM_COLOR, width=0.75, dash=BOTTOM_DASH)
+
+
+def _chunk_angle(pins, first_arms, last_arms) -> float:
+    """Direction of a run of units: from its first unit's l pins to its last's r pins."""
+    d = pins[list(last_arms), 2].mean(axis=0) - pins[list(first_arms), 0].mean(axis=0)
+    if np.hypot(*d) < 1e-9:
+        pts = pins[list(first_arms) + list(last_arms)].reshape(-1, 2)
+        _, _, vt = np.linalg.svd(pts - pts.mean(axis=0))
+        d = vt[0]
+    return float(np.arctan2(d[1], d[0]))
+
+
+def _overlap(boxes, rect) -> np.ndarray:
+    """Overlap area of ``rect`` (x0, y0, x1, y1) with each of ``boxes`` (n, 4)."""
+    if not len(boxes):
+        return np.zeros(0)
+    b = np.asarray(boxes)
+    w = np.clip(np.minimum(b[:, 2], rect[2]) - np.maximum(b[:, 0], rect[0]), 0, None)
+    h = np.clip(np.minimum(b[:, 3], rect[3]) - np.maximum(b[:, 1], rect[1]), 0, None)
+    return w * h
+
+
+def _place_labels(items_out, labels, beams, obstacles, box) -> None:
+    """Place each label (text, color, stroke color, arm polyline on the page, arm index)
+    where it overlaps least; ``beams`` (B, 2, 2) with their arm (B,), page coordinates."""
+    seg, owner = beams
+    t = np.linspace(0.0, 1.0, 16)
+    samples = (seg[:, :1] + t[None, :, None] * (seg[:, 1:] - seg[:, :1]))
+    sample_owner = np.repeat(owner, len(t))
+    samples = samples.reshape(-1, 2)
+    placed = list(obstacles)
+    h = LABEL_SIZE / PT + 1.4
+    for text, color, stroke, line, arm in labels:
+        w = text_width(text, LABEL_SIZE) + 1.6
+        best = None
+        for a, b in ((line[1], line[0]), (line[1], line[2])):
+            a, b = np.asarray(a), np.asarray(b)
+            along = b - a
+            length = float(np.hypot(*along)) or 1.0
+            n = np.array([-along[1], along[0]]) / length
+            for f in (0.3, 0.45, 0.6, 0.75):
+                anchor = a + f * along
+                for off in (0.0, 3.5, 6.0, 9.0, 13.0, 18.0):
+                    for sign in ((1, -1) if off else (1,)):
+                        c = anchor + sign * off * n
+                        rect = (c[0] - w / 2, c[1] - h / 2, c[0] + w / 2, c[1] + h / 2)
+                        if (rect[0] < box[0] or rect[1] < box[1] or rect[2] > box[2]
+                                or rect[3] > box[3]):
+                            continue
+                        inside = ((samples[:, 0] > rect[0]) & (samples[:, 0] < rect[2])
+                                  & (samples[:, 1] > rect[1]) & (samples[:, 1] < rect[3]))
+                        cost = (40.0 * _overlap(placed, rect).sum()
+                                + 4.0 * np.count_nonzero(inside & (sample_owner != arm))
+                                + 1.0 * np.count_nonzero(inside & (sample_owner == arm))
+                                + 0.4 * off)
+                        if best is None or cost < best[0]:
+                            best = (cost, rect, anchor, off)
+        if best is None:
+            continue
+        _, rect, anchor, off = best
+        placed.append(rect)
+        if off > 0:
+            cx = np.clip(anchor[0], rect[0], rect[2])
+            cy = np.clip(anchor[1], rect[1], rect[3])
+            items_out.append(Line(tuple(anchor), (float(cx), float(cy)),
+                                  Style(stroke=stroke, width=0.2)))
+            items_out.append(Circle(tuple(anchor), 0.45, Style(stroke=None, fill=stroke)))
+        x0, y0, x1, y1 = rect
+        items_out.append(Polygon(((x0, y0), (x1, y0), (x1, y1), (x0, y1)),
+                                 Style(stroke=stroke, fill=WHITE, width=0.2)))
+        items_out.append(Text(((x0 + x1) / 2, y0 + 0.75 + 0.12 * LABEL_SIZE / PT), text,
+                              size=LABEL_SIZE, color=color, align="centre"))
+
+
+def _joint_marker(items, centre, number: int) -> None:
+    size = JOINT_SIZE if number < 100 else JOINT_SIZE * 0.85
+    items.append(Circle(tuple(centre), JOINT_RADIUS, Style(stroke=(0, 0, 0), fill=WHITE,
+                                                           width=0.3)))
+    items.append(Text((float(centre[0]), float(centre[1]) - 0.36 * size / PT), str(number),
+                      size=size, font="bold", align="centre"))
+
+
+def draw_chunk(plan, chunk, *, box) -> list:
+    """Items of a page's drawing: the run of steps ``chunk`` (indices into plan.steps)
+    at t = 0, turned along the page and scaled into ``box``, already-built arms faint."""
+    pins = plan.structure.pins
+    side = plan.structure.topology.arm_side
+    steps = [plan.steps[k] for k in chunk]
+    arms = [a for s in steps for a in s.arms]
+    built = [a for s in plan.steps[:chunk[0]] for a in s.arms]
+    view = _View(pins[arms].reshape(-1, 2), box,
+                 angle=_chunk_angle(pins, steps[0].arms, steps[-1].arms))
+    faint = [Polyline(tuple(map(tuple, view(pins[a]))), Style(stroke=BUILT_COLOR, width=0.5))
+             for a in built]
+    earlier = [j for s in plan.steps[:chunk[0]] for j in s.joints]
+    faint += [Circle(tuple(view(plan.joints[n - 1].position)), 0.9,
+                     Style(stroke=BUILT_COLOR, fill=WHITE, width=0.3)) for n in earlier]
+    items = [Clip(tuple(box), tuple(faint))] if faint else []
+    order = sorted(arms, key=lambda a: side[a] == 1)        # bottom arms first, top over
+    for a in order:
+        items.append(Polyline(tuple(map(tuple, view(pins[a]))), _arm_style(side[a] == 1)))
+    for a in arms:
+        for p in view(pins[a]):
+            items.append(Circle(tuple(p), 0.8, Style(stroke=(0.3, 0.3, 0.3), fill=WHITE,
+                                                     width=0.2)))
+    numbers = [n for s in steps for n in s.joints]
+    centres = [view(plan.joints[n - 1].position) for n in numbers]
+    for n, c in zip(numbers, centres):
+        _joint_marker(items, c, n)
+    obstacles = [(c[0] - JOINT_RADIUS, c[1] - JOINT_RADIUS, c[0] + JOINT_RADIUS,
+                  c[1] + JOINT_RADIUS) for c in centres]
+    page = {a: view(pins[a]) for a in arms}
+    seg = np.array([[page[a][k], page[a][k + 1]] for a in arms for k in (0, 1)])
+    owner = np.repeat(arms, 2)
+    labels = [(plan.label(a), TOP_COLOR if side[a] == 1 else BOTTOM_TEXT,
+               TOP_COLOR if side[a] == 1 else BOTTOM_COLOR, page[a], a)
+              for a in sorted(arms, key=lambda a: -side[a])]
+    _place_labels(items, labels, (seg, owner), obstacles, box)
+    return items
+
+
+def draw_overview(plan, *, box, labels: bool, highlight=None) -> list:
+    """The whole structure at t = 0 in ``box``: segment names (``labels``), or the steps
+    ``highlight`` dark, the steps before them grey and the rest faint."""
+    s = plan.structure
+    pins = s.pins
+    view = _View(pins.reshape(-1, 2), box, margin=6.0 if labels else 2.0)
+    items = [Polygon(((box[0], box[1]), (box[2], box[1]), (box[2], box[3]), (box[0], box[3])),
+                     Style(stroke=(0.6, 0.6, 0.6), width=0.2))]
+    now, before = set(), set()
+    if highlight is not None:
+        now = {a for k in highlight for a in plan.steps[k].arms}
+        before = {a for st in plan.steps[:highlight[0]] for a in st.arms}
+    side = s.topology.arm_side
+    for a in range(s.n_arms):
+        if a in now:
+            style = Style(stroke=TOP_COLOR if side[a] == 1 else BOTTOM_COLOR, width=0.45)
+        elif a in before:
+            style = Style(stroke=(0.55, 0.55, 0.55), width=0.25)
+        else:
+            style = Style(stroke=(0.85, 0.85, 0.85) if highlight is not None
+                          else (0.45, 0.45, 0.45), width=0.25)
+        items.append(Polyline(tuple(map(tuple, view(pins[a]))), style))
+    if labels:
+        centre = view(pins.reshape(-1, 2).mean(axis=0))
+        for j in range(s.topology.n_segments):
+            arms = s.topology.units[s.segment_units(j)].reshape(-1)
+            c = view(pins[arms].reshape(-1, 2).mean(axis=0))
+            d = c - centre
+            d = d / (np.hypot(*d) or 1.0)
+            at = c + 5.0 * d if s.closed else c + np.array([0.0, 4.0])
+            items.append(Text((float(at[0]), float(at[1]) - 1.0), f"S{j + 1:02d}", size=8,
+                              font="bold", align="centre"))
+        first = view(pins[plan.steps[0].arms[0], 0])
+        items.append(Circle(tuple(first), 1.2, Style(stroke=None, fill=(0.8, 0.0, 0.0))))
+        items.append(Text((float(first[0]) + 2, float(first[1]) - 4), "step 1", size=7,
+                          color=(0.8, 0.0, 0.0)))
+        items.append(Text((box[0] + 2, box[1] - 5), "The whole structure at t = 0; "
+                          "segments S01, S02, ... are built in this order.", size=7))
+    return items
