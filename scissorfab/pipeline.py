@@ -526,6 +526,7 @@ def _describe_packing(design, structure) -> str:
 def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, pictures, say):
     """Write every output of ``outcome`` into ``out_dir``; returns what was made."""
     from .fab.bom import write_bom
+    from .fab.guide import write_assembly_guide
     from .io.atomic import write_text
     from .io.structure_file import write_structure
 
@@ -584,6 +585,7 @@ def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, 
         structure = fab_result.structure.with_records(metrics=structure.metrics)
     bom = write_bom(structure, params, out_dir, name=design.name, pin_volume=pin_volume)
     paths += list(bom.paths)
+    paths.append(write_assembly_guide(structure, params, out_dir, name=design.name))
     if pictures:
         from .viz import write_pictures
 

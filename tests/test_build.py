@@ -18,10 +18,10 @@ ROOT = Path(__file__).resolve().parent.parent
 
 PRINT_FILES = {"structure.json", "report.json", "plate.3mf", "plate.stl", "assembly.stl",
                "assembly.step", "clearance.json", "bom.csv", "bom.md", "deployment.svg",
-               "deployment.gif", "deflection.svg", "viewer.html"}
+               "deployment.gif", "deflection.svg", "viewer.html", "assembly.pdf"}
 WOOD_FILES = {"structure.json", "report.json", "clearance.json", "cutlist.dxf",
               "cutlist.csv", "cutlist.md", "bom.csv", "bom.md", "deployment.svg",
-              "deployment.gif", "deflection.svg", "viewer.html"}
+              "deployment.gif", "deflection.svg", "viewer.html", "assembly.pdf"}
 
 
 @pytest.fixture(scope="module")

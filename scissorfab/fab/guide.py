@@ -20,7 +20,8 @@ import numpy as np
 
 from ..core.structure import PIN_NAMES, Structure
 from .cutlist import PartGroups, group_parts
-from .guide_drawing import BOTTOM_COLOR, TOP_COLOR, draw_chunk, draw_overview, flow_text
+from .guide_drawing import (BOTTOM_COLOR, TOP_COLOR, chunk_extent, draw_chunk, draw_overview,
+                            flow_text)
 from .layers import arm_layers
 from .params import FabricationParams
 from .pdf import A4_LANDSCAPE, Line, Page, Style, Text, write_pdf
@@ -274,7 +275,8 @@ def _step_lines(plan: AssemblyPlan, chunk) -> list:
     for s in (plan.steps[k] for k in chunk):
         a1, a2 = s.arms
         out.append((f"Step {s.number}: unit {ids[a1][:6]}", 8, "bold"))
-        out.append((f"{plan.label(a1)} (top) over {plan.label(a2)} (bottom)", 7, "regular"))
+        up, down = ("top", "bottom") if plan.params.layers == 2 else ("upper", "lower")
+        out.append((f"{plan.label(a1)} ({up}) over {plan.label(a2)} ({down})", 7, "regular"))
         for n in s.joints:
             j = plan.joints[n - 1]
             (ua, pa), (la, pb) = j.upper, j.lower
@@ -304,19 +306,41 @@ def guide_pages(plan: AssemblyPlan) -> tuple:
         items = [Text((10, h - 12), title, size=12, font="bold"),
                  Text((w - 10, h - 12), f"page {len(pages) + 1} of {total}", size=8,
                       align="right")]
-        items += _legend(10, h - 19)
-        items += draw_chunk(plan, chunk, box=(10, 10, 200, h - 24))
-        text = flow_text(_step_lines(plan, chunk), first=[(206, 62, w - 8, h - 24)], then=[])
-        items += text[0]
-        items += draw_overview(plan, box=(206, 10, w - 8, 58), labels=False, highlight=chunk)
+        items += _legend(10, h - 19, plan.params.layers)
+        items += _chunk_page(plan, chunk, w, h)
         pages.append(Page(tuple(items)))
     return tuple(pages)
 
 
-def _legend(x: float, y: float) -> list:
+#: A segment page's two layouts: drawing box, step-text columns and overview box (mm).
+#: Beside: the steps in a column on the right; below: a run of units much wider than
+#: tall gets the page's width, and the steps go underneath.
+LAYOUTS = {"beside": ((10, 10, 200, 186), [(206, 62, 289, 186)], (206, 10, 289, 58)),
+           "below": ((10, 66, 287, 186), [(10, 6, 82, 62), (86, 6, 158, 62),
+                                          (162, 6, 226, 62)], (230, 8, 287, 62))}
+
+
+def _chunk_page(plan: AssemblyPlan, chunk, w: float, h: float) -> list:
+    """A segment page's drawing, steps and overview, in the layout that draws it larger."""
+    dx, dy = chunk_extent(plan, chunk)
+
+    def scale(layout):
+        x0, y0, x1, y1 = LAYOUTS[layout][0]
+        return min((x1 - x0 - 16) / max(dx, 1e-9), (y1 - y0 - 16) / max(dy, 1e-9))
+
+    layout = "below" if scale("below") > 1.15 * scale("beside") else "beside"
+    drawing, columns, overview = LAYOUTS[layout]
+    items = draw_chunk(plan, chunk, box=drawing)
+    items += flow_text(_step_lines(plan, chunk), first=columns, then=[])[0]
+    items += draw_overview(plan, box=overview, labels=False, highlight=chunk)
+    return items
+
+
+def _legend(x: float, y: float, layers: int) -> list:
     out = []
-    for dx, color, dash, text in ((0, TOP_COLOR, (), "top layer (A1)"),
-                                  (45, BOTTOM_COLOR, (1.6, 1.0), "bottom layer (A2)"),
+    up, down = (("top layer (A1)", "bottom layer (A2)") if layers == 2 else
+                ("A1, upper arm of its unit", "A2, lower arm of its unit"))
+    for dx, color, dash, text in ((0, TOP_COLOR, (), up), (45, BOTTOM_COLOR, (1.6, 1.0), down),
                                   (95, (0.72, 0.72, 0.72), (), "already built")):
         out.append(Line((x + dx, y + 1), (x + dx + 9, y + 1), Style(stroke=color, width=0.7,
                                                                   dash=dash)))

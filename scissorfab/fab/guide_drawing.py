@@ -12,7 +12,8 @@ import numpy as np
 
 from .pdf import PT, Circle, Clip, Line, Polygon, Polyline, Style, Text, text_width
 
-__all__ = ["TOP_COLOR", "BOTTOM_COLOR", "wrap", "flow_text", "draw_chunk", "draw_overview"]
+__all__ = ["TOP_COLOR", "BOTTOM_COLOR", "wrap", "flow_text", "chunk_extent", "draw_chunk",
+           "draw_overview"]
 
 TOP_COLOR = (0.05, 0.2, 0.55)
 BOTTOM_COLOR = (0.85, 0.42, 0.0)
@@ -45,18 +46,40 @@ def wrap(text: str, width: float, size: float, font: str = "regular") -> list:
     return lines + ([line] if line.strip() else [])
 
 
+def _blocks(lines) -> list:
+    """``lines`` cut into blocks, each a bold heading with the lines after it."""
+    out = []
+    for line in lines:
+        if line[2] == "bold" or not out:
+            out.append([])
+        out[-1].append(line)
+    return out
+
+
 def flow_text(lines, *, first, then) -> list:
     """Lay ``lines`` ((text, size pt, font) each, wrapped to fit) into column boxes
     (x0, y0, x1, y1): ``first`` on the first page, ``then`` on every later one; with no
-    ``then`` what does not fit ends in "...". Returns a list of item lists, one per page."""
+    ``then`` what does not fit ends in "...". A heading and the lines under it start a new
+    column when they would not fit in what is left of one (unless they fill more than a
+    column), so that no line is split across columns. Returns a list of item lists, one
+    per page."""
     pages, boxes, k = [[]], list(first), 0
     y = boxes[0][3]
-    for text, size, font in lines:
-        step = size * 1.35 / PT
-        gap = size * 0.6 / PT if font == "bold" and y < boxes[k][3] else 0.0
-        for n, piece in enumerate(wrap(text, boxes[k][2] - boxes[k][0], size, font)):
-            y -= step + (gap if n == 0 else 0.0)
-            if y < boxes[k][1]:
+
+    def layout(block, width):
+        rows = []
+        for text, size, font in block:
+            gap = size * 0.6 / PT if font == "bold" else 0.0
+            for n, piece in enumerate(wrap(text, width, size, font)):
+                rows.append((piece, size, font, size * 1.35 / PT + (gap if n == 0 else 0.0)))
+        return rows
+
+    for block in _blocks(lines):
+        rows = layout(block, boxes[k][2] - boxes[k][0])
+        height = sum(r[3] for r in rows)
+        fresh = y >= boxes[k][3]
+        for n, (piece, size, font, step) in enumerate(rows):
+            if y - (height if n == 0 and not fresh else step) < boxes[k][1]:
                 k += 1
                 if k == len(boxes):
                     if not then:
@@ -67,7 +90,9 @@ def flow_text(lines, *, first, then) -> list:
                         return pages
                     pages.append([])
                     boxes, k = list(then), 0
-                y = boxes[k][3] - step
+                y = boxes[k][3]
+                fresh = True
+            y -= step if n or not fresh else size * 1.35 / PT
             pages[-1].append(Text((boxes[k][0], y), piece, size=size, font=font))
     return pages
 
@@ -177,16 +202,29 @@ def _joint_marker(items, centre, number: int) -> None:
                       size=size, font="bold", align="centre"))
 
 
+def _chunk_frame(plan, chunk):
+    steps = [plan.steps[k] for k in chunk]
+    arms = [a for st in steps for a in st.arms]
+    pins = plan.structure.pins
+    return steps, arms, _chunk_angle(pins, steps[0].arms, steps[-1].arms)
+
+
+def chunk_extent(plan, chunk) -> tuple:
+    """Width and height (mm, at t = 0) of the run of steps ``chunk`` turned along x."""
+    _, arms, angle = _chunk_frame(plan, chunk)
+    c, s = np.cos(-angle), np.sin(-angle)
+    q = plan.structure.pins[arms].reshape(-1, 2) @ np.array([[c, -s], [s, c]]).T
+    return tuple(float(v) for v in np.ptp(q, axis=0))
+
+
 def draw_chunk(plan, chunk, *, box) -> list:
     """Items of a page's drawing: the run of steps ``chunk`` (indices into plan.steps)
     at t = 0, turned along the page and scaled into ``box``, already-built arms faint."""
     pins = plan.structure.pins
     side = plan.structure.topology.arm_side
-    steps = [plan.steps[k] for k in chunk]
-    arms = [a for s in steps for a in s.arms]
+    steps, arms, angle = _chunk_frame(plan, chunk)
     built = [a for s in plan.steps[:chunk[0]] for a in s.arms]
-    view = _View(pins[arms].reshape(-1, 2), box,
-                 angle=_chunk_angle(pins, steps[0].arms, steps[-1].arms))
+    view = _View(pins[arms].reshape(-1, 2), box, angle=angle)
     faint = [Polyline(tuple(map(tuple, view(pins[a]))), Style(stroke=BUILT_COLOR, width=0.5))
              for a in built]
     earlier = [j for s in plan.steps[:chunk[0]] for j in s.joints]

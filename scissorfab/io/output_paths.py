@@ -31,7 +31,7 @@ MANIFEST = ".scissorfab-outputs.json"
 BUILD_OUTPUTS = re.compile(
     r"(structure|report|clearance)\.json|plate(-[0-9]+)?\.(3mf|stl)|assembly\.(stl|step)"
     r"|cutlist\.(dxf|csv|md)|bom\.(csv|md)|deployment\.(svg|gif)|deflection\.svg"
-    r"|viewer\.html")
+    r"|viewer\.html|assembly\.pdf")
 #: Names ``sweep`` writes.
 SWEEP_OUTPUTS = re.compile(r"sweep\.csv|pareto\.svg|best-[0-9]+\.toml")
 
