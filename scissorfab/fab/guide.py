@@ -196,7 +196,7 @@ def plan_assembly(structure: Structure, params: FabricationParams, *,
 
 def _part_text(part, params: FabricationParams) -> str:
     a, b = part.beams
-    if part.straight:
+    if params.process == "wood":
         holes = " / ".join(f"{x:.1f}" for x in part.holes_from_end(params.arm_width))
         shape = (f"straight, {part.length(params.arm_width):.1f} x {params.arm_width:g} mm, "
                  f"holes at {holes} mm from one end")
@@ -209,8 +209,7 @@ def _part_text(part, params: FabricationParams) -> str:
 def _layer_lines(plan: AssemblyPlan) -> list:
     if plan.params.layers == 2:
         return ["Two layers: every A1 arm lies on the top layer, every A2 arm on the bottom "
-                "layer, so each joint joins a top arm over a bottom arm. Keep the engraved id "
-                "up. In the drawings top-layer arms are solid dark blue, bottom-layer arms "
+                "layer, so each joint joins a top arm over a bottom arm. In the drawings top-layer arms are solid dark blue, bottom-layer arms "
                 "dashed orange."]
     return [f"{plan.params.layers} layers, L1 the bottom. In every unit A1 lies over A2; the "
             "1st, 3rd, 5th ... unit of the order below lie on L1 (A2) and L2 (A1), the 2nd, "
@@ -238,8 +237,9 @@ def _order_lines(plan: AssemblyPlan, first_page: int) -> list:
     top = plan.structure.topology
     out = ["Build unit by unit in the order of the steps. For each unit lay its A2 arm, "
            "put its A1 arm over it and join their middle holes (o, the unit's revolute "
-           "joint), then join the unit to the one before it at the two joints where their "
-           "ends cross (r of one unit's arms over l of the next unit's)."
+           "joint), then join it to the unit before at the two joints where their ends "
+           "meet: the r end of each arm of the unit before to the l end of the other arm "
+           "of this unit, the A1 arm over the A2 arm."
            + (" The last unit also closes the ring onto the first." if top.closed else ""),
            "Joints are numbered in this order on every page: joint 1 is made first."]
     for n, (seg, chunk) in enumerate(plan.pages):

@@ -25,6 +25,7 @@ LABEL_SIZE = 6.5                     # pt
 JOINT_SIZE = 6.0
 JOINT_RADIUS = 2.3                   # mm on the page
 MARGIN = 8.0                         # mm kept free around a drawing, for labels
+CONTEXT = 22.0                       # mm left free for the units built before a page's
 
 
 def wrap(text: str, width: float, size: float, font: str = "regular") -> list:
@@ -132,62 +133,69 @@ def _chunk_angle(pins, first_arms, last_arms) -> float:
     return float(np.arctan2(d[1], d[0]))
 
 
-def _overlap(boxes, rect) -> np.ndarray:
-    """Overlap area of ``rect`` (x0, y0, x1, y1) with each of ``boxes`` (n, 4)."""
+def _overlap(boxes, rects) -> np.ndarray:
+    """Total overlap area of each of ``rects`` (n, 4: x0, y0, x1, y1) with ``boxes``."""
     if not len(boxes):
-        return np.zeros(0)
-    b = np.asarray(boxes)
-    w = np.clip(np.minimum(b[:, 2], rect[2]) - np.maximum(b[:, 0], rect[0]), 0, None)
-    h = np.clip(np.minimum(b[:, 3], rect[3]) - np.maximum(b[:, 1], rect[1]), 0, None)
-    return w * h
+        return np.zeros(len(rects))
+    b, r = np.asarray(boxes)[None], np.asarray(rects)[:, None]
+    w = np.clip(np.minimum(b[..., 2], r[..., 2]) - np.maximum(b[..., 0], r[..., 0]), 0, None)
+    h = np.clip(np.minimum(b[..., 3], r[..., 3]) - np.maximum(b[..., 1], r[..., 1]), 0, None)
+    return (w * h).sum(axis=1)
+
+
+#: Where a label may go: fractions along each beam from o, and distances (mm on the page)
+#: off the beam on either side.
+LABEL_ALONG = (0.3, 0.45, 0.6, 0.75)
+LABEL_OFF = (0.0, 3.5, -3.5, 6.0, -6.0, 9.0, -9.0, 13.0, -13.0, 18.0, -18.0)
 
 
 def _place_labels(items_out, labels, beams, obstacles, box) -> None:
     """Place each label (text, color, stroke color, arm polyline on the page, arm index)
-    where it overlaps least; ``beams`` (B, 2, 2) with their arm (B,), page coordinates."""
+    where it overlaps least: other labels and the joint markers ``obstacles`` most, then
+    other arms' lines, then its own, then the farther from its arm. ``beams``: (B, 2, 2)
+    segments on the page and their arm (B,)."""
     seg, owner = beams
     t = np.linspace(0.0, 1.0, 16)
-    samples = (seg[:, :1] + t[None, :, None] * (seg[:, 1:] - seg[:, :1]))
+    samples = (seg[:, :1] + t[None, :, None] * (seg[:, 1:] - seg[:, :1])).reshape(-1, 2)
     sample_owner = np.repeat(owner, len(t))
-    samples = samples.reshape(-1, 2)
     placed = list(obstacles)
     h = LABEL_SIZE / PT + 1.4
+    f = np.array(LABEL_ALONG)[:, None, None]
+    off = np.array(LABEL_OFF)[None, :, None]
     for text, color, stroke, line, arm in labels:
         w = text_width(text, LABEL_SIZE) + 1.6
-        best = None
+        anchors, centres = [], []
         for a, b in ((line[1], line[0]), (line[1], line[2])):
-            a, b = np.asarray(a), np.asarray(b)
-            along = b - a
-            length = float(np.hypot(*along)) or 1.0
-            n = np.array([-along[1], along[0]]) / length
-            for f in (0.3, 0.45, 0.6, 0.75):
-                anchor = a + f * along
-                for off in (0.0, 3.5, 6.0, 9.0, 13.0, 18.0):
-                    for sign in ((1, -1) if off else (1,)):
-                        c = anchor + sign * off * n
-                        rect = (c[0] - w / 2, c[1] - h / 2, c[0] + w / 2, c[1] + h / 2)
-                        if (rect[0] < box[0] or rect[1] < box[1] or rect[2] > box[2]
-                                or rect[3] > box[3]):
-                            continue
-                        inside = ((samples[:, 0] > rect[0]) & (samples[:, 0] < rect[2])
-                                  & (samples[:, 1] > rect[1]) & (samples[:, 1] < rect[3]))
-                        cost = (40.0 * _overlap(placed, rect).sum()
-                                + 4.0 * np.count_nonzero(inside & (sample_owner != arm))
-                                + 1.0 * np.count_nonzero(inside & (sample_owner == arm))
-                                + 0.4 * off)
-                        if best is None or cost < best[0]:
-                            best = (cost, rect, anchor, off)
-        if best is None:
-            continue
-        _, rect, anchor, off = best
-        placed.append(rect)
-        if off > 0:
-            cx = np.clip(anchor[0], rect[0], rect[2])
-            cy = np.clip(anchor[1], rect[1], rect[3])
+            along = np.asarray(b) - np.asarray(a)
+            normal = np.array([-along[1], along[0]]) / (float(np.hypot(*along)) or 1.0)
+            anchor = np.broadcast_to(np.asarray(a) + f * along, (len(LABEL_ALONG),
+                                                                  len(LABEL_OFF), 2))
+            anchors.append(anchor.reshape(-1, 2))
+            centres.append((anchor + off * normal).reshape(-1, 2))
+        anchors, centres = np.concatenate(anchors), np.concatenate(centres)
+        rects = np.column_stack([centres - (w / 2, h / 2), centres + (w / 2, h / 2)])
+        inside = ((samples[None, :, 0] > rects[:, None, 0])
+                  & (samples[None, :, 0] < rects[:, None, 2])
+                  & (samples[None, :, 1] > rects[:, None, 1])
+                  & (samples[None, :, 1] < rects[:, None, 3]))
+        mine = sample_owner == arm
+        outside = ((rects[:, 0] < box[0]) | (rects[:, 1] < box[1]) | (rects[:, 2] > box[2])
+                   | (rects[:, 3] > box[3]))
+        distance = np.abs(np.tile(np.repeat(LABEL_OFF, 1), 2 * len(LABEL_ALONG)))
+        cost = (40.0 * _overlap(placed, rects) + 4.0 * inside[:, ~mine].sum(axis=1)
+                + 1.0 * inside[:, mine].sum(axis=1) + 0.4 * distance + 1e6 * outside)
+        k = int(np.argmin(cost))
+        anchor = anchors[k]
+        # a label that fits nowhere inside the box is pushed into it
+        shift = (np.clip(rects[k, :2], box[:2], None) - rects[k, :2]
+                 + np.clip(rects[k, 2:], None, box[2:]) - rects[k, 2:])
+        x0, y0, x1, y1 = (float(v) for v in rects[k] + np.tile(shift, 2))
+        placed.append((x0, y0, x1, y1))
+        if distance[k] > 0:
+            cx, cy = np.clip(anchor[0], x0, x1), np.clip(anchor[1], y0, y1)
             items_out.append(Line(tuple(anchor), (float(cx), float(cy)),
                                   Style(stroke=stroke, width=0.2)))
             items_out.append(Circle(tuple(anchor), 0.45, Style(stroke=None, fill=stroke)))
-        x0, y0, x1, y1 = rect
         items_out.append(Polygon(((x0, y0), (x1, y0), (x1, y1), (x0, y1)),
                                  Style(stroke=stroke, fill=WHITE, width=0.2)))
         items_out.append(Text(((x0 + x1) / 2, y0 + 0.75 + 0.12 * LABEL_SIZE / PT), text,
@@ -224,7 +232,9 @@ def draw_chunk(plan, chunk, *, box) -> list:
     side = plan.structure.topology.arm_side
     steps, arms, angle = _chunk_frame(plan, chunk)
     built = [a for s in plan.steps[:chunk[0]] for a in s.arms]
-    view = _View(pins[arms].reshape(-1, 2), box, angle=angle)
+    # room on the left, where the run joins what was built before it, to show that faintly
+    lead = CONTEXT if built else 0.0
+    view = _View(pins[arms].reshape(-1, 2), (box[0] + lead,) + tuple(box[1:]), angle=angle)
     faint = [Polyline(tuple(map(tuple, view(pins[a]))), Style(stroke=BUILT_COLOR, width=0.5))
              for a in built]
     earlier = [j for s in plan.steps[:chunk[0]] for j in s.joints]
