@@ -56,7 +56,7 @@ def test_two_builds_write_the_same_files(two_builds):
 
 
 @pytest.mark.parametrize("name", ["structure.json", "plate.3mf", "plate.stl", "assembly.stl",
-                                  "assembly.step"])
+                                  "assembly.step", "assembly.pdf"])
 def test_structure_file_and_meshes_are_byte_identical(two_builds, name):
     first, second = two_builds
     assert first[name] == second[name]

@@ -6,6 +6,7 @@ import re
 import shutil
 import subprocess
 import zlib
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ import pytest
 from scissorfab.core.examples import hoberman_ring, lazy_tong
 from scissorfab.fab.guide import GUIDE_NAME, guide_pages, plan_assembly, write_assembly_guide
 from scissorfab.fab.params import FabricationParams
-from scissorfab.fab.pdf import (Circle, Line, Page, Polygon, Polyline, Style, Text, pdf_bytes,
+from scissorfab.fab.pdf import (Circle, Clip, Line, Page, Polygon, Polyline, Style, Text, pdf_bytes,
                                 text_width, write_pdf)
 from scissorfab.fab.pins import plan_pins
 from scissorfab.io.output_paths import BUILD_OUTPUTS
@@ -146,6 +147,31 @@ def test_four_layer_joints_take_the_hardware_the_pin_plan_chose():
         assert ("thin nut" in j.hardware) == (pins.nuts[j.connection] == "thin")
         assert ("spacer" in j.hardware) == (pins.spacers[j.connection] > 0)
     assert {plan.label(a).split()[-1] for a in range(tong.n_arms)} == {"L1", "L2", "L3", "L4"}
+
+
+def _texts(items):
+    for item in items:
+        if isinstance(item, Clip):
+            yield from _texts(item.items)
+        elif isinstance(item, Text):
+            yield item
+
+
+@pytest.mark.parametrize("structure, params", [(hoberman_ring(12), PRINT),
+                                               (lazy_tong(14), WOOD)], ids=["ring", "tong"])
+def test_every_arm_and_joint_is_drawn_and_labelled_on_exactly_one_page(structure, params):
+    plan = plan_assembly(structure, params)
+    pages = guide_pages(plan)
+    drawings = pages[-len(plan.pages):]
+    assert len(pages) > len(plan.pages) and all(p.size == (297.0, 210.0) for p in pages)
+    labels = Counter(t.text for p in drawings for t in _texts(p.items))
+    assert all(labels[plan.label(a)] == 1 for a in range(structure.n_arms))
+    markers = Counter(t.text for p in drawings for t in _texts(p.items) if t.font == "bold"
+                      and t.text.isdigit())
+    assert markers == Counter(str(n) for n in range(1, len(plan.joints) + 1))
+    for page in pages:          # nothing is drawn off the page
+        for t in _texts(page.items):
+            assert 0 <= t.at[0] <= 297 and 0 <= t.at[1] <= 210
 
 
 def test_the_same_structure_gives_the_same_bytes(tmp_path):
