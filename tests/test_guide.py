@@ -15,8 +15,8 @@ import pytest
 from scissorfab.core.examples import hoberman_ring, lazy_tong
 from scissorfab.fab.guide import GUIDE_NAME, guide_pages, plan_assembly, write_assembly_guide
 from scissorfab.fab.params import FabricationParams
-from scissorfab.fab.pdf import (Circle, Clip, Line, Page, Polygon, Polyline, Style, Text, pdf_bytes,
-                                text_width, write_pdf)
+from scissorfab.fab.pdf import (Circle, Clip, Line, Page, Polygon, Polyline, Style, Text,
+                                pdf_bytes, text_width, write_pdf)
 from scissorfab.fab.pins import plan_pins
 from scissorfab.io.output_paths import BUILD_OUTPUTS
 
@@ -135,6 +135,13 @@ def test_long_segments_are_split_into_pages_of_at_most_six_units():
     sizes = [len(chunk) for _, chunk in plan.pages]
     assert sizes == [5, 5, 4]
     assert [k for _, chunk in plan.pages for k in chunk] == list(range(14))
+
+
+def test_units_past_99_keep_their_whole_name():
+    plan = plan_assembly(lazy_tong(101), PRINT)
+    assert plan.unit_name(plan.steps[100]) == "S01U101"
+    assert plan.unit_name(plan.steps[100], short=True) == "U101"
+    assert plan.unit_name(plan.steps[0], short=True) == "U01"
 
 
 def test_four_layer_joints_take_the_hardware_the_pin_plan_chose():

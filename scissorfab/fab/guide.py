@@ -104,6 +104,15 @@ class AssemblyPlan:
     steps: tuple
     pages: tuple
 
+    def unit_name(self, step: Step, *, short: bool = False) -> str:
+        """A step's unit as its arms' ids name it: ``"S01U03"`` (``short``: ``"U03"``)."""
+        ident = self.structure.topology.ids[step.arms[0]]
+        if ident[-2:] in ("A1", "A2"):
+            ident = ident[:-2]
+        if short and ident.startswith("S") and "U" in ident:
+            ident = "U" + ident.split("U", 1)[1]
+        return ident
+
     def label(self, arm: int) -> str:
         """An arm's label in the drawings: id and part type (and layer, with 4 layers)."""
         text = f"{self.structure.topology.ids[arm]} {self.parts[arm]}"
@@ -209,7 +218,8 @@ def _part_text(part, params: FabricationParams) -> str:
 def _layer_lines(plan: AssemblyPlan) -> list:
     if plan.params.layers == 2:
         return ["Two layers: every A1 arm lies on the top layer, every A2 arm on the bottom "
-                "layer, so each joint joins a top arm over a bottom arm. In the drawings top-layer arms are solid dark blue, bottom-layer arms "
+                "layer, so each joint joins a top arm over a bottom arm. In the drawings "
+                "top-layer arms are solid dark blue, bottom-layer arms "
                 "dashed orange."]
     return [f"{plan.params.layers} layers, L1 the bottom. In every unit A1 lies over A2; the "
             "1st, 3rd, 5th ... unit of the order below lie on L1 (A2) and L2 (A1), the 2nd, "
@@ -244,7 +254,7 @@ def _order_lines(plan: AssemblyPlan, first_page: int) -> list:
            "Joints are numbered in this order on every page: joint 1 is made first."]
     for n, (seg, chunk) in enumerate(plan.pages):
         a, b = plan.steps[chunk[0]], plan.steps[chunk[-1]]
-        ua, ub = (top.ids[s.arms[0]][:6] for s in (a, b))
+        ua, ub = (plan.unit_name(s) for s in (a, b))
         out.append(f"Page {n + first_page}: segment S{seg + 1:02d}, {ua}-{ub}, steps "
                    f"{a.number}-{b.number}, joints {a.joints[0] if a.joints else '-'}-"
                    f"{b.joints[-1] if b.joints else '-'}")
@@ -274,7 +284,7 @@ def _step_lines(plan: AssemblyPlan, chunk) -> list:
     out = []
     for s in (plan.steps[k] for k in chunk):
         a1, a2 = s.arms
-        out.append((f"Step {s.number}: unit {ids[a1][:6]}", 8, "bold"))
+        out.append((f"Step {s.number}: unit {plan.unit_name(s)}", 8, "bold"))
         up, down = ("top", "bottom") if plan.params.layers == 2 else ("upper", "lower")
         out.append((f"{plan.label(a1)} ({up}) over {plan.label(a2)} ({down})", 7, "regular"))
         for n in s.joints:
@@ -289,20 +299,20 @@ def guide_pages(plan: AssemblyPlan) -> tuple:
     """The pages of the guide (:class:`~scissorfab.fab.pdf.Page`), first the overview."""
     w, h = A4_LANDSCAPE
     intro = [[]]
-    while True:        # the page numbers in the text depend on the pages the text takes
+    for _ in range(5):      # the page numbers in the text depend on the pages it takes
         n_intro = len(intro)
         intro = flow_text(_intro_lines(plan, n_intro + 1), first=[(10, 12, 145, h - 10)],
                           then=[(10, 12, 145, h - 10), (152, 12, w - 10, h - 10)])
         if len(intro) == n_intro:
             break
-    first = tuple(intro[0]) + tuple(draw_overview(plan, box=(158, 20, w - 10, h - 20), labels=True))
-    pages = [Page(first)] + [Page(items) for items in intro[1:]]
+    overview = draw_overview(plan, box=(158, 20, w - 10, h - 20), labels=True)
+    pages = [Page(tuple(intro[0]) + tuple(overview))] + [Page(tuple(p)) for p in intro[1:]]
     total = len(pages) + len(plan.pages)
-    ids = plan.structure.topology.ids
     for n, (seg, chunk) in enumerate(plan.pages):
         a, b = plan.steps[chunk[0]], plan.steps[chunk[-1]]
-        title = (f"{plan.name}: segment S{seg + 1:02d}, units {ids[a.arms[0]][3:6]}-"
-                 f"{ids[b.arms[0]][3:6]} (steps {a.number}-{b.number})")
+        title = (f"{plan.name}: segment S{seg + 1:02d}, units "
+                 f"{plan.unit_name(a, short=True)}-{plan.unit_name(b, short=True)} "
+                 f"(steps {a.number}-{b.number})")
         items = [Text((10, h - 12), title, size=12, font="bold"),
                  Text((w - 10, h - 12), f"page {len(pages) + 1} of {total}", size=8,
                       align="right")]

@@ -25,6 +25,7 @@ LABEL_SIZE = 6.5                     # pt
 JOINT_SIZE = 6.0
 JOINT_RADIUS = 2.3                   # mm on the page
 MARGIN = 8.0                         # mm kept free around a drawing, for labels
+OVERVIEW_ARMS = 240                  # more arms: a page's inset draws the chain as a line
 CONTEXT = 22.0                       # mm left free for the units built before a page's
 
 
@@ -202,12 +203,32 @@ def _place_labels(items_out, labels, beams, obstacles, box) -> None:
                               size=LABEL_SIZE, color=color, align="centre"))
 
 
-def _joint_marker(items, centre, number: int) -> None:
+def _thin(points, most: int = 300) -> np.ndarray:
+    """At most ``most`` of ``points``, evenly spaced along them, both ends kept: an inset
+    a few centimetres wide shows no more."""
+    if len(points) <= most:
+        return points
+    return points[np.unique(np.linspace(0, len(points) - 1, most).round().astype(int))]
+
+
+def _in_box(shapes, box) -> np.ndarray:
+    """Which of ``shapes`` (n, k, 2 page points) have a bounding box meeting ``box``."""
+    if not len(shapes):
+        return np.zeros(0, dtype=bool)
+    lo, hi = shapes.min(axis=1), shapes.max(axis=1)
+    return ((hi[:, 0] >= box[0]) & (lo[:, 0] <= box[2]) & (hi[:, 1] >= box[1])
+            & (lo[:, 1] <= box[3]))
+
+
+def _joint_marker(items, centre, number: int) -> float:
+    """A joint's numbered disc; returns its radius (mm), grown for a long number."""
     size = JOINT_SIZE if number < 100 else JOINT_SIZE * 0.85
-    items.append(Circle(tuple(centre), JOINT_RADIUS, Style(stroke=(0, 0, 0), fill=WHITE,
-                                                           width=0.3)))
+    radius = max(JOINT_RADIUS, text_width(str(number), size, "bold") / 2 + 0.6)
+    items.append(Circle(tuple(centre), radius, Style(stroke=(0, 0, 0), fill=WHITE,
+                                                     width=0.3)))
     items.append(Text((float(centre[0]), float(centre[1]) - 0.36 * size / PT), str(number),
                       size=size, font="bold", align="centre"))
+    return radius
 
 
 def _chunk_frame(plan, chunk):
@@ -235,11 +256,14 @@ def draw_chunk(plan, chunk, *, box) -> list:
     # room on the left, where the run joins what was built before it, to show that faintly
     lead = CONTEXT if built else 0.0
     view = _View(pins[arms].reshape(-1, 2), (box[0] + lead,) + tuple(box[1:]), angle=angle)
+    # only what shows in the box: a long chain's earlier units are far off the page
+    seen = _in_box(view(pins[built]) if built else np.zeros((0, 3, 2)), box)
     faint = [Polyline(tuple(map(tuple, view(pins[a]))), Style(stroke=BUILT_COLOR, width=0.5))
-             for a in built]
-    earlier = [j for s in plan.steps[:chunk[0]] for j in s.joints]
-    faint += [Circle(tuple(view(plan.joints[n - 1].position)), 0.9,
-                     Style(stroke=BUILT_COLOR, fill=WHITE, width=0.3)) for n in earlier]
+             for a, ok in zip(built, seen) if ok]
+    earlier = [n for st in plan.steps[:chunk[0]] for n in st.joints]
+    where = view(np.array([plan.joints[n - 1].position for n in earlier]).reshape(-1, 2))
+    faint += [Circle(tuple(c), 0.9, Style(stroke=BUILT_COLOR, fill=WHITE, width=0.3))
+              for c, ok in zip(where, _in_box(where[:, None], box)) if ok]
     items = [Clip(tuple(box), tuple(faint))] if faint else []
     order = sorted(arms, key=lambda a: side[a] == 1)        # bottom arms first, top over
     for a in order:
@@ -250,10 +274,8 @@ def draw_chunk(plan, chunk, *, box) -> list:
                                                      width=0.2)))
     numbers = [n for s in steps for n in s.joints]
     centres = [view(plan.joints[n - 1].position) for n in numbers]
-    for n, c in zip(numbers, centres):
-        _joint_marker(items, c, n)
-    obstacles = [(c[0] - JOINT_RADIUS, c[1] - JOINT_RADIUS, c[0] + JOINT_RADIUS,
-                  c[1] + JOINT_RADIUS) for c in centres]
+    radii = [_joint_marker(items, c, n) for n, c in zip(numbers, centres)]
+    obstacles = [(c[0] - r, c[1] - r, c[0] + r, c[1] + r) for c, r in zip(centres, radii)]
     page = {a: view(pins[a]) for a in arms}
     seg = np.array([[page[a][k], page[a][k + 1]] for a in arms for k in (0, 1)])
     owner = np.repeat(arms, 2)
@@ -277,6 +299,19 @@ def draw_overview(plan, *, box, labels: bool, highlight=None) -> list:
         now = {a for k in highlight for a in plan.steps[k].arms}
         before = {a for st in plan.steps[:highlight[0]] for a in st.arms}
     side = s.topology.arm_side
+    if highlight is not None and s.n_arms > OVERVIEW_ARMS:
+        # a long chain's inset: the line of its units' middle joints, and the page's arms
+        mid = view(np.array([pins[st.arms[0], 1] for st in plan.steps]))
+        ring = np.vstack([mid, mid[:1]]) if s.closed else mid
+        items.append(Polyline(tuple(map(tuple, _thin(ring))), Style(stroke=(0.85, 0.85, 0.85),
+                                                                    width=0.3)))
+        if highlight[0] > 0:
+            items.append(Polyline(tuple(map(tuple, _thin(mid[:highlight[0] + 1]))),
+                                  Style(stroke=(0.55, 0.55, 0.55), width=0.4)))
+        for a in sorted(now):
+            items.append(Polyline(tuple(map(tuple, view(pins[a]))), Style(
+                stroke=TOP_COLOR if side[a] == 1 else BOTTOM_COLOR, width=0.45)))
+        return items
     for a in range(s.n_arms):
         if a in now:
             style = Style(stroke=TOP_COLOR if side[a] == 1 else BOTTOM_COLOR, width=0.45)
