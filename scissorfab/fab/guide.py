@@ -237,9 +237,16 @@ def _hardware_lines(plan: AssemblyPlan) -> list:
                 "At a joint push the pin up from below through the bottom arm's hole and the "
                 "top arm's, then press the cap onto it from above; a drop of glue keeps it."]
     lines = [f"{q} joints: {hw}" for hw, q in sorted(counts.items())]
-    if params.pin_kind == "m3":
-        lines.append("Screws go in from the top; washers under heads and lock nuts. Tighten "
-                     "each joint until it turns freely without play.")
+    if params.pin_kind == "m3" and params.layers == 2:
+        lines.append("Each joint: the screw goes in from the top through a washer, the top "
+                     "arm and the bottom arm, then a washer and the lock nut underneath. "
+                     "Tighten until the joint turns freely without play.")
+    elif params.pin_kind == "m3":
+        lines.append("Screws go in from above. A socket head sits on a washer and a lock nut "
+                     "under one on the stack's outer faces; inside the stack a countersunk "
+                     "head sits flush in its countersink and a thin nut is pressed into its "
+                     "hex pocket (threadlocker on the screw). Tighten until the joint turns "
+                     "freely without play.")
     return lines
 
 
