@@ -252,3 +252,16 @@ def test_building_the_line_chair_writes_its_assembly_guide(tmp_path):
     text = _check_guide(path, result.structure, FabricationParams.from_mapping(
         dict(result.structure.fabrication)), tmp_path)
     assert "line-chair: assembly guide" in text and "M3x" in text
+
+
+def test_fabricate_writes_the_guide_beside_the_cut_list(tmp_path, capsys):
+    from scissorfab.cli import main
+    from scissorfab.io.output_paths import read_manifest
+
+    out = tmp_path / "out"
+    code = main(["fabricate", str(ROOT / "designs" / "lazy-tong.structure.json"), "--out",
+                 str(out), "--process", "wood"])
+    assert code == 0
+    assert {"cutlist.dxf", GUIDE_NAME} <= set(read_manifest(out))
+    assert (out / GUIDE_NAME).read_bytes().startswith(b"%PDF-1.4")
+    assert f"wrote {out / GUIDE_NAME}" in capsys.readouterr().out

@@ -13,8 +13,9 @@ EXAMPLES = """examples:
 
 print writes plate.3mf and plate.stl (plate-2.* ... when the parts need more plates),
 assembly.stl, assembly.step, clearance.json, structure.json (with the parameters in its
-fabrication record), bom.csv, bom.md and assembly.pdf (the assembly guide). A collision during the deployment is a failure
-(exit 1, only clearance.json written) unless --allow-collisions is given.
+fabrication record), bom.csv, bom.md and assembly.pdf (the assembly guide). A collision
+during the deployment is a failure (exit 1, only clearance.json written) unless
+--allow-collisions is given.
 wood writes clearance.json (the same check, exit 1 on a collision), the DXF layout and
 cut list, the BOM and assembly.pdf.
 """
@@ -176,7 +177,6 @@ def run(args) -> int:
             files = list(result.files)
             pin_volume = result.pin_volume if params.pin_kind == "printed" else None
         from ..fab.bom import write_bom
-
         from ..fab.guide import write_assembly_guide
 
         bom = write_bom(structure, params, stage, name=name, pin_volume=pin_volume)
