@@ -4,7 +4,7 @@ The optimiser gives every arm its own dimensions. Here arms whose shapes lie wit
 ``[optimize] part_tolerance`` of each other (:func:`.core.sharing.share_shapes`) are made
 one shape and optimised again with those shapes tied (:mod:`.core.tied`). The shared
 structure is kept when it still closes within the pin play and fits its shapes within
-``part_slack`` of the untied result; otherwise a smaller tolerance is tried, and at the end
+``part_slack`` of the untied result (or within :data:`FIT_FLOOR` of the target's diagonal); otherwise a smaller tolerance is tried, and at the end
 the untied structure is kept.
 """
 
@@ -18,11 +18,15 @@ from .core.sharing import share_arm_shapes
 from .core.tolerance import TOL
 
 __all__ = ["SharingOutcome", "share_parts", "count_parts", "PLAY_SHARE", "TOLERANCE_STEPS",
-           "FEW_PARTS"]
+           "FEW_PARTS", "FIT_FLOOR"]
 
 #: Shared shapes may add deflection up to this fraction of the hole clearance: well inside
 #: the play that print_job warns about (half the clearance), so the fit is kept.
 PLAY_SHARE = 0.2
+#: The fit may always grow by this fraction of the target's diagonal, however well the
+#: untied structure fits: 10 % of a 0.09 mm E_shape is 0.009 mm, which no one can see on an
+#: object 800 mm across, while a part fewer is one less to print.
+FIT_FLOOR = 5e-4
 #: Tolerances tried, as fractions of ``part_tolerance``, largest first.
 TOLERANCE_STEPS = (1.0, 0.5, 0.25)
 #: At most this many distinct arms are few already: sharing is not worth its seconds.
@@ -108,7 +112,8 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
                                      f"{FEW_PARTS}): shapes not shared")
     play = PLAY_SHARE * design.fabrication.hole_clearance
     d_bar = max(after.D_max, play)
-    e_bar = after.E_shape * (1.0 + slack) + TOL.length
+    diagonal = structure.target.diagonal if structure.target is not None else 0.0
+    e_bar = max(after.E_shape * (1.0 + slack), after.E_shape + FIT_FLOOR * diagonal) + TOL.length
     if optimize_options.get("straight_arms"):
         # the snapped arms are straight already: no second, fitted start
         optimize_options = dict(optimize_options, start="kept")
