@@ -312,6 +312,36 @@ def test_paper_baseline_decreases_the_same_objective():
     assert result.status == 1  # capped, honestly not converged
 
 
+def test_the_paper_baseline_stops_inside_an_iteration_when_time_is_up(monkeypatch):
+    # A finite-difference gradient is one simulation per parameter (48 here): the deadline
+    # is checked before each, not only when BFGS ends an iteration.
+    import scissorfab.core.paper_baseline as paper
+
+    ring = perturbed_ring(8, amplitude=0.3, radii=(40.0, 45.0))
+    obj = DeploymentObjective(ring, samples=10, weight=1e-3, straight_arms=False,
+                              smoothing=1e-2)
+    g = obj.initial_geometry()
+    lo, hi = obj.bounds(np.full((ring.n_arms, 2), 1.0))
+    calls = []
+    real = paper.paper_value
+    clock = {"left": 5}
+
+    def counted(*args):
+        calls.append(1)
+        clock["left"] -= 1
+        return real(*args)
+
+    monkeypatch.setattr(paper, "paper_value", counted)
+    # the deadline passes after five evaluations, in the middle of the first gradient
+    monkeypatch.setattr(paper.time, "perf_counter",
+                        lambda: 0.0 if clock["left"] > 0 else 1.0)
+    g_end, batch, iterations, converged, reason = paper.run_paper(
+        obj, ring, g, lo, hi, max_iterations=30, deadline=0.5, record=lambda *a: None)
+    assert len(calls) == 5 < obj.n_geo
+    assert iterations == 0 and not converged and reason == "time limit reached"
+    np.testing.assert_allclose(g_end, np.clip(g, lo, hi))
+
+
 def test_structure_without_shapes_only_closes():
     ring = replace(perturbed_ring(12), source=None, target=None)
     result = optimize(ring, samples=20)

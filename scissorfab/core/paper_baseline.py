@@ -23,6 +23,10 @@ _PAPER_STEP = 1e-6
 _LOCKED_PENALTY = 1e6
 
 
+class _OutOfTime(Exception):
+    """The deadline passed inside an iteration (a gradient costs n_geo simulations)."""
+
+
 def paper_value(obj, structure, g, lo, hi):
     """E by re-running the plain simulator for the geometry g (paper §6); inf when locked.
 
@@ -47,19 +51,24 @@ def run_paper(obj, structure, g, lo, hi, *, max_iterations, deadline, record):
     Returns ``(g, PoseBatch, iterations, converged, reason)`` like the fast method.
     """
     seen = {}
+    state = {"it": 0, "x": np.asarray(g, dtype=float).copy()}
 
     def fun(x):
+        # Checked per evaluation, not per iteration: one finite-difference gradient of a
+        # 24-unit ring is 144 simulations, and time_limit = 3 ran 27.8 s when the check
+        # waited for the iteration to end.
+        if time.perf_counter() > deadline:
+            raise _OutOfTime
         e, dep = paper_value(obj, structure, x, lo, hi)
         seen.clear()
         seen[x.tobytes()] = (e, dep.D_max)
         # BFGS needs finite values: a locked geometry gets a large penalty instead.
         return e if math.isfinite(e) else _LOCKED_PENALTY
 
-    state = {"it": 0}
-
     def callback(intermediate_result):
         state["it"] += 1
         x = intermediate_result.x
+        state["x"] = np.array(x, dtype=float)
         hit = seen.get(x.tobytes())
         if hit is None:
             e, dep = paper_value(obj, structure, x, lo, hi)
@@ -68,13 +77,18 @@ def run_paper(obj, structure, g, lo, hi, *, max_iterations, deadline, record):
         if time.perf_counter() > deadline:
             raise StopIteration
 
-    res = scipy.optimize.minimize(fun, g, method="BFGS", callback=callback,
-                                  options={"maxiter": max_iterations, "gtol": 1e-12,
-                                           "eps": _PAPER_STEP})
-    g_best = np.clip(res.x, lo, hi)
-    converged = bool(res.success)
-    reason = "converged" if converged else str(res.message)
-    if time.perf_counter() > deadline:
-        converged, reason = False, "time limit reached"
+    try:
+        res = scipy.optimize.minimize(fun, g, method="BFGS", callback=callback,
+                                      options={"maxiter": max_iterations, "gtol": 1e-12,
+                                               "eps": _PAPER_STEP})
+    except _OutOfTime:
+        # the last completed iterate, as when the callback stops between iterations
+        g_best, converged, reason = np.clip(state["x"], lo, hi), False, "time limit reached"
+    else:
+        g_best = np.clip(res.x, lo, hi)
+        converged = bool(res.success)
+        reason = "converged" if converged else str(res.message)
+        if time.perf_counter() > deadline:
+            converged, reason = False, "time limit reached"
     batch = initial_poses(obj, g_best, layout_of(obj, structure, g_best))
     return g_best, batch, state["it"], converged, reason
