@@ -15,12 +15,13 @@ Sections (each can be run alone):
   units.
 
     python bench/optimize.py [designs ring70 paper scaling] [--paper-units 24]
-        [--paper-iterations 20] [--scaling-iterations 6] [--only NAME]
+        [--paper-iterations 20] [--scaling-iterations 6] [--only NAME] [--json PATH]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -32,6 +33,12 @@ from scissorfab.core.geometry import Curve
 from scissorfab.core.optimize import default_min_beam, optimize
 
 ROOT = Path(__file__).resolve().parent.parent
+#: Issue #19's goals: duck -> bird optimised in 5 s, every closed design in 10 s, and the
+#: paper's final E reached at least 100 x sooner than the paper's method reaches it.
+DUCK_BIRD_GOAL_S = 5.0
+DESIGN_GOAL_S = 10.0
+SPEEDUP_GOAL = 100.0
+SHARING_KEYS = ("part_tolerance", "part_slack")
 
 
 def bent_ring(n: int, *, amplitude: float = 0.5, beam: float = 30.0):
@@ -78,7 +85,8 @@ def section_designs(args) -> None:
         built = construct_design(design)  # as the pipeline: fabrication-aware unit size
         topo_ms = 1e3 * (time.perf_counter() - t0)
         structure = built.structure.with_records(fabrication=design.fabrication.to_dict())
-        opts = dict(design.optimize)
+        # the build's own keys (shape sharing after the optimiser) are not optimize()'s
+        opts = {k: v for k, v in design.optimize.items() if k not in SHARING_KEYS}
         # as scissorfab.pipeline passes them: same-layer beams an arm width + play apart,
         # none when the arms cannot carry their holes
         spacing = {} if args.separation == "none" else _separation(design, structure)
@@ -96,7 +104,9 @@ def section_designs(args) -> None:
               f"{'yes' if after.D_max <= goal else 'NO'};  E_shape {after.E_shape:.4f} <= "
               f"{before.E_shape:.4f}: {'yes' if after.E_shape <= before.E_shape else 'NO'};  "
               f"valid {result.valid};  status {result.status}: {result.message}")
-        print(f"  wall time {wall:.2f} s")
+        limit = DUCK_BIRD_GOAL_S if path.stem == "duck-bird" else DESIGN_GOAL_S
+        print(f"  wall time {wall:.2f} s (goal <= {limit:g} s: "
+              f"{'met' if wall <= limit else 'NOT met'})")
         summary.append((path.stem, structure.n_units, after.L_max_arm, before.D_max,
                         after.D_max, goal, before.E_shape, after.E_shape, wall,
                         result.iterations, result.status))
@@ -106,6 +116,9 @@ def section_designs(args) -> None:
     for name, n, lmax, d0, d1, goal, e0, e1, wall, its, st in summary:
         print(f"  {name:<17}{n:>6}{lmax:>8.2f}{d0:>12.3e}{d1:>11.3e}{goal:>10.2e}"
               f"{e0:>11.4f}{e1:>10.4f}{wall:>8.1f}{its:>5}{st:>4}")
+    keys = ("design", "units", "L_max_arm", "D_max_topology", "D_max", "D_max_goal",
+            "E_shape_topology", "E_shape", "seconds", "iterations", "status")
+    return {"designs": [dict(zip(keys, row)) for row in summary]}
 
 
 def section_ring70(args) -> None:
@@ -117,7 +130,10 @@ def section_ring70(args) -> None:
     print(row_text("input", result.before))
     print(row_text("optimized", result.after))
     print(f"  status {result.status}: {result.message}")
-    print(f"  wall time {wall:.2f} s (target <= 10 s)")
+    print(f"  wall time {wall:.2f} s (goal <= {DUCK_BIRD_GOAL_S:g} s: "
+          f"{'met' if wall <= DUCK_BIRD_GOAL_S else 'NOT met'})")
+    return {"ring70": {"seconds": wall, "D_max": result.after.D_max,
+                       "iterations": result.iterations, "status": result.status}}
 
 
 def _time_to_reach(history, value):
@@ -144,8 +160,12 @@ def section_paper(args) -> None:
     if t_fast is None:
         print("  the fast method did not reach the baseline's final E")
     else:
+        ratio = t_paper / t_fast
         print(f"  fast reaches E <= {e_paper:.6e} after {t_fast / 1e3:.3f} s: "
-              f"{t_paper / t_fast:.0f}x less time (target >= 50x)")
+              f"{ratio:.0f}x less time (goal >= {SPEEDUP_GOAL:g}x: "
+              f"{'met' if ratio >= SPEEDUP_GOAL else 'NOT met'})")
+    return {"paper": {"units": n, "paper_seconds": t_paper / 1e3, "paper_E": e_paper,
+                      "fast_seconds_to_paper_E": None if t_fast is None else t_fast / 1e3}}
 
 
 def section_scaling(args) -> None:
@@ -153,14 +173,22 @@ def section_scaling(args) -> None:
     print(f"== scaling: time per outer iteration ({its} iterations, bent rings)")
     print(f"  {'units':>6} {'arms':>6} {'unknowns/sample':>16} {'s/iteration':>12} "
           f"{'per unit (ms)':>14}")
+    rows = []
     for n in (25, 50, 100, 200, 400):
         ring = bent_ring(n)
         result = optimize(ring, max_iterations=its)
         h = result.history
         done = len(h.E) - 1
         per = (h.time_ms[-1] - h.time_ms[0]) / max(done, 1) / 1e3
+        rows.append({"units": n, "seconds_per_iteration": per})
         print(f"  {n:>6} {ring.n_arms:>6} {3 * ring.n_arms - 4:>16} {per:>12.3f} "
               f"{1e3 * per / n:>14.2f}")
+    units = np.log([r["units"] for r in rows])
+    secs = np.log([r["seconds_per_iteration"] for r in rows])
+    exponent = float(np.polyfit(units, secs, 1)[0])
+    print(f"  fitted exponent of time per iteration against units: {exponent:.2f} "
+          "(goal: 1, linear)")
+    return {"scaling": {"rows": rows, "exponent": exponent}}
 
 
 SECTIONS = {"designs": section_designs, "ring70": section_ring70, "paper": section_paper,
@@ -176,9 +204,13 @@ def main() -> None:
     ap.add_argument("--only", default="", help="run only designs whose name contains this")
     ap.add_argument("--separation", choices=("pipeline", "none"), default="pipeline",
                     help="designs: separation as scissorfab.pipeline passes it, or none")
+    ap.add_argument("--json", default=None, help="also write the figures here as JSON")
     args = ap.parse_args()
+    figures = {}
     for name in args.sections or list(SECTIONS):
-        SECTIONS[name](args)
+        figures.update(SECTIONS[name](args) or {})
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=1) + "\n")
 
 
 if __name__ == "__main__":
