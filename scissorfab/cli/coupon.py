@@ -14,6 +14,11 @@ Writes coupon.3mf and coupon.stl: a bar as wide and thick as the arms with holes
 clearance per side steps by --step around --hole-clearance (each engraved beside its
 hole), one pin and its cap. Print it like the parts; the tightest hole in which the pin
 turns freely is the --hole-clearance to use.
+
+With --pin-kind snap (or a structure whose pin_kind is "snap") it is two bars to stack and
+one snap pin per hole, sized for that hole; a pin's head has one notch per hole counted
+from the tightest. The tightest pair of holes that its pin snaps through and turns in is
+the --hole-clearance to use.
 """
 
 
@@ -44,7 +49,8 @@ def run(args) -> int:
     params = FabricationParams.from_mapping(record, **overrides(args))
     result = write_coupon(params, args.out, steps=args.steps, step=args.step)
     holes = ", ".join(f"{c:.2f}" for c in result.clearances)
-    print(f"coupon: pin {params.pin_diameter:g} mm, clearances per side {holes} mm "
+    kind = "snap pins" if params.pin_kind == "snap" else "pin"
+    print(f"coupon: {kind} {params.pin_diameter:g} mm, clearances per side {holes} mm "
           f"(holes {', '.join(f'{d:.2f}' for d in result.hole_diameters)} mm)")
     for f in result.files:
         print(f"  wrote {f}")

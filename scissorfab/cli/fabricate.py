@@ -42,8 +42,9 @@ def add_fabrication_options(p) -> None:
     g = p.add_argument_group("fabrication parameters (override the structure's record)")
     for flag, dest, kind, text in OVERRIDES:
         g.add_argument(flag, dest=dest, type=kind, default=None, help=text)
-    g.add_argument("--pin-kind", dest="pin_kind", choices=("printed", "m3"), default=None,
-                   help="printed pins with caps, or M3 screws, washers and lock nuts")
+    g.add_argument("--pin-kind", dest="pin_kind", choices=("printed", "snap", "m3"),
+                   default=None, help="printed pins with caps, one-piece printed snap pins, "
+                   "or M3 screws, washers and lock nuts")
     g.add_argument("--plate", dest="plate", type=float, nargs=2, metavar=("W", "D"),
                    default=None, help="printer build plate (mm)")
     g.add_argument("--sheet", dest="sheet", type=float, nargs=2, metavar=("W", "H"),
@@ -174,7 +175,7 @@ def run(args) -> int:
                 return 1
             lines = _report_print(args.structure, structure, params, result, None)
             files = list(result.files)
-            pin_volume = result.pin_volume if params.pin_kind == "printed" else None
+            pin_volume = result.pin_volume if params.pin_kind != "m3" else None
         from ..fab.bom import write_bom
 
         bom = write_bom(structure, params, stage, name=name, pin_volume=pin_volume)

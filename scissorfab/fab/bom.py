@@ -44,7 +44,7 @@ class Hardware:
     Attributes
     ----------
     kind : str
-        ``"printed"`` or ``"m3"``.
+        ``"printed"``, ``"snap"`` or ``"m3"``.
     grip : float
         Stack height the pin passes through (mm).
     screw_length : float or None
@@ -139,8 +139,8 @@ def stock_length(needed: float) -> float:
 def select_hardware(params: FabricationParams) -> Hardware:
     """Pin or screw for a joint through the whole stack, from the stack height."""
     grip = params.stack_height
-    if params.pin_kind == "printed":
-        return Hardware(kind="printed", grip=grip, screw_length=None, needed=grip)
+    if params.pin_kind in ("printed", "snap"):
+        return Hardware(kind=params.pin_kind, grip=grip, screw_length=None, needed=grip)
     needed = grip + WASHERS_PER_JOINT * M3_WASHER_THICKNESS + M3_NUT_HEIGHT
     return Hardware(kind="m3", grip=grip, screw_length=stock_length(needed), needed=needed)
 
@@ -154,6 +154,17 @@ def printed_pin_volume(params: FabricationParams) -> float:
     """
     return float(np.pi * (params.pin_diameter / 2) ** 2 * params.stack_height
                  + 2 * np.pi * (params.head_diameter / 2) ** 2 * params.head_height)
+
+
+def _snap_line(params: FabricationParams, hw: Hardware, n_pins: int) -> BomLine:
+    """The bill's line for snap pins (:mod:`scissorfab.fab.snap`)."""
+    from .snap import snap_geometry
+
+    g = snap_geometry(params)
+    return BomLine("snap pin", f"printed snap-fit pin, shank {params.pin_diameter:g} mm, grip "
+                   f"{hw.grip:g} mm, head {params.head_diameter:g} x {params.head_height:g} "
+                   f"mm, barb {2 * g.barb_radius:g} mm", n_pins, "pcs",
+                   "one push per joint, no caps")
 
 
 def arm_areas(pins: np.ndarray, params: FabricationParams) -> np.ndarray:
@@ -257,7 +268,10 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
         lines.append(BomLine(f"arm {part.name}", size, part.qty, "pcs", note))
     lines.append(BomLine("arms", "total", groups.n_arms, "pcs",
                          f"{groups.n_distinct} distinct part(s), grouped within {tol:g} mm"))
-    if hw.kind == "printed":
+    if hw.kind == "snap":
+        n_pins, n_screws, n_nuts, n_washers = n_joints, 0, 0, 0
+        lines.append(_snap_line(params, hw, n_pins))
+    elif hw.kind == "printed":
         n_pins, n_screws, n_nuts, n_washers = n_joints, 0, 0, 0
         if params.process == "print":
             lines.append(BomLine("pin", f"printed pin and cap, shank {params.pin_diameter:g} "
@@ -304,7 +318,11 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
         lines.append(BomLine("sheet", f"{w:g} x {h:g} x {params.thickness:g} mm "
                              f"{params.material}", sheets, "pcs", "for the DXF layout"))
     what = "arms with holes removed"
-    if hw.kind == "printed" and params.process == "print":
+    if hw.kind in ("printed", "snap") and params.process == "print":
+        if pin_volume is None and hw.kind == "snap":
+            from .snap import snap_pin_solid       # fab.snap imports this module's params
+
+            pin_volume = snap_pin_solid(params).volume()
         one = printed_pin_volume(params) if pin_volume is None else float(pin_volume)
         volume += one * n_pins
         what += f", and {n_pins} pins of {one:.4g} mm3"

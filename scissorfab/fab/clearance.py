@@ -25,8 +25,10 @@ ends; the confirmation and the mesh gap use the rectangles themselves.
 
 Pairs never tested: an arm and its own joints (the pin goes through its hole) and parts
 whose z-ranges do not overlap. Arms of different layers never overlap in z; pin heads,
-caps, washers and nuts lie outside the stack, so against arms they are exempt by z as
-well, and are tested against each other (head on head). With four layers
+caps, snap pins' barbs (a disc of the barb's radius from the top face to the tip, which
+holds the seat's play and the lead-in), washers and nuts lie outside the stack, so
+against arms they are exempt by z as well, and are tested against each other (head on
+head, barb on barb). With four layers
 (:mod:`.layers`) a joint's shaft and spacer span only its own layers, and flush hardware
 stays inside its arms.
 """

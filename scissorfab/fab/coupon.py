@@ -5,6 +5,15 @@ side steps by 0.05 mm around the chosen one, each hole's clearance engraved besi
 plus one printed pin (and its cap) of the chosen pin diameter, printed in the same
 orientation as the real parts (docs/paper-notes.md). The tightest hole in which the pin turns freely
 gives the clearance to use.
+
+With ``pin_kind = "snap"`` the coupon is two such bars, to stack like the two layers of the
+build, and one snap pin per hole, sized for that hole's clearance (its barb stands
+``SNAP_INTERFERENCE`` over that hole) and lying on its side like the build's. A pin's head
+carries its hole's number, counted from the tightest, in notches across its underside
+(:data:`NOTCH`), since pins 0.05 mm apart look alike. The tightest pair in which the pin
+snaps home through both bars and turns freely gives the clearance to use (stacked without
+the build's layer gap, a coupon pin has that much more axial play, which does not change
+how it snaps or turns).
 """
 
 from __future__ import annotations
@@ -21,13 +30,18 @@ from .layout import lay_out
 from .mesh_export import threemf_bytes, to_trimesh
 from .params import MM, WALL, FabricationParams
 from .pins import pin_solids
+from .snap import snap_geometry, snap_pin_solid, snap_print_frame
 from .solids import (SIMPLIFY, TEXT_STROKE, Part, capsule_points, checked, circle_points,
                      pocketed_prism, translation)
 
-__all__ = ["COUPON_STEP", "CouponResult", "coupon_clearances", "coupon_parts", "write_coupon"]
+__all__ = ["COUPON_STEP", "NOTCH", "CouponResult", "coupon_clearances", "coupon_parts",
+           "snap_coupon_pins", "write_coupon"]
 
 COUPON_STEP = 0.05 * MM
 TEXT_HEIGHT = 2.5 * MM
+#: A snap pin's notches: width and pitch across the head (wider than a 0.4 mm line, so
+#: that a slicer keeps them), and depth (at most a third of the head).
+NOTCH = (0.5 * MM, 1.0 * MM, 0.4 * MM)
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,8 +78,10 @@ def coupon_clearances(clearance: float, *, steps: int = 5,
 
 def coupon_parts(params: FabricationParams, *, steps: int = 5,
                  step: float = COUPON_STEP) -> tuple:
-    """The coupon bar, one pin and its cap, in print orientation."""
-    params = replace(params, pin_kind="printed").check()
+    """The coupon bar, one pin and its cap, in print orientation; for snap pins, two bars
+    and one snap pin per hole (:func:`snap_coupon_pins`)."""
+    snap = params.pin_kind == "snap"
+    params = (params if snap else replace(params, pin_kind="printed")).check()
     clear = coupon_clearances(params.hole_clearance, steps=steps, step=step)
     radii = params.pin_diameter / 2 + clear
     half = params.arm_width / 2
@@ -96,10 +112,45 @@ def coupon_parts(params: FabricationParams, *, steps: int = 5,
         raise FabricationError("fabrication.arm_width: the coupon's labels do not fit on it")
     solid = checked(pocketed_prism(footprint, text, params.thickness,
                                    max(params.engrave_depth, 0.2 * MM)), "coupon")
+    bar = Part("coupon", "arm", solid, translation(), True, " ".join(labels))
+    if snap:
+        return (bar, Part("coupon-2", "arm", solid, translation(), True, " ".join(labels)),
+                *snap_coupon_pins(params, clear))
     joint = pin_solids(params)
-    return (Part("coupon", "arm", solid, translation(), True, " ".join(labels)),
-            Part("pin", "pin", joint["pin"], translation()),
+    return (bar, Part("pin", "pin", joint["pin"], translation()),
             Part("cap", "cap", joint["cap"], translation()))
+
+
+def snap_coupon_pins(params: FabricationParams, clearances) -> tuple:
+    """One snap pin per clearance, each sized for a hole of that clearance, its head
+    notched once per hole counted from the first; parts ``"snap-0.25"``...
+
+    Raises
+    ------
+    FabricationError
+        When the head is too narrow for the last pin's notches.
+    """
+    width, pitch, depth = NOTCH
+    h = params.head_height
+    depth = min(depth, h / 3)
+    room = int((params.head_diameter - 2 * width) // pitch) + 1
+    if len(clearances) > room:
+        raise FabricationError(f"steps: a snap-pin coupon notches each pin's head with its "
+                               f"hole's number; a {params.head_diameter:g} mm head holds "
+                               f"{room}, got {len(clearances)} holes")
+    parts = []
+    for k, c in enumerate(clearances):
+        sized = replace(params, hole_clearance=float(c))
+        g = snap_geometry(sized)
+        reach = params.head_diameter
+        notches = [m3d.Manifold.cube((2 * reach, width, depth + 1.0)).translate(
+            (-reach, (j - k / 2) * pitch - width / 2, -h - 1.0)) for j in range(k + 1)]
+        pin = checked(snap_pin_solid(sized, g) - m3d.Manifold.batch_boolean(
+            notches, m3d.OpType.Add), f"coupon snap pin {k + 1}")
+        frame = snap_print_frame(g)
+        parts.append(Part(f"snap-{c:.2f}", "snap", pin.transform(frame[:3]), translation(),
+                          True, f"{k + 1} notch{'es' if k else ''}"))
+    return tuple(parts)
 
 
 def write_coupon(params: FabricationParams, out_dir, *, steps: int = 5,

@@ -15,7 +15,7 @@ __all__ = ["MM", "FabricationParams", "PROCESSES", "PIN_KINDS"]
 
 MM = 1.0
 PROCESSES = ("print", "wood")
-PIN_KINDS = ("printed", "m3")
+PIN_KINDS = ("printed", "snap", "m3")
 #: Arm layers: the paper's two (A1 over A2), or four for wood, where neighbouring units
 #: take turns on the lower and the upper pair (:mod:`scissorfab.fab.layers`).
 LAYER_COUNTS = (2, 4)
@@ -25,6 +25,8 @@ WALL = 0.8 * MM  # least printed wall between a hole and an edge or another hole
 FIT = 1e-9 * MM
 MIN_THICKNESS = 0.4 * MM  # an arm: two layers of a 0.2 mm print
 LIP = 0.5 * MM  # least rim of a pin head around its hole
+# A snap pin's 1 mm slot and a WALL on each side (scissorfab.fab.snap.snap_geometry).
+SNAP_MIN_DIAMETER = 2.6 * MM
 # Seats of the flush joints inside a four-layer stack (:mod:`scissorfab.fab.pins`); here so
 # that the parameters can check that an arm holds them.
 M3_COUNTERSUNK_HEAD = (6.72 * MM, 1.86 * MM)  # ISO 10642 M3 head: diameter, height (90 deg)
@@ -53,7 +55,8 @@ class FabricationParams:
     layer_gap : float
         Gap between the top (A1) and bottom (A2) layers (mm).
     pin_kind : str
-        ``"printed"`` pins with a head on each side, or ``"m3"`` screws with nuts and washers.
+        ``"printed"`` pins with a head on each side, ``"snap"`` one-piece printed snap-fit
+        pins (no caps), or ``"m3"`` screws with nuts and washers.
     plate : tuple of float
         Printer build plate (width, depth) in mm.
     kerf : float
@@ -165,7 +168,15 @@ class FabricationParams:
                      f"(pin {self.pin_diameter:g} + 2 x clearance {self.hole_clearance:g}) "
                      f"plus {wall:g} mm walls needs an arm_width of at least "
                      f"{self.hole_diameter + 2 * wall:g} mm, got {self.arm_width:g}")
-        if self.pin_kind == "printed" and self.head_diameter + FIT < self.hole_diameter + 2 * LIP:
+        if self.pin_kind == "snap" and self.pin_diameter + FIT < SNAP_MIN_DIAMETER:
+            p.append(f"pin_diameter: a snap pin (pin_kind \"snap\") needs at least "
+                     f"{SNAP_MIN_DIAMETER:g} mm for its slot and two prongs, got "
+                     f"{self.pin_diameter:g}")
+        if self.pin_kind == "snap" and self.process != "print":
+            p.append(f"pin_kind: snap pins are printed with the arms (process \"print\"), "
+                     f"got process {self.process!r}")
+        if (self.pin_kind in ("printed", "snap")
+                and self.head_diameter + FIT < self.hole_diameter + 2 * LIP):
             p.append(f"head_diameter: a pin head of {self.head_diameter:g} mm does not cover "
                      f"the {self.hole_diameter:g} mm hole with a {LIP:g} mm rim; "
                      f"use at least {self.hole_diameter + 2 * LIP:g}")
@@ -175,7 +186,7 @@ class FabricationParams:
         if self.thickness < MIN_THICKNESS:
             p.append(f"thickness: must be at least {MIN_THICKNESS:g} mm (two printed layers, "
                      f"or the thinnest sheet worth cutting), got {self.thickness:g}")
-        if self.pin_kind == "printed" and self.head_height < MIN_THICKNESS / 2:
+        if self.pin_kind in ("printed", "snap") and self.head_height < MIN_THICKNESS / 2:
             p.append(f"head_height: must be at least {MIN_THICKNESS / 2:g} mm (one printed "
                      f"layer), got {self.head_height:g}")
         if self.engrave_depth > self.thickness / 2:

@@ -1,10 +1,13 @@
-"""Joints of the two-layer build (paper §7, Fig. 11): printed pins or M3 hardware.
+"""Joints of the two-layer build (paper §7, Fig. 11): printed pins, snap pins or M3 hardware.
 
 Every connection becomes one joint, through the whole stack: bottom layer (z in [0, T]),
 the layer gap, top layer (z in [T + g, 2T + g]). A printed joint is a pin (a head under
 the bottom layer and a shaft) and a cap pressed onto the shaft above the top layer, so
-the joint has a head on each side. An M3 joint is a socket head screw from the top, a
-washer on each side and a lock nut underneath; its length comes from the stack height
+the joint has a head on each side. A snap joint is one printed piece: the same head, a
+shank, and a slotted tip whose barb springs out above the top layer
+(:mod:`scissorfab.fab.snap`), so a joint is one push and has no cap. An M3 joint is a
+socket head screw from the top, a washer on each side and a lock nut underneath; its
+length comes from the stack height
 (:func:`scissorfab.fab.bom.select_hardware`, shared with the bill of materials).
 
 Each joint must join one top (A1) arm to one bottom (A2) arm (docs/paper-notes.md §1); the plan
@@ -34,11 +37,13 @@ from .bom import (M3_LENGTHS, M3_NUT_HEIGHT, M3_WASHER_THICKNESS, select_hardwar
                   stock_length)
 from .layers import arm_layers, layer_bottoms
 from .params import (M3_COUNTERSUNK_HEAD, M3_THIN_NUT, MM, NUT_POCKET, FabricationParams)
+from .snap import SnapGeometry, snap_geometry, snap_pin_solid, snap_print_frame
 from .solids import Part, checked, circle_points, circle_segments, translation
 
 __all__ = ["M3_HEAD", "M3_WASHER_OD", "M3_NUT_FLATS", "M3_COUNTERSUNK_HEAD", "M3_THIN_NUT",
            "NUT_POCKET", "SPACER_OD", "NO_SEAT", "COUNTERSINK", "NUT_SEAT", "PinPlan",
-           "plan_pins", "flush_features", "pin_solids", "joint_parts"]
+           "plan_pins", "flush_features", "pin_solids", "joint_parts", "SnapGeometry",
+           "snap_geometry", "snap_pin_solid", "snap_print_frame"]
 
 M3_HEAD = (5.5 * MM, 3.0 * MM)        # ISO 4762 socket head: diameter, height
 M3_WASHER_OD = 7.0 * MM               # ISO 7089 M3 washer, 3.2 x 7 x 0.5
@@ -69,7 +74,7 @@ class PinPlan:
     problems : tuple of str
         Joints that a two-layer build cannot make.
     kind : str
-        ``"printed"`` or ``"m3"``.
+        ``"printed"``, ``"snap"`` or ``"m3"``.
     zones : ndarray, shape (Z, 3)
         The z-range and radius ``(z0, z1, radius)`` of every piece of one joint in the
         two-layer assembly (shaft, heads, washers, nut), the same for every joint (mm).
@@ -81,7 +86,7 @@ class PinPlan:
         Every joint's own pieces, as ``zones`` (unused rows have zero height and radius).
     heads, nuts : tuple of str, length C
         ``"socket"`` or ``"countersunk"``, and ``"lock"`` or ``"thin"`` (M3); both
-        ``"printed"`` for printed pins.
+        ``"printed"`` for printed pins and ``"snap"`` for snap pins.
     screw_lengths : ndarray, shape (C,)
         Each joint's M3 screw (mm; NaN for printed pins); a flush one is cut to length.
     spacers : ndarray, shape (C,)
@@ -128,6 +133,13 @@ def _zones(params: FabricationParams):
     if params.pin_kind == "printed":
         head, h = params.head_diameter / 2, params.head_height
         return np.array([[-h, 0.0, head], [0.0, stack, shaft], [stack, stack + h, head]]), None
+    if params.pin_kind == "snap":
+        # the barb, its seat's play and the lead-in above the top layer as one disc of
+        # the barb's radius: like a cap, it must clear the other joints' tips
+        g = snap_geometry(params)
+        head, h = params.head_diameter / 2, params.head_height
+        return np.array([[-h, 0.0, head], [0.0, stack, shaft],
+                         [stack, g.tip, g.barb_radius]]), None
     hw = select_hardware(params)
     w = M3_WASHER_THICKNESS
     nut_top = -w
@@ -174,7 +186,7 @@ def plan_pins(structure: Structure, params: FabricationParams) -> PinPlan:
     layer = np.sort(arm_layers(structure, params.layers)[arms], axis=1)
     if params.layers == 2:
         c = len(conn)
-        kind = "printed" if params.pin_kind == "printed" else None
+        kind = params.pin_kind if params.pin_kind in ("printed", "snap") else None
         hw = ((kind,) * c, (kind,) * c) if kind else (("socket",) * c, ("lock",) * c)
         lengths = np.full(c, np.nan if screw is None else screw)
         joint = (np.broadcast_to(zones, (c,) + zones.shape), *hw, lengths, np.zeros(c))
@@ -272,10 +284,14 @@ def pin_solids(params: FabricationParams) -> dict:
     Printed: ``"pin"`` (head down, shaft up through the stack and the cap) and ``"cap"``
     (a ring whose bore is the nominal pin diameter: printed bores come out small, so it
     grips; a drop of glue makes it permanent). M3: ``"screw"`` (shank up, head on top as
-    installed), ``"washer"`` and ``"nut"``.
+    installed), ``"washer"`` and ``"nut"``. Snap: ``"snap"``, the one-piece pin lying on
+    its side (:func:`snap_print_frame`).
     """
     stack = params.stack_height
     r = params.pin_diameter / 2
+    if params.pin_kind == "snap":
+        g = snap_geometry(params)
+        return {"snap": snap_pin_solid(params, g).transform(snap_print_frame(g)[:3])}
     if params.pin_kind == "printed":
         big, h = params.head_diameter / 2, params.head_height
         top = h + stack + h
@@ -307,6 +323,10 @@ def joint_parts(plan: PinPlan, params: FabricationParams) -> tuple:
     solids = pin_solids(params)
     stack = params.stack_height
     parts = []
+    if plan.kind == "snap":
+        back = np.linalg.inv(snap_print_frame(snap_geometry(params)))
+        return tuple(Part(ident, "snap", solids["snap"], translation(x, y) @ back)
+                     for ident, (x, y) in zip(plan.ids, plan.positions))
     for ident, (x, y) in zip(plan.ids, plan.positions):
         if plan.kind == "printed":
             parts.append(Part(ident, "pin", solids["pin"],

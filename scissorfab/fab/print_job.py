@@ -58,7 +58,8 @@ class PrintResult:
     deflection_ratio : float
         D_max / hole_clearance (inf when the clearance is 0 and the structure deflects).
     pin_volume : float
-        Volume of one joint's printed parts (pin and cap), 0 for hardware (mm^3).
+        Volume of one joint's printed parts (pin and cap, or snap pin), 0 for hardware
+        (mm^3).
     warnings : tuple of str
     timings : Mapping of str to float
         Seconds per stage.
@@ -199,7 +200,8 @@ def fabricate_print(structure: Structure, params: FabricationParams, out_dir, *,
                         f"({', '.join(blank[:3])}{'...' if len(blank) > 3 else ''})")
     parts = arms + joints
     printed = [p for p in parts if p.printed]
-    pin_volume = float(sum(p.volume for p in joints[:2] if p.printed)) if joints else 0.0
+    per_joint = len(joints) // max(plan.n_joints, 1)       # pin and cap, or one snap pin
+    pin_volume = float(sum(p.volume for p in joints[:per_joint] if p.printed)) if joints else 0.0
     lap("solids")
     say(f"laying {len(printed)} parts on {params.plate[0]:g} x {params.plate[1]:g} mm plates")
     outlines = [np.asarray(p.solid.to_mesh64().vert_properties)[:, :2] for p in printed]

@@ -22,6 +22,7 @@ from ..io.atomic import atomic_path
 from .bom import M3_NUT_HEIGHT, M3_WASHER_THICKNESS
 from .params import FabricationParams
 from .pins import M3_HEAD, M3_NUT_FLATS, M3_WASHER_ID, M3_WASHER_OD, PinPlan
+from .snap import snap_geometry
 
 __all__ = ["arm_outline_edges", "write_step"]
 
@@ -112,6 +113,8 @@ def _joint_solids(bd, params: FabricationParams, plan: PinPlan) -> dict:
         pin = cyl(big, -h, 0.0).fuse(cyl(r, 0.0, stack + h)).clean()
         cap = cyl(big, stack, stack + h).cut(cyl(r, stack, stack + h))
         return {"": pin, "C": cap}
+    if plan.kind == "snap":
+        return {"": _snap_solid(bd, params)}
     w = M3_WASHER_THICKNESS
     low = stack + w - plan.screw_length
     screw = cyl(r, low, stack + w).fuse(cyl(M3_HEAD[0] / 2, stack + w,
@@ -124,11 +127,40 @@ def _joint_solids(bd, params: FabricationParams, plan: PinPlan) -> dict:
             "W2": washer.moved(bd.Location((0, 0, -w))), "N": nut}
 
 
+def _snap_solid(bd, params: FabricationParams):
+    """The snap pin of :func:`scissorfab.fab.snap.snap_pin_solid` as exact B-rep: the same
+    cylinders, cones, slot and flats."""
+    g = snap_geometry(params)
+    big, h, i = params.head_diameter / 2, params.head_height, g.interference
+
+    def cyl(radius, z0, z1):
+        return bd.Solid.make_cylinder(radius, z1 - z0, bd.Plane.XY.offset(z0))
+
+    core = cyl(big, -h, 0.0).fuse(cyl(g.radius, 0.0, g.seat))
+    half = cyl(g.hole_radius, g.seat, g.land).fuse(
+        bd.Solid.make_cone(g.hole_radius, g.tip_radius - i, g.tip - g.land,
+                           bd.Plane.XY.offset(g.land)))
+    body = core.fuse(half.moved(bd.Location((0, i, 0)))).fuse(half.moved(bd.Location((0, -i, 0))))
+    reach = 2 * max(big, g.barb_radius) + 1.0
+    slot = bd.Solid.make_box(2 * reach, g.slot, g.tip - g.root + 1.0,
+                             bd.Plane.XY.offset(g.root)).moved(bd.Location((-reach, -g.slot / 2, 0)))
+    bottom = bd.Solid.make_cylinder(g.slot / 2, 2 * reach, bd.Plane.YZ.offset(-reach)).moved(
+        bd.Location((0, 0, g.root)))
+    flats = bd.Solid.make_box(2 * g.flat, 2 * reach, g.tip + h + 2.0,
+                              bd.Plane.XY.offset(-h - 1.0)).moved(bd.Location((-g.flat, -reach, 0)))
+    out = body.cut(slot).cut(bottom).intersect(flats)
+    out = list(out) if isinstance(out, list) else [out]      # a ShapeList in build123d 0.13
+    if len(out) != 1:
+        raise GeometryError(f"step: the snap pin came out as {len(out)} solids")
+    return out[0].clean()
+
+
 def write_step(structure: Structure, params: FabricationParams, plan: PinPlan, path) -> Path:
     """Write the assembly at t = 0 to ``path`` as STEP (AP214, millimetres).
 
     Top-layer (A1) arms occupy z in [T + g, 2T + g], bottom ones [0, T]; every joint's
-    pin (and cap) or screw, washers and nut goes through both, as in ``assembly.stl``.
+    pin (and cap), snap pin, or screw, washers and nut goes through both, as in
+    ``assembly.stl``.
     """
     import build123d as bd
 
