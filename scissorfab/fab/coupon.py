@@ -148,8 +148,7 @@ def snap_coupon_pins(params: FabricationParams, clearances) -> tuple:
         pin = checked(snap_pin_solid(sized, g) - m3d.Manifold.batch_boolean(
             notches, m3d.OpType.Add), f"coupon snap pin {k + 1}")
         frame = snap_print_frame(g)
-        parts.append(Part(f"snap-{c:.2f}", "snap", pin.transform(frame[:3]), translation(),
-                          True, f"{k + 1} notch{'es' if k else ''}"))
+        parts.append(Part(f"snap-{c:.2f}", "snap", pin.transform(frame[:3]), translation()))
     return tuple(parts)
 
 

@@ -143,7 +143,8 @@ def _snap_solid(bd, params: FabricationParams):
     body = core.fuse(half.moved(bd.Location((0, i, 0)))).fuse(half.moved(bd.Location((0, -i, 0))))
     reach = 2 * max(big, g.barb_radius) + 1.0
     slot = bd.Solid.make_box(2 * reach, g.slot, g.tip - g.root + 1.0,
-                             bd.Plane.XY.offset(g.root)).moved(bd.Location((-reach, -g.slot / 2, 0)))
+                             bd.Plane.XY.offset(g.root)).moved(
+        bd.Location((-reach, -g.slot / 2, 0)))
     bottom = bd.Solid.make_cylinder(g.slot / 2, 2 * reach, bd.Plane.YZ.offset(-reach)).moved(
         bd.Location((0, 0, g.root)))
     flats = bd.Solid.make_box(2 * g.flat, 2 * reach, g.tip + h + 2.0,
