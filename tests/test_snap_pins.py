@@ -91,7 +91,10 @@ def test_the_pin_is_printed_lying_on_a_flat_with_the_slot_upright():
     slot_normal = frame[:3, :3] @ [0.0, 1.0, 0.0]
     assert axis[2] == 0 and slot_normal[2] == 0      # axis and prong bending lie in the layers
     assert np.isclose(np.linalg.det(frame[:3, :3]), 1.0)
-    assert 2 * np.sqrt(g.radius ** 2 - g.flat ** 2) >= 1.6                # four lines wide
+    assert 2 * np.sqrt(g.radius ** 2 - g.flat ** 2) >= 1.4       # three lines and more
+    smallest = dataclasses.replace(SNAP, pin_diameter=SNAP_MIN_DIAMETER)
+    g = snap_geometry(smallest)
+    assert 2 * np.sqrt(g.radius ** 2 - g.flat ** 2) >= 1.2
 
 
 @pytest.mark.parametrize("values, match", [
@@ -190,3 +193,18 @@ def test_a_snap_coupon_has_two_bars_and_one_notched_pin_per_hole(tmp_path):
     assert names == {p.id for p in parts}
     with pytest.raises(FabricationError, match=r"^steps: a snap-pin coupon"):
         coupon_parts(SNAP, steps=7)
+
+
+def test_the_commands_take_snap_pins(tmp_path, capsys):
+    from scissorfab.cli import main
+    from scissorfab.io.structure_file import write_structure
+
+    assert main(["coupon", "--out", str(tmp_path / "coupon"), "--pin-kind", "snap"]) == 0
+    assert capsys.readouterr().out.startswith("coupon: snap pins 3 mm")
+    path = write_structure(lazy_tong(2), tmp_path / "tong.json")
+    assert main(["fabricate", str(path), "--out", str(tmp_path / "out"), "--pin-kind", "snap",
+                 "--samples", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "4 joints (snap pins)" in out and "one push per joint, no caps" in out
+    bom = (tmp_path / "out" / "bom.csv").read_text()
+    assert "snap pin" in bom and f"4 pins of {snap_pin_solid(SNAP).volume():.4g} mm3" in bom

@@ -22,7 +22,8 @@ extrusion lines, where PLA is several times stronger than across layers (a pin p
 upright breaks its prongs off at a layer line), and the slot is an open gap between two
 walls instead of a bridge. The flats cut the head and the barb to ``2 x flat`` across in
 that direction: both hold the arms by lips on the two sides where the prongs are, which
-is where a split barb holds anyway.
+is where a split barb holds anyway; and across the flats the shank has ``SNAP_FLAT`` more
+play in its hole than along the slot.
 """
 
 from __future__ import annotations
@@ -66,9 +67,11 @@ SNAP_LAND = 0.5 * MM
 SNAP_LEAD_IN = 30.0
 #: The tip's radius under the shank's: the tip enters the hole without aiming.
 SNAP_TIP_INSET = 0.3 * MM
-#: Depth of each flat: a 3 mm pin stands on a 1.8 mm wide face (four and a half lines), and
-#: the overhang above it is short.
-SNAP_FLAT = 0.3 * MM
+#: Depth of each flat: one 0.2 mm layer, so a 3 mm pin stands on a 1.5 mm wide first layer
+#: (nearly four lines) and the overhang above it is that one layer. Across the flats the
+#: pin has this much more play in its hole than ``hole_clearance``: deeper flats print
+#: more easily but make a sloppier joint.
+SNAP_FLAT = 0.2 * MM
 #: Bending strain of the prongs that sets their length: a one-time snap in PLA, which breaks
 #: at 3-5 % along its layers (snap-fit design guides for brittle plastics use ~2 %).
 SNAP_STRAIN = 0.02
