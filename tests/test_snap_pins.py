@@ -14,11 +14,11 @@ from scissorfab.errors import FabricationError
 from scissorfab.fab.bom import write_bom
 from scissorfab.fab.clearance import check_clearance
 from scissorfab.fab.coupon import NOTCH, coupon_parts, write_coupon
-from scissorfab.fab.params import SNAP_MIN_DIAMETER, WALL, FabricationParams
+from scissorfab.fab.params import WALL, FabricationParams
 from scissorfab.fab.pins import pin_solids, plan_pins
 from scissorfab.fab.print_job import fabricate_print
-from scissorfab.fab.snap import (SNAP_PLAY, snap_geometry, snap_pin_solid, snap_print_frame,
-                                 snap_slot)
+from scissorfab.fab.snap import (SNAP_MIN_DIAMETER, SNAP_PLAY, SNAP_STRAIN_MAX, SNAP_WALL_MAX,
+                                 snap_geometry, snap_pin_solid, snap_print_frame, snap_slot)
 
 SNAP = FabricationParams(pin_kind="snap")
 
@@ -78,6 +78,18 @@ def test_the_sizes_suit_fdm_pla_with_a_04_mm_nozzle():
     assert g.tip_radius < g.radius                                   # a tip that finds the hole
     assert g.strain <= 0.025
     assert SNAP_MIN_DIAMETER == pytest.approx(snap_slot() + 2 * WALL)
+    # a thick pin gets a wider slot, not stiffer prongs
+    thick = snap_geometry(dataclasses.replace(SNAP, pin_diameter=4.0, arm_width=8.0,
+                                              head_diameter=6.5))
+    assert thick.wall == pytest.approx(SNAP_WALL_MAX) and thick.slot == pytest.approx(1.6)
+    assert thick.strain <= SNAP_STRAIN_MAX
+
+
+def test_the_least_thickness_named_in_the_refusal_is_enough():
+    with pytest.raises(FabricationError, match=r"at least 2\.5 mm"):
+        FabricationParams.from_mapping({"pin_kind": "snap", "thickness": 2.4})
+    g = snap_geometry(FabricationParams.from_mapping({"pin_kind": "snap", "thickness": 2.5}))
+    assert g.strain <= SNAP_STRAIN_MAX and g.root == pytest.approx(2.5 / 2)
 
 
 def test_the_pin_is_printed_lying_on_a_flat_with_the_slot_upright():
@@ -98,8 +110,14 @@ def test_the_pin_is_printed_lying_on_a_flat_with_the_slot_upright():
 
 
 @pytest.mark.parametrize("values, match", [
-    ({"pin_kind": "snap", "pin_diameter": 2.4}, r"^fabrication\.pin_diameter: a snap pin "
-                                                r"\(pin_kind \"snap\"\) needs at least 2\.6 mm"),
+    ({"pin_kind": "snap", "pin_diameter": 2.4},
+     r"^fabrication\.pin_diameter: a snap pin \(fabrication\.pin_kind \"snap\"\) of 2\.4 mm "
+     r"leaves prongs thinner than 0\.8 mm beside its 1 mm slot; use a pin_diameter of at "
+     r"least 2\.6$"),
+    ({"pin_kind": "snap", "thickness": 1.5},
+     r"^fabrication\.thickness: snap pins \(fabrication\.pin_kind \"snap\"\) through 1\.5 mm "
+     r"arms .* bend 6\.\d% to snap, more than the 3% PLA takes; use a thickness of at "
+     r"least 2\.5 mm"),
     ({"pin_kind": "snap", "process": "wood"}, r"^fabrication\.pin_kind: snap pins are printed"),
     ({"pin_kind": "snap", "head_diameter": 4.0}, r"^fabrication\.head_diameter:"),
 ])

@@ -25,8 +25,6 @@ WALL = 0.8 * MM  # least printed wall between a hole and an edge or another hole
 FIT = 1e-9 * MM
 MIN_THICKNESS = 0.4 * MM  # an arm: two layers of a 0.2 mm print
 LIP = 0.5 * MM  # least rim of a pin head around its hole
-# A snap pin's 1 mm slot and a WALL on each side (scissorfab.fab.snap.snap_geometry).
-SNAP_MIN_DIAMETER = 2.6 * MM
 # Seats of the flush joints inside a four-layer stack (:mod:`scissorfab.fab.pins`); here so
 # that the parameters can check that an arm holds them.
 M3_COUNTERSUNK_HEAD = (6.72 * MM, 1.86 * MM)  # ISO 10642 M3 head: diameter, height (90 deg)
@@ -168,10 +166,10 @@ class FabricationParams:
                      f"(pin {self.pin_diameter:g} + 2 x clearance {self.hole_clearance:g}) "
                      f"plus {wall:g} mm walls needs an arm_width of at least "
                      f"{self.hole_diameter + 2 * wall:g} mm, got {self.arm_width:g}")
-        if self.pin_kind == "snap" and self.pin_diameter + FIT < SNAP_MIN_DIAMETER:
-            p.append(f"pin_diameter: a snap pin (pin_kind \"snap\") needs at least "
-                     f"{SNAP_MIN_DIAMETER:g} mm for its slot and two prongs, got "
-                     f"{self.pin_diameter:g}")
+        if self.pin_kind == "snap":
+            from .snap import snap_problems     # sizes the pin from these values
+
+            p += snap_problems(self)
         if self.pin_kind == "snap" and self.process != "print":
             p.append(f"pin_kind: snap pins are printed with the arms (process \"print\"), "
                      f"got process {self.process!r}")

@@ -37,13 +37,12 @@ from .bom import (M3_LENGTHS, M3_NUT_HEIGHT, M3_WASHER_THICKNESS, select_hardwar
                   stock_length)
 from .layers import arm_layers, layer_bottoms
 from .params import (M3_COUNTERSUNK_HEAD, M3_THIN_NUT, MM, NUT_POCKET, FabricationParams)
-from .snap import SnapGeometry, snap_geometry, snap_pin_solid, snap_print_frame
+from .snap import snap_geometry, snap_pin_solid, snap_print_frame
 from .solids import Part, checked, circle_points, circle_segments, translation
 
 __all__ = ["M3_HEAD", "M3_WASHER_OD", "M3_NUT_FLATS", "M3_COUNTERSUNK_HEAD", "M3_THIN_NUT",
            "NUT_POCKET", "SPACER_OD", "NO_SEAT", "COUNTERSINK", "NUT_SEAT", "PinPlan",
-           "plan_pins", "flush_features", "pin_solids", "joint_parts", "SnapGeometry",
-           "snap_geometry", "snap_pin_solid", "snap_print_frame"]
+           "plan_pins", "flush_features", "pin_solids", "joint_parts"]
 
 M3_HEAD = (5.5 * MM, 3.0 * MM)        # ISO 4762 socket head: diameter, height
 M3_WASHER_OD = 7.0 * MM               # ISO 7089 M3 washer, 3.2 x 7 x 0.5

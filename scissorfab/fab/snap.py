@@ -35,12 +35,13 @@ import manifold3d as m3d
 import numpy as np
 
 from ..errors import FabricationError
-from .params import MM, SNAP_MIN_DIAMETER, WALL, FabricationParams
+from .params import FIT, MM, WALL, FabricationParams
 from .solids import checked, circle_segments
 
 __all__ = ["SNAP_INTERFERENCE", "SNAP_SLOT_MIN", "SNAP_SLOT_SPARE", "SNAP_PLAY", "SNAP_LAND",
-           "SNAP_LEAD_IN", "SNAP_TIP_INSET", "SNAP_FLAT", "SNAP_STRAIN", "SnapGeometry",
-           "snap_slot", "snap_geometry", "snap_pin_solid", "snap_print_frame"]
+           "SNAP_LEAD_IN", "SNAP_TIP_INSET", "SNAP_FLAT", "SNAP_STRAIN", "SNAP_STRAIN_MAX",
+           "SNAP_WALL_MAX", "SNAP_MIN_DIAMETER", "SnapGeometry", "snap_slot", "snap_problems",
+           "snap_geometry", "snap_pin_solid", "snap_print_frame"]
 
 #: Barb over the hole, per side. At least 0.3 mm: an FDM hole and barb are each off by
 #: about 0.1 mm, and less would leave a lip that a printed hole's rounded rim slips
@@ -75,6 +76,12 @@ SNAP_FLAT = 0.2 * MM
 #: Bending strain of the prongs that sets their length: a one-time snap in PLA, which breaks
 #: at 3-5 % along its layers (snap-fit design guides for brittle plastics use ~2 %).
 SNAP_STRAIN = 0.02
+#: Most strain allowed where the arms are too thin for prongs of the length above: about
+#: 70 % of PLA's strain at yield, the usual bound for a snap made once.
+SNAP_STRAIN_MAX = 0.03
+#: Thickest prong wall: a thicker one (a thick pin) is too stiff to close by the
+#: interference over a few mm, so the slot widens instead.
+SNAP_WALL_MAX = 1.2 * MM
 
 
 @dataclass(frozen=True, slots=True)
@@ -119,9 +126,62 @@ class SnapGeometry:
     strain: float
 
 
-def snap_slot(interference: float = SNAP_INTERFERENCE) -> float:
-    """Slot width for a barb of ``interference``: the prongs close by twice it (mm)."""
-    return max(SNAP_SLOT_MIN, 2 * interference + SNAP_SLOT_SPARE)
+def snap_slot(pin_diameter: float | None = None,
+              interference: float = SNAP_INTERFERENCE) -> float:
+    """Slot width (mm): the prongs close by twice ``interference`` without meeting, and a
+    thick pin gets a wider slot so that its prongs stay :data:`SNAP_WALL_MAX` thin."""
+    least = max(SNAP_SLOT_MIN, 2 * interference + SNAP_SLOT_SPARE)
+    if pin_diameter is None:
+        return least
+    return max(least, pin_diameter - 2 * SNAP_WALL_MAX)
+
+
+#: Least ``pin_diameter`` of a snap pin: the least slot and a :data:`~.params.WALL` each side.
+SNAP_MIN_DIAMETER = snap_slot() + 2 * WALL
+
+
+def _size(params: FabricationParams) -> SnapGeometry:
+    i = SNAP_INTERFERENCE
+    r = params.pin_diameter / 2
+    slot = snap_slot(params.pin_diameter, i)
+    wall = r - slot / 2
+    r_h = params.hole_diameter / 2
+    seat = params.stack_height + SNAP_PLAY
+    land = seat + SNAP_LAND
+    tip_radius = r - SNAP_TIP_INSET
+    tip = land + (r_h + i - tip_radius) / math.tan(math.radians(SNAP_LEAD_IN))
+    # long enough to close by i at SNAP_STRAIN (eps = 3 i t / (2 L^2), t the wall, a
+    # cantilever loaded at the middle of the land), but no lower than the middle of the
+    # bottom arm: the lower half of that arm bears on a whole shank
+    load = (seat + land) / 2
+    length = math.sqrt(3 * i * max(wall, 0.0) / (2 * SNAP_STRAIN))
+    root = max(load - length, params.thickness / 2)
+    strain = 3 * i * wall / (2 * (load - root) ** 2)
+    return SnapGeometry(radius=r, hole_radius=r_h, barb_radius=r_h + i, interference=i,
+                        slot=slot, wall=wall, flat=r - SNAP_FLAT, seat=seat, land=land,
+                        tip=tip, tip_radius=tip_radius, root=root, strain=strain)
+
+
+def snap_problems(params: FabricationParams) -> list:
+    """Why a snap pin of these (otherwise valid) parameters would not work, as
+    :meth:`~.params.FabricationParams.problems` sentences (``key: rule``)."""
+    if params.pin_diameter + FIT < SNAP_MIN_DIAMETER:
+        return [f"pin_diameter: a snap pin (fabrication.pin_kind \"snap\") of "
+                f"{params.pin_diameter:g} mm leaves prongs thinner than {WALL:g} mm beside "
+                f"its {snap_slot():g} mm slot; use a pin_diameter of at least "
+                f"{SNAP_MIN_DIAMETER:g}"]
+    g = _size(params)
+    if g.strain <= SNAP_STRAIN_MAX:
+        return []
+    # the prongs reach from the middle of the bottom arm to the middle of the land:
+    # 3 i t / (2 L^2) <= max with L = 1.5 T + gap + play + land / 2
+    need = math.sqrt(3 * g.interference * g.wall / (2 * SNAP_STRAIN_MAX))
+    least = (need - params.layer_gap - SNAP_PLAY - SNAP_LAND / 2) / 1.5
+    return [f"thickness: snap pins (fabrication.pin_kind \"snap\") through "
+            f"{params.thickness:g} mm arms have prongs {g.seat + SNAP_LAND / 2 - g.root:.2g} "
+            f"mm long that bend {g.strain:.1%} to snap, more than the {SNAP_STRAIN_MAX:.0%} "
+            f"PLA takes; use a thickness of at least {math.ceil(least * 10) / 10:g} mm, or "
+            f"pin_kind \"printed\""]
 
 
 def snap_geometry(params: FabricationParams) -> SnapGeometry:
@@ -130,35 +190,13 @@ def snap_geometry(params: FabricationParams) -> SnapGeometry:
     Raises
     ------
     FabricationError
-        When ``pin_diameter`` leaves prongs thinner than :data:`~.params.WALL` beside the
-        slot (:data:`~.params.SNAP_MIN_DIAMETER`).
+        When the pin would not work (:func:`snap_problems`): ``pin_diameter`` below
+        :data:`SNAP_MIN_DIAMETER`, or arms too thin for prongs that bend far enough.
     """
-    i = SNAP_INTERFERENCE
-    slot = snap_slot(i)
-    r = params.pin_diameter / 2
-    wall = r - slot / 2
-    if wall + 1e-9 < WALL:
-        raise FabricationError(
-            f"fabrication.pin_diameter: a snap pin (fabrication.pin_kind \"snap\") of "
-            f"{params.pin_diameter:g} mm leaves prongs of {wall:.2g} mm beside its "
-            f"{slot:g} mm slot, thinner than {WALL:g} mm; use a pin_diameter of at least "
-            f"{SNAP_MIN_DIAMETER:g}")
-    r_h = params.hole_diameter / 2
-    stack = params.stack_height
-    seat = stack + SNAP_PLAY
-    land = seat + SNAP_LAND
-    tip_radius = r - SNAP_TIP_INSET
-    tip = land + (r_h + i - tip_radius) / math.tan(math.radians(SNAP_LEAD_IN))
-    # long enough to close by i at SNAP_STRAIN (eps = 3 i t / (2 L^2), t the wall), but
-    # no lower than the middle of the bottom arm: the arm's lower half bears on a whole
-    # shank
-    load = (seat + land) / 2
-    length = math.sqrt(3 * i * wall / (2 * SNAP_STRAIN))
-    root = max(load - length, params.thickness / 2)
-    strain = 3 * i * wall / (2 * (load - root) ** 2)
-    return SnapGeometry(radius=r, hole_radius=r_h, barb_radius=r_h + i, interference=i,
-                        slot=slot, wall=wall, flat=r - SNAP_FLAT, seat=seat, land=land,
-                        tip=tip, tip_radius=tip_radius, root=root, strain=strain)
+    p = snap_problems(params)
+    if p:
+        raise FabricationError(f"fabrication.{p[0]}")
+    return _size(params)
 
 
 def _revolve(profile, radius: float) -> m3d.Manifold:
