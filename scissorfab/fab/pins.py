@@ -7,8 +7,8 @@ the joint has a head on each side. A snap joint is one printed piece: the same h
 shank, and a slotted tip whose barb springs out above the top layer
 (:mod:`scissorfab.fab.snap`), so a joint is one push and has no cap. An M3 joint is a
 socket head screw from the top, a washer on each side and a lock nut underneath; its
-length comes from the stack height
-(:func:`scissorfab.fab.bom.select_hardware`, shared with the bill of materials).
+length comes from the stack height (:func:`scissorfab.fab.bom.select_hardware`, shared
+with the bill of materials).
 
 Each joint must join one top (A1) arm to one bottom (A2) arm (docs/paper-notes.md §1); the plan
 reports every joint that does not, and every arm pin used by more than one joint.
