@@ -15,7 +15,7 @@ __all__ = ["MM", "FabricationParams", "PROCESSES", "PIN_KINDS"]
 
 MM = 1.0
 PROCESSES = ("print", "wood")
-PIN_KINDS = ("printed", "m3")
+PIN_KINDS = ("printed", "snap", "m3")
 #: Arm layers: the paper's two (A1 over A2), or four for wood, where neighbouring units
 #: take turns on the lower and the upper pair (:mod:`scissorfab.fab.layers`).
 LAYER_COUNTS = (2, 4)
@@ -53,7 +53,8 @@ class FabricationParams:
     layer_gap : float
         Gap between the top (A1) and bottom (A2) layers (mm).
     pin_kind : str
-        ``"printed"`` pins with a head on each side, or ``"m3"`` screws with nuts and washers.
+        ``"printed"`` pins with a head on each side, ``"snap"`` one-piece printed snap-fit
+        pins (no caps), or ``"m3"`` screws with nuts and washers.
     plate : tuple of float
         Printer build plate (width, depth) in mm.
     kerf : float
@@ -165,7 +166,15 @@ class FabricationParams:
                      f"(pin {self.pin_diameter:g} + 2 x clearance {self.hole_clearance:g}) "
                      f"plus {wall:g} mm walls needs an arm_width of at least "
                      f"{self.hole_diameter + 2 * wall:g} mm, got {self.arm_width:g}")
-        if self.pin_kind == "printed" and self.head_diameter + FIT < self.hole_diameter + 2 * LIP:
+        if self.pin_kind == "snap":
+            from .snap import snap_problems     # sizes the pin from these values
+
+            p += snap_problems(self)
+        if self.pin_kind == "snap" and self.process != "print":
+            p.append(f"pin_kind: snap pins are printed with the arms (process \"print\"), "
+                     f"got process {self.process!r}")
+        if (self.pin_kind in ("printed", "snap")
+                and self.head_diameter + FIT < self.hole_diameter + 2 * LIP):
             p.append(f"head_diameter: a pin head of {self.head_diameter:g} mm does not cover "
                      f"the {self.hole_diameter:g} mm hole with a {LIP:g} mm rim; "
                      f"use at least {self.hole_diameter + 2 * LIP:g}")
@@ -175,7 +184,7 @@ class FabricationParams:
         if self.thickness < MIN_THICKNESS:
             p.append(f"thickness: must be at least {MIN_THICKNESS:g} mm (two printed layers, "
                      f"or the thinnest sheet worth cutting), got {self.thickness:g}")
-        if self.pin_kind == "printed" and self.head_height < MIN_THICKNESS / 2:
+        if self.pin_kind in ("printed", "snap") and self.head_height < MIN_THICKNESS / 2:
             p.append(f"head_height: must be at least {MIN_THICKNESS / 2:g} mm (one printed "
                      f"layer), got {self.head_height:g}")
         if self.engrave_depth > self.thickness / 2:
