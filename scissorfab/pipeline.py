@@ -302,7 +302,7 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     if result is None or result.structure is structure0:
         _check_ends(design, dep, optimised=result is not None)
     parts = None
-    if result is not None:
+    if result is not None and result.optimizer == "fast":
         left = float(opts.get("time_limit") or 300.0) - (time.perf_counter() - t0)
         parts, structure, after, dep = _share(
             design, con, structure, after, dep, say=say, time_left=left, options=dict(

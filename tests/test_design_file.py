@@ -59,7 +59,8 @@ def test_minimal_file_reads_with_every_default(tmp_path):
                                 "method": "scissor", "units_per_edge": 1}
     assert dict(d.optimize) == {"samples": 100, "weight": 0.001, "straight_arms": False,
                                 "optimizer": "fast", "max_iterations": 200,
-                                "time_limit": 300.0}
+                                "time_limit": 300.0, "part_tolerance": 1.0,
+                                "part_slack": 0.1}
     assert d.fabrication == FabricationParams()
 
 
@@ -98,6 +99,8 @@ straight_arms = true
 optimizer = "paper"
 max_iterations = 7
 time_limit = 12
+part_tolerance = 0.5
+part_slack = 0
 
 [fabrication]
 process = "wood"
@@ -110,7 +113,8 @@ plate = [200, 180]
     assert (d.topology["u0"], d.topology["e0"], d.topology["ratio"]) == (4.0, 3.5, 1.5)
     assert type(d.topology["u0"]) is float
     assert dict(d.optimize) == {"samples": 20, "weight": 0.0, "straight_arms": True,
-                                "optimizer": "paper", "max_iterations": 7, "time_limit": 12.0}
+                                "optimizer": "paper", "max_iterations": 7, "time_limit": 12.0,
+                                "part_tolerance": 0.5, "part_slack": 0.0}
     assert d.fabrication.process == "wood" and d.fabrication.arm_width == 20.0
     assert d.fabrication.plate == (200, 180)
 

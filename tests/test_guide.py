@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import re
 import shutil
 import subprocess
@@ -216,6 +218,17 @@ def test_a_printed_ring_guide_names_every_arm_joint_and_pin(tmp_path):
     assert "printed pin + cap" in text
     assert "ring: assembly guide" in text and "P1 x" in text
     assert "A1 arm lies on the top layer" in text
+
+
+@pytest.mark.external
+@needs_poppler
+def test_a_snap_pin_guide_says_one_push_per_joint_and_no_caps(tmp_path):
+    ring = hoberman_ring(12)
+    snap = replace(PRINT, pin_kind="snap")
+    path = write_assembly_guide(ring, snap, tmp_path, name="ring")
+    text = _check_guide(path, ring, snap, tmp_path)
+    assert text.count(": snap pin") == len(ring.topology.connections)
+    assert "snaps out above the top arm" in text and "pin + cap" not in text
 
 
 @pytest.mark.external

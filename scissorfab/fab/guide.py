@@ -123,6 +123,8 @@ def _hardware(plan, k: int, params: FabricationParams) -> str:
     """What makes joint ``k`` of a :class:`~scissorfab.fab.pins.PinPlan`."""
     from .bom import stock_length
 
+    if params.pin_kind == "snap":
+        return "snap pin"
     if params.pin_kind == "printed":
         if params.process == "print":
             return "printed pin + cap"
@@ -236,6 +238,11 @@ def _hardware_lines(plan: AssemblyPlan) -> list:
         return [f"{n} printed pins and {n} caps, one set per joint (they print with the arms). "
                 "At a joint push the pin up from below through the bottom arm's hole and the "
                 "top arm's, then press the cap onto it from above; a drop of glue keeps it."]
+    if params.pin_kind == "snap":
+        return [f"{n} printed snap pins, one per joint (they print with the arms, lying on "
+                "their side). At a joint push the pin up from below through the bottom arm's "
+                "hole and the top arm's until its split tip snaps out above the top arm; no "
+                "caps, no glue. Pull the prongs together to take it out again."]
     lines = [f"{q} joints: {hw}" for hw, q in sorted(counts.items())]
     if params.pin_kind == "m3" and params.layers == 2:
         lines.append("Each joint: the screw goes in from the top through a washer, the top "
