@@ -3,7 +3,9 @@
 A 3MF holds one named object per part, in millimetres; an STL is one mesh of every part
 (slicers split it back into its shells). PrusaSlicer 2.5 has one bed per project, so
 when the parts need several plates the first is ``plate.3mf`` / ``plate.stl`` and the
-others ``plate-2.3mf`` / ``plate-2.stl`` and so on.
+others ``plate-2.3mf`` / ``plate-2.stl`` and so on. Each 3MF can carry PrusaSlicer's
+project settings (``Metadata/Slic3r_PE.config``, :func:`scissorfab.fab.slicer.project_config`):
+its bed, nozzle and filament, so that it opens, and slices, ready to print.
 """
 
 from __future__ import annotations
@@ -22,13 +24,15 @@ from ..errors import GeometryError
 from ..io.atomic import write_bytes
 from .layout import Layout
 
-__all__ = ["to_trimesh", "plate_names", "write_plates", "write_assembly_stl", "assembly_meshes",
+__all__ = ["PRUSASLICER_CONFIG", "to_trimesh", "plate_names", "write_plates", "write_assembly_stl", "assembly_meshes",
            "threemf_bytes"]
 
 _UUID = re.compile(rb'UUID="[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}"')
 _UUID_NAMESPACE = uuid.UUID("5c1550f0-fab0-4e1d-9c3a-2d9a3a6f0e01")
 # trimesh writes every member with this date: no build time in the file.
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+#: Where PrusaSlicer reads a project's settings in a 3MF ("; key = value" lines).
+PRUSASLICER_CONFIG = "Metadata/Slic3r_PE.config"
 
 
 def to_trimesh(solid, transform: np.ndarray | None = None, *, what: str = "part"):
@@ -43,12 +47,13 @@ def to_trimesh(solid, transform: np.ndarray | None = None, *, what: str = "part"
     return trimesh.Trimesh(verts, faces, process=False)
 
 
-def threemf_bytes(scene) -> bytes:
+def threemf_bytes(scene, *, config: str | None = None) -> bytes:
     """The 3MF of a trimesh ``scene``, the same bytes for the same parts.
 
     trimesh gives every object, build and item a random ``p:UUID``; the 3MF production
     extension needs them unique within the file, not random. Each is replaced by a
-    name-based UUID of the model's content and the UUID's place in it.
+    name-based UUID of the model's content and the UUID's place in it. ``config`` is
+    written as :data:`PRUSASLICER_CONFIG`.
     """
     raw = zipfile.ZipFile(io.BytesIO(scene.export(file_type="3mf",
                                                   compression=zipfile.ZIP_STORED)))
@@ -64,6 +69,10 @@ def threemf_bytes(scene) -> bytes:
             member = zipfile.ZipInfo(info.filename, date_time=_ZIP_DATE)
             member.compress_type = zipfile.ZIP_DEFLATED
             z.writestr(member, data, compresslevel=5)
+        if config is not None:
+            member = zipfile.ZipInfo(PRUSASLICER_CONFIG, date_time=_ZIP_DATE)
+            member.compress_type = zipfile.ZIP_DEFLATED
+            z.writestr(member, config.encode("utf-8"), compresslevel=5)
     return out.getvalue()
 
 
@@ -72,7 +81,7 @@ def plate_names(n_plates: int, suffix: str) -> list:
     return [f"plate.{suffix}" if p == 0 else f"plate-{p + 1}.{suffix}" for p in range(n_plates)]
 
 
-def write_plates(parts, layout: Layout, out_dir) -> list:
+def write_plates(parts, layout: Layout, out_dir, *, config: str | None = None) -> list:
     """Write every plate as 3MF (named objects) and STL; returns the paths written.
 
     Parameters
@@ -81,6 +90,8 @@ def write_plates(parts, layout: Layout, out_dir) -> list:
         The printed parts, in the order ``layout`` was made for.
     layout : Layout
     out_dir : path
+    config : str, optional
+        PrusaSlicer project settings for every 3MF (:func:`threemf_bytes`).
     """
     out_dir = Path(out_dir)
     # Plates of an earlier run are the caller's to remove: the output folder's manifest
@@ -94,7 +105,7 @@ def write_plates(parts, layout: Layout, out_dir) -> list:
             mesh = to_trimesh(parts[k].solid, layout.transforms[k], what=parts[k].id)
             scene.add_geometry(mesh, geom_name=parts[k].id, node_name=parts[k].id)
             meshes.append(mesh)
-        paths.append(write_bytes(out_dir / name_3mf, threemf_bytes(scene)))
+        paths.append(write_bytes(out_dir / name_3mf, threemf_bytes(scene, config=config)))
         paths.append(write_bytes(out_dir / name_stl,
                                  trimesh.util.concatenate(meshes).export(file_type="stl")))
     return paths

@@ -10,6 +10,7 @@ import math
 from dataclasses import asdict, dataclass, fields
 
 from ..errors import FabricationError
+from .printers import CUSTOM, DEFAULT_PLATE, PRINTERS
 
 __all__ = ["MM", "FabricationParams", "PROCESSES", "PIN_KINDS"]
 
@@ -54,8 +55,13 @@ class FabricationParams:
         Gap between the top (A1) and bottom (A2) layers (mm).
     pin_kind : str
         ``"printed"`` pins with a head on each side, or ``"m3"`` screws with nuts and washers.
+    printer : str
+        The printer the plates are laid out for, a name of
+        :data:`scissorfab.fab.printers.PRINTERS` (``"prusa-mk4"``...), or ``"custom"``
+        (the default): the plate is ``plate``.
     plate : tuple of float
-        Printer build plate (width, depth) in mm.
+        Printer build plate (width, depth) in mm. Left out (None), the named printer's bed,
+        or 220 x 220 mm for ``custom``; given with a named printer, it must be that bed.
     kerf : float
         Width of the cut of a laser or router (mm); outlines grow and holes shrink by kerf/2.
     sheet : tuple of float
@@ -87,7 +93,8 @@ class FabricationParams:
     hole_clearance: float = 0.25 * MM
     layer_gap: float = 0.3 * MM
     pin_kind: str = "printed"
-    plate: tuple = (220.0 * MM, 220.0 * MM)
+    printer: str = CUSTOM
+    plate: tuple | None = None
     kerf: float = 0.2 * MM
     sheet: tuple = (600.0 * MM, 400.0 * MM)
     grain: bool = True
@@ -99,6 +106,12 @@ class FabricationParams:
     head_height: float = 1.2 * MM
     engrave_depth: float = 0.4 * MM
     layers: int = 2
+
+    def __post_init__(self):
+        if self.plate is None:
+            known = isinstance(self.printer, str) and self.printer in PRINTERS
+            bed = PRINTERS[self.printer].bed if known else DEFAULT_PLATE
+            object.__setattr__(self, "plate", tuple(bed))
 
     @property
     def stock(self) -> str:
@@ -125,6 +138,7 @@ class FabricationParams:
         if self.pin_kind not in PIN_KINDS:
             p.append(f"pin_kind: must be one of {', '.join(map(repr, PIN_KINDS))}, "
                      f"got {self.pin_kind!r}")
+        p += self._printer_problems()
         for name in ("arm_width", "thickness", "pin_diameter", "density", "spacing",
                      "head_diameter", "head_height"):
             v = getattr(self, name)
@@ -189,6 +203,22 @@ class FabricationParams:
                      f"{self.kerf:g} mm, so neighbouring cuts would merge")
         return p
 
+    def _printer_problems(self) -> list:
+        """An unknown printer, or a plate that is not the named printer's bed."""
+        if not isinstance(self.printer, str) or (self.printer != CUSTOM
+                                                  and self.printer not in PRINTERS):
+            names = ", ".join(map(repr, (CUSTOM,) + tuple(PRINTERS)))
+            return [f"printer: must be one of {names}, got {self.printer!r}"]
+        plate = self.plate
+        if self.printer == CUSTOM or not isinstance(plate, (tuple, list)) or len(plate) != 2:
+            return []
+        bed = PRINTERS[self.printer].bed
+        if not all(_number(x) for x in plate) or all(abs(a - b) <= FIT for a, b in zip(plate, bed)):
+            return []           # a plate that is no plate is the plate rule's to report
+        return [f"plate: {plate[0]:g} x {plate[1]:g} mm is not the {bed[0]:g} x {bed[1]:g} mm "
+                f"bed of printer {self.printer!r}; leave plate out to use the printer's bed, "
+                f"or set printer = \"{CUSTOM}\" to lay the parts out on this plate"]
+
     def _seat_problems(self) -> list:
         """A four-layer stack sets joints flush inside its arms: the seats must fit."""
         p = []
@@ -233,9 +263,17 @@ class FabricationParams:
 
     @classmethod
     def from_mapping(cls, values, **overrides) -> "FabricationParams":
-        """Parameters from a ``[fabrication]`` table; unknown keys are an error."""
+        """Parameters from a ``[fabrication]`` table; unknown keys are an error.
+
+        An override of ``printer`` or ``plate`` replaces both of ``values``: a structure's
+        record holds a printer with its bed, and a new printer brings its own bed.
+        """
         values = dict(values or {})
-        values.update({k: v for k, v in overrides.items() if v is not None})
+        given = {k: v for k, v in overrides.items() if v is not None}
+        if {"printer", "plate"} & set(given):
+            values.pop("printer", None)
+            values.pop("plate", None)
+        values.update(given)
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:

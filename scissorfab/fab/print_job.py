@@ -28,6 +28,7 @@ from .layout import Layout, lay_out
 from .mesh_export import write_assembly_stl, write_plates
 from .params import FabricationParams
 from .pins import PinPlan, joint_parts, plan_pins
+from .slicer import material_warning, project_config
 from .solids import build_arms, check_structure
 from .step import write_step
 
@@ -168,7 +169,7 @@ def fabricate_print(structure: Structure, params: FabricationParams, out_dir, *,
     clearance = check_clearance(structure, params, times=times, deployment=dep, plan=plan)
     lap("clearance")
     ratio = _ratio(clearance.D_max, params.hole_clearance)
-    warnings = list(plan.problems)
+    warnings = list(plan.problems) + [w for w in (material_warning(params),) if w]
     if ratio > RATIO_WARNING:
         warnings.append(f"deflection: D_max {clearance.D_max:.3g} mm is {ratio:.3g} x the "
                         f"hole clearance {params.hole_clearance:g} mm (above "
@@ -205,7 +206,7 @@ def fabricate_print(structure: Structure, params: FabricationParams, out_dir, *,
     outlines = [np.asarray(p.solid.to_mesh64().vert_properties)[:, :2] for p in printed]
     layout = lay_out(outlines, [p.id for p in printed], plate=params.plate,
                      spacing=params.spacing, headings=[p.text_angle for p in printed])
-    files += write_plates(printed, layout, out_dir)
+    files += write_plates(printed, layout, out_dir, config=project_config(params))
     lap("plates")
     say("writing assembly.stl")
     files.append(write_assembly_stl(parts, out_dir / "assembly.stl"))
