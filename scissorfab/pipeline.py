@@ -437,7 +437,7 @@ def _metrics(structure, row, dep, con) -> dict:
 
 def build(design=None, *, out=None, process: str | None = None, optimize: bool = True,
           samples: int = 51, allow_collisions: bool = False, pictures: bool = True,
-          progress: Callable | None = None) -> Result:
+          slice_plates: bool = True, progress: Callable | None = None) -> Result:
     """Run the whole job and write every output into ``out`` (default ``output/<name>/``).
 
     Parameters
@@ -453,6 +453,9 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
     allow_collisions : bool
     pictures : bool
         Write deployment.svg/.gif, deflection.svg and viewer.html.
+    slice_plates : bool
+        Slice the plates with PrusaSlicer, when installed, for the BOM's print time and
+        filament (:mod:`scissorfab.fab.slicer`; seconds to minutes a plate).
     progress : callable, optional
         ``progress(stage, info)``.
     """
@@ -474,7 +477,7 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
         try:
             structure, fab_result, bom, collisions, files, warnings = _make_outputs(
                 design, outcome, stage, samples=samples, allow_collisions=allow_collisions,
-                pictures=pictures, say=say)
+                pictures=pictures, say=say, slice_plates=slice_plates)
         except FabricationError as exc:
             raise _named(design, exc) from None
         paths = move_in(stage, out_dir, files)
@@ -523,7 +526,8 @@ def _describe_packing(design, structure) -> str:
             f"the arms narrower or the shapes larger{more}")
 
 
-def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, pictures, say):
+def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, pictures, say,
+                  slice_plates=True):
     """Write every output of ``outcome`` into ``out_dir``; returns what was made."""
     from .fab.bom import write_bom
     from .io.atomic import write_text
@@ -582,7 +586,13 @@ def _make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, 
         collisions = len(fab_result.clearance.collisions)
         pin_volume = fab_result.pin_volume
         structure = fab_result.structure.with_records(metrics=structure.metrics)
-    bom = write_bom(structure, params, out_dir, name=design.name, pin_volume=pin_volume)
+    estimate = []
+    if slice_plates:
+        from .fab.slicer import slice_for_bom
+
+        estimate = slice_for_bom(paths, params, progress=lambda n: say("slice", {"plate": n}))
+    bom = write_bom(structure, params, out_dir, name=design.name, pin_volume=pin_volume,
+                    extra_lines=estimate)
     paths += list(bom.paths)
     if pictures:
         from .viz import write_pictures

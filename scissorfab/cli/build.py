@@ -29,6 +29,9 @@ def register(sub) -> None:
                    help="interior times of the clearance check (default 51)")
     p.add_argument("--allow-collisions", action="store_true",
                    help="write print files even when parts collide during deployment")
+    p.add_argument("--no-slice", action="store_true",
+                   help="do not slice the plates with PrusaSlicer for the BOM's print time "
+                        "and filament (sliced when prusa-slicer is installed)")
     p.add_argument("--quiet", action="store_true", help="print only the summary")
     p.set_defaults(func=run)
 
@@ -75,7 +78,8 @@ def run(args) -> int:
     t0 = time.perf_counter()
     result = build(args.design, out=args.out, process=args.process,
                    optimize=not args.no_optimize, samples=args.samples,
-                   allow_collisions=args.allow_collisions, progress=_Progress(args.quiet))
+                   allow_collisions=args.allow_collisions, slice_plates=not args.no_slice,
+                   progress=_Progress(args.quiet))
     m = result.metrics
     rows = [("design", result.name), ("units", m.get("units")), ("arms", m.get("arms")),
             ("D_max", _fmt(m.get("D_max"), " mm") + f" (over {m.get('dense_samples')} samples)"),

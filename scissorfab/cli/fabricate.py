@@ -39,20 +39,25 @@ OVERRIDES = (
 
 def add_fabrication_options(p) -> None:
     """The ``[fabrication]`` overrides shared by ``fabricate`` and ``coupon``."""
+    from ..fab.printers import PRINTERS
+
     g = p.add_argument_group("fabrication parameters (override the structure's record)")
     for flag, dest, kind, text in OVERRIDES:
         g.add_argument(flag, dest=dest, type=kind, default=None, help=text)
     g.add_argument("--pin-kind", dest="pin_kind", choices=("printed", "m3"), default=None,
                    help="printed pins with caps, or M3 screws, washers and lock nuts")
+    g.add_argument("--printer", dest="printer", default=None, metavar="NAME",
+                   help="printer whose bed the plates are laid out for: "
+                        + ", ".join(("custom",) + tuple(PRINTERS)) + " (custom: --plate)")
     g.add_argument("--plate", dest="plate", type=float, nargs=2, metavar=("W", "D"),
-                   default=None, help="printer build plate (mm)")
+                   default=None, help="printer build plate (mm), for --printer custom")
     g.add_argument("--sheet", dest="sheet", type=float, nargs=2, metavar=("W", "H"),
                    default=None, help="wood: stock sheet (mm)")
 
 
 def overrides(args) -> dict:
     """The fabrication values given on the command line."""
-    names = [o[1] for o in OVERRIDES] + ["pin_kind", "plate", "sheet", "process"]
+    names = [o[1] for o in OVERRIDES] + ["pin_kind", "printer", "plate", "sheet", "process"]
     out = {n: getattr(args, n, None) for n in names}
     for n in ("plate", "sheet"):
         if out[n] is not None:
@@ -118,6 +123,9 @@ def register(sub) -> None:
                    help="build even when parts collide during the deployment")
     p.add_argument("--samples", type=int, default=51,
                    help="interior times of the clearance check, plus t = 0 and 1 (default 51)")
+    p.add_argument("--no-slice", action="store_true",
+                   help="do not slice the plates with PrusaSlicer for the BOM's print time "
+                        "and filament (sliced when prusa-slicer is installed)")
     add_fabrication_options(p)
     p.set_defaults(func=run)
 
@@ -176,8 +184,12 @@ def run(args) -> int:
             files = list(result.files)
             pin_volume = result.pin_volume if params.pin_kind == "printed" else None
         from ..fab.bom import write_bom
+        from ..fab.slicer import slice_for_bom
 
-        bom = write_bom(structure, params, stage, name=name, pin_volume=pin_volume)
+        estimate = [] if args.no_slice else slice_for_bom(
+            files, params, progress=lambda n: print(f"  slicing {n}", file=sys.stderr))
+        bom = write_bom(structure, params, stage, name=name, pin_volume=pin_volume,
+                        extra_lines=estimate)
         paths = move_in(stage, out, files + list(bom.paths))
     for line in lines:
         print(line)

@@ -230,7 +230,7 @@ def _part_size(part, params: FabricationParams) -> tuple:
 
 def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
               name: str = "scissorfab", tol: float = GROUP_TOL,
-              pin_volume: float | None = None) -> BomResult:
+              pin_volume: float | None = None, extra_lines=()) -> BomResult:
     """Write ``bom.csv`` and ``bom.md`` into ``out_dir`` and return the bill.
 
     Parameters
@@ -243,6 +243,9 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
     pin_volume : float, optional
         Volume of one printed pin (mm^3) from its solid; by default
         :func:`printed_pin_volume`. Printed pins enter the material total.
+    extra_lines : sequence of BomLine
+        Rows added at the end, such as the slicer's print estimate
+        (:func:`scissorfab.fab.slicer.estimate_lines`).
     """
     params.check()
     top = structure.topology
@@ -313,6 +316,7 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
                          round(volume / 1000.0, 3), "cm3", what))
     lines.append(BomLine("material", f"{params.material} mass at {params.density:g} g/cm3",
                          round(mass, 2), "g", ""))
+    lines += list(extra_lines)
     table = _table(lines, name, params)
     out_dir = Path(out_dir)
     paths = (write_text(out_dir / "bom.csv", _csv(lines)),

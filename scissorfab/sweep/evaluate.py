@@ -61,7 +61,7 @@ def evaluate_candidate(text: str, *, optimize: bool = True, samples: int = 51) -
         with tempfile.TemporaryDirectory(prefix="scissorfab-sweep-") as folder:
             out = Path(folder) / "out"
             result = build(design, out=out, optimize=optimize, samples=samples,
-                           pictures=False)
+                           pictures=False, slice_plates=False)
             clearance = json.loads((out / "clearance.json").read_text())
     except ScissorfabError as exc:
         record.update(status="refused", reason=str(exc).splitlines()[0])
