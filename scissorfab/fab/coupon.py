@@ -108,6 +108,7 @@ def write_coupon(params: FabricationParams, out_dir, *, steps: int = 5,
     import trimesh
 
     from ..io.atomic import write_bytes
+    from .slicer import project_config
 
     parts = coupon_parts(params, steps=steps, step=step)
     layout = lay_out([np.asarray(p.solid.to_mesh64().vert_properties)[:, :2] for p in parts],
@@ -121,7 +122,8 @@ def write_coupon(params: FabricationParams, out_dir, *, steps: int = 5,
         scene.add_geometry(mesh, geom_name=p.id, node_name=p.id)
         meshes.append(mesh)
     out_dir = Path(out_dir)
-    files = (write_bytes(out_dir / "coupon.3mf", threemf_bytes(scene)),
+    files = (write_bytes(out_dir / "coupon.3mf",
+                         threemf_bytes(scene, config=project_config(params))),
              write_bytes(out_dir / "coupon.stl",
                          trimesh.util.concatenate(meshes).export(file_type="stl")))
     clear = coupon_clearances(params.hole_clearance, steps=steps, step=step)

@@ -24,8 +24,8 @@ from ..errors import GeometryError
 from ..io.atomic import write_bytes
 from .layout import Layout
 
-__all__ = ["PRUSASLICER_CONFIG", "to_trimesh", "plate_names", "write_plates", "write_assembly_stl", "assembly_meshes",
-           "threemf_bytes"]
+__all__ = ["PRUSASLICER_CONFIG", "to_trimesh", "plate_names", "write_plates",
+           "write_assembly_stl", "assembly_meshes", "threemf_bytes"]
 
 _UUID = re.compile(rb'UUID="[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}"')
 _UUID_NAMESPACE = uuid.UUID("5c1550f0-fab0-4e1d-9c3a-2d9a3a6f0e01")

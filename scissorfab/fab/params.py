@@ -213,8 +213,10 @@ class FabricationParams:
         if self.printer == CUSTOM or not isinstance(plate, (tuple, list)) or len(plate) != 2:
             return []
         bed = PRINTERS[self.printer].bed
-        if not all(_number(x) for x in plate) or all(abs(a - b) <= FIT for a, b in zip(plate, bed)):
+        if not all(_number(x) for x in plate):
             return []           # a plate that is no plate is the plate rule's to report
+        if all(abs(a - b) <= FIT for a, b in zip(plate, bed)):
+            return []
         return [f"plate: {plate[0]:g} x {plate[1]:g} mm is not the {bed[0]:g} x {bed[1]:g} mm "
                 f"bed of printer {self.printer!r}; leave plate out to use the printer's bed, "
                 f"or set printer = \"{CUSTOM}\" to lay the parts out on this plate"]
