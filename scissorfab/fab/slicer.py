@@ -18,6 +18,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -232,7 +233,8 @@ def estimate_plates(plates, *, program: str | None = None, timeout: float = TIME
     program : str, optional
         The PrusaSlicer program; by default :func:`find_slicer`.
     timeout : float
-        Seconds a plate may take; after a timeout the other plates are not tried.
+        Seconds a plate may take. Plates are sliced side by side, one per core; the
+        estimate stops at the first plate (in order) that failed.
     progress : callable, optional
         Called with the name of each plate as its slicing starts.
 
@@ -246,43 +248,58 @@ def estimate_plates(plates, *, program: str | None = None, timeout: float = TIME
         return PrintEstimate((), f"{PROGRAM} not found (install PrusaSlicer, or name it in "
                                  f"${SLICER_ENV}), so the plates were not sliced", "")
     version = Path(program).name
-    done = []
+    plates = [Path(p) for p in plates]
     with tempfile.TemporaryDirectory(prefix="scissorfab-slice-") as tmp:
-        for plate in map(Path, plates):
-            if progress is not None:
-                progress(plate.name)
-            gcode = Path(tmp) / (plate.stem + ".gcode")
-            # The plates are laid out already: --dont-arrange keeps them (and saves the
-            # arrangement's tens of seconds); --datadir keeps the user's profiles untouched.
-            command = [program, "--export-gcode", "--dont-arrange", "--loglevel", "1",
-                       "--datadir", str(Path(tmp) / "datadir"), "-o", str(gcode),
-                       str(plate.resolve())]
-            start = time.perf_counter()
-            try:
-                run = subprocess.run(command, cwd=tmp, capture_output=True, text=True,
-                                     errors="replace", timeout=timeout,
-                                     stdin=subprocess.DEVNULL)
-            except subprocess.TimeoutExpired:
-                return PrintEstimate(tuple(done), f"{version} took over {timeout:g} s on "
-                                                  f"{plate.name}; not estimated", version)
-            except OSError as exc:
-                return PrintEstimate(tuple(done), f"{version} could not be run: {exc}",
-                                     version)
-            took = time.perf_counter() - start
-            if run.returncode != 0 or not gcode.is_file():
-                why = _last_error(run.stdout + run.stderr)
-                return PrintEstimate(tuple(done), f"{version} failed on {plate.name} (exit "
-                                                  f"{run.returncode}): {why}", version)
-            with open(gcode, "rb") as f:
-                version = _version(f.read(200).decode("utf-8", errors="replace"))
-            found = parse_gcode_estimate(_tail(gcode))
-            if found["seconds"] is None:
-                return PrintEstimate(tuple(done), f"{version} wrote no print time for "
-                                                  f"{plate.name}", version)
-            done.append(PlateEstimate(plate.name, found["seconds"], found["time_text"],
-                                      found["filament_mm"], found["filament_cm3"],
-                                      found["filament_g"], took))
+        # One PrusaSlicer per plate, as many at once as there are cores: slicing is most of
+        # a build's time when the slicer is installed (two plates of the default design:
+        # 26 s and 30 s one after the other).
+        workers = max(1, min(len(plates), os.cpu_count() or 1))
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            runs = []
+            for k, plate in enumerate(plates):
+                if progress is not None:
+                    progress(plate.name)
+                runs.append(pool.submit(_slice_one, program, plate, Path(tmp) / str(k),
+                                        timeout))
+            results = [r.result() for r in runs]
+    done = []
+    for found, note, seen in results:
+        version = seen or version
+        if found is None:
+            return PrintEstimate(tuple(done), note, version)
+        done.append(found)
     return PrintEstimate(tuple(done), "", version)
+
+
+def _slice_one(program: str, plate: Path, tmp: Path, timeout: float) -> tuple:
+    """Slice one plate in folder ``tmp``: ``(PlateEstimate or None, why not, version)``."""
+    version = Path(program).name
+    tmp.mkdir(parents=True)
+    gcode = tmp / (plate.stem + ".gcode")
+    # The plates are laid out already: --dont-arrange keeps them (and saves the
+    # arrangement's tens of seconds); --datadir keeps the user's profiles untouched.
+    command = [program, "--export-gcode", "--dont-arrange", "--loglevel", "1",
+               "--datadir", str(tmp / "datadir"), "-o", str(gcode), str(plate.resolve())]
+    start = time.perf_counter()
+    try:
+        run = subprocess.run(command, cwd=tmp, capture_output=True, text=True,
+                             errors="replace", timeout=timeout, stdin=subprocess.DEVNULL)
+    except subprocess.TimeoutExpired:
+        return None, f"{version} took over {timeout:g} s on {plate.name}; not estimated", ""
+    except OSError as exc:
+        return None, f"{version} could not be run: {exc}", ""
+    took = time.perf_counter() - start
+    if run.returncode != 0 or not gcode.is_file():
+        why = _last_error(run.stdout + run.stderr)
+        return None, f"{version} failed on {plate.name} (exit {run.returncode}): {why}", ""
+    with open(gcode, "rb") as f:
+        version = _version(f.read(200).decode("utf-8", errors="replace"))
+    found = parse_gcode_estimate(_tail(gcode))
+    if found["seconds"] is None:
+        return None, f"{version} wrote no print time for {plate.name}", version
+    return (PlateEstimate(plate.name, found["seconds"], found["time_text"],
+                          found["filament_mm"], found["filament_cm3"], found["filament_g"],
+                          took), "", version)
 
 
 def _tail(path: Path, size: int = 1 << 20) -> str:
