@@ -18,6 +18,7 @@ __all__ = [
     "TopologyError",
     "FabricationError",
     "GeometryError",
+    "BuildError",
 ]
 
 
@@ -51,6 +52,10 @@ class TopologyError(ScissorfabError, ValueError):
 
 class FabricationError(ScissorfabError, ValueError):
     """Fabrication parameters cannot work, or a solid could not be built."""
+
+
+class BuildError(ScissorfabError):
+    """The pipeline ran, but its result must not be written (for example it locks)."""
 
 
 class GeometryError(ScissorfabError, RuntimeError):
