@@ -130,3 +130,55 @@ def test_shared_shapes_need_the_fast_optimizer():
     ring = perturbed_ring(8, amplitude=0.3, radii=(40.0, 45.0))
     with pytest.raises(DesignError, match="optimize.shapes"):
         optimize(ring, shapes=np.zeros(ring.n_arms, dtype=int), optimizer="paper")
+
+
+def _design(**optimize_keys):
+    from types import SimpleNamespace
+
+    from scissorfab.fab.params import FabricationParams
+
+    return SimpleNamespace(optimize=dict(optimize_keys), fabrication=FabricationParams())
+
+
+@pytest.fixture(scope="module")
+def optimised_ring():
+    ring = perturbed_ring(12)
+    result = optimize(ring)
+    assert result.valid
+    return result
+
+
+def test_the_build_shares_shapes_when_the_fit_and_the_closure_hold(optimised_ring):
+    from scissorfab.fab.cutlist import group_parts
+    from scissorfab.part_sharing import PLAY_SHARE, share_parts
+
+    r = optimised_ring
+    outcome = share_parts(_design(part_tolerance=1.0, part_slack=0.1), r.structure, r.after,
+                          r.deployment, optimize_options={})
+    assert outcome.parts_before == group_parts(r.structure).n_distinct > 8
+    assert outcome.tolerance > 0 and outcome.parts_after < outcome.parts_before
+    assert group_parts(outcome.structure).n_distinct == outcome.parts_after
+    assert outcome.after.D_max <= PLAY_SHARE * 0.25
+    diagonal = r.structure.target.diagonal
+    assert outcome.after.E_shape <= max(1.1 * r.after.E_shape, r.after.E_shape + 5e-4 * diagonal)
+    assert outcome.message.startswith(f"parts: {outcome.parts_before} distinct arms -> "
+                                      f"{outcome.parts_after} (shapes shared within")
+    # the structure kept deploys as its record says
+    again = simulate(outcome.structure, samples=1001)
+    assert again.success and again.D_max == pytest.approx(outcome.after.D_max, rel=1e-6)
+
+
+def test_no_sharing_when_turned_off_or_when_the_fit_would_suffer(optimised_ring):
+    from scissorfab.part_sharing import share_parts
+
+    r = optimised_ring
+    off = share_parts(_design(part_tolerance=0.0), r.structure, r.after, r.deployment,
+                      optimize_options={})
+    assert off.structure is r.structure and off.parts_after == off.parts_before
+    assert off.message.endswith("(shapes not shared)")
+    # a tolerance so large that every arm would share one shape cannot keep the fit: the
+    # untied structure is kept, and the note says what each try broke
+    strict = share_parts(_design(part_tolerance=50.0, part_slack=0.0), r.structure, r.after,
+                         r.deployment, optimize_options={})
+    assert strict.structure is r.structure and strict.tolerance == 0.0
+    assert "sharing shapes did not keep the fit (50 mm:" in strict.message
