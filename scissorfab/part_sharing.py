@@ -3,7 +3,8 @@
 The optimiser gives every arm its own dimensions. Here arms whose shapes lie within
 ``[optimize] part_tolerance`` of each other (:func:`.core.sharing.share_shapes`) are made
 one shape and optimised again with those shapes tied (:mod:`.core.tied`). The shared
-structure is kept when it still closes within the pin play and fits its shapes within
+structure is kept when it still closes within ``part_play`` (by default a fifth of the hole
+clearance) and fits its shapes within
 ``part_slack`` of the untied result (or within :data:`FIT_FLOOR` of the target's diagonal); otherwise a smaller tolerance is tried, and at the end
 the untied structure is kept.
 """
@@ -20,8 +21,8 @@ from .core.tolerance import TOL
 __all__ = ["SharingOutcome", "share_parts", "count_parts", "PLAY_SHARE", "TOLERANCE_STEPS",
            "FEW_PARTS", "FIT_FLOOR"]
 
-#: Shared shapes may add deflection up to this fraction of the hole clearance: well inside
-#: the play that print_job warns about (half the clearance), so the fit is kept.
+#: Default ``[optimize] part_play``: shared shapes may add deflection up to this fraction of
+#: the hole clearance, well inside the play that print_job warns about (half the clearance).
 PLAY_SHARE = 0.2
 #: The fit may always grow by this fraction of the target's diagonal, however well the
 #: untied structure fits: 10 % of a 0.09 mm E_shape is 0.009 mm, which no one can see on an
@@ -110,7 +111,9 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
     if before <= FEW_PARTS:
         return replace(keep, message=f"parts: {before} distinct arms, few already (at most "
                                      f"{FEW_PARTS}): shapes not shared")
-    play = PLAY_SHARE * design.fabrication.hole_clearance
+    play = design.optimize.get("part_play")
+    if play is None:
+        play = PLAY_SHARE * design.fabrication.hole_clearance
     d_bar = max(after.D_max, play)
     diagonal = structure.target.diagonal if structure.target is not None else 0.0
     e_bar = max(after.E_shape * (1.0 + slack), after.E_shape + FIT_FLOOR * diagonal) + TOL.length

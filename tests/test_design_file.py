@@ -60,7 +60,7 @@ def test_minimal_file_reads_with_every_default(tmp_path):
     assert dict(d.optimize) == {"samples": 100, "weight": 0.001, "straight_arms": False,
                                 "optimizer": "fast", "max_iterations": 200,
                                 "time_limit": 300.0, "part_tolerance": 1.0,
-                                "part_slack": 0.1}
+                                "part_slack": 0.1, "part_play": None}
     assert d.fabrication == FabricationParams()
 
 
@@ -101,6 +101,7 @@ max_iterations = 7
 time_limit = 12
 part_tolerance = 0.5
 part_slack = 0
+part_play = 0.02
 
 [fabrication]
 process = "wood"
@@ -114,7 +115,8 @@ plate = [200, 180]
     assert type(d.topology["u0"]) is float
     assert dict(d.optimize) == {"samples": 20, "weight": 0.0, "straight_arms": True,
                                 "optimizer": "paper", "max_iterations": 7, "time_limit": 12.0,
-                                "part_tolerance": 0.5, "part_slack": 0.0}
+                                "part_tolerance": 0.5, "part_slack": 0.0,
+                                "part_play": 0.02}
     assert d.fabrication.process == "wood" and d.fabrication.arm_width == 20.0
     assert d.fabrication.plate == (200, 180)
 

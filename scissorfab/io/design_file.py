@@ -44,7 +44,8 @@ _SCISSOR_ONLY = ("e0", "correspondence")
 OPTIMIZE_KEYS = {"samples": ("samples", 100), "weight": ("nonnegative", 0.001),
                  "straight_arms": ("bool", False), "optimizer": ("optimizer", "fast"),
                  "max_iterations": ("count1", 200), "time_limit": ("length", 300.0),
-                 "part_tolerance": ("nonnegative", 1.0), "part_slack": ("nonnegative", 0.1)}
+                 "part_tolerance": ("nonnegative", 1.0), "part_slack": ("nonnegative", 0.1),
+                 "part_play": ("nonnegative", None)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,8 +68,10 @@ class Design:
     optimize : Mapping
         ``samples`` (int), ``weight`` (float), ``straight_arms`` (bool), ``optimizer``
         (``"fast"`` or ``"paper"``), ``max_iterations`` (int), ``time_limit`` (float, s),
-        ``part_tolerance`` (float, mm: arms this alike share one shape; 0 for none) and
-        ``part_slack`` (float: how much worse, relative, the shared shapes may fit).
+        ``part_tolerance`` (float, mm: arms this alike share one shape; 0 for none),
+        ``part_slack`` (float: how much worse, relative, the shared shapes may fit) and
+        ``part_play`` (float, mm, or None for a fifth of the hole clearance: the largest
+        connection deflection shared shapes may have).
     fabrication : FabricationParams
     inputs : tuple of Path
         Every file read to make it: the design file and the SVG files of its shapes, so
