@@ -15,7 +15,7 @@ import math
 import time
 from dataclasses import dataclass, replace
 
-from .core.sharing import share_arm_shapes
+from .core.sharing import share_shapes
 from .core.tolerance import TOL
 
 __all__ = ["SharingOutcome", "share_parts", "count_parts", "PLAY_SHARE", "TOLERANCE_STEPS",
@@ -98,7 +98,7 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
     say : callable, optional
         ``say(stage, info)`` progress.
     """
-    from .core.optimize import measure, optimize
+    from .core.optimize import optimize
 
     say = say or (lambda stage, info=None: None)
     tol = float(design.optimize.get("part_tolerance", 1.0))
@@ -118,10 +118,8 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
     diagonal = structure.target.diagonal if structure.target is not None else 0.0
     e_bar = max(after.E_shape * (1.0 + slack), after.E_shape + FIT_FLOOR * diagonal) + TOL.length
     if optimize_options.get("straight_arms"):
-        # the snapped arms are straight already: no second, fitted start
+        # the arms are straight already: no second, fitted start
         optimize_options = dict(optimize_options, start="kept")
-    samples = optimize_options.get("samples", 100)
-    weight = optimize_options.get("weight", 1e-3)
     tried = []
     deadline = time.perf_counter() + time_left
     for step in TOLERANCE_STEPS:
@@ -130,16 +128,17 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
             tried.append("the time limit was reached")
             break
         t_try = tol * step
-        snapped, shared = share_arm_shapes(structure, tol=t_try)
+        shared = share_shapes(structure.pins, tol=t_try)
         if shared.n_shapes >= before:
             break
         say("share", {"tolerance": t_try, "shapes": shared.n_shapes})
         clock = time.perf_counter()
-        measured = measure(snapped, samples=samples, weight=weight)
-        result = optimize(snapped, shapes=shared.labels, measured=measured,
+        # From the untied structure and its poses: the optimiser moves the arms onto their
+        # group's shapes along the branch they deploy on.
+        result = optimize(structure, shapes=shared.labels, measured=(after, deployment),
                           time_limit=min(TRY_SECONDS, left), **optimize_options)
         row = result.after
-        if result.valid and result.structure is not snapped:
+        if result.valid and result.structure is not structure:
             n = count_parts(result.structure)
             if row.D_max <= d_bar and row.E_shape <= e_bar and n < before:
                 return SharingOutcome(

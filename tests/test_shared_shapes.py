@@ -9,7 +9,7 @@ import pytest
 
 from scissorfab.core.objective import DeploymentObjective
 from scissorfab.core.optimize import measure, optimize
-from scissorfab.core.sharing import posed_at_start, shape_coordinates, share_arm_shapes, share_shapes
+from scissorfab.core.sharing import shape_coordinates, share_shapes
 from scissorfab.core.simulate import simulate
 from scissorfab.core.tied import ShapeTie, TiedObjective
 from scissorfab.errors import DesignError, StructureError
@@ -62,23 +62,12 @@ def test_a_bad_tolerance_is_refused_by_name(tol):
         share_shapes(np.stack([_arm(10.0, 12.0, 2.5)] * 2), tol=tol)
 
 
-def test_shared_structure_is_reposed_at_the_start_and_keeps_its_shapes():
-    ring = perturbed_ring(8, amplitude=0.3, radii=(40.0, 45.0))
-    snapped, shared = share_arm_shapes(ring, tol=0.5)
-    assert shared.n_shapes < ring.n_arms
-    dep = simulate(snapped, samples=11)
-    posed = posed_at_start(snapped, dep)
-    np.testing.assert_allclose(shape_coordinates(posed.pins), shape_coordinates(snapped.pins),
-                               atol=1e-9)
-    again = simulate(posed, samples=11)
-    np.testing.assert_allclose(again.deflections, dep.deflections, atol=1e-9)
-
-
 def _tied_ring():
     ring = perturbed_ring(8, amplitude=0.3, radii=(40.0, 45.0))
     ring = replace(ring, source=_edge_midpoint_polygon(ring.source.points),
                    target=_edge_midpoint_polygon(ring.target.points))
-    snapped, shared = share_arm_shapes(ring, tol=0.6)
+    shared = share_shapes(ring.pins, tol=0.6)
+    snapped = ring.with_pins(shared.pins)
     obj = DeploymentObjective(snapped, samples=10, weight=1e-4, straight_arms=False,
                               smoothing=1e-3)
     g = obj.initial_geometry()
@@ -112,11 +101,12 @@ def test_tied_gradient_matches_central_differences_in_the_shared_parameters():
 
 def test_tied_optimisation_keeps_the_shared_shapes_and_closes_the_ring():
     ring = perturbed_ring(12)
-    snapped, shared = share_arm_shapes(ring, tol=0.6)
+    shared = share_shapes(ring.pins, tol=0.6)
     groups = shared.n_shapes
     assert groups < ring.n_arms
-    before, _ = measure(snapped)
-    result = optimize(snapped, shapes=shared.labels)
+    before, _ = measure(ring)
+    # from the untied ring and its own poses: the arms move onto their group's shapes
+    result = optimize(ring, shapes=shared.labels)
     assert result.valid
     assert result.after.D_max < 0.5 * before.D_max
     coords = shape_coordinates(result.structure.pins)

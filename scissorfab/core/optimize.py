@@ -472,7 +472,10 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         if progress is not None:
             progress(int(it), float(e), float(d))
 
-    batch = initial_poses(obj, g0, layout0, None if reshaped else dep0)
+    # Shared shapes start from the input's own poses: cold, their first layout (arms of the
+    # group's shape, each in its frame) can settle on another branch at t = 0 already.
+    batch = initial_poses(obj, g0, layout0,
+                          None if reshaped and shapes is None else dep0)
     # The fitted start moves pins by up to tens of mm: its own close pairs, not the
     # input's, are the ones it may not bring closer (the same rule as for the input).
     rule = (SeparationRule(structure.topology, separation,

@@ -4,9 +4,10 @@ The optimiser (§6) gives every arm its own dimensions, so congruent arms of the
 construction (parallel units of one segment, paper §5) drift apart by tenths of a millimetre
 and a 60-unit ring needs dozens of distinct parts. A maker prints or cuts each distinct
 part separately, so sharing shapes is worth a little closure: here arms whose shapes agree
-within a tolerance get one shape, and the structure is re-posed at t = 0 so that its
-connections meet again as well as the new shapes allow. Whether the result is still good
-enough (its deflection within the pin play, its fit to the shapes) is the caller's policy.
+within a tolerance get one shape. Snapping alone is not enough (the deployed shape depends
+strongly on the arms): the groups are what :mod:`.tied` optimises with shapes tied, and
+whether the result is good enough (its deflection within the pin play, its fit to the
+shapes) is the caller's policy.
 
 An arm's shape is fixed up to a rigid motion and a flip by its two beams and its bend; a
 flat part can be turned over, so an arm and its mirror image are one part (as the cut list
@@ -20,10 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import StructureError
-from .structure import Structure
 from .tolerance import TOL
 
-__all__ = ["SharedShapes", "shape_coordinates", "share_shapes", "share_arm_shapes", "posed_at_start"]
+__all__ = ["SharedShapes", "shape_coordinates", "share_shapes"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -159,29 +159,3 @@ def share_shapes(pins: np.ndarray, *, tol: float) -> SharedShapes:
         arr.setflags(write=False)
     moved = float(np.linalg.norm(new - pins, axis=2).max()) if pins.size else 0.0
     return SharedShapes(labels=labels, shapes=shapes, pins=new, moved=moved)
-
-
-def share_arm_shapes(structure: Structure, *, tol: float) -> tuple:
-    """``structure`` with its arms snapped to shared shapes (:func:`share_shapes`).
-
-    The snapped arms no longer meet exactly where the old ones did. Simulating the result
-    re-poses it: at t = 0 the pose that least-squares its connections (Eq. 7, the anchor
-    held); :func:`posed_at_start` makes that pose the structure's t = 0 pins.
-
-    Returns
-    -------
-    structure : Structure
-    shared : SharedShapes
-    """
-    shared = share_shapes(structure.pins, tol=tol)
-    return structure.with_pins(shared.pins), shared
-
-
-def posed_at_start(structure: Structure, deployment) -> Structure:
-    """``structure`` with the t = 0 pose of its simulated ``deployment`` as its pins.
-
-    Arms move rigidly, so their shapes, and hence the deployment, are unchanged.
-    """
-    if deployment.times.size == 0 or deployment.times[0] != 0.0:
-        raise StructureError("deployment: must start at t = 0")
-    return structure.with_pins(deployment.arm_pins(structure.pins, 0))
