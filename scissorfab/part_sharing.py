@@ -147,7 +147,7 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
                     f" and optimised again in {time.perf_counter() - clock:.1f} s; E_shape "
                     f"{after.E_shape:.4g} -> {row.E_shape:.4g} mm, D_max {after.D_max:.3g} -> "
                     f"{row.D_max:.3g} mm)")
-        tried.append(f"{t_try:g} mm: {_why(result, row, d_bar, e_bar)}")
+        tried.append(f"{t_try:g} mm: {_why(result, structure, d_bar, e_bar)}")
     if not tried:
         return keep
     return SharingOutcome(structure, after, deployment, before, before, 0.0,
@@ -155,8 +155,10 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
                           f"fit ({'; '.join(tried)})")
 
 
-def _why(result, row, d_bar: float, e_bar: float) -> str:
-    if not result.valid:
+def _why(result, structure, d_bar: float, e_bar: float) -> str:
+    row = result.after
+    if not result.valid or result.structure is structure:
+        # invalid, or no tied iterate passed and the optimiser returned its (untied) input
         return result.message
     if row.D_max > d_bar:
         return f"D_max {row.D_max:.3g} mm above {d_bar:.3g} mm"

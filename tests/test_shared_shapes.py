@@ -172,3 +172,26 @@ def test_no_sharing_when_turned_off_or_when_the_fit_would_suffer(optimised_ring)
                          r.deployment, optimize_options={})
     assert strict.structure is r.structure and strict.tolerance == 0.0
     assert "sharing shapes did not keep the fit (50 mm:" in strict.message
+
+
+def test_a_shared_beam_respects_the_floor_of_every_member():
+    from types import SimpleNamespace
+
+    obj = SimpleNamespace(n_arms=3, n_per_arm=3, ell=np.array([10.0, 10.0, 10.0]))
+    # arms 0 and 1 share a shape; arm 1 is stored end for end and mirrored
+    g = np.array([3.6, 12.0, 2.5 * 10.0,
+                  12.2, 3.4, (2 * np.pi - 2.5) * 10.0,
+                  8.0, 9.0, 3.0 * 10.0])
+    tie = ShapeTie.of(obj, g, np.array([0, 0, 1]))
+    lo = np.array([3.6, 5.0, 0.5, 5.0, 3.4, 0.5, 5.0, 5.0, 0.5])
+    hi = np.full(9, np.inf)
+    hi[2::3] = 2 * np.pi * 10.0 - 0.5
+    lo_h, hi_h = tie.bounds(lo, hi)
+    # the short beam of group 0 is at least 3.6 (arm 0's floor), not the mean 3.5
+    assert lo_h[0] == pytest.approx(3.6) and lo_h[1] == pytest.approx(5.0)
+    h0 = np.clip(tie.reduce(g), lo_h, hi_h)
+    expanded = tie.expand(h0).reshape(3, 3)
+    assert expanded[0, 0] == pytest.approx(3.6) and expanded[1, 1] == pytest.approx(3.6)
+    assert np.all(tie.expand(h0) >= lo - 1e-12) and np.all(tie.expand(h0) <= hi + 1e-12)
+    # the bend is shared as a mirror image
+    assert expanded[0, 2] + expanded[1, 2] == pytest.approx(2 * np.pi * 10.0)

@@ -457,8 +457,8 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         if optimizer != "fast":
             raise DesignError("optimize.shapes: shared shapes need the 'fast' optimizer")
         tie = ShapeTie.of(obj, g0, shapes)
-        h0 = tie.reduce(g0)
-        lo, hi = tie.bounds(lo, hi, h0)
+        lo, hi = tie.bounds(lo, hi)
+        h0 = np.clip(tie.reduce(g0), lo, hi)
         fast_obj, g0 = TiedObjective(obj, tie), tie.expand(h0)
     reshaped = straight or not np.array_equal(g0, g_in)
     layout0 = layout_of(obj, structure, g0) if reshaped else structure

@@ -79,9 +79,13 @@ class ShapeTie:
         m = self.matrix
         return (m.T @ (np.asarray(g, dtype=float) - self.offset)) / (m * m).sum(axis=0)
 
-    def bounds(self, lo: np.ndarray, hi: np.ndarray, h0: np.ndarray) -> tuple:
-        """Bounds of h that keep every member inside ``lo``, ``hi`` (n_geo,), widened to
-        hold the start ``h0`` (as the per-arm bounds hold their input)."""
+    def bounds(self, lo: np.ndarray, hi: np.ndarray) -> tuple:
+        """Bounds of h that keep every member inside its own ``lo``, ``hi`` (n_geo,).
+
+        A member's bound is not relaxed for the group: a beam the input already had short
+        is held at least at its own length by its own floor, and the shared beam must
+        respect every member's floor, or the result would shorten that beam after all.
+        """
         rows, cols = np.nonzero(self.matrix)
         coef = self.matrix[rows, cols]
         with np.errstate(invalid="ignore"):
@@ -92,7 +96,10 @@ class ShapeTie:
         hi_h = np.full(self.n_h, np.inf)
         np.maximum.at(lo_h, cols, np.nan_to_num(low, nan=-np.inf))
         np.minimum.at(hi_h, cols, np.nan_to_num(high, nan=np.inf))
-        return np.minimum(lo_h, h0), np.maximum(hi_h, h0)
+        # members whose own bounds leave no common value: the group stays where it starts
+        crossed = lo_h > hi_h
+        mid = 0.5 * (lo_h + hi_h)
+        return np.where(crossed, mid, lo_h), np.where(crossed, mid, hi_h)
 
 
 class TiedObjective:
