@@ -98,8 +98,6 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
     say : callable, optional
         ``say(stage, info)`` progress.
     """
-    from .core.optimize import optimize
-
     say = say or (lambda stage, info=None: None)
     tol = float(design.optimize.get("part_tolerance", 1.0))
     slack = float(design.optimize.get("part_slack", 0.1))
@@ -133,21 +131,21 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
             break
         say("share", {"tolerance": t_try, "shapes": shared.n_shapes})
         clock = time.perf_counter()
-        # From the untied structure and its poses: the optimiser moves the arms onto their
-        # group's shapes along the branch they deploy on.
-        result = optimize(structure, shapes=shared.labels, measured=(after, deployment),
-                          time_limit=min(TRY_SECONDS, left), **optimize_options)
-        row = result.after
-        if result.valid and result.structure is not structure:
+        why = []
+        for start, result in _tied_runs(structure, shared, optimize_options,
+                                        deadline=deadline):
+            row = result.after
             n = count_parts(result.structure)
-            if row.D_max <= d_bar and row.E_shape <= e_bar and n < before:
+            if (result.valid and result.structure is not structure and row.D_max <= d_bar
+                    and row.E_shape <= e_bar and n < before):
                 return SharingOutcome(
                     result.structure, row, result.deployment, before, n, t_try,
                     f"parts: {before} distinct arms -> {n} (shapes shared within {t_try:g} mm"
-                    f" and optimised again in {time.perf_counter() - clock:.1f} s; E_shape "
-                    f"{after.E_shape:.4g} -> {row.E_shape:.4g} mm, D_max {after.D_max:.3g} -> "
-                    f"{row.D_max:.3g} mm)")
-        tried.append(f"{t_try:g} mm: {_why(result, structure, d_bar, e_bar)}")
+                    f" and optimised again in "
+                    f"{time.perf_counter() - clock:.1f} s; E_shape {after.E_shape:.4g} -> "
+                    f"{row.E_shape:.4g} mm, D_max {after.D_max:.3g} -> {row.D_max:.3g} mm)")
+            why.append(_why(result, structure, n, before, d_bar, e_bar))
+        tried.append(f"{t_try:g} mm: {'; '.join(why) or 'the time limit was reached'}")
     if not tried:
         return keep
     return SharingOutcome(structure, after, deployment, before, before, 0.0,
@@ -155,13 +153,34 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
                           f"fit ({'; '.join(tried)})")
 
 
-def _why(result, structure, d_bar: float, e_bar: float) -> str:
+def _tied_runs(structure, shared, options, *, deadline):
+    """The tied optimisations to try, each as ``(start, OptimizeResult)``, lazily.
+
+    From the snapped structure (every arm given its group's shape in place), simulated
+    afresh. Starting instead from the untied structure and its own poses kept fewer
+    parts on the shipped designs (airplane-car none of 135, against 82 from the snap) and
+    rescued none where the snap fails, so it is not tried: it would only double the time
+    of a design whose arms cannot share.
+    """
+    from .core.optimize import measure, optimize
+
+    left = deadline - time.perf_counter()
+    if left > 1.0:
+        snapped = structure.with_pins(shared.pins)
+        measured = measure(snapped, samples=options.get("samples", 100),
+                           weight=options.get("weight", 1e-3))
+        yield "snapped structure", optimize(
+            snapped, shapes=shared.labels, measured=measured,
+            time_limit=min(TRY_SECONDS, left), **options)
+
+
+def _why(result, structure, n: int, before: int, d_bar: float, e_bar: float) -> str:
     row = result.after
     if not result.valid or result.structure is structure:
-        # invalid, or no tied iterate passed and the optimiser returned its (untied) input
+        # invalid, or no tied iterate passed and the optimiser returned its input
         return result.message
     if row.D_max > d_bar:
         return f"D_max {row.D_max:.3g} mm above {d_bar:.3g} mm"
     if row.E_shape > e_bar:
         return f"E_shape {row.E_shape:.4g} mm above {e_bar:.4g} mm"
-    return "no fewer parts"
+    return f"{n} distinct arms, no fewer than {before}"
