@@ -261,7 +261,11 @@ def test_ctrl_c_stops_the_sweep_and_writes_what_finished(tmp_path):
     argv = [sys.executable, "-m", "scissorfab", "sweep", str(CHAIR), "--workers", "1",
             "--out", str(out), "--vary", "fabrication.arm_width=16,20,24",
             "--vary", "topology.u0=150:300:4"]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # SIGINT as a user's terminal gives it: a test run started in the background (or after
+    # a test that ended on an interrupt) hands it down ignored, and Python then never
+    # raises KeyboardInterrupt
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         for line in proc.stderr:              # not a terminal: one progress line each
             if line.startswith("[") and " 2/12 done" in line:
