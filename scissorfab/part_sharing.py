@@ -159,8 +159,8 @@ def _tied_runs(structure, shared, options, *, deadline):
     From the snapped structure (every arm given its group's shape in place), simulated
     afresh. Starting instead from the untied structure and its own poses kept fewer
     parts on the shipped designs (airplane-car none of 135, against 84 from the snap) and
-    rescued none where the snap fails, so it is not tried: it would only double the time
-    of a design whose arms cannot share.
+    rescued none of three where the snap fails, so it is not tried: it would only double
+    the time of a design whose arms cannot share.
     """
     from .core.optimize import measure, optimize
 

@@ -250,7 +250,7 @@ def test_wood_parameters_default_to_plywood_and_refuse_merging_cuts():
 
 
 def test_printed_pin_volume_matches_the_print_solids_of_one_joint():
-    pins = pytest.importorskip("scissorfab.fab.pins", reason="print pin solids not built yet")
+    from scissorfab.fab import pins
     from scissorfab.fab.bom import printed_pin_volume
 
     params = FabricationParams()

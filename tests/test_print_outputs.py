@@ -107,7 +107,7 @@ def test_assembly_stl_is_every_part_at_t0_in_its_layer(tong):
 
 
 def test_step_reads_back_one_valid_named_solid_per_part_with_exact_holes(tong):
-    build123d = pytest.importorskip("build123d")
+    import build123d
     structure, params, out, result = tong
     shape = build123d.import_step(str(out / "assembly.step"))
     solids = shape.solids()
@@ -184,7 +184,7 @@ def test_m3_hardware_is_in_the_assembly_but_not_on_the_plate(tmp_path):
     structure = lazy_tong(2)
     result = fabricate_print(structure, FabricationParams(pin_kind="m3"), tmp_path, samples=3)
     assert set(_objects(tmp_path / "plate.3mf")) == set(structure.topology.ids)
-    build123d = pytest.importorskip("build123d")
+    import build123d
     solids = build123d.import_step(str(tmp_path / "assembly.step")).solids()
     assert len(solids) == structure.n_arms + 4 * result.plan.n_joints
 
@@ -241,7 +241,7 @@ def test_coupon_command_writes_a_named_printable_coupon(tmp_path, capsys):
 
 
 def test_step_arms_have_the_volume_of_the_printed_arms(tmp_path):
-    build123d = pytest.importorskip("build123d")
+    import build123d
     from scissorfab.core.examples import unit_structure
     from scissorfab.core.structure import Arm, ScissorUnit
     from scissorfab.fab.pins import plan_pins
