@@ -32,8 +32,9 @@ FIT_FLOOR = 5e-4
 TOLERANCE_STEPS = (1.0, 0.5, 0.25)
 #: At most this many distinct arms are few already: sharing is not worth its seconds.
 FEW_PARTS = 8
-#: Seconds one tied optimisation may take.
-TRY_SECONDS = 30.0
+#: Outer iterations of one tied optimisation: a count, not seconds, so that the result does
+#: not depend on how loaded the machine is (the design's time_limit still bounds it all).
+TRY_ITERATIONS = 30
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,8 +94,8 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
         Keyword arguments for :func:`.core.optimize.optimize` (samples, weight, separation,
         contact).
     time_left : float
-        Seconds left of ``[optimize] time_limit``; every try gets at most
-        :data:`TRY_SECONDS` of them.
+        Seconds left of ``[optimize] time_limit``; every try runs at most
+        :data:`TRY_ITERATIONS` iterations within them.
     say : callable, optional
         ``say(stage, info)`` progress.
     """
@@ -118,6 +119,7 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
     if optimize_options.get("straight_arms"):
         # the arms are straight already: no second, fitted start
         optimize_options = dict(optimize_options, start="kept")
+    rule = _untied_rule(structure, deployment, optimize_options)
     tried = []
     deadline = time.perf_counter() + time_left
     for step in TOLERANCE_STEPS:
@@ -136,15 +138,16 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
                                         deadline=deadline):
             row = result.after
             n = count_parts(result.structure)
+            closer = _closer_pairs(rule, result)
             if (result.valid and result.structure is not structure and row.D_max <= d_bar
-                    and row.E_shape <= e_bar and n < before):
+                    and row.E_shape <= e_bar and n < before and not closer):
                 return SharingOutcome(
                     result.structure, row, result.deployment, before, n, t_try,
                     f"parts: {before} distinct arms -> {n} (shapes shared within {t_try:g} mm"
                     f" and optimised again in "
                     f"{time.perf_counter() - clock:.1f} s; E_shape {after.E_shape:.4g} -> "
                     f"{row.E_shape:.4g} mm, D_max {after.D_max:.3g} -> {row.D_max:.3g} mm)")
-            why.append(_why(result, structure, n, before, d_bar, e_bar))
+            why.append(closer or _why(result, structure, n, before, d_bar, e_bar))
         tried.append(f"{t_try:g} mm: {'; '.join(why) or 'the time limit was reached'}")
     if not tried:
         return keep
@@ -171,7 +174,40 @@ def _tied_runs(structure, shared, options, *, deadline):
                            weight=options.get("weight", 1e-3))
         yield "snapped structure", optimize(
             snapped, shapes=shared.labels, measured=measured,
-            time_limit=min(TRY_SECONDS, left), **options)
+            time_limit=left, **dict(options, max_iterations=TRY_ITERATIONS))
+
+
+def _untied_rule(structure, deployment, options):
+    """The same-layer separation the untied structure keeps over its dense deployment, or
+    None without one. The tied run's own rule is made from the snapped start, which may
+    already have neighbours closer (circle-star: two arms 4.2 mm into each other), and
+    would leave those pairs to the fabrication check."""
+    from .core.separation import SeparationRule, deployed_pins
+
+    separation = options.get("separation")
+    if not separation:
+        return None
+    pins = deployed_pins(structure.pins, deployment.angles, deployment.offsets)
+    return SeparationRule(structure.topology, separation, pins,
+                          contact=options.get("contact"))
+
+
+def _closer_pairs(rule, result) -> str:
+    """Why the shared ``result`` brings same-layer arms closer than the untied structure's
+    rule allows ("" when it does not)."""
+    from .core.separation import deployed_pins
+
+    dep = result.deployment
+    if rule is None or dep is None or not len(dep.times):
+        return ""
+    pairs, dist = rule.violations(deployed_pins(result.structure.pins, dep.angles,
+                                                dep.offsets))
+    if not len(pairs):
+        return ""
+    ids = result.structure.topology.ids
+    k = int(dist.argmin())
+    return (f"{len(pairs)} same-layer arm pairs come closer than the untied structure "
+            f"allows (first {ids[pairs[k, 0]]} x {ids[pairs[k, 1]]}: {dist[k]:.3g} mm)")
 
 
 def _why(result, structure, n: int, before: int, d_bar: float, e_bar: float) -> str:
