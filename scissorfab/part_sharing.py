@@ -178,23 +178,28 @@ def _tied_runs(structure, shared, options, *, deadline):
 
 
 def _untied_rule(structure, deployment, options):
-    """The same-layer separation the untied structure keeps over its dense deployment, or
-    None without one. The tied run's own rule is made from the snapped start, which may
-    already have neighbours closer (circle-star: two arms 4.2 mm into each other), and
-    would leave those pairs to the fabrication check."""
+    """Same-layer beams that do not touch in the untied structure's dense deployment must
+    not touch in the shared one either (None without a separation).
+
+    The tied run's own rule is made from the snapped start, which may already have
+    neighbours closer (circle-star: two arms 4.2 mm into each other), and would leave
+    those pairs to the fabrication check.
+    """
     from .core.separation import SeparationRule, deployed_pins
 
-    separation = options.get("separation")
-    if not separation:
+    # Beams may come closer than the optimiser's margin (an arm width plus the play) but
+    # never touch: a near miss of 0.07 mm still clears, and the fabrication check, which
+    # judges the built parts, has the last word.
+    contact = options.get("contact") or options.get("separation")
+    if not contact:
         return None
     pins = deployed_pins(structure.pins, deployment.angles, deployment.offsets)
-    return SeparationRule(structure.topology, separation, pins,
-                          contact=options.get("contact"))
+    return SeparationRule(structure.topology, contact, pins, contact=contact)
 
 
 def _closer_pairs(rule, result) -> str:
-    """Why the shared ``result`` brings same-layer arms closer than the untied structure's
-    rule allows ("" when it does not)."""
+    """Why the shared ``result`` makes same-layer arms touch that the untied structure
+    keeps apart ("" when it does not)."""
     from .core.separation import deployed_pins
 
     dep = result.deployment
@@ -206,8 +211,9 @@ def _closer_pairs(rule, result) -> str:
         return ""
     ids = result.structure.topology.ids
     k = int(dist.argmin())
-    return (f"{len(pairs)} same-layer arm pairs come closer than the untied structure "
-            f"allows (first {ids[pairs[k, 0]]} x {ids[pairs[k, 1]]}: {dist[k]:.3g} mm)")
+    return (f"{len(pairs)} same-layer arm pairs touch that do not in the untied structure "
+            f"(first {ids[pairs[k, 0]]} x {ids[pairs[k, 1]]}: {dist[k]:.3g} mm between "
+            f"their centre lines, under the arm width {rule.separation:.3g} mm)")
 
 
 def _why(result, structure, n: int, before: int, d_bar: float, e_bar: float) -> str:
