@@ -4,9 +4,9 @@ The optimiser gives every arm its own dimensions. Here arms whose shapes lie wit
 ``[optimize] part_tolerance`` of each other (:func:`.core.sharing.share_shapes`) are made
 one shape and optimised again with those shapes tied (:mod:`.core.tied`). The shared
 structure is kept when it still closes within ``part_play`` (by default a fifth of the hole
-clearance) and fits its shapes within
-``part_slack`` of the untied result (or within :data:`FIT_FLOOR` of the target's diagonal); otherwise a smaller tolerance is tried, and at the end
-the untied structure is kept.
+clearance), fits its shapes within ``part_slack`` of the untied result (or within
+:data:`FIT_FLOOR` of the target's diagonal) and makes no same-layer arms touch that did
+not; otherwise a smaller tolerance is tried, and at the end the untied structure is kept.
 """
 
 from __future__ import annotations
@@ -133,22 +133,20 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
             break
         say("share", {"tolerance": t_try, "shapes": shared.n_shapes})
         clock = time.perf_counter()
-        why = []
-        for start, result in _tied_runs(structure, shared, optimize_options,
-                                        deadline=deadline):
-            row = result.after
-            n = count_parts(result.structure)
-            closer = _closer_pairs(rule, result)
-            if (result.valid and result.structure is not structure and row.D_max <= d_bar
-                    and row.E_shape <= e_bar and n < before and not closer):
-                return SharingOutcome(
-                    result.structure, row, result.deployment, before, n, t_try,
-                    f"parts: {before} distinct arms -> {n} (shapes shared within {t_try:g} mm"
-                    f" and optimised again in "
-                    f"{time.perf_counter() - clock:.1f} s; E_shape {after.E_shape:.4g} -> "
-                    f"{row.E_shape:.4g} mm, D_max {after.D_max:.3g} -> {row.D_max:.3g} mm)")
-            why.append(closer or _why(result, structure, n, before, d_bar, e_bar))
-        tried.append(f"{t_try:g} mm: {'; '.join(why) or 'the time limit was reached'}")
+        result = _tied_run(structure, shared, optimize_options, time_left=left)
+        row = result.after
+        n = count_parts(result.structure)
+        closer = _closer_pairs(rule, result)
+        if (result.valid and result.structure is not structure and row.D_max <= d_bar
+                and row.E_shape <= e_bar and n < before and not closer):
+            return SharingOutcome(
+                result.structure, row, result.deployment, before, n, t_try,
+                f"parts: {before} distinct arms -> {n} (shapes shared within {t_try:g} mm and "
+                f"optimised again in {time.perf_counter() - clock:.1f} s; E_shape "
+                f"{after.E_shape:.4g} -> {row.E_shape:.4g} mm, D_max {after.D_max:.3g} -> "
+                f"{row.D_max:.3g} mm)")
+        tried.append(f"{t_try:g} mm: "
+                     f"{closer or _why(result, structure, n, before, d_bar, e_bar)}")
     if not tried:
         return keep
     return SharingOutcome(structure, after, deployment, before, before, 0.0,
@@ -156,25 +154,22 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
                           f"fit ({'; '.join(tried)})")
 
 
-def _tied_runs(structure, shared, options, *, deadline):
-    """The tied optimisations to try, each as ``(start, OptimizeResult)``, lazily.
+def _tied_run(structure, shared, options, *, time_left: float):
+    """The tied optimisation of one grouping, from the snapped structure (every arm given
+    its group's shape in place) simulated afresh.
 
-    From the snapped structure (every arm given its group's shape in place), simulated
-    afresh. Starting instead from the untied structure and its own poses kept fewer
-    parts on the shipped designs (airplane-car none of 135, against 84 from the snap) and
-    rescued none of three where the snap fails, so it is not tried: it would only double
-    the time of a design whose arms cannot share.
+    Starting instead from the untied structure and its own poses kept fewer parts on the
+    shipped designs (airplane-car none of 135, against 84 from the snap) and rescued none
+    of three where the snap fails, so it is not tried: it would only double the time of a
+    design whose arms cannot share.
     """
     from .core.optimize import measure, optimize
 
-    left = deadline - time.perf_counter()
-    if left > 1.0:
-        snapped = structure.with_pins(shared.pins)
-        measured = measure(snapped, samples=options.get("samples", 100),
-                           weight=options.get("weight", 1e-3))
-        yield "snapped structure", optimize(
-            snapped, shapes=shared.labels, measured=measured,
-            time_limit=left, **dict(options, max_iterations=TRY_ITERATIONS))
+    snapped = structure.with_pins(shared.pins)
+    measured = measure(snapped, samples=options.get("samples", 100),
+                       weight=options.get("weight", 1e-3))
+    return optimize(snapped, shapes=shared.labels, measured=measured, time_limit=time_left,
+                    **dict(options, max_iterations=TRY_ITERATIONS))
 
 
 def _untied_rule(structure, deployment, options):

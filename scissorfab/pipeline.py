@@ -304,7 +304,8 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
                 samples=samples, weight=weight, straight_arms=straight,
                 **_separation(design, structure0)))
         messages.append(parts.message)
-    _check_coarse_grids(design, structure)
+    if parts is None or not parts.tolerance:
+        _check_coarse_grids(design, structure)  # a shared structure passed it in _share
     metrics = _metrics(structure, after, dep, con)
     _check_envelope(design, structure, metrics, con.quality, straight=straight)
     structure = structure.with_records(fabrication=fab, metrics=metrics)
@@ -326,7 +327,7 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
 def _share(design, con, structure, after, dep, *, options, time_left, say):
     """Few distinct parts (:mod:`.part_sharing`), kept only when the build's own checks
     pass on the shared structure. Returns ``(outcome, structure, after, deployment)``."""
-    say("share", {"parts": structure.n_arms})
+    say("share", {"arms": structure.n_arms})
     parts = share_parts(design, structure, after, dep, say=say, time_left=time_left,
                         optimize_options=options)
     if not parts.tolerance:

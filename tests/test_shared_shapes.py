@@ -50,8 +50,7 @@ def test_a_straight_arm_stays_straight_and_is_never_merged_with_a_bent_one():
 def test_the_bend_coordinate_bounds_how_far_a_pin_moves():
     # near straight, a 0.1 mm change of the l-r chord would allow a 5 degree bend; the
     # bend coordinate (pi - phi) x long beam keeps the far pin within the tolerance
-    pins = np.stack([_arm(20.0, 22.0, np.pi - 0.004), _arm(20.0, 22.0, np.pi - 0.0)])
-    pins[1] = _arm(20.0, 22.0, np.pi - 0.0085)
+    pins = np.stack([_arm(20.0, 22.0, np.pi - 0.004), _arm(20.0, 22.0, np.pi - 0.0085)])
     shared = share_shapes(pins, tol=0.1)
     assert shared.n_shapes == 1 and shared.moved <= 0.1
 

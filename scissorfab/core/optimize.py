@@ -472,8 +472,9 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         if progress is not None:
             progress(int(it), float(e), float(d))
 
-    # Shared shapes start from the input's own poses: cold, their first layout (arms of the
-    # group's shape, each in its frame) can settle on another branch at t = 0 already.
+    # Shared shapes: the input has its groups' shapes already, up to rounding and the
+    # members' beam floors, so its own poses are the start; a cold simulation of the
+    # layout could settle on another branch at t = 0.
     batch = initial_poses(obj, g0, layout0,
                           None if reshaped and shapes is None else dep0)
     # The fitted start moves pins by up to tens of mm: its own close pairs, not the
@@ -514,8 +515,9 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
 
     if optimizer == "fast":
         g, batch, iterations, converged, reason = _fast(
-            fast_obj, g0 if shapes is None else h0, batch, lo, hi, max_iterations=max_iterations, deadline=deadline,
-            record=record, rule=rule, limits=limits, path=path, excess=excess)
+            fast_obj, g0 if shapes is None else h0, batch, lo, hi,
+            max_iterations=max_iterations, deadline=deadline, record=record, rule=rule,
+            limits=limits, path=path, excess=excess)
         candidate = structure.with_pins(batch.pins[0])
     else:
         record(0, obj.value(batch)["E"], batch.D_max)

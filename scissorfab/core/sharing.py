@@ -142,7 +142,8 @@ def share_shapes(pins: np.ndarray, *, tol: float) -> SharedShapes:
     pins : ndarray, shape (A, 3, 2)
         l, o, r of every arm (mm).
     tol : float
-        Largest change of a beam or chord length (mm); 0 merges only equal arms.
+        Largest change of a beam or of the bend coordinate (mm, as
+        :func:`shape_coordinates`); 0 merges only equal arms.
 
     Returns
     -------

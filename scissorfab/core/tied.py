@@ -112,7 +112,7 @@ class TiedObjective:
     def __init__(self, obj, tie: ShapeTie):
         self._obj = obj
         self._tie = tie
-        self._models = {}
+        self._latest = None   # (tied model, untied model) of the last least_squares_model
         self.n_geo = tie.n_h
 
     def __getattr__(self, name):
@@ -121,16 +121,18 @@ class TiedObjective:
     def least_squares_model(self, h, batch):
         lsq = self._obj.least_squares_model(self._tie.expand(h), batch)
         tied = replace(lsq, jac=lsq.jac @ self._tie.matrix)
-        # shape_curvature needs the untied rows of this model; keep only the latest.
-        self._models = {id(tied): (tied, lsq)}
+        # shape_curvature needs the untied rows of the model it is given: the latest one
+        # (the fast method may append hinge rows, which keep its shape_maps)
+        self._latest = (tied, lsq)
         return tied
 
     def shape_curvature(self, h, batch, model, step, **kw):
         g = self._tie.expand(h)
         dg = self._tie.matrix @ step
-        base = next((pair[1] for pair in self._models.values()
-                     if pair[0].shape_maps is model.shape_maps), None)
-        if base is None:
+        latest = self._latest
+        if latest is not None and latest[0].shape_maps is model.shape_maps:
+            base = latest[1]
+        else:
             base = self._obj.least_squares_model(g, batch)
         out = np.zeros(len(model.f))
         part = self._obj.shape_curvature(g, batch, base, dg, **kw)
