@@ -14,6 +14,7 @@ from __future__ import annotations
 __all__ = [
     "ScissorfabError",
     "DesignError",
+    "SizeError",
     "StructureError",
     "TopologyError",
     "FabricationError",
@@ -40,6 +41,11 @@ class ScissorfabError(Exception):
 
 class DesignError(ScissorfabError, ValueError):
     """A design file, or a design value, breaks a rule of the design contract."""
+
+
+class SizeError(DesignError):
+    """The design's parts cannot be made at its drawn size; the message says what size
+    (or which smaller parts) would build."""
 
 
 class StructureError(ScissorfabError, ValueError):

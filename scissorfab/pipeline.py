@@ -112,11 +112,23 @@ _TOPOLOGY_OPTIONS = ("u0", "e0", "ratio", "correspondence", "anchor")
 def construct_design(design):
     """Topology construction (paper §5) of a design with its ``[topology]`` options.
 
+    A printed design that leaves ``u0`` to the default gets units sized for its parts
+    (:func:`.fitting.fit_units`).
+
     Raises
     ------
     TopologyError
         As :func:`scissorfab.core.topology.construct`, its message led by the design file
         and the design key (``topology.u0``, ...), like every other design error.
+    """
+    return construct_and_fit(design)[0]
+
+
+def construct_and_fit(design, *, measure: bool = False):
+    """:func:`construct_design`, with what its printed parts need.
+
+    Returns ``(construction, fit)``: ``fit`` a :class:`.fitting.UnitFit`, or None for
+    wood, line chains, and (unless ``measure``) a printed design with its own ``u0``.
     """
     from .core.topology import construct
     from .errors import TopologyError
@@ -126,7 +138,7 @@ def construct_design(design):
     if top.get("method") == "line-chain":
         from .line_chains import construct_line_chain_design
 
-        return construct_line_chain_design(design)
+        return construct_line_chain_design(design), None
     try:
         con = construct(design.source, design.target,
                         correspondence=top.get("correspondence", "auto"), u0=top.get("u0"),
@@ -145,86 +157,53 @@ def construct_design(design):
             return f"{design.path or '<design>'}: {problem}"
 
         raise TopologyError(name(str(exc)), [name(p) for p in exc.problems]) from None
-    if top.get("u0") is None and design.fabrication.process == "print":
-        con = _fit_units_to_arms(design, con)
-    return con
+    if design.fabrication.process != "print" or (top.get("u0") is not None and not measure):
+        return con, None
+    from .fitting import fit_units
+
+    fit = fit_units(design, con)
+    return fit.construction, fit
 
 
-#: Fabrication-aware default unit size: while the default construction's printed arms
-#: collide (or its beams are too short for their holes), u0 grows by this factor, at most
-#: this many times, keeping issue 3's envelope bar and the target's scale.
-UNIT_GROWTH, UNIT_RETRIES = 1.5, 4
-def _arm_problem(structure, params) -> str | None:
-    """Why the constructed structure's printed arms cannot be built, or None."""
-    from .fab.clearance import check_clearance
+def fit_to_parts(design, *, say=None):
+    """``design`` scaled up until its printed parts can be made (``build --fit``).
 
-    try:
-        result = check_clearance(structure, params)
-    except FabricationError as exc:
-        return str(exc)
-    return result.message if result.collisions else None
+    Returns ``(design, note)``: the design itself and "" when it fits as drawn; else the
+    design at :func:`.fitting.fit_scale` of its need, grown by that rule again while the
+    scaled construction still needs more (at most three times), and what was done.
 
-
-def _fit_units_to_arms(design, con):
-    """Larger units for a default-sized construction whose printed arms collide.
-
-    More compact structures have more, shorter arms packed closer at t = 0; the default
-    u0 (0.2 x the shortest edge, core) knows nothing of the arm width. Each retry passes
-    an explicit u0 to the construction (e0 keeps its default unless the design gives one)
-    and must clear (the check ``build`` makes), meet issue 3's bar in both constructed
-    states and need no more scaling of the target than the default did. When none does,
-    the default is kept and ``build`` reports its collisions.
+    Raises
+    ------
+    SizeError
+        When no scale makes the parts fit (centre lines that cross).
     """
-    from .core.topology import construct
-    from .errors import TopologyError
+    from .errors import SizeError
+    from .fitting import fit_scale, scale_design, size_advice
 
-    from .fab.params import WALL
-
-    params = design.fabrication
-    first = _arm_problem(con.structure, params)
-    if first is None:
-        return con
-    # Beams grow about in proportion to u0: when even the largest retry cannot make the
-    # shortest beam carry its holes, retrying only costs constructions.
-    shortest = float(con.structure.beam_lengths.min())
-    if shortest * UNIT_GROWTH ** UNIT_RETRIES < params.hole_diameter + WALL:
-        return replace(con, messages=tuple(con.messages) + (
-            f"the default u0 {con.u0:.4g} mm gives printed arms that cannot be made "
-            f"({first}); the shapes are too small for {params.arm_width:g} mm arms: make "
-            "them larger or the arms and pins smaller", ))
-    top = dict(design.topology)
-    u0, tried = con.u0, []
-    for _ in range(UNIT_RETRIES):
-        u0 *= UNIT_GROWTH
-        tried.append(f"{u0:.4g}")
-        try:
-            bigger = construct(design.source, design.target,
-                               correspondence=top.get("correspondence", "auto"), u0=u0,
-                               e0=top.get("e0"), ratio=top.get("ratio", 2.0))
-        except TopologyError:
-            tried[-1] += " (does not fit the shortest edges)"
-            break        # larger units fit no better
-        q = bigger.quality
-        if q["shape_ratio"] > SHAPE_BAR or q["coverage_ratio"] > COVER_BAR:
-            tried[-1] += " (misses the envelope bar)"
-            break        # the envelope only gets farther from the curves with larger units
-        if bigger.target_scale > con.target_scale * (1 + 1e-9):
-            tried[-1] += " (scales the target)"
-            continue
-        if _arm_problem(bigger.structure, params) is None:
-            note = (f"u0 {con.u0:.4g} mm (the default) gave {con.structure.n_units} units "
-                    f"whose {params.arm_width:g} mm printed arms collide ({first}); used "
-                    f"u0 = {u0:.4g} mm: {bigger.structure.n_units} units that clear, within "
-                    f"issue 3's envelope bar")
-            return replace(bigger, messages=tuple(bigger.messages) + (note,))
-    return replace(con, messages=tuple(con.messages) + (
-        f"the default u0 {con.u0:.4g} mm gives printed arms that collide ({first}); larger "
-        f"units did not clear (u0 {', '.join(tried)} mm): set [topology] u0 and e0, make "
-        "the shapes larger or the arms narrower", ))
+    design = _load(design)
+    con, fit = construct_and_fit(design, measure=True)
+    if fit is None or not fit.need.overlaps:
+        return design, ""
+    factor, first = 1.0, fit
+    for _ in range(3):
+        if fit.need.scale == float("inf"):
+            break
+        factor = fit_scale(fit.need.scale * factor)
+        scaled = scale_design(design, factor)
+        if say is not None:
+            say("fit", {"scale": f"{factor:g}x"})
+        con, fit = construct_and_fit(scaled, measure=True)
+        if not fit.need.overlaps:
+            src, tgt = scaled.scales
+            keys = (f"scale = {src:g} in [source] and [target]" if src == tgt else
+                    f"scale = {src:g} in [source], {tgt:g} in [target]")
+            return scaled, (f"--fit: built at {factor:g}x the drawn size ({keys}), the "
+                            f"least at which the parts fit: as drawn, {first.need.limit}")
+    raise SizeError(size_advice(design, first))
 
 
 def design_structure(design, *, optimize: bool = True, optimizer: str | None = None,
-                     samples: int | None = None,
+                     samples: int | None = None, require_parts: bool = False,
                      progress: Callable | None = None) -> DesignOutcome:
     """Topology construction (§5), then geometry optimisation (§6), verified densely.
 
@@ -238,6 +217,10 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     samples : int, optional
         K of Eq. 12; overrides ``[optimize] samples``. D_max is always measured over
         :data:`DENSE_SAMPLES` samples.
+    require_parts : bool
+        Refuse, before optimising, a printed design whose constructed parts overlap or
+        whose beams cannot carry their holes (:class:`~.errors.SizeError`, saying at which
+        scale it builds).
     progress : callable, optional
         ``progress(stage, info)`` with ``info`` a dict (iteration, E, D_max for the optimiser).
 
@@ -245,6 +228,8 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     ------
     BuildError
         When neither the optimised nor the constructed structure is valid.
+    SizeError
+        With ``require_parts``, when the parts cannot be made at the drawn size.
     """
     from .core.optimize import measure, optimize as run_optimizer, table2_report
 
@@ -253,7 +238,12 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     opts = dict(design.optimize)
     say("topology", {"name": design.name})
     t0 = time.perf_counter()
-    con = construct_design(design)
+    con, fit = construct_and_fit(design, measure=require_parts)
+    if require_parts and fit is not None and fit.need.overlaps:
+        from .errors import SizeError
+        from .fitting import size_advice
+
+        raise SizeError(size_advice(design, fit))
     build_ms = (time.perf_counter() - t0) * 1e3
     samples = int(samples if samples is not None else opts.get("samples", 100))
     weight = float(opts.get("weight", 1e-3))
@@ -361,7 +351,8 @@ def _separation(design, structure) -> dict:
 
 def build(design=None, *, out=None, process: str | None = None, optimize: bool = True,
           samples: int = 51, allow_collisions: bool = False, pictures: bool = True,
-          slice_plates: bool = True, progress: Callable | None = None) -> Result:
+          slice_plates: bool = True, fit: bool = False,
+          progress: Callable | None = None) -> Result:
     """Run the whole job and write every output into ``out`` (default ``output/<name>/``).
 
     Parameters
@@ -375,13 +366,24 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
     samples : int
         Interior times of the clearance check (both processes).
     allow_collisions : bool
+        Write print files even when parts collide; also skips the refusal, before
+        optimising, of printed parts that cannot be made at the drawn size.
     pictures : bool
         Write deployment.svg/.gif, deflection.svg and viewer.html.
     slice_plates : bool
         Slice the plates with PrusaSlicer, when installed, for the BOM's print time and
         filament (:mod:`scissorfab.fab.slicer`; seconds to minutes a plate).
+    fit : bool
+        Build a printed design whose parts cannot be made at its drawn size at the least
+        scale at which they can (:func:`fit_to_parts`), and say so in the warnings.
     progress : callable, optional
         ``progress(stage, info)``.
+
+    Raises
+    ------
+    SizeError
+        A printed design whose parts cannot be made at its drawn size (without ``fit``
+        or ``allow_collisions``), or at any size.
     """
     from .fab.params import FabricationParams
 
@@ -394,7 +396,14 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
              if k not in ("material", "density")}, process=process)
         design = replace(design, fabrication=params)
     out_dir = check_build_folder(design, out)
-    outcome = design_structure(design, optimize=optimize, progress=progress)
+    fitted = ""
+    if fit and design.fabrication.process == "print":
+        design, fitted = fit_to_parts(design, say=say)
+    outcome = design_structure(design, optimize=optimize, progress=progress,
+                               require_parts=not allow_collisions)
+    if fitted:
+        report = dict(outcome.report, messages=[fitted] + list(outcome.report["messages"]))
+        outcome = replace(outcome, messages=(fitted,) + tuple(outcome.messages), report=report)
     # Everything is made in a staging folder beside out_dir and moved in at the end, so an
     # interrupted or failed build leaves the previous outputs as they were.
     with staging_folder(out_dir) as stage:

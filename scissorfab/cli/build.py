@@ -11,6 +11,7 @@ EXAMPLES = """examples:
   scissorfab build designs/circle-star.toml
   scissorfab build designs/line-chair.toml --process wood --out output/chair
   scissorfab build designs/duck-bird.toml --no-optimize --allow-collisions
+  scissorfab build my-small-pair.toml --fit         # scaled up until the parts fit
 """
 
 
@@ -32,6 +33,9 @@ def register(sub) -> None:
     p.add_argument("--no-slice", action="store_true",
                    help="do not slice the plates with PrusaSlicer for the BOM's print time "
                         "and filament (sliced when prusa-slicer is installed)")
+    p.add_argument("--fit", action="store_true",
+                   help="a printed design too small for its parts is built at the least "
+                        "scale at which they fit (refused otherwise, with that scale)")
     p.add_argument("--quiet", action="store_true", help="print only the summary")
     p.set_defaults(func=run)
 
@@ -79,6 +83,7 @@ def run(args) -> int:
     result = build(args.design, out=args.out, process=args.process,
                    optimize=not args.no_optimize, samples=args.samples,
                    allow_collisions=args.allow_collisions, slice_plates=not args.no_slice,
+                   fit=args.fit,
                    progress=_Progress(args.quiet))
     m = result.metrics
     rows = [("design", result.name), ("units", m.get("units")), ("arms", m.get("arms")),

@@ -264,6 +264,37 @@ def _candidates(centres: np.ndarray, reach: np.ndarray, groups, search: float):
     return np.concatenate(out) if out else np.empty((0, 3), dtype=np.int64)
 
 
+def _near_pieces(structure, params, dep, plan, search_length):
+    """Pieces, point table, every piece pair (k, i, j, gap) of different parts whose
+    z-ranges overlap and whose gap is at most ``search_length`` at sample k, and how many
+    pairs the narrow phase measured."""
+    pieces = _pieces(structure, params, plan)
+    table = _point_table(structure, params, dep, plan)
+    p_ends = table[:, pieces.ends[:, 0]]
+    q_ends = table[:, pieces.ends[:, 1]]
+    centres = (p_ends + q_ends) / 2
+    groups = {"arms": np.flatnonzero(pieces.arm >= 0), "joints": np.flatnonzero(pieces.arm < 0)}
+    cand = _candidates(centres, pieces.reach, groups, search_length)
+    k, i, j = cand.T
+    keep = pieces.part[i] != pieces.part[j]
+    keep &= (np.minimum(pieces.z[i, 1], pieces.z[j, 1])
+             - np.maximum(pieces.z[i, 0], pieces.z[j, 0])) > TOL.length
+    own = np.zeros(len(cand), dtype=bool)
+    ji, jj = pieces.joint[i], pieces.joint[j]
+    ai, aj = pieces.arm[i], pieces.arm[j]
+    own |= (ai >= 0) & (jj >= 0) & (plan.arms[np.maximum(jj, 0)] == ai[:, None]).any(axis=1)
+    own |= (aj >= 0) & (ji >= 0) & (plan.arms[np.maximum(ji, 0)] == aj[:, None]).any(axis=1)
+    keep &= ~own
+    k, i, j = k[keep], i[keep], j[keep]
+    dist = np.hypot(*(centres[k, i] - centres[k, j]).T)
+    near = dist <= pieces.reach[i] + pieces.reach[j] + search_length
+    k, i, j = k[near], i[near], j[near]
+    gap = (segment_distances(p_ends[k, i], q_ends[k, i], p_ends[k, j], q_ends[k, j])
+           - pieces.radius[i] - pieces.radius[j])
+    found = gap <= search_length
+    return pieces, table, (k[found], i[found], j[found], gap[found]), len(gap)
+
+
 def check_clearance(structure: Structure, params: FabricationParams, *, samples: int = 51,
                     times=None, deployment: Deployment | None = None,
                     plan: PinPlan | None = None,
@@ -298,31 +329,8 @@ def check_clearance(structure: Structure, params: FabricationParams, *, samples:
         deployment = simulate(structure, times=times)
     requested = len(times) if times is not None else len(deployment.times)
     dep = deployment
-    pieces = _pieces(structure, params, plan)
-    table = _point_table(structure, params, dep, plan)
-    p_ends = table[:, pieces.ends[:, 0]]
-    q_ends = table[:, pieces.ends[:, 1]]
-    centres = (p_ends + q_ends) / 2
-    groups = {"arms": np.flatnonzero(pieces.arm >= 0), "joints": np.flatnonzero(pieces.arm < 0)}
-    cand = _candidates(centres, pieces.reach, groups, search_length)
-    k, i, j = cand.T
-    keep = pieces.part[i] != pieces.part[j]
-    keep &= (np.minimum(pieces.z[i, 1], pieces.z[j, 1])
-             - np.maximum(pieces.z[i, 0], pieces.z[j, 0])) > TOL.length
-    own = np.zeros(len(cand), dtype=bool)
-    ji, jj = pieces.joint[i], pieces.joint[j]
-    ai, aj = pieces.arm[i], pieces.arm[j]
-    own |= (ai >= 0) & (jj >= 0) & (plan.arms[np.maximum(jj, 0)] == ai[:, None]).any(axis=1)
-    own |= (aj >= 0) & (ji >= 0) & (plan.arms[np.maximum(ji, 0)] == aj[:, None]).any(axis=1)
-    keep &= ~own
-    k, i, j = k[keep], i[keep], j[keep]
-    dist = np.hypot(*(centres[k, i] - centres[k, j]).T)
-    near = dist <= pieces.reach[i] + pieces.reach[j] + search_length
-    k, i, j = k[near], i[near], j[near]
-    gap = (segment_distances(p_ends[k, i], q_ends[k, i], p_ends[k, j], q_ends[k, j])
-           - pieces.radius[i] - pieces.radius[j])
-    found = gap <= search_length
-    k, i, j, gap = k[found], i[found], j[found], gap[found]
+    pieces, table, (k, i, j, gap), tested = _near_pieces(structure, params, dep, plan,
+                                                          search_length)
     names = structure.topology.ids + plan.ids
     shapes = _Shapes(structure, params, dep, table, pieces)
     collisions = _collisions(k, i, j, gap, pieces, dep.times, names, shapes)
@@ -349,7 +357,7 @@ def check_clearance(structure: Structure, params: FabricationParams, *, samples:
         message = f"no collision over {reached}"
     return ClearanceResult(times=dep.times, collisions=tuple(collisions), min_gap=min_gap,
                            min_gap_parts=parts, min_gap_t=t_min, min_gap_mesh=mesh_gap,
-                           search_length=float(search_length), pairs_tested=int(near.sum()),
+                           search_length=float(search_length), pairs_tested=int(tested),
                            D_max=dep.D_max, complete=complete,
                            deployment_message=dep.message, success=status == 0,
                            status=status, message=message)

@@ -76,6 +76,9 @@ class Design:
     inputs : tuple of Path
         Every file read to make it: the design file and the SVG files of its shapes, so
         that no output of the run is written over one.
+    scales : tuple of float
+        The ``scale`` of ``[source]`` and of ``[target]`` as given (1 when left out),
+        which ``source`` and ``target`` already include: advice to resize names them.
     """
 
     name: str
@@ -86,6 +89,7 @@ class Design:
     optimize: Mapping
     fabrication: FabricationParams
     inputs: tuple = ()
+    scales: tuple = (1.0, 1.0)
 
 
 def _topology(audit: Audit, table, source, target) -> dict:
@@ -292,10 +296,11 @@ def parse_design(text: str, *, path: Path | None = None) -> Design:
         (base / data[t]["svg"]) if base is not None else Path(data[t]["svg"])
         for t in ("source", "target")
         if isinstance(data.get(t), dict) and isinstance(data[t].get("svg"), str))
+    scales = tuple(float(data[t].get("scale", 1.0)) for t in ("source", "target"))
     return Design(name=name, path=path, source=source, target=target,
                   topology=types.MappingProxyType(topology),
                   optimize=types.MappingProxyType(optimize), fabrication=fabrication,
-                  inputs=inputs)
+                  inputs=inputs, scales=scales)
 
 
 #: Dotted keys longer than this are refused before parsing: TOML readers take time

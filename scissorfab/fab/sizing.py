@@ -1,0 +1,198 @@
+"""The least size at which a structure's parts can be made.
+
+Scissor structures scale: the construction (paper §5) of shapes s times larger, with a unit
+size s times larger, is the same structure s times larger, and so is its deployment. The
+parts do not: holes, walls, arm widths and pin heads keep their sizes. So one simulation of
+the structure as drawn tells at which scale every part would fit:
+
+* a beam of length b carries its two holes and the wall between them (hole + wall) from
+  ``s = (hole + wall) / b``;
+* two pieces whose centre lines (beams, or joint centres) come within d of each other at
+  some time, with half-widths r_i and r_j, clear by ``margin`` from
+  ``s = (r_i + r_j + margin) / d``; pieces the clearance check never pairs (other
+  layers, an arm and its own joints) do not count, as there.
+
+Pairs farther apart than ``margin`` at the drawn size only get farther apart when scaled
+up, so the clearance check's own narrow phase, searched to ``margin``, finds every pair
+that can set the scale.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..core.simulate import simulate
+from ..core.structure import Structure
+from ..errors import FabricationError
+from .clearance import _near_pieces, sample_times
+from .params import FIT, LIP, MM, WALL, FabricationParams
+from .pins import plan_pins
+
+__all__ = ["CLEAR_MARGIN", "SizeNeed", "measure_size_need", "round_scale_up",
+           "smaller_parts"]
+
+#: Least gap (mm) the sizing leaves between any two parts of the constructed structure:
+#: room for a print's few-tenths error and for the optimiser, which keeps same-layer arms
+#: an arm width plus the hole clearance apart but may move them up to that.
+CLEAR_MARGIN = 0.3 * MM
+
+#: Smallest printed pin the sizing suggests instead of scaling (a 2 mm pin prints on
+#: resin and fine FDM nozzles).
+SMALLEST_PIN = 2.0 * MM
+
+
+@dataclass(frozen=True, slots=True)
+class SizeNeed:
+    """What the parts of one structure need of its size.
+
+    Attributes
+    ----------
+    scale : float
+        Least factor of the structure's size at which every part can be made: the larger
+        of ``beam_scale`` and ``clearance_scale``; at most 1 when it can be made as it is,
+        ``inf`` when no scale helps (two centre lines cross).
+    beam_scale : float
+        Least factor at which the shortest beam carries its holes and their wall.
+    clearance_scale : float
+        Least factor at which every pair of parts clears by ``margin`` (0 when no pair
+        comes within ``margin``).
+    contact_scale : float
+        Least factor at which no two parts overlap (the clearance check's verdict).
+    limit : str
+        What sets ``scale``, in words (the beam, or the two parts and the time).
+    shortest_beam : float
+        The shortest beam (mm).
+    closest_arms : float
+        Least centre-line distance of two same-layer arms the check pairs (mm; ``inf``
+        when none come within ``margin`` of touching).
+    margin : float
+        The gap asked for (mm).
+    deploys : bool
+        Whether the simulation reached every sampled time (else the scale is only what the
+        reached times need).
+    """
+
+    scale: float
+    beam_scale: float
+    clearance_scale: float
+    contact_scale: float
+    limit: str
+    shortest_beam: float
+    closest_arms: float
+    margin: float
+    deploys: bool
+
+    @property
+    def fits(self) -> bool:
+        """Whether every part can be made, with ``margin`` to spare, at the structure's
+        own size."""
+        return self.scale <= 1.0 + FIT
+
+    @property
+    def overlaps(self) -> bool:
+        """Whether, at the structure's own size, a beam cannot carry its holes or two
+        parts overlap somewhere in the deployment: it cannot be built as it is."""
+        return max(self.beam_scale, self.contact_scale) > 1.0 + FIT
+
+
+def measure_size_need(structure: Structure, params: FabricationParams, *,
+                      margin: float = CLEAR_MARGIN, samples: int = 51,
+                      deployment=None) -> SizeNeed:
+    """How much larger ``structure`` must be for its parts to be made with ``params``.
+
+    Parameters
+    ----------
+    structure : Structure
+    params : FabricationParams
+    margin : float
+        Least gap between two parts (mm).
+    samples : int
+        Interior sampled times of the deployment, as :func:`~.clearance.check_clearance`.
+    deployment : Deployment, optional
+        A simulation of ``structure`` at :func:`~.clearance.sample_times` to reuse.
+
+    Returns
+    -------
+    SizeNeed
+    """
+    params.check()
+    beams = np.asarray(structure.beam_lengths, dtype=float)
+    need_beam = params.hole_diameter + WALL
+    at = np.unravel_index(int(np.argmin(beams)), beams.shape)
+    shortest = float(beams[at])
+    beam_scale = need_beam / shortest if shortest > 0 else math.inf
+    plan = plan_pins(structure, params)
+    times = sample_times(samples)
+    dep = deployment if deployment is not None else simulate(structure, times=times)
+    pieces, _, (k, i, j, gap), _ = _near_pieces(structure, params, dep, plan, margin)
+    radii = pieces.radius[i] + pieces.radius[j]
+    dist = np.maximum(gap + radii, 0.0)
+    with np.errstate(divide="ignore"):
+        need = np.where(dist > 0, (radii + margin) / np.where(dist > 0, dist, 1.0), np.inf)
+    arms = (pieces.arm[i] >= 0) & (pieces.arm[j] >= 0)
+    closest = float(dist[arms].min()) if arms.any() else math.inf
+    with np.errstate(divide="ignore"):
+        touch = np.where(dist > 0, radii / np.where(dist > 0, dist, 1.0), np.inf)
+    clear_scale, limit = 0.0, ""
+    names = structure.topology.ids + plan.ids
+    if len(need):
+        m = int(np.argmax(need))
+        clear_scale = float(need[m])
+        a, b = names[pieces.part[i[m]]], names[pieces.part[j[m]]]
+        limit = (f"{a} and {b} come within {dist[m]:.3g} mm of each other at "
+                 f"t = {dep.times[k[m]]:.2f} (centre lines; they need "
+                 f"{radii[m] + margin:.3g} mm to clear by {margin:g} mm)")
+    if beam_scale >= clear_scale:
+        arm = structure.topology.ids[at[0]]
+        limit = (f"beam {('o-l', 'o-r')[at[1]]} of arm {arm} is {shortest:.3g} mm, shorter "
+                 f"than its {params.hole_diameter:g} mm holes plus a {WALL:g} mm wall "
+                 f"({need_beam:g} mm)")
+    return SizeNeed(scale=max(beam_scale, clear_scale), beam_scale=beam_scale,
+                    clearance_scale=clear_scale,
+                    contact_scale=float(touch.max()) if len(touch) else 0.0, limit=limit,
+                    shortest_beam=shortest,
+                    closest_arms=closest, margin=float(margin),
+                    deploys=len(dep.times) == len(times) and dep.status != 2)
+
+
+def round_scale_up(scale: float) -> float:
+    """``scale`` rounded up to two significant figures (2.37 -> 2.4, 13.2 -> 14)."""
+    if not math.isfinite(scale) or scale <= 0:
+        return scale
+    step = 10.0 ** (math.floor(math.log10(scale)) - 1)
+    return round(math.ceil(scale / step - 1e-9) * step, 10)
+
+
+def smaller_parts(structure: Structure, params: FabricationParams, need: SizeNeed, *,
+                  deployment=None) -> FabricationParams | None:
+    """Printed pins and arms small enough for ``structure`` at its own size, or None.
+
+    Tries the thinnest pin whose hole the shortest beam still carries (at least
+    :data:`SMALLEST_PIN`, in 0.1 mm steps) in the widest arm that holds it and clears the
+    closest same-layer arms, with heads shrunk to cover the hole by the least rim, and
+    keeps it only when :func:`measure_size_need` then finds the parts fit.
+    """
+    if params.process != "print" or params.pin_kind != "printed":
+        return None
+    clearance = 2 * params.hole_clearance
+    hole = math.floor((need.shortest_beam - WALL) * 10 + 1e-9) / 10
+    pin = round(min(params.pin_diameter, hole - clearance), 1)
+    if pin < SMALLEST_PIN - FIT:
+        return None
+    width = min(params.arm_width, need.closest_arms - need.margin)
+    width = math.floor(width * 10 + 1e-9) / 10
+    head = max(min(params.head_diameter, pin + clearance + 2 * LIP + 1.0),
+               pin + clearance + 2 * LIP)
+    try:
+        small = replace(params, pin_diameter=pin, arm_width=width,
+                        head_diameter=round(head, 2))
+        if small.problems():
+            return None
+        again = measure_size_need(structure, small, margin=need.margin,
+                                  deployment=deployment)
+    except FabricationError:    # a rule the smaller parts break rules them out
+        return None
+    return small if again.fits else None

@@ -1,0 +1,172 @@
+"""Unit size and object size for the parts a design is made of, decided before optimising.
+
+The construction (paper §5) sizes its units from the shapes alone; a print's holes, walls
+and arm widths do not shrink with them. :func:`fit_units` measures what the constructed
+structure's parts need (:func:`~scissorfab.fab.sizing.measure_size_need`: one simulation,
+no solids) and, when the design leaves ``[topology] u0`` to the default, tries larger
+units, which are fewer and longer and stand farther apart at t = 0. What is left is a
+size: :func:`size_advice` says in one line at which scale the pair builds (and, where
+they exist, which smaller pins and arms would build it as drawn), and :func:`scale_design`
+makes that design for ``scissorfab build --fit``.
+"""
+
+from __future__ import annotations
+
+import types
+from dataclasses import dataclass, replace
+
+from .acceptance import COVER_BAR, SHAPE_BAR
+from .errors import TopologyError
+
+__all__ = ["UNIT_STEPS", "FIT_SAFETY", "UnitFit", "fit_units", "measure_construction",
+           "scale_design", "size_advice", "fit_scale"]
+
+#: Unit sizes tried, as multiples of the construction's default u0, while the default's
+#: parts overlap; the first whose parts clear with the sizing margin wins, else the first
+#: that does not overlap, else the one that needs the least scaling.
+UNIT_STEPS = (1.5, 2.25, 3.375, 5.0625, 7.59375)
+#: The scale offered is the measured one times this, rounded up: construction steps
+#: (halved unit sizes, chosen top sides) are not exactly proportional to the size.
+FIT_SAFETY = 1.02
+
+
+@dataclass(frozen=True, slots=True)
+class UnitFit:
+    """The construction chosen for a printed design, and what its parts need.
+
+    Attributes
+    ----------
+    construction : Construction
+    need : SizeNeed
+        Of ``construction``'s structure, with the design's ``[fabrication]``.
+    tried : tuple of str
+        One phrase per other unit size tried, in order.
+    chosen : str
+        What was decided, for the build's notes ("" when the default was kept as it was).
+    """
+
+    construction: object
+    need: object
+    tried: tuple = ()
+    chosen: str = ""
+
+
+def _construct(design, u0):
+    from .core.topology import construct
+
+    top = design.topology
+    return construct(design.source, design.target,
+                     correspondence=top.get("correspondence", "auto"), u0=u0,
+                     e0=top.get("e0"), ratio=top.get("ratio", 2.0))
+
+
+def measure_construction(design, con):
+    """:class:`~scissorfab.fab.sizing.SizeNeed` of a construction's printed parts."""
+    from .fab.sizing import measure_size_need
+
+    return measure_size_need(con.structure, design.fabrication)
+
+
+def fit_units(design, con) -> UnitFit:
+    """The construction to build for a printed design, chosen for its parts.
+
+    A design's own ``[topology] u0`` is kept and only measured. With the default, the
+    default construction is kept when its parts do not overlap; otherwise larger units
+    (:data:`UNIT_STEPS`) are tried, each within the envelope bar and needing no more
+    scaling of the target than the default.
+    """
+    need = measure_construction(design, con)
+    if design.topology.get("u0") is not None or not need.overlaps:
+        return UnitFit(con, need)
+    best = (con, need)
+    tried = []
+    clear = None
+    for step in UNIT_STEPS:
+        u0 = con.u0 * step
+        try:
+            bigger = _construct(design, u0)
+        except TopologyError:
+            tried.append(f"{u0:.4g} (does not fit the shortest edges)")
+            break       # larger units fit the edges no better
+        q = bigger.quality
+        if q["shape_ratio"] > SHAPE_BAR or q["coverage_ratio"] > COVER_BAR:
+            tried.append(f"{u0:.4g} (misses the envelope bar)")
+            break       # the envelope only gets farther from the curves with larger units
+        if bigger.target_scale > con.target_scale * (1 + 1e-9):
+            tried.append(f"{u0:.4g} (scales the target)")
+            continue
+        got = measure_construction(design, bigger)
+        tried.append(f"{u0:.4g} ({bigger.structure.n_units} units, "
+                     f"needs {got.scale:.3g}x)")
+        if got.fits:
+            clear = (bigger, got)
+            break
+        if not got.overlaps and clear is None:
+            clear = (bigger, got)
+        if got.scale < best[1].scale:
+            best = (bigger, got)
+    chosen_con, chosen = clear if clear is not None else best
+    if chosen_con is con:
+        return UnitFit(con, need, tuple(tried))
+    note = (f"u0 {con.u0:.4g} mm (the default) gave {con.structure.n_units} units whose "
+            f"printed parts {'overlap' if need.overlaps else 'crowd'} ({need.limit}); "
+            f"used u0 = {chosen_con.u0:.4g} mm: {chosen_con.structure.n_units} units"
+            + ("" if chosen.overlaps else ", whose parts clear"))
+    chosen_con = replace(chosen_con, messages=tuple(chosen_con.messages) + (note,))
+    return UnitFit(chosen_con, chosen, tuple(tried), note)
+
+
+def fit_scale(scale: float) -> float:
+    """The scale to offer for a measured need of ``scale``: with :data:`FIT_SAFETY`,
+    rounded up to two figures."""
+    from .fab.sizing import round_scale_up
+
+    return round_scale_up(scale * FIT_SAFETY)
+
+
+def size_advice(design, fit: UnitFit) -> str:
+    """One line: why the design's parts cannot be made at its drawn size, and what would.
+
+    The scale is given as the ``scale`` keys to set (the shapes' own ``scale`` times the
+    factor); smaller printed parts are offered when some fit at the drawn size.
+    """
+    from .fab.sizing import smaller_parts
+
+    need = fit.need
+    where = design.path or "<design>"
+    p = design.fabrication
+    head = (f"{where}: [source] and [target] are too small for the "
+            f"{p.arm_width:g} mm arms on {p.pin_diameter:g} mm pins of [fabrication]: "
+            f"{need.limit}")
+    if need.scale == float("inf"):
+        return (head + "; no scale separates them (their centre lines cross): change the "
+                "shapes or [topology] u0")
+    s = fit_scale(need.scale)
+    src, tgt = design.scales
+    keys = (f"set scale = {src * s:g} in [source] and [target]" if src == tgt else
+            f"set scale = {src * s:g} in [source] and scale = {tgt * s:g} in [target]")
+    line = f"{head}; it builds at {s:g}x this size: {keys}, or run scissorfab build --fit"
+    small = smaller_parts(fit.construction.structure, p, need)
+    if small is not None:
+        line += (f"; or, at this size, set pin_diameter = {small.pin_diameter:g}, "
+                 f"arm_width = {small.arm_width:g} and head_diameter = "
+                 f"{small.head_diameter:g} in [fabrication]")
+    if fit.tried:
+        line += f" (larger units tried: u0 {', '.join(fit.tried)} mm)"
+    return line
+
+
+def scale_design(design, factor: float):
+    """``design`` with both shapes (and any given u0, e0) ``factor`` times larger, about
+    the origin, as if ``scale`` had been multiplied by ``factor`` in both."""
+    from .core.geometry import Curve
+
+    top = dict(design.topology)
+    for key in ("u0", "e0"):
+        if top.get(key) is not None:
+            top[key] = top[key] * factor
+    src, tgt = design.scales
+    return replace(design,
+                   source=Curve(design.source.points * factor, design.source.closed),
+                   target=Curve(design.target.points * factor, design.target.closed),
+                   topology=types.MappingProxyType(top), scales=(src * factor, tgt * factor))

@@ -1,0 +1,128 @@
+"""Feasibility before optimising: a pair too small for its printed parts is refused in
+seconds with the scale at which it builds, and ``build --fit`` builds it there."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from scissorfab.cli import main
+from scissorfab.errors import DesignError, ScissorfabError, SizeError
+from scissorfab.fab.sizing import round_scale_up
+from scissorfab.fitting import scale_design
+from scissorfab.io.design_file import parse_design
+from scissorfab.pipeline import construct_and_fit
+
+SMALL = """
+[source]
+closed = true
+points = [[0, 0], [30, 0], [30, 30], [0, 30]]
+
+[target]
+closed = true
+points = [[35, -35], [70, 0], [35, 35], [0, 0]]
+"""
+
+
+def test_round_scale_up_keeps_two_figures_and_never_rounds_down():
+    assert round_scale_up(2.37) == 2.4
+    assert round_scale_up(2.4) == 2.4
+    assert round_scale_up(13.2) == 14
+    assert round_scale_up(0.873) == 0.88
+    assert math.isinf(round_scale_up(math.inf))
+
+
+def test_size_error_is_a_design_error_and_a_value_error():
+    assert issubclass(SizeError, DesignError)
+    assert issubclass(SizeError, ScissorfabError) and issubclass(SizeError, ValueError)
+
+
+def test_the_need_shrinks_as_the_shapes_grow():
+    """The construction scales with the shapes, the parts do not: twice the size needs
+    half the scale (the sizing's premise), for the unit size chosen at each size."""
+    design = parse_design(SMALL)
+    con1, fit1 = construct_and_fit(design, measure=True)
+    con2, fit2 = construct_and_fit(scale_design(design, 2.0), measure=True)
+    assert con2.structure.n_units == con1.structure.n_units
+    np.testing.assert_allclose(con2.structure.pins, 2 * con1.structure.pins, atol=1e-6)
+    assert fit1.need.scale > 2.0
+    assert fit2.need.scale == pytest.approx(fit1.need.scale / 2, rel=1e-6)
+    assert fit2.need.beam_scale == pytest.approx(fit1.need.beam_scale / 2, rel=1e-6)
+
+
+def test_the_need_is_what_the_clearance_check_measures():
+    """At the scale the need names, the closest pair's gap is the margin asked for."""
+    from scissorfab.fab.clearance import check_clearance
+
+    design = parse_design(SMALL)
+    _, fit = construct_and_fit(design, measure=True)
+    need = fit.need
+    assert need.clearance_scale > need.beam_scale     # the arms crowd, the beams are fine
+    bigger = scale_design(design, need.scale)
+    con, _ = construct_and_fit(bigger, measure=True)
+    result = check_clearance(con.structure, design.fabrication)
+    assert result.collisions == ()
+    assert result.min_gap == pytest.approx(need.margin, abs=0.01)
+
+
+def test_a_pair_too_small_is_refused_before_optimising_with_the_scale(tmp_path, capsys):
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL)
+    out = tmp_path / "out"
+    code = main(["build", str(path), "--out", str(out), "--no-slice", "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert str(path) in err and "[fabrication]" in err
+    offered = float(err.split("set scale = ")[1].split(" ")[0])
+    assert 2 < offered < 10
+    assert "--fit" in err
+    assert not out.exists()
+
+
+def test_advice_names_the_scales_the_file_already_has(tmp_path):
+    text = SMALL.replace("[source]\n", "[source]\nscale = 0.5\n").replace(
+        "[target]\n", "[target]\nscale = 0.5\n")
+    path = tmp_path / "half.toml"
+    path.write_text(text)
+    with pytest.raises(SizeError) as info:
+        from scissorfab.pipeline import design_structure
+
+        design_structure(path, optimize=False, require_parts=True)
+    full = parse_design(SMALL)
+    _, fit = construct_and_fit(full, measure=True)
+    offered = float(str(info.value).split("set scale = ")[1].split(" ")[0])
+    # half the drawing needs twice the factor; the key to set is the file's 0.5 times it
+    from scissorfab.fitting import fit_scale
+
+    assert offered == pytest.approx(0.5 * fit_scale(2 * fit.need.scale), rel=1e-9)
+
+
+def test_a_design_that_fits_is_not_refused():
+    from scissorfab.pipeline import default_design_path
+
+    from scissorfab.io.design_file import read_design
+
+    _, fit = construct_and_fit(read_design(default_design_path()), measure=True)
+    assert fit.need.fits and not fit.need.overlaps
+
+
+@pytest.mark.slow
+def test_fit_builds_the_pair_at_the_offered_scale(tmp_path, capsys):
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL)
+    out = tmp_path / "out"
+    code = main(["build", str(path), "--out", str(out), "--no-slice", "--quiet", "--fit"])
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    report = json.loads((out / "report.json").read_text())
+    fitted = [n for n in report["notes"] if n.startswith("--fit: built at")]
+    assert fitted, report["notes"]
+    assert json.loads((out / "clearance.json").read_text())["collisions"] == []
+    factor = float(fitted[0].split("built at ")[1].split("x")[0])
+    structure = json.loads((out / "structure.json").read_text())
+    pts = np.array(structure["source"]["points"])
+    assert np.ptp(pts, axis=0).max() == pytest.approx(30 * factor, rel=1e-6)
