@@ -106,8 +106,12 @@ def fit_units(design, con) -> UnitFit:
         if got.scale < best[1].scale:
             best = (bigger, got)
     chosen_con, chosen = clear if clear is not None else best
-    if chosen_con is con:
-        return UnitFit(con, need, tuple(tried))
+    if chosen.overlaps:
+        warn = (f"the printed parts cannot be made at this size ({chosen.limit}): it builds "
+                f"at {fit_scale(chosen.scale):g}x (scissorfab build --fit)")
+        chosen_con = replace(chosen_con, messages=tuple(chosen_con.messages) + (warn,))
+    if chosen_con.u0 == con.u0:
+        return UnitFit(chosen_con, need, tuple(tried))
     note = (f"u0 {con.u0:.4g} mm (the default) gave {con.structure.n_units} units whose "
             f"printed parts {'overlap' if need.overlaps else 'crowd'} ({need.limit}); "
             f"used u0 = {chosen_con.u0:.4g} mm: {chosen_con.structure.n_units} units"

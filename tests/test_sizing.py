@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -126,3 +127,20 @@ def test_fit_builds_the_pair_at_the_offered_scale(tmp_path, capsys):
     structure = json.loads((out / "structure.json").read_text())
     pts = np.array(structure["source"]["points"])
     assert np.ptp(pts, axis=0).max() == pytest.approx(30 * factor, rel=1e-6)
+
+
+SHIPPED = sorted((Path(__file__).resolve().parent.parent / "designs").glob("*.toml"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_every_shipped_design_is_large_enough_for_its_parts(path):
+    """``scissorfab build`` with no option would not refuse a shipped design as too small."""
+    from scissorfab.io.design_file import read_design
+
+    design = read_design(path)
+    con, fit = construct_and_fit(design, measure=True)
+    if fit is None:      # wood and line chains: their slats are checked after straightening
+        assert design.fabrication.process == "wood" or design.topology["method"] == "line-chain"
+        return
+    assert not fit.need.overlaps, fit.need.limit
