@@ -151,10 +151,9 @@ def size_advice(design, fit: UnitFit) -> str:
             f"set scale = {src * s:g} in [source] and scale = {tgt * s:g} in [target]")
     line = f"{head}; it builds at {s:g}x this size: {keys}, or run scissorfab build --fit"
     small = smaller_parts(fit.construction.structure, p, need)
-    if small is not None:
-        line += (f"; or, at this size, set pin_diameter = {small.pin_diameter:g}, "
-                 f"arm_width = {small.arm_width:g} and head_diameter = "
-                 f"{small.head_diameter:g} in [fabrication]")
+    if small:
+        keys = ", ".join(f"{k} = {v:g}" for k, v in small.items())
+        line += f"; or, at this size, set {keys} in [fabrication]"
     if fit.tried:
         line += f" (larger units tried: u0 {', '.join(fit.tried)} mm)"
     return line

@@ -144,3 +144,24 @@ def test_every_shipped_design_is_large_enough_for_its_parts(path):
         assert design.fabrication.process == "wood" or design.topology["method"] == "line-chain"
         return
     assert not fit.need.overlaps, fit.need.limit
+
+
+def test_smaller_parts_offered_at_the_drawn_size_do_fit(tmp_path):
+    """Triangle -> hexagon as first drawn (no scale) is a little too small for 6 mm arms;
+    the advice offers narrower arms and smaller heads, and with them it fits as drawn."""
+    from scissorfab.pipeline import design_structure
+
+    root = Path(__file__).resolve().parent.parent
+    text = (root / "designs" / "triangle-hexagon.toml").read_text().replace("scale = 1.2\n", "")
+    path = tmp_path / "th.toml"
+    path.write_text(text)
+    with pytest.raises(SizeError) as info:
+        design_structure(path, optimize=False, require_parts=True)
+    keys = str(info.value).split("or, at this size, set ")[1].split(" in [fabrication]")[0]
+    changes = dict(part.split(" = ") for part in keys.split(", "))
+    assert set(changes) <= {"pin_diameter", "arm_width", "head_diameter"}
+    table = "\n[fabrication]\n" + "".join(f"{k} = {v}\n" for k, v in changes.items())
+    path.write_text(text + table)
+    design = parse_design(path.read_text(), path=path)
+    _, fit = construct_and_fit(design, measure=True)
+    assert fit.need.fits

@@ -167,32 +167,46 @@ def round_scale_up(scale: float) -> float:
 
 
 def smaller_parts(structure: Structure, params: FabricationParams, need: SizeNeed, *,
-                  deployment=None) -> FabricationParams | None:
-    """Printed pins and arms small enough for ``structure`` at its own size, or None.
+                  deployment=None) -> dict | None:
+    """Smaller printed parts that let ``structure`` be made at its own size, or None.
 
-    Tries the thinnest pin whose hole the shortest beam still carries (at least
-    :data:`SMALLEST_PIN`, in 0.1 mm steps) in the widest arm that holds it and clears the
-    closest same-layer arms, with heads shrunk to cover the hole by the least rim, and
-    keeps it only when :func:`measure_size_need` then finds the parts fit.
+    Tries, in order, and keeps the first that :func:`measure_size_need` finds fitting:
+    pin heads with the least rim around the hole; also the widest arm that clears the
+    closest same-layer arms; also the thickest pin (at least :data:`SMALLEST_PIN`, in
+    0.1 mm steps) whose hole the shortest beam still carries, with its heads.
+
+    Returns
+    -------
+    dict or None
+        The ``[fabrication]`` keys to change, with their new values.
     """
     if params.process != "print" or params.pin_kind != "printed":
         return None
-    clearance = 2 * params.hole_clearance
+    play = 2 * params.hole_clearance
+    width = math.floor((min(params.arm_width, need.closest_arms - need.margin)) * 10
+                       + 1e-9) / 10
     hole = math.floor((need.shortest_beam - WALL) * 10 + 1e-9) / 10
-    pin = round(min(params.pin_diameter, hole - clearance), 1)
-    if pin < SMALLEST_PIN - FIT:
-        return None
-    width = min(params.arm_width, need.closest_arms - need.margin)
-    width = math.floor(width * 10 + 1e-9) / 10
-    head = max(min(params.head_diameter, pin + clearance + 2 * LIP + 1.0),
-               pin + clearance + 2 * LIP)
-    try:
-        small = replace(params, pin_diameter=pin, arm_width=width,
-                        head_diameter=round(head, 2))
+    pin = round(min(params.pin_diameter, hole - play), 1)
+
+    def heads(d):
+        return round(min(params.head_diameter, d + play + 2 * LIP), 2)
+
+    tries = [{"head_diameter": heads(params.pin_diameter)},
+             {"head_diameter": heads(params.pin_diameter), "arm_width": width}]
+    if pin >= SMALLEST_PIN - FIT:
+        tries.append({"pin_diameter": pin, "head_diameter": heads(pin), "arm_width": width})
+    for keys in tries:
+        changed = {k: v for k, v in keys.items() if v != getattr(params, k)}
+        if not changed:
+            continue
+        small = replace(params, **changed)
         if small.problems():
-            return None
-        again = measure_size_need(structure, small, margin=need.margin,
-                                  deployment=deployment)
-    except FabricationError:    # a rule the smaller parts break rules them out
-        return None
-    return small if again.fits else None
+            continue
+        try:
+            again = measure_size_need(structure, small, margin=need.margin,
+                                      deployment=deployment)
+        except FabricationError:    # a rule the smaller parts break rules them out
+            continue
+        if again.fits:
+            return changed
+    return None
