@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, replace
+from typing import Any
 
 from .core.sharing import share_shapes
 from .core.tolerance import TOL
@@ -168,8 +169,9 @@ def _tied_run(structure, shared, options, *, time_left: float):
     snapped = structure.with_pins(shared.pins)
     measured = measure(snapped, samples=options.get("samples", 100),
                        weight=options.get("weight", 1e-3))
+    kwargs: dict[str, Any] = dict(options, max_iterations=TRY_ITERATIONS)
     return optimize(snapped, shapes=shared.labels, measured=measured, time_limit=time_left,
-                    **dict(options, max_iterations=TRY_ITERATIONS))
+                    **kwargs)
 
 
 def _untied_rule(structure, deployment, options):

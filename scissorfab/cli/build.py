@@ -5,6 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from typing import TYPE_CHECKING, cast
+
+if TYPE_CHECKING:
+    from ..fab.bom import BomResult
 
 EXAMPLES = """examples:
   scissorfab build                                  # the default design, into output/<name>/
@@ -98,5 +102,5 @@ def run(args) -> int:
         if w:
             print(f"  note: {w}")
     print("\nBill of materials:")
-    print(result.bom.table)
+    print(cast("BomResult", result.bom).table)
     return 0

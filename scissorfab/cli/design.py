@@ -13,7 +13,11 @@ import argparse
 import json
 import sys
 import time
-from pathlib import Path
+from typing import TYPE_CHECKING, cast
+
+if TYPE_CHECKING:
+    from ..core.structure import Structure
+    from ..core.topology import Construction
 
 EXAMPLES = """examples:
   scissorfab design designs/circle-star.toml -o output/circle-star/structure.json
@@ -85,7 +89,7 @@ def run(args) -> int:
                                optimizer=args.optimizer, samples=args.samples,
                                progress=None if args.json else _progress)
     seconds = time.perf_counter() - start
-    structure = outcome.structure
+    structure = cast("Structure", outcome.structure)
     messages = list(outcome.messages)
     if args.no_optimize:
         messages.append("geometry optimisation skipped (--no-optimize)")
@@ -104,7 +108,8 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(report, default=float))
     else:
-        _print_summary(report, design.source.diagonal, outcome.construction.target.diagonal)
+        construction = cast("Construction", outcome.construction)
+        _print_summary(report, design.source.diagonal, construction.target.diagonal)
     return 0
 
 

@@ -60,7 +60,7 @@ def add_fabrication_options(p) -> None:
 def overrides(args) -> dict:
     """The fabrication values given on the command line."""
     names = [o[1] for o in OVERRIDES] + ["pin_kind", "printer", "plate", "sheet", "process"]
-    out = {n: getattr(args, n, None) for n in names}
+    out: dict = {n: getattr(args, n, None) for n in names}
     for n in ("plate", "sheet"):
         if out[n] is not None:
             out[n] = tuple(out[n])

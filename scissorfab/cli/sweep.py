@@ -93,10 +93,10 @@ def run(args) -> int:
         except DesignError as exc:
             problems.append((c, exc))
     if len(problems) == len(candidates):
-        c, exc = problems[0]
+        c, first = problems[0]
         values = ", ".join(f"{k} = {c.values[k]!r}" for k in keys)
         raise DesignError(f"{args.design}: no candidate is a valid design; candidate "
-                          f"{c.index} ({values}): {str(exc).partition(': ')[2] or exc}")
+                          f"{c.index} ({values}): {str(first).partition(': ')[2] or first}")
     name = str(data.get("name", Path(args.design).stem))
     inputs = [Path(args.design)] + [Path(data[t]["svg"]) for t in ("source", "target")
                                     if isinstance(data.get(t), dict) and "svg" in data[t]]

@@ -246,10 +246,12 @@ def legend_group(entries, *, at, style: Style = STYLE, spacing: float = 150.0) -
                        'stroke-dasharray="6 4"/>')
         else:
             out.append(f'<line x1="{_num(x)}" y1="{_num(y)}" x2="{_num(x + 22)}" '
-                       f'y2="{_num(y)}" stroke="{style.halo}" stroke-width="{_num(style.arm_width * 3.2)}" '
+                       f'y2="{_num(y)}" stroke="{style.halo}" '
+                       f'stroke-width="{_num(style.arm_width * 3.2)}" '
                        'stroke-linecap="round"/>'
                        f'<line x1="{_num(x)}" y1="{_num(y)}" x2="{_num(x + 22)}" '
-                       f'y2="{_num(y)}" stroke="{style.anchor}" stroke-width="{_num(style.arm_width * 0.9)}" '
+                       f'y2="{_num(y)}" stroke="{style.anchor}" '
+                       f'stroke-width="{_num(style.arm_width * 0.9)}" '
                        'stroke-dasharray="3 2"/>')
         out.append(f'<text x="{_num(x + 28)}" y="{_num(y + 4)}" font-family="{style.font}" '
                    f'font-size="12" fill="#222">{escape(text)}</text>')

@@ -10,7 +10,8 @@ origin at the middle of the top side) the pins are::
     o   = (0, z)
 
 theta is the signed angle between the two unit lines; theta > 0 when they converge on the
-body side (a convex corner on the body's side), theta < 0 at a reflex corner (docs/paper-notes.md §4).
+body side (a convex corner on the body's side), theta < 0 at a reflex corner
+(docs/paper-notes.md §4).
 The arm chord d = |p1l p1r| (Eq. 8) is the same in both states, which gives e at t = 1
 (Eq. 9 as corrected in docs/paper-notes.md §2). The revolute joint lies on the symmetry axis in both
 states (that makes b1l = b2r and b1r = b2l) and at the same place on the rigid arm; see

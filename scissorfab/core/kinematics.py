@@ -19,7 +19,6 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components, reverse_cuthill_mckee
 
 from ..errors import StructureError
-from .geometry import rotation
 from .structure import Structure
 
 __all__ = ["PoseProblem", "anchor_placement"]

@@ -11,9 +11,10 @@ Poses. Every sample time holds the pose unknowns of :class:`.batch_poses.Batched
 solved for all samples in one band system.
 
 Objective. E = mean_k |D_k|^2 + weight * (mean_e h(d_e(0)) + mean_e h(d_e(1))), with D_k the
-least-squares deflections at t_k (Eq. 12 read as a mean, docs/paper-notes.md §7) and d_e the distance
-of envelope pin e to P^0 or P^1 (Eqs. 13-14). h(d) = sqrt(d^2 + delta^2) - delta is a smooth
-stand-in for the first-power distance (docs/paper-notes.md §6); the first-power value is reported.
+least-squares deflections at t_k (Eq. 12 read as a mean, docs/paper-notes.md §7) and d_e the
+distance of envelope pin e to P^0 or P^1 (Eqs. 13-14). h(d) = sqrt(d^2 + delta^2) - delta is a
+smooth stand-in for the first-power distance (docs/paper-notes.md §6); the first-power value is
+reported.
 
 Derivatives are exact: D_k minimises |D|^2 over the poses, so dE_conn/dg needs no pose
 derivative (envelope theorem), and the envelope pins' pose derivatives come from implicit

@@ -321,7 +321,8 @@ def _better_start(fitted: OptimizeResult, kept: OptimizeResult, contact) -> Opti
                    time_ms=fitted.time_ms + kept.time_ms)
 
 
-def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
+# Over the complexity bar until the planned split: validate, prepare, a method table, select.
+def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,  # noqa: C901
              straight_arms: bool = False, optimizer: str = "fast",
              max_iterations: int | None = None, time_limit: float | None = None,
              min_beam: float | None = None, progress=None,

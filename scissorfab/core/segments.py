@@ -2,10 +2,10 @@
 
 The structure's body lies on the right of the direction of travel; its envelope pins (A1.l
 of every unit) follow the curve. In each state, every matched vertex j carries a joint unit
-line on the vertex's angle bisector b_j (docs/paper-notes.md §3-4): its envelope pin is P_j = V_j + s_j b_j
-and its body-side pin P_j + u b_j. Segment j runs from the joint line at vertex j to the one
-at vertex j + 1: a symmetric joint unit at each end, and between them parallel units whose
-lines are perpendicular to the segment's axis.
+line on the vertex's angle bisector b_j (docs/paper-notes.md §3-4): its envelope pin is
+P_j = V_j + s_j b_j and its body-side pin P_j + u b_j. Segment j runs from the joint line at
+vertex j to the one at vertex j + 1: a symmetric joint unit at each end, and between them
+parallel units whose lines are perpendicular to the segment's axis.
 
 With the joint lines fixed, the axis of segment j is turned by a small tilt psi_j from the
 edge so that the envelope pins where the two joint units end (Q_a and Q_b) lie on one line

@@ -88,7 +88,7 @@ def _cluster(coords: np.ndarray, tol: float) -> tuple:
     straight = coords[:, 2] <= TOL.straight
     order = np.lexsort(np.vstack([coords.T[::-1], straight[None]]))
     labels = np.full(n, -1, dtype=np.int64)
-    shapes = []
+    shapes: list = []
     for k in order:
         if labels[k] >= 0:
             continue

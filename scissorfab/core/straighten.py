@@ -111,7 +111,7 @@ def fit_straight_arms(structure: Structure, end_pins: tuple, *, floor) -> Straig
     if sorted(int(p) for p in topo.anchor) != sorted((3 * units[0, 0], 3 * units[0, 1])):
         raise ValueError("fit_straight_arms: the anchor must be the first unit's left line")
     left = [(w[t][units[0, 0], 0], w[t][units[0, 1], 0]) for t in (0, 1)]
-    reached = {}
+    reached: dict = {}
     for i, (a1, a2) in enumerate(units):
         if i:
             try:

@@ -213,6 +213,20 @@ def _summarise(problems: list) -> str:
     return f"{problems[0]}{more}"
 
 
+def _audit_connections(c: np.ndarray, a: int) -> list:
+    p = []
+    n_pins = 3 * a
+    for k, (i, j) in enumerate(c):
+        if not (0 <= i < n_pins and 0 <= j < n_pins):
+            p.append(f"connections[{k}]: arm index out of range 0..{a - 1}")
+        elif i // 3 == j // 3:
+            p.append(f"connections[{k}]: joins arm {i // 3} to itself")
+    pairs = {tuple(sorted(map(int, row))) for row in c}
+    if len(pairs) != len(c):
+        p.append("connections: a joint is listed more than once")
+    return p
+
+
 def _audit_topology(top: Topology) -> list:
     """Collect every problem instead of stopping at the first (the ezdxf auditor)."""
     p = []
@@ -223,14 +237,7 @@ def _audit_topology(top: Topology) -> list:
     if c.ndim != 2 or c.shape[1:] != (2,):
         p.append("connections: must be a list of pairs of [arm, pin]")
         return p
-    for k, (i, j) in enumerate(c):
-        if not (0 <= i < n_pins and 0 <= j < n_pins):
-            p.append(f"connections[{k}]: arm index out of range 0..{a - 1}")
-        elif i // 3 == j // 3:
-            p.append(f"connections[{k}]: joins arm {i // 3} to itself")
-    pairs = {tuple(sorted(map(int, row))) for row in c}
-    if len(pairs) != len(c):
-        p.append("connections: a joint is listed more than once")
+    p += _audit_connections(c, a)
     if top.anchor.shape != (2,):
         p.append("anchor: needs exactly two pins a and b")
     else:

@@ -287,7 +287,8 @@ def _quality(structure: Structure, pins_t1: np.ndarray, source: Curve, target: C
 
 
 # -- public entry --------------------------------------------------------------------------
-def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e0=None,
+# Over the complexity bar until the planned split of construction from its checks.
+def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e0=None,  # noqa: C901
               ratio=2.0, scale_target: bool = True, side: str = "auto", anchor="auto",
               simplify: float = SIMPLIFY, shape_tolerance: float = 0.01,
               coverage_tolerance: float = 0.025) -> Construction:
@@ -464,7 +465,7 @@ def _anchored(candidates: list, anchor):
                 raise TopologyError(f"anchor: matched vertex {anchor} is out of range "
                                     f"(0 to {k_all - 1})")
             return name, built.starting_at(int(anchor)), u0_used, notes, []
-        k, checks = choose_anchor(lambda j: built.starting_at(j).structure, k_all)
+        k, checks = choose_anchor(lambda j, b=built: b.starting_at(j).structure, k_all)
         chosen = built.starting_at(k) if k else built
         chosen.quality["lsq_reach"] = next(c.reach for c in checks if c.vertex == k)
         chosen.quality["lsq_D_max"] = next(c.D_max for c in checks if c.vertex == k)

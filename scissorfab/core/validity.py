@@ -62,7 +62,8 @@ def problems(structure: Structure, row, dep, *, floor: np.ndarray,
         bent = [k for k in range(structure.n_arms)
                 if not structure.arm(k).is_straight(tol=TOL.straight)]
         if bent:
-            p.append(f"{len(bent)} arms are not straight (first: {structure.topology.ids[bent[0]]})")
+            first = structure.topology.ids[bent[0]]
+            p.append(f"{len(bent)} arms are not straight (first: {first})")
     if not structure.closed and row.D_max > deflection_rounding(structure):
         p.append(f"the open structure deflects by {row.D_max:.3g} mm")
     if envelope is not None:
@@ -103,7 +104,7 @@ def envelope(structure: Structure, ends) -> dict:
 
 def envelope_limits(*figures: dict) -> dict:
     """The least of issue 3's bar and the worst of ``figures`` (from :func:`envelope`)."""
-    limits = {}
+    limits: dict = {}
     for fig in figures:
         for key, value in fig.items():
             bar = ENVELOPE_SHAPE if key[1] == "E_shape" else ENVELOPE_COVERAGE

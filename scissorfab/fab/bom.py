@@ -362,7 +362,7 @@ def _part_marks(structure: Structure, params: FabricationParams, groups) -> list
     marks = plan_marks(structure, params, groups)
     out = []
     for part in groups.parts:
-        said = {}
+        said: dict = {}
         for k in part.arms:
             said[marks[k].describe()] = said.get(marks[k].describe(), 0) + 1
         out.append(next(iter(said)) if len(said) == 1 else

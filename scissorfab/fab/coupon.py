@@ -175,7 +175,7 @@ def write_coupon(params: FabricationParams, out_dir, *, steps: int = 5,
     files = (write_bytes(out_dir / "coupon.3mf",
                          threemf_bytes(scene, config=project_config(params))),
              write_bytes(out_dir / "coupon.stl",
-                         trimesh.util.concatenate(meshes).export(file_type="stl")))
+                         trimesh.util.concatenate(meshes).export(None, file_type="stl")))
     clear = coupon_clearances(params.hole_clearance, steps=steps, step=step)
     return CouponResult(files, tuple(float(c) for c in clear),
                         tuple(float(params.pin_diameter + 2 * c) for c in clear),

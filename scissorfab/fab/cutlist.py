@@ -128,7 +128,7 @@ def group_parts(structure: Structure, *, tol: float = GROUP_TOL) -> PartGroups:
     n = sig.shape[0]
     order = np.lexsort(sig.T[::-1])
     part_of = np.full(n, -1, dtype=np.int64)
-    reps = []
+    reps: list = []
     for k in order:
         if part_of[k] >= 0:
             continue
@@ -142,7 +142,7 @@ def group_parts(structure: Structure, *, tol: float = GROUP_TOL) -> PartGroups:
     rank[np.argsort(first, kind="stable")] = np.arange(len(reps))
     part_of = rank[part_of]
     ids = structure.topology.ids
-    parts = [None] * len(reps)
+    parts: list = [None] * len(reps)
     for g, k in enumerate(reps):
         members = np.flatnonzero(part_of == rank[g])
         parts[rank[g]] = Part(name=f"P{rank[g] + 1}", arms=members,

@@ -199,7 +199,7 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
         centres = to_model(np.column_stack([frames.x[k] + g / 2, np.full(3, g / 2)]))
         for i, c in enumerate(centres):
             msp.add_circle((float(c[0]), float(c[1])), r_hole, dxfattribs={"layer": "DRILL"})
-            seat = int(seats[k, i]) if has_seats else 0
+            seat = int(seats[k, i]) if has_seats and seats is not None else 0
             if seat == COUNTERSINK:
                 radius = (M3_COUNTERSUNK_HEAD[0] + COUNTERSINK_CLEARANCE) / 2
                 msp.add_circle((float(c[0]), float(c[1])), radius,

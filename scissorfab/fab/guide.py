@@ -174,7 +174,9 @@ def plan_assembly(structure: Structure, params: FabricationParams, *,
     flat = structure.pin_positions
     placed = np.zeros(structure.n_arms, dtype=bool)
     done = np.zeros(len(conn), dtype=bool)
-    joints, steps, step_of_unit = [], [], {}
+    joints: list = []
+    steps: list = []
+    step_of_unit: dict = {}
     for u in _chain_order(structure):
         arms = tuple(int(a) for a in top.units[u])
         placed[list(arms)] = True
@@ -312,7 +314,7 @@ def _step_lines(plan: AssemblyPlan, chunk) -> list:
 def guide_pages(plan: AssemblyPlan) -> tuple:
     """The pages of the guide (:class:`~scissorfab.fab.pdf.Page`), first the overview."""
     w, h = A4_LANDSCAPE
-    intro = [[]]
+    intro: list[list] = [[]]
     for _ in range(5):      # the page numbers in the text depend on the pages it takes
         n_intro = len(intro)
         intro = flow_text(_intro_lines(plan, n_intro + 1), first=[(10, 12, 145, h - 10)],
@@ -322,7 +324,7 @@ def guide_pages(plan: AssemblyPlan) -> tuple:
     overview = draw_overview(plan, box=(158, 20, w - 10, h - 20), labels=True)
     pages = [Page(tuple(intro[0]) + tuple(overview))] + [Page(tuple(p)) for p in intro[1:]]
     total = len(pages) + len(plan.pages)
-    for n, (seg, chunk) in enumerate(plan.pages):
+    for seg, chunk in plan.pages:
         a, b = plan.steps[chunk[0]], plan.steps[chunk[-1]]
         title = (f"{plan.name}: segment S{seg + 1:02d}, units "
                  f"{plan.unit_name(a, short=True)}-{plan.unit_name(b, short=True)} "
@@ -361,7 +363,7 @@ def _chunk_page(plan: AssemblyPlan, chunk, w: float, h: float) -> list:
 
 
 def _legend(x: float, y: float, layers: int) -> list:
-    out = []
+    out: list = []
     up, down = (("top layer (A1)", "bottom layer (A2)") if layers == 2 else
                 ("A1, upper arm of its unit", "A2, lower arm of its unit"))
     for dx, color, dash, text in ((0, TOP_COLOR, (), up), (45, BOTTOM_COLOR, (1.6, 1.0), down),

@@ -50,7 +50,7 @@ def wrap(text: str, width: float, size: float, font: str = "regular") -> list:
 
 def _blocks(lines) -> list:
     """``lines`` cut into blocks, each a bold heading with the lines after it."""
-    out = []
+    out: list = []
     for line in lines:
         if line[2] == "bold" or not out:
             out.append([])
@@ -65,7 +65,8 @@ def flow_text(lines, *, first, then) -> list:
     column when they would not fit in what is left of one (unless they fill more than a
     column), so that no line is split across columns. Returns a list of item lists, one
     per page."""
-    pages, boxes, k = [[]], list(first), 0
+    pages: list[list] = [[]]
+    boxes, k = list(first), 0
     y = boxes[0][3]
 
     def layout(block, width):
@@ -165,15 +166,15 @@ def _place_labels(items_out, labels, beams, obstacles, box) -> None:
     off = np.array(LABEL_OFF)[None, :, None]
     for text, color, stroke, line, arm in labels:
         w = text_width(text, LABEL_SIZE) + 1.6
-        anchors, centres = [], []
+        anchor_runs, centre_runs = [], []
         for a, b in ((line[1], line[0]), (line[1], line[2])):
             along = np.asarray(b) - np.asarray(a)
             normal = np.array([-along[1], along[0]]) / (float(np.hypot(*along)) or 1.0)
             anchor = np.broadcast_to(np.asarray(a) + f * along, (len(LABEL_ALONG),
                                                                   len(LABEL_OFF), 2))
-            anchors.append(anchor.reshape(-1, 2))
-            centres.append((anchor + off * normal).reshape(-1, 2))
-        anchors, centres = np.concatenate(anchors), np.concatenate(centres)
+            anchor_runs.append(anchor.reshape(-1, 2))
+            centre_runs.append((anchor + off * normal).reshape(-1, 2))
+        anchors, centres = np.concatenate(anchor_runs), np.concatenate(centre_runs)
         rects = np.column_stack([centres - (w / 2, h / 2), centres + (w / 2, h / 2)])
         inside = ((samples[None, :, 0] > rects[:, None, 0])
                   & (samples[None, :, 0] < rects[:, None, 2])
@@ -258,13 +259,13 @@ def draw_chunk(plan, chunk, *, box) -> list:
     view = _View(pins[arms].reshape(-1, 2), (box[0] + lead,) + tuple(box[1:]), angle=angle)
     # only what shows in the box: a long chain's earlier units are far off the page
     seen = _in_box(view(pins[built]) if built else np.zeros((0, 3, 2)), box)
-    faint = [Polyline(tuple(map(tuple, view(pins[a]))), Style(stroke=BUILT_COLOR, width=0.5))
+    faint: list = [Polyline(tuple(map(tuple, view(pins[a]))), Style(stroke=BUILT_COLOR, width=0.5))
              for a, ok in zip(built, seen) if ok]
     earlier = [n for st in plan.steps[:chunk[0]] for n in st.joints]
     where = view(np.array([plan.joints[n - 1].position for n in earlier]).reshape(-1, 2))
     faint += [Circle(tuple(c), 0.9, Style(stroke=BUILT_COLOR, fill=WHITE, width=0.3))
               for c, ok in zip(where, _in_box(where[:, None], box)) if ok]
-    items = [Clip(tuple(box), tuple(faint))] if faint else []
+    items: list = [Clip(tuple(box), tuple(faint))] if faint else []
     order = sorted(arms, key=lambda a: side[a] == 1)        # bottom arms first, top over
     for a in order:
         items.append(Polyline(tuple(map(tuple, view(pins[a]))), _arm_style(side[a] == 1)))
@@ -292,7 +293,7 @@ def draw_overview(plan, *, box, labels: bool, highlight=None) -> list:
     s = plan.structure
     pins = s.pins
     view = _View(pins.reshape(-1, 2), box, margin=6.0 if labels else 2.0)
-    items = [Polygon(((box[0], box[1]), (box[2], box[1]), (box[2], box[3]), (box[0], box[3])),
+    items: list = [Polygon(((box[0], box[1]), (box[2], box[1]), (box[2], box[3]), (box[0], box[3])),
                      Style(stroke=(0.6, 0.6, 0.6), width=0.2))]
     now, before = set(), set()
     if highlight is not None:

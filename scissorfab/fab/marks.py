@@ -82,7 +82,7 @@ class Mark:
         if self.kind == "part":
             return f"{self.text} engraved"
         if self.kind == "code":
-            bars, dots = code_counts(_part_number(self.text))
+            bars, dots = code_counts(_coded_number(self.text))
             words = ([f"{bars} bar{'s' * (bars != 1)}"] if bars else []) + (
                 [f"{dots} dimple{'s' * (dots != 1)}"] if dots else [])
             return f"{' + '.join(words)} ({self.text})"
@@ -92,6 +92,12 @@ class Mark:
 def _part_number(name: str) -> int | None:
     m = _PART_NAME.fullmatch(name or "")
     return int(m.group(1)) if m else None
+
+
+def _coded_number(name: str) -> int:
+    number = _part_number(name)
+    assert number is not None           # a code mark is only given to a part name
+    return number
 
 
 def beam_room(pins, params: FabricationParams):
@@ -296,7 +302,8 @@ def mark_polygons(pins, mark: Mark, params: FabricationParams):
         c, s = math.cos(angle), math.sin(angle)
         rot = np.array([[c, -s], [s, c]])
         centre = o + d * (keep + span / 2)
-        return [p @ rot.T + centre for p in _code_polygons(_part_number(mark.text), params)], angle
+        polygons = _code_polygons(_coded_number(mark.text), params)
+        return [p @ rot.T + centre for p in polygons], angle
     return [], 0.0
 
 
@@ -318,7 +325,7 @@ def plan_marks(structure, params: FabricationParams, groups=None) -> tuple:
 def compact_ids(ids) -> str:
     """``ids`` in order, each run differing from its first only in the last character
     written once: ``S01U02A1 S01U02A2 S01U05A1`` -> ``S01U02A1/2 S01U05A1``."""
-    runs = []
+    runs: list = []
     for ident in ids:
         head = runs[-1][0] if runs else ""
         if head and len(ident) == len(head) > 1 and ident[:-1] == head[:-1]:

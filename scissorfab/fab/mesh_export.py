@@ -64,8 +64,9 @@ def threemf_bytes(scene, *, config: str | None = None) -> bytes:
             if info.filename.endswith(".model"):
                 digest = hashlib.sha256(_UUID.sub(b'UUID=""', data)).hexdigest()
                 count = iter(range(len(data)))
+                # sub() calls the lambda before the loop moves on
                 data = _UUID.sub(lambda m: b'UUID="%s"' % str(uuid.uuid5(
-                    _UUID_NAMESPACE, f"{digest}/{next(count)}")).encode(), data)
+                    _UUID_NAMESPACE, f"{digest}/{next(count)}")).encode(), data)  # noqa: B023
             member = zipfile.ZipInfo(info.filename, date_time=_ZIP_DATE)
             member.compress_type = zipfile.ZIP_DEFLATED
             z.writestr(member, data, compresslevel=5)
@@ -107,7 +108,7 @@ def write_plates(parts, layout: Layout, out_dir, *, config: str | None = None) -
             meshes.append(mesh)
         paths.append(write_bytes(out_dir / name_3mf, threemf_bytes(scene, config=config)))
         paths.append(write_bytes(out_dir / name_stl,
-                                 trimesh.util.concatenate(meshes).export(file_type="stl")))
+                                 trimesh.util.concatenate(meshes).export(None, file_type="stl")))
     return paths
 
 
@@ -119,4 +120,4 @@ def assembly_meshes(parts) -> list:
 def write_assembly_stl(parts, path) -> Path:
     """One STL of the assembled structure at t = 0 (both layers, joints, hardware)."""
     mesh = trimesh.util.concatenate(assembly_meshes(parts))
-    return write_bytes(path, mesh.export(file_type="stl"))
+    return write_bytes(path, mesh.export(None, file_type="stl"))

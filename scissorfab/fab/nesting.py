@@ -107,13 +107,16 @@ def nest_rectangles(sizes, *, sheet, spacing: float, grain: bool, names=None) ->
             f"{spacing:g} mm spacing{hint} ({too_big.size} part(s) too big)")
     # First-fit decreasing: widest first (shelf height), then longest.
     order = np.lexsort((-sizes[:, 0], -sizes[:, 1]))
-    shelf_used, shelf_height, shelf_of = [], [], np.empty(len(sizes), dtype=np.int64)
+    shelf_used: list = []
+    shelf_height: list = []
+    shelf_of = np.empty(len(sizes), dtype=np.int64)
     u = np.empty(len(sizes))
     for k in order:
         L, W = sizes[k]
         used = np.asarray(shelf_used)
-        fits = np.flatnonzero((used + (used > 0) * spacing + L <= room_l + TOL.length)
-                              & (np.asarray(shelf_height) >= W)) if used.size else []
+        fits: list | np.ndarray = (
+            np.flatnonzero((used + (used > 0) * spacing + L <= room_l + TOL.length)
+                           & (np.asarray(shelf_height) >= W)) if used.size else [])
         if len(fits):
             s = int(fits[0])
             u[k] = shelf_used[s] + spacing

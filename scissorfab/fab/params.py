@@ -95,7 +95,7 @@ class FabricationParams:
     layer_gap: float = 0.3 * MM
     pin_kind: str = "printed"
     printer: str = CUSTOM
-    plate: tuple | None = None
+    plate: tuple = None  # type: ignore[assignment]  # None: the printer's bed, set below
     kerf: float = 0.2 * MM
     sheet: tuple = (600.0 * MM, 400.0 * MM)
     grain: bool = True
@@ -130,7 +130,8 @@ class FabricationParams:
         """Height of the arm layers and the gaps between them (mm)."""
         return self.layers * self.thickness + (self.layers - 1) * self.layer_gap
 
-    def problems(self) -> list:
+    # Over the complexity bar until the planned structured problems (key, rule, code).
+    def problems(self) -> list:  # noqa: C901
         """Every rule the values break, as ``key: rule`` sentences (empty when valid)."""
         p = []
         if self.process not in PROCESSES:

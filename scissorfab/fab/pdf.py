@@ -204,8 +204,9 @@ def _item_ops(item) -> list:
         return _style_ops(item.style) + _path(item.points, True) + [
             _paint(item.style, True)]
     if isinstance(item, Circle):
-        return _style_ops(item.style) + _circle(*map(float, item.centre),
-                                                float(item.radius)) + [_paint(item.style, True)]
+        cx, cy = map(float, item.centre)
+        return _style_ops(item.style) + _circle(cx, cy, float(item.radius)) + [
+            _paint(item.style, True)]
     raise TypeError(f"cannot draw {type(item).__name__}")
 
 

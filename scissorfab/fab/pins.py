@@ -143,6 +143,7 @@ def _zones(params: FabricationParams):
     w = M3_WASHER_THICKNESS
     nut_top = -w
     nut_bottom = nut_top - M3_NUT_HEIGHT
+    assert hw.screw_length is not None      # an M3 joint has a stocked screw
     tip = stack + w - hw.screw_length
     zones = [[nut_bottom, 0.0, M3_WASHER_OD / 2],   # washer and nut (inside the washer)
              [0.0, stack, shaft],
@@ -168,8 +169,8 @@ def plan_pins(structure: Structure, params: FabricationParams) -> PinPlan:
     mixed = side[:, 0] != side[:, 1]
     problems = []
     for k in np.flatnonzero(~mixed):
-        layer = "top" if side[k, 0] == 1 else "bottom"
-        problems.append(f"joint {ids[k]} ({names[k]}) joins two {layer}-layer arms; a pin "
+        same = "top" if side[k, 0] == 1 else "bottom"
+        problems.append(f"joint {ids[k]} ({names[k]}) joins two {same}-layer arms; a pin "
                         f"through two layers needs one top and one bottom arm")
     t_arm = np.where(mixed, t_arm, np.where(side[:, 0] == 1, t_arm, -1))
     b_arm = np.where(mixed, b_arm, np.where(side[:, 0] == 2, b_arm, -1))
@@ -302,6 +303,7 @@ def pin_solids(params: FabricationParams) -> dict:
     hw = select_hardware(params)
     head_r, head_h = M3_HEAD[0] / 2, M3_HEAD[1]
     length = hw.screw_length
+    assert length is not None               # an M3 joint has a stocked screw
     screw = _revolve([(0, 0), (r, 0), (r, length), (head_r, length), (head_r, length + head_h),
                       (0, length + head_h)], head_r, "M3 screw")
     washer = _revolve([(M3_WASHER_ID / 2, 0), (M3_WASHER_OD / 2, 0),
@@ -333,6 +335,7 @@ def joint_parts(plan: PinPlan, params: FabricationParams) -> tuple:
             parts.append(Part(ident + "C", "cap", solids["cap"], translation(x, y, stack)))
             continue
         w = M3_WASHER_THICKNESS
+        assert plan.screw_length is not None
         parts.append(Part(ident + "S", "screw", solids["screw"],
                           translation(x, y, stack + w - plan.screw_length), printed=False))
         parts.append(Part(ident + "W1", "washer", solids["washer"], translation(x, y, stack),

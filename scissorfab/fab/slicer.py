@@ -262,7 +262,7 @@ def estimate_plates(plates, *, program: str | None = None, timeout: float = TIME
                 runs.append(pool.submit(_slice_one, program, plate, Path(tmp) / str(k),
                                         timeout))
             results = [r.result() for r in runs]
-    done = []
+    done: list = []
     for found, note, seen in results:
         version = seen or version
         if found is None:

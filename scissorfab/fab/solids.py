@@ -320,7 +320,7 @@ def unmarked_warnings(arms) -> list:
     blank = [p for p in arms if p.mark is not None and not p.mark.marked]
     if not blank:
         return []
-    reasons = {}
+    reasons: dict = {}
     for p in blank:
         reasons.setdefault(p.mark.reason, []).append(f"{p.id} {p.part}".strip())
     said = "; ".join(f"{', '.join(ids[:3])}{'...' if len(ids) > 3 else ''}: {reason}"

@@ -1,7 +1,7 @@
 """``assembly.step``: the structure at t = 0 as B-rep solids, one named solid per part.
 
-build123d (OpenCASCADE) costs about 2 s and 400 MB to import (docs/paper-notes.md), so it is imported
-here only, inside :func:`write_step`. Arm outlines are exact lines and arcs, and the pin
+build123d (OpenCASCADE) costs about 2 s and 400 MB to import (docs/paper-notes.md), so it is
+imported here only, inside :func:`write_step`. Arm outlines are exact lines and arcs, and the pin
 holes exact circles of ``hole_diameter``; the engraved ids are left to the mesh files.
 The file carries no pcurves (readers rebuild them), which makes it a third faster to write.
 """
@@ -90,7 +90,8 @@ def _arm_face(bd, pins, params: FabricationParams):
         for end in (pins[0], pins[2]):
             d = end - pins[1]
             c = (end + pins[1]) / 2
-            slot = (bd.Pos(float(c[0]), float(c[1])) * bd.Rot(0, 0, math.degrees(math.atan2(d[1], d[0])))
+            slot = (bd.Pos(float(c[0]), float(c[1]))
+                    * bd.Rot(0, 0, math.degrees(math.atan2(d[1], d[0])))
                     * bd.SlotCenterToCenter(float(np.hypot(*d)), 2 * h))
             outline = slot if outline is None else outline + slot
         if len(outline.faces()) != 1:
@@ -116,6 +117,7 @@ def _joint_solids(bd, params: FabricationParams, plan: PinPlan) -> dict:
     if plan.kind == "snap":
         return {"": _snap_solid(bd, params)}
     w = M3_WASHER_THICKNESS
+    assert plan.screw_length is not None    # two M3 layers: one stocked screw length
     low = stack + w - plan.screw_length
     screw = cyl(r, low, stack + w).fuse(cyl(M3_HEAD[0] / 2, stack + w,
                                             stack + w + M3_HEAD[1])).clean()

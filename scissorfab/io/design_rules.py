@@ -85,31 +85,39 @@ def finite(v) -> bool:
         return False
 
 
+def _check_number(audit: Audit, key: str, rule: str, v):
+    if not is_number(v):
+        audit.add(key, f"must be a number, got {type_name(v)} ({show(v)})")
+    elif not finite(v):
+        audit.add(key, f"must be a finite number, got {show(v)}")
+    elif rule == "length" and v <= 0:
+        audit.add(key, f"must be positive, got {v:g}")
+    elif rule == "nonnegative" and v < 0:
+        audit.add(key, f"must be zero or positive, got {v:g}")
+    else:
+        return float(v)
+    return None
+
+
+def _check_count(audit: Audit, key: str, rule: str, v):
+    least = 2 if rule == "samples" else int(rule[5:])
+    if isinstance(v, bool) or not isinstance(v, int):
+        audit.add(key, f"must be a whole number, got {type_name(v)} ({show(v)})")
+    elif v < least:
+        audit.add(key, f"must be at least {least}, got {show(v)}")
+    elif v > (most := MAX_SAMPLES if rule == "samples" else MAX_COUNT):
+        audit.add(key, f"must be at most {most}, got {show(v)}")
+    else:
+        return v
+    return None
+
+
 def check_value(audit: Audit, key: str, rule: str, v):
     """``v`` converted for ``rule``, or None after reporting the broken rule."""
     if rule in ("length", "nonnegative", "angle"):
-        if not is_number(v):
-            audit.add(key, f"must be a number, got {type_name(v)} ({show(v)})")
-        elif not finite(v):
-            audit.add(key, f"must be a finite number, got {show(v)}")
-        elif rule == "length" and v <= 0:
-            audit.add(key, f"must be positive, got {v:g}")
-        elif rule == "nonnegative" and v < 0:
-            audit.add(key, f"must be zero or positive, got {v:g}")
-        else:
-            return float(v)
-        return None
+        return _check_number(audit, key, rule, v)
     if rule.startswith("count") or rule == "samples":
-        least = 2 if rule == "samples" else int(rule[5:])
-        if isinstance(v, bool) or not isinstance(v, int):
-            audit.add(key, f"must be a whole number, got {type_name(v)} ({show(v)})")
-        elif v < least:
-            audit.add(key, f"must be at least {least}, got {show(v)}")
-        elif v > (most := MAX_SAMPLES if rule == "samples" else MAX_COUNT):
-            audit.add(key, f"must be at most {most}, got {show(v)}")
-        else:
-            return v
-        return None
+        return _check_count(audit, key, rule, v)
     if rule == "bool":
         if isinstance(v, bool):
             return v

@@ -145,8 +145,9 @@ def _curve_rules(audit: Audit, key: str, pts: np.ndarray, closed: bool, note: st
     return False
 
 
-def _transform(audit: Audit, prefix: str, table: dict, pts: np.ndarray) -> np.ndarray:
-    scale, rotate = 1.0, 0.0
+def _transform(audit: Audit, prefix: str, table: dict, pts: np.ndarray) -> np.ndarray | None:
+    scale: float | None = 1.0
+    rotate: float | None = 0.0
     if "scale" in table:
         scale = check_value(audit, prefix + "scale", "length", table["scale"])
     if "rotate" in table and "rotate_degrees" in table:
@@ -156,7 +157,7 @@ def _transform(audit: Audit, prefix: str, table: dict, pts: np.ndarray) -> np.nd
     elif "rotate_degrees" in table:
         deg = check_value(audit, prefix + "rotate_degrees", "angle", table["rotate_degrees"])
         rotate = None if deg is None else math.radians(deg)
-    offset = np.zeros(2)
+    offset: np.ndarray | None = np.zeros(2)
     if "offset" in table:
         o = table["offset"]
         if (not isinstance(o, list) or len(o) != 2 or not all(is_number(x) for x in o)

@@ -149,7 +149,7 @@ def _check_closed(audit: _Audit, n_arms: int, pairs, revolute) -> None:
     unit_of = np.full(n_arms, -1)
     for u, (i, j) in enumerate(revolute):
         unit_of[i] = unit_of[j] = u
-    neighbours = [set() for _ in revolute]
+    neighbours: list[set] = [set() for _ in revolute]
     for i, j in pairs:
         a, b = unit_of[i // 3], unit_of[j // 3]
         if a >= 0 and b >= 0 and a != b:
@@ -180,7 +180,8 @@ def _curve(audit: _Audit, key: str, v):
     return Curve(np.array(pts), closed)
 
 
-def structure_from_dict(data, *, name: str = "structure") -> Structure:
+# Over the complexity bar until the planned single auditor for design and structure files.
+def structure_from_dict(data, *, name: str = "structure") -> Structure:  # noqa: C901
     """Build a :class:`Structure` from a parsed structure file, auditing every key."""
     audit = _Audit(name)
     if not isinstance(data, dict):
@@ -209,7 +210,8 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
         audit.raise_if_any()
     n = len(arms)
     pins = np.zeros((n, 3, 2))
-    seg, unit, side, ids = np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), [None] * n
+    seg, unit, side = np.zeros(n, int), np.zeros(n, int), np.zeros(n, int)
+    ids: list = [None] * n
     given: dict = {}                       # id -> the arm that has it
     described = True
     for k, arm in enumerate(arms):
@@ -301,10 +303,11 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
         if key in data and data[key] is not None and not isinstance(data[key], dict):
             audit.add(key, "must be an object")
     audit.raise_if_any()
+    assert a is not None and t0 is not None and t1 is not None     # else the audit has raised
     _check_sizes(audit, pins, np.array([t0, t1]))
     audit.raise_if_any()
-    for key, pts in (("t0", t0), ("t1", t1)):
-        if math.dist(*pts) <= TOL.zero_edge:
+    for key, ends in (("t0", t0), ("t1", t1)):
+        if math.dist(*ends) <= TOL.zero_edge:
             audit.add(f"anchor.{key}", "its two pins coincide: the anchor unit line must "
                                        "have a length")
     _check_linkage(audit, n, pairs, a)
@@ -361,7 +364,7 @@ def _check_sizes(audit: _Audit, pins: np.ndarray, anchor: np.ndarray) -> None:
                           "mm (lengths are in mm: check the units)")
         return
     beams = np.linalg.norm(np.diff(pins, axis=1), axis=2)          # (A, 2): l-o, o-r
-    k, b = np.unravel_index(np.argmin(beams), beams.shape)
+    k, b = map(int, np.unravel_index(np.argmin(beams), beams.shape))
     if beams[k, b] <= TOL.zero_edge:
         ends = ("l", "o") if b == 0 else ("o", "r")
         audit.add(f"arms[{k}]", f"beam {ends[0]}-{ends[1]} has zero length: its {ends[0]} and "

@@ -23,9 +23,10 @@ Conventions, chosen to match what the user sees in Inkscape:
   evaluates arcs under a shear from the wrong ellipse. Straight segments keep their end
   points. Curves (quadratic and cubic Béziers, elliptical arcs) are cut into ``n`` equal
   parameter steps, with ``n`` taken from the bound ``max|B''| h^2 / 8`` on a chord's
-  distance from the curve so that every chord stays within ``tolerance / 2``. The polyline is then simplified (Douglas-Peucker
-  at ``tolerance / 2``), which removes collinear and repeated points; the result lies
-  within ``tolerance`` of the drawn curve. Coordinates are rounded to 1e-6 mm.
+  distance from the curve so that every chord stays within ``tolerance / 2``. The polyline
+  is then simplified (Douglas-Peucker at ``tolerance / 2``), which removes collinear and
+  repeated points; the result lies within ``tolerance`` of the drawn curve. Coordinates are
+  rounded to 1e-6 mm.
 """
 
 from __future__ import annotations
@@ -85,11 +86,12 @@ def check_expansion(data: bytes, name: str) -> None:
     if len(elements) > MAX_ELEMENTS:
         raise SVGError(f"{name} has {len(elements):,} elements, more than {MAX_ELEMENTS:,}")
     for e in elements:
-        if e.get("transform") is not None and not _finite_transform(e.get("transform")):
+        transform = e.get("transform")
+        if transform is not None and not _finite_transform(transform):
             label = f"<{e.tag.rpartition('}')[2]}>" + (f" {e.get('id')!r}" if e.get("id")
                                                       else "")
             raise SVGError(f"{label} in {name} has a transform whose numbers are not all "
-                           f"finite: {e.get('transform')[:60]!r}")
+                           f"finite: {transform[:60]!r}")
     by_id = {e.get("id"): e for e in elements if e.get("id")}
     sizes: dict = {}
 
@@ -176,7 +178,8 @@ def flatten_subpaths(path, *, tolerance: float) -> list:
         Vertices (not yet simplified) and whether the subpath ends with ``Z``.
     """
     se = _svgelements()
-    out, current, closed = [], None, False
+    out: list = []
+    current, closed = None, False
 
     def finish():
         if current is not None and len(current) > 1:

@@ -14,6 +14,11 @@ import math
 import tempfile
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
+
+if TYPE_CHECKING:
+    from ..core.structure import Structure
+    from ..fab.bom import BomResult
 
 __all__ = ["RECORD_FIELDS", "evaluate_candidate"]
 
@@ -69,13 +74,14 @@ def evaluate_candidate(text: str, *, optimize: bool = True, samples: int = 51) -
         record.update(status="failed",
                       reason=f"internal error: {type(exc).__name__}: {exc}".splitlines()[0])
     else:
-        m = result.structure.metrics
-        record.update(status="built", units=int(result.structure.n_units),
-                      arms=int(result.structure.n_arms),
-                      distinct_parts=int(result.bom.n_distinct_arms),
+        structure, bom = cast("Structure", result.structure), cast("BomResult", result.bom)
+        m = structure.metrics
+        record.update(status="built", units=int(structure.n_units),
+                      arms=int(structure.n_arms),
+                      distinct_parts=int(bom.n_distinct_arms),
                       E_shape=float(m["E_shape"]), D_max=float(m["D_max"]),
                       L_max_arm=float(m["L_max_arm"]),
-                      diagonal=_diagonal(result.structure.target),
+                      diagonal=_diagonal(structure.target),
                       least_gap=clearance.get("min_gap"),
                       collisions=len(clearance.get("collisions", ())), reason="")
     record["build_time_s"] = round(time.perf_counter() - start, 3)

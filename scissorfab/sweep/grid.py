@@ -202,7 +202,7 @@ def candidate_text(data: dict, values: dict, *, name: str | None = None) -> str:
 
 
 def _product(varies) -> list:
-    combos = [{}]
+    combos: list[dict] = [{}]
     for v in varies:
         combos = [{**c, v.key: value} for c in combos for value in v.values]
     return combos

@@ -14,7 +14,8 @@ from ..core.structure import Structure
 from ..core.tolerance import TOL
 from ..errors import StructureError
 
-__all__ = ["FIG13_TIMES", "all_poses", "with_envelope_curves", "deployment_svg", "gif_times", "deployment_gif"]
+__all__ = ["FIG13_TIMES", "all_poses", "with_envelope_curves", "deployment_svg", "gif_times",
+           "deployment_gif"]
 
 FIG13_TIMES = (0.0, 0.25, 0.5, 0.75, 1.0)
 
