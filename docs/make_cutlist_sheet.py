@@ -18,7 +18,7 @@ from pathlib import Path
 
 from scissorfab.fab.params import FabricationParams
 from scissorfab.fab.wood import write_wood_outputs
-from scissorfab.io.atomic import write_bytes
+from scissorfab.atomic import write_bytes
 from scissorfab.io.structure_file import read_structure
 
 DOCS = Path(__file__).resolve().parent

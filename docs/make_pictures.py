@@ -17,7 +17,7 @@ from pathlib import Path
 
 from scissorfab.core.examples import hoberman_ring, lazy_tong
 from scissorfab.core.simulate import simulate
-from scissorfab.io.atomic import atomic_path, write_bytes, write_text
+from scissorfab.atomic import atomic_path, write_bytes, write_text
 from scissorfab.viz import (deflection_svg, deployment_gif, deployment_svg, viewer_html,
                             with_envelope_curves)
 

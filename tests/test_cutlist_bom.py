@@ -13,8 +13,9 @@ from hypothesis import strategies as st
 from scissorfab.core.assembly import assemble
 from scissorfab.core.examples import hoberman_ring, lazy_tong
 from scissorfab.errors import FabricationError
-from scissorfab.fab.bom import M3_LENGTHS, arm_areas, write_bom
+from scissorfab.fab.bom import arm_areas, write_bom
 from scissorfab.fab.cutlist import arm_signatures, group_parts, write_cutlist
+from scissorfab.fab.hardware import M3_LENGTHS
 from scissorfab.fab.params import FabricationParams
 from scissorfab.fab.wood import write_wood_outputs
 from scissorfab.io.structure_file import read_structure

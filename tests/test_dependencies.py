@@ -4,10 +4,16 @@ Each test calls the library the way our code does, on a tiny input, and checks t
 so that an upstream release that changes an API fails one test named after that API
 instead of dozens scattered over the suite. The versions installed are printed by
 ``python -m pytest -q tests/test_dependencies.py -rA`` (see ``test_versions_are_within_bounds``).
+
+The last tests check the package's own import graph: ``scissorfab.fab`` has no import cycle
+and does not import ``scissorfab.io``. Every import counts, those inside functions too
+(they only put a cycle off until the call); those under ``if TYPE_CHECKING:`` do not run,
+so they do not.
 """
 
 from __future__ import annotations
 
+import ast
 import importlib.metadata as metadata
 import io
 import re
@@ -248,3 +254,91 @@ def test_svgelements_parses_paths_with_units_and_transforms(tmp_path):
     arc = list(element)[3]
     assert np.asarray(arc.npoint([0.0, 1.0])) == pytest.approx(np.array([[50.0, 20.0],
                                                                          [40.0, 20.0]]))
+
+
+# -- the package's own import graph ---------------------------------------------------------
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _runtime_imports(tree: ast.Module):
+    """Every import statement of ``tree`` that runs: anywhere but under TYPE_CHECKING."""
+    typing_only = {id(node) for branch in ast.walk(tree) if isinstance(branch, ast.If)
+                   and "TYPE_CHECKING" in ast.unparse(branch.test)
+                   for statement in branch.body for node in ast.walk(statement)}
+    return [node for node in ast.walk(tree) if isinstance(node, (ast.Import, ast.ImportFrom))
+            and id(node) not in typing_only]
+
+
+def _import_graph() -> dict:
+    """{module: the package's modules it imports}, for every module of scissorfab."""
+    paths = {_module_name(p): p for p in sorted((ROOT / "scissorfab").rglob("*.py"))}
+    graph = {}
+    for name, path in paths.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        found = set()
+        for node in _runtime_imports(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                found.update(a.name for a in node.names)
+                continue
+            base = node.module or ""
+            if node.level:
+                up = package.split(".")[:len(package.split(".")) - node.level + 1]
+                base = ".".join(up + ([node.module] if node.module else []))
+            for a in node.names:     # ``from . import x`` imports the module x
+                found.add(f"{base}.{a.name}" if f"{base}.{a.name}" in paths else base)
+        graph[name] = {m for m in found if m in paths and m != name}
+    return graph
+
+
+def _cycles(graph: dict) -> list:
+    """The strongly connected components of more than one module (Tarjan), sorted."""
+    index, low, stack, on_stack, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while not component or component[-1] != v:
+                component.append(stack.pop())
+                on_stack.discard(component[-1])
+            if len(component) > 1:
+                out.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(out)
+
+
+def test_the_cycle_finder_finds_a_cycle_through_three_modules_and_not_a_chain():
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": set()}) == []
+
+
+def test_the_import_graph_sees_imports_inside_functions():
+    # bom imports pins only inside _stacked_hardware
+    assert "scissorfab.fab.pins" in _import_graph()["scissorfab.fab.bom"]
+
+
+def test_fab_has_no_import_cycle():
+    graph = {m: {d for d in deps if d.startswith("scissorfab.fab.")}
+             for m, deps in _import_graph().items() if m.startswith("scissorfab.fab.")}
+    assert _cycles(graph) == []
+
+
+def test_fab_does_not_import_io():
+    found = {m: sorted(d for d in deps if d == "scissorfab.io" or d.startswith("scissorfab.io."))
+             for m, deps in _import_graph().items()
+             if m == "scissorfab.fab" or m.startswith("scissorfab.fab.")}
+    assert {m: d for m, d in found.items() if d} == {}

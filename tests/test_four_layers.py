@@ -14,10 +14,10 @@ from scissorfab.cli import main
 from scissorfab.core.examples import lazy_tong
 from scissorfab.errors import FabricationError
 from scissorfab.fab.clearance import check_clearance
+from scissorfab.fab.hardware import COUNTERSINK, NUT_POCKET, NUT_SEAT
 from scissorfab.fab.layers import arm_layers, layer_bottoms
 from scissorfab.fab.params import FabricationParams
-from scissorfab.fab.params import NUT_POCKET
-from scissorfab.fab.pins import COUNTERSINK, MIN_ENGAGED, NUT_SEAT, flush_features, plan_pins
+from scissorfab.fab.pins import MIN_ENGAGED, flush_features, plan_pins
 from scissorfab.io.design_file import read_design
 from scissorfab.pipeline import design_structure
 

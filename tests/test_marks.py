@@ -12,10 +12,11 @@ import pytest
 from scissorfab.core.examples import lazy_tong
 from scissorfab.core.structure import Arm
 from scissorfab.fab.bom import write_bom
+from scissorfab.fab.cells import compact_ids
 from scissorfab.fab.clearance import segment_distances
 from scissorfab.fab.cutlist import group_parts
 from scissorfab.fab.marks import (BAR_WIDTH, DOT, MIN_MARK_HEIGHT, Mark, choose_mark,
-                                  code_counts, compact_ids, mark_polygons, plan_marks)
+                                  code_counts, mark_polygons, plan_marks)
 from scissorfab.fab.params import WALL, FabricationParams
 from scissorfab.fab.solids import (arm_footprint, build_arms, marked_arm, unmarked_warnings)
 from scissorfab.fab.wood import write_wood_outputs

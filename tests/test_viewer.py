@@ -10,10 +10,10 @@ import time
 import numpy as np
 import pytest
 
+from scissorfab.atomic import write_text
 from scissorfab.core.drawing import interpolated_pins
 from scissorfab.core.examples import hoberman_ring
 from scissorfab.core.simulate import simulate
-from scissorfab.io.atomic import write_text
 from scissorfab.viz.deployment import with_envelope_curves
 from scissorfab.viz.viewer import viewer_html
 

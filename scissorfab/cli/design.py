@@ -76,7 +76,7 @@ def run(args) -> int:
     from ..errors import DesignError
     from ..io.design_file import read_design
     from ..io.staging import move_in, staging_folder
-    from ..io.atomic import write_text
+    from ..atomic import write_text
     from ..io.structure_file import write_structure
     from ..pipeline import design_structure
     from .limits import check_samples

@@ -18,48 +18,20 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import write_text
 from ..core.geometry import cross2
 from ..core.structure import Structure
-from ..core.tolerance import TOL
-from ..errors import FabricationError
-from ..io.atomic import write_text
-from .cells import csv_cell, md_cell
+from .cells import compact_ids, csv_cell, md_cell
 from .cutlist import GROUP_TOL, group_parts
-from .marks import compact_ids, plan_marks
-from .params import MM, FabricationParams
+from .hardware import (M3_NUT_HEIGHT, M3_THIN_NUT, M3_WASHER_THICKNESS, NUT_POCKET, SPACER_OD,
+                       WASHERS_PER_JOINT, Hardware, select_hardware, stock_length)
+from .marks import plan_marks
+from .params import FabricationParams
 
-__all__ = ["M3_LENGTHS", "Hardware", "BomLine", "BomResult", "stock_length", "select_hardware",
-           "printed_pin_volume", "arm_areas", "write_bom"]
+__all__ = ["BomLine", "BomResult", "printed_pin_volume", "arm_areas", "write_bom"]
 
-# ISO 4762 M3 socket head cap screws, preferred lengths (mm).
-M3_LENGTHS = (4, 5, 6, 8, 10, 12, 16, 20, 25, 30, 35, 40, 45, 50)
-M3_NUT_HEIGHT = 4.0 * MM      # ISO 10511 nylon-insert lock nut: holds a turning joint
-M3_WASHER_THICKNESS = 0.5 * MM  # ISO 7089, 3.2 x 7 x 0.5
-WASHERS_PER_JOINT = 2           # one under the head, one under the nut
 CSV_COLUMNS = ("item", "size", "qty", "unit", "note", "mark", "arms")
 TABLE_WIDTH = 100               # the printed table wraps a part's arm ids at this width
-
-
-@dataclass(frozen=True, slots=True)
-class Hardware:
-    """What joins one connection.
-
-    Attributes
-    ----------
-    kind : str
-        ``"printed"``, ``"snap"`` or ``"m3"``.
-    grip : float
-        Stack height the pin passes through (mm).
-    screw_length : float or None
-        Chosen standard screw length (mm), for ``"m3"``.
-    needed : float
-        Least length that works: grip, plus washers and nut for screws (mm).
-    """
-
-    kind: str
-    grip: float
-    screw_length: float | None
-    needed: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,31 +102,6 @@ class BomResult:
     table: str
     paths: tuple
     part_arms: tuple = ()
-
-
-def stock_length(needed: float) -> float:
-    """The shortest stocked M3 screw (:data:`M3_LENGTHS`) at least ``needed`` mm long.
-
-    Raises
-    ------
-    FabricationError
-        When none is that long (the stack is too thick).
-    """
-    fits = [x for x in M3_LENGTHS if x >= needed - TOL.length]
-    if not fits:
-        raise FabricationError(f"fabrication.thickness: joints need M3 screws of at least "
-                               f"{needed:g} mm, longer than the longest stocked "
-                               f"{M3_LENGTHS[-1]} mm")
-    return float(fits[0])
-
-
-def select_hardware(params: FabricationParams) -> Hardware:
-    """Pin or screw for a joint through the whole stack, from the stack height."""
-    grip = params.stack_height
-    if params.pin_kind in ("printed", "snap"):
-        return Hardware(kind=params.pin_kind, grip=grip, screw_length=None, needed=grip)
-    needed = grip + WASHERS_PER_JOINT * M3_WASHER_THICKNESS + M3_NUT_HEIGHT
-    return Hardware(kind="m3", grip=grip, screw_length=stock_length(needed), needed=needed)
 
 
 def printed_pin_volume(params: FabricationParams) -> float:
@@ -330,7 +277,7 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
     what = "arms with holes removed"
     if hw.kind in ("printed", "snap") and params.process == "print":
         if pin_volume is None and hw.kind == "snap":
-            from .snap import snap_pin_solid       # fab.snap imports this module's params
+            from .pins import snap_pin_solid
 
             pin_volume = snap_pin_solid(params).volume()
         one = printed_pin_volume(params) if pin_volume is None else float(pin_volume)
@@ -385,8 +332,7 @@ def _arm_lines(structure: Structure, params: FabricationParams, groups) -> list:
 def _stacked_hardware(structure: Structure, params: FabricationParams):
     """BOM lines of a stack of more than two layers, each joint's own hardware
     (:func:`scissorfab.fab.pins.plan_pins`), and the screw, nut and washer counts."""
-    from .params import M3_THIN_NUT, NUT_POCKET
-    from .pins import SPACER_OD, plan_pins
+    from .pins import plan_pins
 
     plan = plan_pins(structure, params)
     heads, nuts = np.array(plan.heads), np.array(plan.nuts)

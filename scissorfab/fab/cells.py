@@ -3,12 +3,13 @@
 A CSV cell that starts with ``=``, ``+``, ``-`` or ``@`` is run as a formula by
 spreadsheet programs (``=HYPERLINK(...)`` in a material name, say); it is written with a
 leading apostrophe, which they show as text. Numbers, negative ones included, are left as
-they are. A Markdown table cell must not hold a ``|`` or a line break.
+they are. A Markdown table cell must not hold a ``|`` or a line break. A run of arm ids
+is written compactly (:func:`compact_ids`) in both.
 """
 
 from __future__ import annotations
 
-__all__ = ["csv_cell", "md_cell"]
+__all__ = ["csv_cell", "md_cell", "compact_ids"]
 
 _FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
 
@@ -33,3 +34,16 @@ def md_cell(value) -> str:
     text = str(value)
     return " ".join(text.replace("\\", "\\\\").replace("|", "\\|").split("\n")) \
         .replace("\r", " ")
+
+
+def compact_ids(ids) -> str:
+    """``ids`` in order, each run differing from its first only in the last character
+    written once: ``S01U02A1 S01U02A2 S01U05A1`` -> ``S01U02A1/2 S01U05A1``."""
+    runs: list = []
+    for ident in ids:
+        head = runs[-1][0] if runs else ""
+        if head and len(ident) == len(head) > 1 and ident[:-1] == head[:-1]:
+            runs[-1].append(ident[-1])
+        else:
+            runs.append([ident])
+    return " ".join(run[0] + "".join("/" + c for c in run[1:]) for run in runs)

@@ -35,6 +35,7 @@ stays inside its arms.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import manifold3d as m3d
@@ -52,10 +53,12 @@ from .layers import arm_layers, layer_bottoms
 from .pins import PinPlan, plan_pins
 from .solids import arm_footprint, check_structure, circle_points
 
-__all__ = ["SEARCH_LENGTH", "AREA_TOL", "Collision", "ClearanceResult", "sample_times",
-           "segment_distances", "check_clearance"]
+__all__ = ["SEARCH_LENGTH", "AREA_TOL", "RATIO_WARNING", "Collision", "ClearanceResult",
+           "sample_times", "segment_distances", "check_clearance", "deflection_ratio",
+           "clearance_report"]
 
 SEARCH_LENGTH = 5.0 * MM   # gaps larger than this are not measured
+RATIO_WARNING = 0.5   # D_max / hole_clearance above this: the play may not absorb deflection
 AREA_TOL = 1e-6            # mm^2: an overlap smaller than 1 um x 1 um is a touch
 
 
@@ -439,3 +442,43 @@ def _collisions(k, i, j, gap, pieces, times, names, shapes) -> list:
                              samples=int(len(np.unique(k[s:e]))), area=area))
     out.sort(key=lambda c: (c.t, -c.depth, c.a, c.b))
     return out
+
+
+def deflection_ratio(d_max: float, clearance: float) -> float:
+    """D_max over the hole clearance: inf when there is no clearance and D_max > 0."""
+    if clearance > 0:
+        return d_max / clearance
+    return math.inf if d_max > 0 else 0.0
+
+
+def clearance_report(clearance: ClearanceResult, params: FabricationParams, plan: PinPlan,
+                     warnings=()) -> dict:
+    """The ``clearance.json`` object."""
+    ratio = deflection_ratio(clearance.D_max, params.hole_clearance)
+    times = clearance.times
+    return {
+        "format": "scissorfab/clearance@1",
+        "units": "mm",
+        "success": bool(clearance.success),
+        "status": int(clearance.status),
+        "message": clearance.message,
+        "samples": int(len(times)),
+        "t_first": float(times[0]) if len(times) else None,
+        "t_last": float(times[-1]) if len(times) else None,
+        "deployment_complete": bool(clearance.complete),
+        "deployment": clearance.deployment_message,
+        "collisions": [{"a": c.a, "b": c.b, "kind": c.kind, "t": c.t, "t_last": c.t_last,
+                        "depth": c.depth, "samples": c.samples, "overlap_area": c.area}
+                       for c in clearance.collisions],
+        "min_gap": clearance.min_gap,
+        "min_gap_parts": list(clearance.min_gap_parts) if clearance.min_gap_parts else None,
+        "min_gap_t": clearance.min_gap_t,
+        "min_gap_mesh": clearance.min_gap_mesh,
+        "search_length": clearance.search_length,
+        "D_max": clearance.D_max,
+        "hole_clearance": params.hole_clearance,
+        "deflection_ratio": ratio if math.isfinite(ratio) else None,
+        "deflection_warning": bool(ratio > RATIO_WARNING),
+        "joint_problems": list(plan.problems),
+        "warnings": list(warnings),
+    }

@@ -29,8 +29,8 @@ from .font import CELL_HEIGHT, text_polygons, text_width
 from .layout import lay_out
 from .mesh_export import threemf_bytes, to_trimesh
 from .params import MM, WALL, FabricationParams
-from .pins import pin_solids
-from .snap import snap_geometry, snap_pin_solid, snap_print_frame
+from .pins import pin_solids, snap_pin_solid
+from .snap import snap_geometry, snap_print_frame
 from .solids import (SIMPLIFY, TEXT_STROKE, Part, capsule_points, checked, circle_points,
                      pocketed_prism, translation)
 
@@ -157,7 +157,7 @@ def write_coupon(params: FabricationParams, out_dir, *, steps: int = 5,
     """Write ``coupon.3mf`` (one named object per part) and ``coupon.stl``."""
     import trimesh
 
-    from ..io.atomic import write_bytes
+    from ..atomic import write_bytes
     from .slicer import project_config
 
     parts = coupon_parts(params, steps=steps, step=step)

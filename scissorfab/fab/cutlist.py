@@ -14,11 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import write_text
 from ..core.structure import Structure
 from ..errors import FabricationError
-from ..io.atomic import write_text
-from .cells import csv_cell, md_cell
-from .marks import compact_ids
+from .cells import compact_ids, csv_cell, md_cell
 from .params import MM, FabricationParams
 
 __all__ = ["GROUP_TOL", "Part", "PartGroups", "arm_signatures", "group_parts",

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_path
 from ..errors import GeometryError
-from ..io.atomic import atomic_path
 from .params import MM, FabricationParams
 
 __all__ = ["LAYERS", "BarFrames", "bar_frames", "part_size", "bar_outline", "hole_radius",
@@ -171,8 +171,8 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
     """
     import ezdxf
 
-    from .params import COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET
-    from .pins import COUNTERSINK, NUT_SEAT
+    from .hardware import (COUNTERSINK, COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET,
+                           NUT_SEAT)
     from .solids import circle_points
     from ezdxf.enums import TextEntityAlignment
 

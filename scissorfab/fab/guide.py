@@ -121,7 +121,7 @@ class AssemblyPlan:
 
 def _hardware(plan, k: int, params: FabricationParams) -> str:
     """What makes joint ``k`` of a :class:`~scissorfab.fab.pins.PinPlan`."""
-    from .bom import stock_length
+    from .hardware import stock_length
 
     if params.pin_kind == "snap":
         return "snap pin"

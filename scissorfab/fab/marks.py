@@ -35,7 +35,7 @@ from .params import FIT, MM, WALL, FabricationParams
 
 __all__ = ["MIN_TEXT_HEIGHT", "MIN_MARK_HEIGHT", "TEXT_STROKE", "DOT", "BAR_WIDTH",
            "CODE_GAP", "Mark", "beam_room", "label_frame", "code_counts", "code_length",
-           "choose_mark", "mark_polygons", "plan_marks", "compact_ids"]
+           "choose_mark", "mark_polygons", "plan_marks"]
 
 MIN_TEXT_HEIGHT = 1.5 * MM   # below this an engraved id is not legible on FDM prints
 MIN_MARK_HEIGHT = 3.0 * MM   # a part name this tall reads at a glance (0.5 mm strokes)
@@ -320,16 +320,3 @@ def plan_marks(structure, params: FabricationParams, groups=None) -> tuple:
     ids = structure.topology.ids
     return tuple(choose_mark(structure.pins[k], ids[k], groups.parts[g].name, params)
                  for k, g in enumerate(groups.part_of))
-
-
-def compact_ids(ids) -> str:
-    """``ids`` in order, each run differing from its first only in the last character
-    written once: ``S01U02A1 S01U02A2 S01U05A1`` -> ``S01U02A1/2 S01U05A1``."""
-    runs: list = []
-    for ident in ids:
-        head = runs[-1][0] if runs else ""
-        if head and len(ident) == len(head) > 1 and ident[:-1] == head[:-1]:
-            runs[-1].append(ident[-1])
-        else:
-            runs.append([ident])
-    return " ".join(run[0] + "".join("/" + c for c in run[1:]) for run in runs)

@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from ..atomic import write_bytes
 from ..errors import GeometryError
-from ..io.atomic import write_bytes
 from .layout import Layout
 
 __all__ = ["PRUSASLICER_CONFIG", "to_trimesh", "plate_names", "write_plates",

@@ -10,29 +10,21 @@ import math
 from dataclasses import asdict, dataclass, fields
 
 from ..errors import FabricationError
+from .hardware import COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET
 from .printers import CUSTOM, DEFAULT_PLATE, PRINTERS
+from .sizes import FIT, MM, WALL
+from .snap import snap_problems
 
-__all__ = ["MM", "FabricationParams", "PROCESSES", "PIN_KINDS"]
+__all__ = ["MM", "WALL", "FIT", "FabricationParams", "PROCESSES", "PIN_KINDS"]
 
-MM = 1.0
 PROCESSES = ("print", "wood")
 PIN_KINDS = ("printed", "snap", "m3")
 #: Arm layers: the paper's two (A1 over A2), or four for wood, where neighbouring units
 #: take turns on the lower and the upper pair (:mod:`scissorfab.fab.layers`).
 LAYER_COUNTS = (2, 4)
-WALL = 0.8 * MM  # least printed wall between a hole and an edge or another hole
-# Sums of decimal millimetres round in binary (2.2 + 2 x 0.8 > 3.8): sizes that meet a
-# rule within this much meet it.
-FIT = 1e-9 * MM
 MIN_THICKNESS = 0.4 * MM  # an arm: two layers of a 0.2 mm print
 LIP = 0.5 * MM  # least rim of a pin head around its hole
-# Seats of the flush joints inside a four-layer stack (:mod:`scissorfab.fab.pins`); here so
-# that the parameters can check that an arm holds them.
-M3_COUNTERSUNK_HEAD = (6.72 * MM, 1.86 * MM)  # ISO 10642 M3 head: diameter, height (90 deg)
-COUNTERSINK_CLEARANCE = 0.3 * MM              # the countersink's diameter over the head's
-M3_THIN_NUT = (5.5 * MM, 1.8 * MM)            # ISO 4035 M3 thin nut: across flats, height
-NUT_POCKET = (5.6 * MM, 2.0 * MM)             # hex pocket: across flats (a press fit), depth
-SEAT_FLOOR = 1.5 * MM                          # least wood left under a seat
+SEAT_FLOOR = 1.5 * MM  # least wood left under a seat
 WOOD_MATERIAL = "birch plywood"
 WOOD_DENSITY = 0.68  # g/cm^3, birch plywood
 
@@ -182,8 +174,6 @@ class FabricationParams:
                      f"plus {wall:g} mm walls needs an arm_width of at least "
                      f"{self.hole_diameter + 2 * wall:g} mm, got {self.arm_width:g}")
         if self.pin_kind == "snap":
-            from .snap import snap_problems     # sizes the pin from these values
-
             p += snap_problems(self)
         if self.pin_kind == "snap" and self.process != "print":
             p.append(f"pin_kind: snap pins are printed with the arms (process \"print\"), "

@@ -13,7 +13,7 @@ import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..io.atomic import write_bytes
+from ..atomic import write_bytes
 
 __all__ = ["A4_LANDSCAPE", "PT", "Style", "Line", "Polyline", "Circle", "Polygon", "Text",
            "Clip", "Page", "text_width", "pdf_bytes", "write_pdf"]

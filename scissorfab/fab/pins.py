@@ -7,8 +7,9 @@ the joint has a head on each side. A snap joint is one printed piece: the same h
 shank, and a slotted tip whose barb springs out above the top layer
 (:mod:`scissorfab.fab.snap`), so a joint is one push and has no cap. An M3 joint is a
 socket head screw from the top, a washer on each side and a lock nut underneath; its
-length comes from the stack height (:func:`scissorfab.fab.bom.select_hardware`, shared
-with the bill of materials).
+length comes from the stack height (:func:`scissorfab.fab.hardware.select_hardware`,
+shared with the bill of materials); every size of the hardware is in
+:mod:`scissorfab.fab.hardware`.
 
 Each joint must join one top (A1) arm to one bottom (A2) arm (docs/paper-notes.md §1); the plan
 reports every joint that does not, and every arm pin used by more than one joint.
@@ -33,23 +34,18 @@ import numpy as np
 
 from ..core.structure import PIN_NAMES, Structure
 from ..core.tolerance import TOL
-from .bom import (M3_LENGTHS, M3_NUT_HEIGHT, M3_WASHER_THICKNESS, select_hardware,
-                  stock_length)
+from .hardware import (COUNTERSINK, M3_HEAD, M3_LENGTHS, M3_NUT_FLATS, M3_NUT_HEIGHT,
+                       M3_THIN_NUT, M3_WASHER_ID, M3_WASHER_OD, M3_WASHER_THICKNESS,
+                       NUT_POCKET, NUT_SEAT, SPACER_OD, select_hardware, stock_length)
 from .layers import arm_layers, layer_bottoms
-from .params import (M3_COUNTERSUNK_HEAD, M3_THIN_NUT, MM, NUT_POCKET, FabricationParams)
-from .snap import snap_geometry, snap_pin_solid, snap_print_frame
+from .params import MM, FabricationParams
+from .snap import SnapGeometry, snap_geometry, snap_print_frame
 from .solids import Part, checked, circle_points, circle_segments, translation
 
-__all__ = ["M3_HEAD", "M3_WASHER_OD", "M3_NUT_FLATS", "M3_COUNTERSUNK_HEAD", "M3_THIN_NUT",
-           "NUT_POCKET", "SPACER_OD", "NO_SEAT", "COUNTERSINK", "NUT_SEAT", "PinPlan",
-           "plan_pins", "flush_features", "pin_solids", "joint_parts"]
+__all__ = ["MIN_ENGAGED", "PinPlan", "plan_pins", "flush_features", "pin_solids",
+           "snap_pin_solid", "joint_parts"]
 
-M3_HEAD = (5.5 * MM, 3.0 * MM)        # ISO 4762 socket head: diameter, height
-M3_WASHER_OD = 7.0 * MM               # ISO 7089 M3 washer, 3.2 x 7 x 0.5
-M3_WASHER_ID = 3.2 * MM
-M3_NUT_FLATS = 5.5 * MM               # ISO 10511 M3 lock nut, across flats
 MIN_ENGAGED = 1.0 * MM                # least thread of a flush screw in its thin nut
-SPACER_OD = 7.0 * MM                  # M3 spacer sleeve between two arms a layer apart
 TIP_CHAMFER = 0.3 * MM                # eases the pin into the cap
 
 
@@ -236,14 +232,11 @@ def _stacked_joints(layer: np.ndarray, params: FabricationParams) -> tuple:
     return table, tuple(heads), tuple(nuts), np.array(lengths), np.array(spacers)
 
 
-#: :func:`flush_features` codes.
-NO_SEAT, COUNTERSINK, NUT_SEAT = 0, 1, 2
-
-
 def flush_features(structure: Structure, plan: PinPlan,
                    params: FabricationParams) -> np.ndarray:
     """Seat machined at every arm pin for flush hardware; shape (A, 3) int.
 
+    The seat codes of :mod:`scissorfab.fab.hardware`: :data:`NO_SEAT` (0), or
     :data:`COUNTERSINK` on the arm's top face for a countersunk head, and
     :data:`NUT_SEAT` on its bottom face: a hex pocket (:data:`NUT_POCKET`) for a thin nut.
     """
@@ -272,10 +265,35 @@ def _flush_length(reach: float) -> float:
     return float(full)
 
 
-def _revolve(profile, radius: float, what: str) -> m3d.Manifold:
+def _revolved(profile, radius: float) -> m3d.Manifold:
     """Solid of revolution of an (r, z) profile about the z axis."""
     n = circle_segments(radius)
-    return checked(m3d.CrossSection([np.asarray(profile, dtype=float)]).revolve(n), what)
+    return m3d.CrossSection([np.asarray(profile, dtype=float)]).revolve(n)
+
+
+def _revolve(profile, radius: float, what: str) -> m3d.Manifold:
+    return checked(_revolved(profile, radius), what)
+
+
+def snap_pin_solid(params: FabricationParams, g: SnapGeometry | None = None) -> m3d.Manifold:
+    """The snap pin (:mod:`scissorfab.fab.snap`) in its assembly frame: axis z, head under
+    z = 0, flats at x = +-flat."""
+    g = g or snap_geometry(params)
+    big, h = params.head_diameter / 2, params.head_height
+    r, i = g.radius, g.interference
+    core = _revolved([(0, -h), (big, -h), (big, 0), (r, 0), (r, g.seat), (0, g.seat)], big)
+    half = _revolved([(0, g.seat), (g.hole_radius, g.seat), (g.hole_radius, g.land),
+                      (g.tip_radius - i, g.tip), (0, g.tip)], g.barb_radius)
+    body = core + half.translate((0, i, 0)) + half.translate((0, -i, 0))
+    reach = 2 * max(big, g.barb_radius) + 1.0
+    slot = m3d.Manifold.cube((2 * reach, g.slot, g.tip - g.root + 1.0)).translate(
+        (-reach, -g.slot / 2, g.root))
+    # a round slot bottom: a square one would start a crack where the prongs bend most
+    bottom = m3d.Manifold.cylinder(2 * reach, g.slot / 2, -1.0, 32,
+                                   True).rotate((0, 90, 0)).translate((0, 0, g.root))
+    flats = m3d.Manifold.cube((2 * g.flat, 2 * reach, g.tip + h + 2.0)).translate(
+        (-g.flat, -reach, -h - 1.0))
+    return checked((body - slot - bottom) ^ flats, "snap pin")
 
 
 def pin_solids(params: FabricationParams) -> dict:

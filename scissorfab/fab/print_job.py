@@ -10,7 +10,6 @@ checks clearance over it and writes ``clearance.json``; unless a collision stops
 from __future__ import annotations
 
 import json
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,11 +18,12 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from ..atomic import write_text
 from ..core.simulate import simulate
 from ..core.structure import Structure
-from ..io.atomic import write_text
-from ..io.structure_file import write_structure
-from .clearance import ClearanceResult, check_clearance, sample_times
+from ..structure_json import write_structure
+from .clearance import (RATIO_WARNING, ClearanceResult, check_clearance, clearance_report,
+                        deflection_ratio, sample_times)
 from .layout import Layout, lay_out
 from .mesh_export import write_assembly_stl, write_plates
 from .params import FabricationParams
@@ -32,9 +32,7 @@ from .slicer import material_warning, project_config
 from .solids import build_arms, check_structure, unmarked_warnings
 from .step import write_step
 
-__all__ = ["RATIO_WARNING", "PrintResult", "clearance_report", "fabricate_print"]
-
-RATIO_WARNING = 0.5   # D_max / hole_clearance above this: the play may not absorb deflection
+__all__ = ["PrintResult", "fabricate_print"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,45 +87,6 @@ class PrintResult:
     message: str
 
 
-def _ratio(d_max: float, clearance: float) -> float:
-    if clearance > 0:
-        return d_max / clearance
-    return math.inf if d_max > 0 else 0.0
-
-
-def clearance_report(clearance: ClearanceResult, params: FabricationParams, plan: PinPlan,
-                     warnings=()) -> dict:
-    """The ``clearance.json`` object."""
-    ratio = _ratio(clearance.D_max, params.hole_clearance)
-    times = clearance.times
-    return {
-        "format": "scissorfab/clearance@1",
-        "units": "mm",
-        "success": bool(clearance.success),
-        "status": int(clearance.status),
-        "message": clearance.message,
-        "samples": int(len(times)),
-        "t_first": float(times[0]) if len(times) else None,
-        "t_last": float(times[-1]) if len(times) else None,
-        "deployment_complete": bool(clearance.complete),
-        "deployment": clearance.deployment_message,
-        "collisions": [{"a": c.a, "b": c.b, "kind": c.kind, "t": c.t, "t_last": c.t_last,
-                        "depth": c.depth, "samples": c.samples, "overlap_area": c.area}
-                       for c in clearance.collisions],
-        "min_gap": clearance.min_gap,
-        "min_gap_parts": list(clearance.min_gap_parts) if clearance.min_gap_parts else None,
-        "min_gap_t": clearance.min_gap_t,
-        "min_gap_mesh": clearance.min_gap_mesh,
-        "search_length": clearance.search_length,
-        "D_max": clearance.D_max,
-        "hole_clearance": params.hole_clearance,
-        "deflection_ratio": ratio if math.isfinite(ratio) else None,
-        "deflection_warning": bool(ratio > RATIO_WARNING),
-        "joint_problems": list(plan.problems),
-        "warnings": list(warnings),
-    }
-
-
 def fabricate_print(structure: Structure, params: FabricationParams, out_dir, *,
                     allow_collisions: bool = False, samples: int = 51,
                     progress: Callable[[str], None] | None = None) -> PrintResult:
@@ -169,7 +128,7 @@ def fabricate_print(structure: Structure, params: FabricationParams, out_dir, *,
     dep = simulate(structure, times=times)
     clearance = check_clearance(structure, params, times=times, deployment=dep, plan=plan)
     lap("clearance")
-    ratio = _ratio(clearance.D_max, params.hole_clearance)
+    ratio = deflection_ratio(clearance.D_max, params.hole_clearance)
     warnings = list(plan.problems) + [w for w in (material_warning(params),) if w]
     if ratio > RATIO_WARNING:
         warnings.append(f"deflection: D_max {clearance.D_max:.3g} mm is {ratio:.3g} x the "

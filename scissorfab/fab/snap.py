@@ -24,6 +24,9 @@ walls instead of a bridge. The flats cut the head and the barb to ``2 x flat`` a
 that direction: both hold the arms by lips on the two sides where the prongs are, which
 is where a split barb holds anyway; and across the flats the shank has ``SNAP_FLAT`` more
 play in its hole than along the slot.
+
+This module sizes the pin and checks that it works (pure arithmetic, which the fabrication
+parameters check with); :func:`scissorfab.fab.pins.snap_pin_solid` builds its solid.
 """
 
 from __future__ import annotations
@@ -31,17 +34,20 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import manifold3d as m3d
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..errors import FabricationError
-from .params import FIT, MM, WALL, FabricationParams
-from .solids import checked, circle_segments
+from .sizes import FIT, MM, WALL
+
+if TYPE_CHECKING:
+    from .params import FabricationParams
 
 __all__ = ["SNAP_INTERFERENCE", "SNAP_SLOT_MIN", "SNAP_SLOT_SPARE", "SNAP_PLAY", "SNAP_LAND",
            "SNAP_LEAD_IN", "SNAP_TIP_INSET", "SNAP_FLAT", "SNAP_STRAIN", "SNAP_STRAIN_MAX",
            "SNAP_WALL_MAX", "SNAP_MIN_DIAMETER", "SnapGeometry", "snap_slot", "snap_problems",
-           "snap_geometry", "snap_pin_solid", "snap_print_frame"]
+           "snap_geometry", "snap_print_frame"]
 
 #: Barb over the hole, per side. At least 0.3 mm: an FDM hole and barb are each off by
 #: about 0.1 mm, and less would leave a lip that a printed hole's rounded rim slips
@@ -197,31 +203,6 @@ def snap_geometry(params: FabricationParams) -> SnapGeometry:
     if p:
         raise FabricationError(f"fabrication.{p[0]}")
     return _size(params)
-
-
-def _revolve(profile, radius: float) -> m3d.Manifold:
-    n = circle_segments(radius)
-    return m3d.CrossSection([np.asarray(profile, dtype=float)]).revolve(n)
-
-
-def snap_pin_solid(params: FabricationParams, g: SnapGeometry | None = None) -> m3d.Manifold:
-    """The snap pin in its assembly frame: axis z, head under z = 0, flats at x = +-flat."""
-    g = g or snap_geometry(params)
-    big, h = params.head_diameter / 2, params.head_height
-    r, i = g.radius, g.interference
-    core = _revolve([(0, -h), (big, -h), (big, 0), (r, 0), (r, g.seat), (0, g.seat)], big)
-    half = _revolve([(0, g.seat), (g.hole_radius, g.seat), (g.hole_radius, g.land),
-                     (g.tip_radius - i, g.tip), (0, g.tip)], g.barb_radius)
-    body = core + half.translate((0, i, 0)) + half.translate((0, -i, 0))
-    reach = 2 * max(big, g.barb_radius) + 1.0
-    slot = m3d.Manifold.cube((2 * reach, g.slot, g.tip - g.root + 1.0)).translate(
-        (-reach, -g.slot / 2, g.root))
-    # a round slot bottom: a square one would start a crack where the prongs bend most
-    bottom = m3d.Manifold.cylinder(2 * reach, g.slot / 2, -1.0, 32,
-                                   True).rotate((0, 90, 0)).translate((0, 0, g.root))
-    flats = m3d.Manifold.cube((2 * g.flat, 2 * reach, g.tip + h + 2.0)).translate(
-        (-g.flat, -reach, -h - 1.0))
-    return checked((body - slot - bottom) ^ flats, "snap pin")
 
 
 def snap_print_frame(g: SnapGeometry) -> np.ndarray:

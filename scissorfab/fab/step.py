@@ -16,12 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_path
 from ..core.structure import Structure
 from ..errors import GeometryError
-from ..io.atomic import atomic_path
-from .bom import M3_NUT_HEIGHT, M3_WASHER_THICKNESS
+from .hardware import (M3_HEAD, M3_NUT_FLATS, M3_NUT_HEIGHT, M3_WASHER_ID, M3_WASHER_OD,
+                       M3_WASHER_THICKNESS)
 from .params import FabricationParams
-from .pins import M3_HEAD, M3_NUT_FLATS, M3_WASHER_ID, M3_WASHER_OD, PinPlan
+from .pins import PinPlan
 from .snap import snap_geometry
 
 __all__ = ["arm_outline_edges", "write_step"]

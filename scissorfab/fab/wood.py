@@ -125,10 +125,9 @@ def check_wood_clearance(structure: Structure, params: FabricationParams, out_di
     import json
 
     from ..core.simulate import simulate
-    from ..io.atomic import write_text
-    from .clearance import check_clearance, sample_times
+    from ..atomic import write_text
+    from .clearance import RATIO_WARNING, check_clearance, clearance_report, sample_times
     from .pins import plan_pins
-    from .print_job import RATIO_WARNING, clearance_report
 
     params.check()
     check_straight(structure)
@@ -185,8 +184,8 @@ def _layer_notes(structure: Structure, params: FabricationParams, parts: list):
     layers and seats, one row per arm (arms of one part may differ in their seats)."""
     from ..core.structure import PIN_NAMES
     from .layers import arm_layers
-    from .params import NUT_POCKET
-    from .pins import COUNTERSINK, NUT_SEAT, flush_features, plan_pins
+    from .hardware import COUNTERSINK, NUT_POCKET, NUT_SEAT
+    from .pins import flush_features, plan_pins
 
     seats = flush_features(structure, plan_pins(structure, params), params)
     layer = arm_layers(structure, params.layers)

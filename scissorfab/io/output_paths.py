@@ -102,7 +102,7 @@ def manifest_text(names) -> str:
 
 
 def write_manifest(folder, names) -> Path:
-    from .atomic import write_text
+    from ..atomic import write_text
 
     return write_text(Path(folder) / MANIFEST, manifest_text(names))
 

@@ -1,7 +1,9 @@
 """Read and write ``scissorfab/structure@1`` files (docs/formats.md §2).
 
 Reading audits the whole file and reports every problem it finds; the error's message is
-one line naming the file, the key and the rule broken.
+one line naming the file, the key and the rule broken. The writer is
+:mod:`scissorfab.structure_json` (fab writes structure files too, and does not import io);
+its names are re-exported here.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from ..core.structure import PIN_INDEX, PIN_NAMES, Structure, Topology
 from ..core.tolerance import TOL
 from ..core.topology import MAX_UNITS
 from ..errors import ScissorfabError, StructureError
-from .atomic import write_text
+from ..structure_json import FORMAT, dumps_structure, structure_to_dict, write_structure
 from .input_files import read_input_bytes
 
 #: What an arm id may be: it is engraved on the arm and names objects in 3MF and STEP.
@@ -26,79 +28,6 @@ ARM_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,31}")
 
 __all__ = ["FORMAT", "structure_to_dict", "structure_from_dict", "read_structure",
            "write_structure", "dumps_structure"]
-
-FORMAT = "scissorfab/structure@1"
-
-
-def _pin_ref(index: int) -> list:
-    return [int(index) // 3, PIN_NAMES[int(index) % 3]]
-
-
-def _points(a: np.ndarray) -> list:
-    return [[float(x), float(y)] for x, y in np.asarray(a).reshape(-1, 2)]
-
-
-def _curve_dict(c: Curve) -> dict:
-    return {"points": _points(c.points), "closed": bool(c.closed)}
-
-
-def structure_to_dict(structure: Structure) -> dict:
-    """The JSON object of ``structure``, with every key of the contract."""
-    top = structure.topology
-    arms = []
-    for k in range(top.n_arms):
-        l, o, r = structure.pins[k]
-        arms.append({"id": top.ids[k], "segment": int(top.arm_segment[k]),
-                     "unit": int(top.arm_unit[k]), "arm": int(top.arm_side[k]),
-                     "layer": top.layers[k],
-                     "l": [float(l[0]), float(l[1])], "o": [float(o[0]), float(o[1])],
-                     "r": [float(r[0]), float(r[1])]})
-    out = {
-        "format": FORMAT,
-        "units": "mm",
-        "closed": bool(top.closed),
-        "source": _curve_dict(structure.source) if structure.source is not None else None,
-        "target": _curve_dict(structure.target) if structure.target is not None else None,
-        "arms": arms,
-        "connections": [[_pin_ref(i), _pin_ref(j)] for i, j in top.connections],
-        "anchor": {"a": _pin_ref(top.anchor[0]), "b": _pin_ref(top.anchor[1]),
-                   "t0": _points(structure.anchor_t0), "t1": _points(structure.anchor_t1)},
-        "envelope": [_pin_ref(p) for p in top.envelope],
-        "fabrication": _plain(dict(structure.fabrication)),
-        "metrics": _plain(dict(structure.metrics)),
-    }
-    if out["source"] is None:
-        del out["source"]
-    if out["target"] is None:
-        del out["target"]
-    return out
-
-
-def _plain(value):
-    """Mappings, arrays and numpy scalars as plain JSON values; a non-finite number (say
-    E_conn of a deployment that stopped early) as null, since JSON has no NaN or inf."""
-    if isinstance(value, dict) or hasattr(value, "items"):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    if isinstance(value, (np.floating, float)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    return value
-
-
-def dumps_structure(structure: Structure) -> str:
-    """The structure file's text: deterministic, with floats written exactly."""
-    return json.dumps(structure_to_dict(structure), indent=1, allow_nan=False) + "\n"
-
-
-def write_structure(structure: Structure, path) -> Path:
-    """Write ``structure`` to ``path`` atomically."""
-    return write_text(path, dumps_structure(structure))
-
 
 class _Audit:
     """Collects problems with their keys (the ezdxf auditor pattern)."""

@@ -129,7 +129,7 @@ def write_sweep(stage, candidates, records: dict, keys, *, title: str, best: int
     ``best`` design files are the first of the Pareto front (best fit first); ``header``
     is a comment put at the top of each.
     """
-    from ..io.atomic import write_text
+    from ..atomic import write_text
 
     stage = Path(stage)
     front = pareto_front(records)

@@ -11,7 +11,7 @@ from pathlib import Path
 from ..core.simulate import Deployment
 from ..core.structure import Structure
 from ..errors import StructureError
-from ..io.atomic import write_bytes, write_text
+from ..atomic import write_bytes, write_text
 from .deployment import deployment_gif, deployment_svg, with_envelope_curves
 from .plots import deflection_svg
 from .viewer import viewer_html
