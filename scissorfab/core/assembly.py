@@ -41,9 +41,11 @@ def chain_topology(counts: Sequence[int], *, closed: bool) -> Topology:
     pos = np.concatenate([np.arange(c) for c in counts])
     k = np.arange(n)
     a1, a2 = 2 * k, 2 * k + 1
-    revolute = np.stack([3 * a1 + 1, 3 * a2 + 1], axis=1)
+    revolute = np.stack([3 * a1 + 1, 3 * a2 + 1], axis=1)     # o with o: the joint of Eq. 4
     nxt = (k + 1) % n
     links = k if closed else k[:-1]
+    # A1.r with A2.l of the next unit and A2.r with A1.l: Eq. 1 inside a segment, Eq. 2 across
+    # a joint unit line
     pin_a = np.stack([3 * a1[links] + 2, 3 * a2[nxt[links]] + 0], axis=1)
     pin_b = np.stack([3 * a2[links] + 2, 3 * a1[nxt[links]] + 0], axis=1)
     pair = np.stack([pin_a, pin_b], axis=1).reshape(-1, 2)

@@ -142,6 +142,8 @@ class BatchedPoses:
         return rotate(theta[:, :, None], v[None]) + piv[:, :, None]
 
     def _residual(self, v, x, idx):
+        """Residuals (S, C, 2) of Eq. 4, Eq. 5 and Eq. 6 at every connection (as in
+        :meth:`.kinematics.PoseProblem.residual`), and both rotated pins."""
         theta, piv = self._split(x, idx)
         wi = rotate(theta[:, self.arm_i], v[self.arm_i, self.pin_i][None])
         wj = rotate(theta[:, self.arm_j], v[self.arm_j, self.pin_j][None])

@@ -6,7 +6,8 @@ Every arm k moves rigidly: a pin p (t = 0 position) goes to
 
 with pivot c_k. The two anchor arms pivot on their anchor pin, whose placement at time t is
 prescribed (Eq. 3), so their translations are not unknowns: the anchor constraint holds
-exactly and the solver only spreads deflection over the connections (Eqs. 4-6).
+exactly and the solver only spreads deflection over the connections (Eq. 4 at revolute
+joints, Eq. 5 between the units of a segment, Eq. 6 across joint unit lines).
 Rotations are solved as s_k = theta_k * rho_k, in length units (docs/paper-notes.md §9).
 """
 
@@ -25,7 +26,8 @@ __all__ = ["PoseProblem", "anchor_placement"]
 
 
 def anchor_placement(structure: Structure, t: float) -> np.ndarray:
-    """Positions of the two anchor pins at time ``t``; shape (2, 2).
+    """Positions of the two anchor pins at time ``t`` (the right-hand sides of Eq. 3); shape
+    (2, 2).
 
     The anchor line's length is u(t) = (1 - t) u0 + t u1, its midpoint moves linearly and
     its direction turns linearly the shorter way round (docs/formats.md).
@@ -189,7 +191,9 @@ class PoseProblem:
         return res, blocks
 
     def residual(self, x: np.ndarray, t: float, anchor=None) -> np.ndarray:
-        """Flat residual vector D (2C,) of Eq. 7."""
+        """Flat residual vector D (2C,) of Eq. 7: M_i p_i - M_j p_j at every connection, which
+        is Eq. 4 at a revolute joint, Eq. 5 between two units of a segment and Eq. 6 across a
+        joint unit line."""
         theta, offs = self.split(x, t, anchor)
         wi, wj = self._rotated(theta)
         return (wi + offs[self.arm_i] - wj - offs[self.arm_j]).reshape(-1)

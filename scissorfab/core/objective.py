@@ -253,7 +253,8 @@ class DeploymentObjective(BatchedPoses):
         return out
 
     def value(self, batch: PoseBatch) -> dict:
-        """E and its parts at solved poses: smooth E, E_conn, E_shape (first power, smooth)."""
+        """E of Eq. 15 and its parts at solved poses: smooth E, E_conn (Eq. 12), E_shape
+        (Eq. 14; first power, smooth)."""
         e_conn = float(batch.cost.mean())
         first, smooth = 0.0, 0.0
         for k, curve in self._curves():

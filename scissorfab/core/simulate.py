@@ -141,7 +141,8 @@ class Deployment:
 
     @property
     def E_conn(self) -> float:
-        """Eq. 12 read as the mean over samples of D^T D (mm^2, docs/paper-notes.md §7)."""
+        """Eq. 12 read as the mean over samples of D^T D, standing for the integral of Eq. 11
+        (mm^2, docs/paper-notes.md §7)."""
         return float((self.deflections ** 2).sum(axis=1).mean()) if self.times.size else 0.0
 
     def arm_pins(self, pins: np.ndarray, k: int) -> np.ndarray:
