@@ -15,7 +15,7 @@ __all__ = ["SHAPE_BAR", "COVER_BAR", "STRAIGHT_SHAPE_BAR", "STRAIGHT_COVER_BAR",
            "END_DEFLECTION", "check_coarse_grids", "check_ends", "check_envelope",
            "structure_metrics"]
 
-#: Issue 3's envelope bar (E_shape and coverage distance, fractions of each shape's diagonal).
+#: The envelope bar (E_shape and coverage distance, fractions of each shape's diagonal).
 SHAPE_BAR, COVER_BAR = 0.02, 0.05
 #: The same for straight arms (§7), which trade the fit for flat stock (the line -> chair
 #: ends 0.7 % and 6.3 % of its target's diagonal off); far beyond these the structure
@@ -46,7 +46,7 @@ def check_coarse_grids(design, structure) -> None:
                 "bifurcation: change the shapes or [topology] u0")
 
 
-#: Issue 3's bar: the constructed structure, driven only by its anchor, reproduces its
+#: The end-deflection bar: the constructed structure, driven only by its anchor, reproduces its
 #: constructed states to this connection deflection at t = 0 and t = 1 (mm).
 END_DEFLECTION = 1e-6
 
@@ -56,7 +56,7 @@ def check_ends(design, dep, *, optimised: bool) -> None:
 
     A closed ring can be bistable: the least-squares deployment driven by the anchor then
     ends on another branch, open at t = 1, and the envelope misses the target. Only the
-    optimiser (issue 4) may trade exact ends for closure along the way.
+    optimiser may trade exact ends for closure along the way.
     """
     last = len(dep.times) - 1
     for k, end, shape in ((0, 0, "source"), (last, 1, "target")):
@@ -78,7 +78,7 @@ def check_envelope(design, structure, metrics, quality, *, straight: bool) -> No
     Construction puts the envelope on the shapes in its own two states (``quality``: its
     E_shape and coverage there, mm); the deployment driven by the anchor can still end
     elsewhere (a bistable ring, which the optimiser cannot always repair). The envelope may
-    miss a shape by issue 3's bar or by as much as the construction did (a user's large
+    miss a shape by the envelope bar or by as much as the construction did (a user's large
     ``u0`` gives a coarser envelope), not more. Straight arms (§7) have looser bars.
     """
     bars = ((STRAIGHT_SHAPE_BAR, STRAIGHT_COVER_BAR) if straight else (SHAPE_BAR, COVER_BAR))

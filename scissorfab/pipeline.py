@@ -152,7 +152,7 @@ def construct_design(design):
 
 #: Fabrication-aware default unit size: while the default construction's printed arms
 #: collide (or its beams are too short for their holes), u0 grows by this factor, at most
-#: this many times, keeping issue 3's envelope bar and the target's scale.
+#: this many times, keeping the envelope bar and the target's scale.
 UNIT_GROWTH, UNIT_RETRIES = 1.5, 4
 def _arm_problem(structure, params) -> str | None:
     """Why the constructed structure's printed arms cannot be built, or None."""
@@ -171,7 +171,7 @@ def _fit_units_to_arms(design, con):
     More compact structures have more, shorter arms packed closer at t = 0; the default
     u0 (0.2 x the shortest edge, core) knows nothing of the arm width. Each retry passes
     an explicit u0 to the construction (e0 keeps its default unless the design gives one)
-    and must clear (the check ``build`` makes), meet issue 3's bar in both constructed
+    and must clear (the check ``build`` makes), meet the envelope bar in both constructed
     states and need no more scaling of the target than the default did. When none does,
     the default is kept and ``build`` reports its collisions.
     """

@@ -219,7 +219,7 @@ def never_worse_problems(row: Table2Row, reference: Table2Row, *,
                          shape: bool = True, rounding: float = 0.0) -> list:
     """How ``row`` is worse than ``reference`` in E_shape or the dense D_max (empty: not).
 
-    Issue 4: the optimised structure may not fit its shapes worse than the topology
+    The optimised structure may not fit its shapes worse than the topology
     result, and a result that closes worse than its input is no optimisation.
     ``shape=False`` leaves E_shape out (straight arms trade the fit for flat stock, as
     the envelope guard already allows). A D_max up to ``rounding`` (mm) is never worse:
@@ -487,7 +487,7 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3, 
             if separation is not None and separation > 0 else None)
     # The never-worse reference: the input, or the straightened start it was made into.
     reference = measure(layout0, samples=samples, weight=weight)[0] if reshaped else before
-    # The envelope may not end worse than issue 3's bar or the input's. Straight arms (§7)
+    # The envelope may not end worse than its fixed bar or the input's. Straight arms (§7)
     # are exempt: they trade the fit for flat stock, and on the paper's wood designs the
     # best straight structure found leaves a quarter of a shape's diagonal uncovered, which
     # the result's E_shape and the build report say.

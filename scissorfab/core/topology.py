@@ -238,7 +238,7 @@ def _check_closure(structure: Structure, pins_t1: np.ndarray, match: MatchedPair
 
     Every connection (revolute joints and pin pairs, including the ring's closing line)
     must coincide at t = 0 and at t = 1, or the simulator cannot reproduce the constructed
-    states (issue 3's bar). A gap here is a construction defect, not the user's shapes.
+    states (the end-deflection bar). A gap here is a construction defect, not the user's shapes.
     """
     conn = structure.topology.connections
     extent = max(float(np.abs(structure.pins).max()), float(np.abs(pins_t1).max()))

@@ -1,7 +1,8 @@
-"""Validity of an optimised structure: every physical rule it must keep (issue 4 item 5).
+"""Validity of an optimised structure: every physical rule it must keep.
 
 Locks and flips over the dense grid, beam lengths, straight arms, open structures' zero
-deflection, the envelope guard (issue 3's bar) and the same-layer separation.
+deflection, the envelope guard (:data:`ENVELOPE_SHAPE`, :data:`ENVELOPE_COVERAGE`) and the
+same-layer separation.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ __all__ = ["problems", "ends", "envelope", "envelope_limits", "envelope_exceeds"
 # An open structure deflects only by solver rounding: above this (relative to L_max^arm)
 # something is wrong.
 OPEN_DEFLECTION = 1e-9
-# The optimised envelope may not leave the shapes by more than issue 3's bar (fractions of
+# The optimised envelope may not leave the shapes by more than a fixed bar (fractions of
 # each shape's bounding-box diagonal: Eq. 13 mean distance, coverage distance), or by more
 # than the input already does: the shape term is weighted by lambda only, and on a soft
 # structure the closure term alone can pull an open end's pins off the curve.
@@ -103,7 +104,7 @@ def envelope(structure: Structure, ends) -> dict:
 
 
 def envelope_limits(*figures: dict) -> dict:
-    """The least of issue 3's bar and the worst of ``figures`` (from :func:`envelope`)."""
+    """The least of the fixed bar and the worst of ``figures`` (from :func:`envelope`)."""
     limits: dict = {}
     for fig in figures:
         for key, value in fig.items():

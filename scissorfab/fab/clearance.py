@@ -1,4 +1,4 @@
-"""Clearance over the deployment (issue 5 item 4): do the printed parts hit each other?
+"""Clearance over the deployment: do the printed parts hit each other?
 
 Every part is a stack of prisms over z-ranges (an arm: its layer; a joint: shaft, heads,
 washers, nut), so two parts can only touch where their z-ranges overlap, and there the

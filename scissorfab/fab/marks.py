@@ -1,4 +1,4 @@
-"""What each printed arm carries so that a maker can tell it apart (issue 20 item 2).
+"""What each printed arm carries so that a maker can tell it apart.
 
 Every mark is a pocket cut ``engrave_depth`` into the arm's outer face, on its longer beam
 between the walls of the pin holes, so it changes neither the footprint (the clearance

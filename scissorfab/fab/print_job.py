@@ -1,4 +1,4 @@
-"""3D-print fabrication of a structure: every output of issue 5 in one call.
+"""3D-print fabrication of a structure: every print output in one call.
 
 :func:`fabricate_print` checks the parameters and the joints, simulates the deployment,
 checks clearance over it and writes ``clearance.json``; unless a collision stops it

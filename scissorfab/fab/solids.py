@@ -1,4 +1,4 @@
-"""Arm solids for 3D printing (issue 5 items 2-3), with manifold3d.
+"""Arm solids for 3D printing, with manifold3d.
 
 An arm is its two beams as rounded bars (the hull of the end circles, i.e. a capsule),
 joined at o with the arm's bend angle, extruded to the thickness, with the pin holes at

@@ -22,7 +22,7 @@ from .params import MM, FabricationParams
 __all__ = ["STRAIGHT_TOL", "WoodPlan", "WoodClearance", "bent_arms", "check_straight",
            "plan_wood", "check_wood_clearance", "write_wood_outputs"]
 
-STRAIGHT_TOL = 1e-6 * MM  # issue 6: l, o, r collinear within 1e-6 mm
+STRAIGHT_TOL = 1e-6 * MM  # a wooden arm is straight: l, o, r collinear within 1e-6 mm
 SHOWN = 5
 
 
