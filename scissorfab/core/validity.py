@@ -1,7 +1,8 @@
-"""Validity of an optimised structure: every physical rule it must keep (issue 4 item 5).
+"""Validity of an optimised structure: every physical rule it must keep.
 
 Locks and flips over the dense grid, beam lengths, straight arms, open structures' zero
-deflection, the envelope guard (issue 3's bar) and the same-layer separation.
+deflection, the envelope guard (:data:`ENVELOPE_SHAPE`, :data:`ENVELOPE_COVERAGE`) and the
+same-layer separation.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ __all__ = ["problems", "ends", "envelope", "envelope_limits", "envelope_exceeds"
 # An open structure deflects only by solver rounding: above this (relative to L_max^arm)
 # something is wrong.
 OPEN_DEFLECTION = 1e-9
-# The optimised envelope may not leave the shapes by more than issue 3's bar (fractions of
+# The optimised envelope may not leave the shapes by more than a fixed bar (fractions of
 # each shape's bounding-box diagonal: Eq. 13 mean distance, coverage distance), or by more
 # than the input already does: the shape term is weighted by lambda only, and on a soft
 # structure the closure term alone can pull an open end's pins off the curve.
@@ -62,7 +63,8 @@ def problems(structure: Structure, row, dep, *, floor: np.ndarray,
         bent = [k for k in range(structure.n_arms)
                 if not structure.arm(k).is_straight(tol=TOL.straight)]
         if bent:
-            p.append(f"{len(bent)} arms are not straight (first: {structure.topology.ids[bent[0]]})")
+            first = structure.topology.ids[bent[0]]
+            p.append(f"{len(bent)} arms are not straight (first: {first})")
     if not structure.closed and row.D_max > deflection_rounding(structure):
         p.append(f"the open structure deflects by {row.D_max:.3g} mm")
     if envelope is not None:
@@ -102,8 +104,8 @@ def envelope(structure: Structure, ends) -> dict:
 
 
 def envelope_limits(*figures: dict) -> dict:
-    """The least of issue 3's bar and the worst of ``figures`` (from :func:`envelope`)."""
-    limits = {}
+    """The least of the fixed bar and the worst of ``figures`` (from :func:`envelope`)."""
+    limits: dict = {}
     for fig in figures:
         for key, value in fig.items():
             bar = ENVELOPE_SHAPE if key[1] == "E_shape" else ENVELOPE_COVERAGE

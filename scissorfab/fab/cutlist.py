@@ -14,11 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import write_text
 from ..core.structure import Structure
 from ..errors import FabricationError
-from ..io.atomic import write_text
-from .cells import csv_cell, md_cell
-from .marks import compact_ids
+from .cells import compact_ids, csv_cell, md_cell
 from .params import MM, FabricationParams
 
 __all__ = ["GROUP_TOL", "Part", "PartGroups", "arm_signatures", "group_parts",
@@ -128,7 +127,7 @@ def group_parts(structure: Structure, *, tol: float = GROUP_TOL) -> PartGroups:
     n = sig.shape[0]
     order = np.lexsort(sig.T[::-1])
     part_of = np.full(n, -1, dtype=np.int64)
-    reps = []
+    reps: list = []
     for k in order:
         if part_of[k] >= 0:
             continue
@@ -142,7 +141,7 @@ def group_parts(structure: Structure, *, tol: float = GROUP_TOL) -> PartGroups:
     rank[np.argsort(first, kind="stable")] = np.arange(len(reps))
     part_of = rank[part_of]
     ids = structure.topology.ids
-    parts = [None] * len(reps)
+    parts: list = [None] * len(reps)
     for g, k in enumerate(reps):
         members = np.flatnonzero(part_of == rank[g])
         parts[rank[g]] = Part(name=f"P{rank[g] + 1}", arms=members,

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_path
 from ..errors import GeometryError
-from ..io.atomic import atomic_path
 from .params import MM, FabricationParams
 
 __all__ = ["LAYERS", "BarFrames", "bar_frames", "part_size", "bar_outline", "hole_radius",
@@ -171,8 +171,8 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
     """
     import ezdxf
 
-    from .params import COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET
-    from .pins import COUNTERSINK, NUT_SEAT
+    from .hardware import (COUNTERSINK, COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET,
+                           NUT_SEAT)
     from .solids import circle_points
     from ezdxf.enums import TextEntityAlignment
 
@@ -199,7 +199,7 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
         centres = to_model(np.column_stack([frames.x[k] + g / 2, np.full(3, g / 2)]))
         for i, c in enumerate(centres):
             msp.add_circle((float(c[0]), float(c[1])), r_hole, dxfattribs={"layer": "DRILL"})
-            seat = int(seats[k, i]) if has_seats else 0
+            seat = int(seats[k, i]) if has_seats and seats is not None else 0
             if seat == COUNTERSINK:
                 radius = (M3_COUNTERSUNK_HEAD[0] + COUNTERSINK_CLEARANCE) / 2
                 msp.add_circle((float(c[0]), float(c[1])), radius,

@@ -1,4 +1,4 @@
-"""What each printed arm carries so that a maker can tell it apart (issue 20 item 2).
+"""What each printed arm carries so that a maker can tell it apart.
 
 Every mark is a pocket cut ``engrave_depth`` into the arm's outer face, on its longer beam
 between the walls of the pin holes, so it changes neither the footprint (the clearance
@@ -35,7 +35,7 @@ from .params import FIT, MM, WALL, FabricationParams
 
 __all__ = ["MIN_TEXT_HEIGHT", "MIN_MARK_HEIGHT", "TEXT_STROKE", "DOT", "BAR_WIDTH",
            "CODE_GAP", "Mark", "beam_room", "label_frame", "code_counts", "code_length",
-           "choose_mark", "mark_polygons", "plan_marks", "compact_ids"]
+           "choose_mark", "mark_polygons", "plan_marks"]
 
 MIN_TEXT_HEIGHT = 1.5 * MM   # below this an engraved id is not legible on FDM prints
 MIN_MARK_HEIGHT = 3.0 * MM   # a part name this tall reads at a glance (0.5 mm strokes)
@@ -82,7 +82,7 @@ class Mark:
         if self.kind == "part":
             return f"{self.text} engraved"
         if self.kind == "code":
-            bars, dots = code_counts(_part_number(self.text))
+            bars, dots = code_counts(_coded_number(self.text))
             words = ([f"{bars} bar{'s' * (bars != 1)}"] if bars else []) + (
                 [f"{dots} dimple{'s' * (dots != 1)}"] if dots else [])
             return f"{' + '.join(words)} ({self.text})"
@@ -92,6 +92,12 @@ class Mark:
 def _part_number(name: str) -> int | None:
     m = _PART_NAME.fullmatch(name or "")
     return int(m.group(1)) if m else None
+
+
+def _coded_number(name: str) -> int:
+    number = _part_number(name)
+    assert number is not None           # a code mark is only given to a part name
+    return number
 
 
 def beam_room(pins, params: FabricationParams):
@@ -296,7 +302,8 @@ def mark_polygons(pins, mark: Mark, params: FabricationParams):
         c, s = math.cos(angle), math.sin(angle)
         rot = np.array([[c, -s], [s, c]])
         centre = o + d * (keep + span / 2)
-        return [p @ rot.T + centre for p in _code_polygons(_part_number(mark.text), params)], angle
+        polygons = _code_polygons(_coded_number(mark.text), params)
+        return [p @ rot.T + centre for p in polygons], angle
     return [], 0.0
 
 
@@ -313,16 +320,3 @@ def plan_marks(structure, params: FabricationParams, groups=None) -> tuple:
     ids = structure.topology.ids
     return tuple(choose_mark(structure.pins[k], ids[k], groups.parts[g].name, params)
                  for k, g in enumerate(groups.part_of))
-
-
-def compact_ids(ids) -> str:
-    """``ids`` in order, each run differing from its first only in the last character
-    written once: ``S01U02A1 S01U02A2 S01U05A1`` -> ``S01U02A1/2 S01U05A1``."""
-    runs = []
-    for ident in ids:
-        head = runs[-1][0] if runs else ""
-        if head and len(ident) == len(head) > 1 and ident[:-1] == head[:-1]:
-            runs[-1].append(ident[-1])
-        else:
-            runs.append([ident])
-    return " ".join(run[0] + "".join("/" + c for c in run[1:]) for run in runs)

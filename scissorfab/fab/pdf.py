@@ -13,7 +13,7 @@ import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..io.atomic import write_bytes
+from ..atomic import write_bytes
 
 __all__ = ["A4_LANDSCAPE", "PT", "Style", "Line", "Polyline", "Circle", "Polygon", "Text",
            "Clip", "Page", "text_width", "pdf_bytes", "write_pdf"]
@@ -204,8 +204,9 @@ def _item_ops(item) -> list:
         return _style_ops(item.style) + _path(item.points, True) + [
             _paint(item.style, True)]
     if isinstance(item, Circle):
-        return _style_ops(item.style) + _circle(*map(float, item.centre),
-                                                float(item.radius)) + [_paint(item.style, True)]
+        cx, cy = map(float, item.centre)
+        return _style_ops(item.style) + _circle(cx, cy, float(item.radius)) + [
+            _paint(item.style, True)]
     raise TypeError(f"cannot draw {type(item).__name__}")
 
 

@@ -1,4 +1,4 @@
-"""Arm solids for 3D printing (issue 5 items 2-3), with manifold3d.
+"""Arm solids for 3D printing, with manifold3d.
 
 An arm is its two beams as rounded bars (the hull of the end circles, i.e. a capsule),
 joined at o with the arm's bend angle, extruded to the thickness, with the pin holes at
@@ -320,7 +320,7 @@ def unmarked_warnings(arms) -> list:
     blank = [p for p in arms if p.mark is not None and not p.mark.marked]
     if not blank:
         return []
-    reasons = {}
+    reasons: dict = {}
     for p in blank:
         reasons.setdefault(p.mark.reason, []).append(f"{p.id} {p.part}".strip())
     said = "; ".join(f"{', '.join(ids[:3])}{'...' if len(ids) > 3 else ''}: {reason}"

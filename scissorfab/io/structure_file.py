@@ -1,7 +1,9 @@
 """Read and write ``scissorfab/structure@1`` files (docs/formats.md §2).
 
 Reading audits the whole file and reports every problem it finds; the error's message is
-one line naming the file, the key and the rule broken.
+one line naming the file, the key and the rule broken. The writer is
+:mod:`scissorfab.structure_json` (fab writes structure files too, and does not import io);
+its names are re-exported here.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from ..core.structure import PIN_INDEX, PIN_NAMES, Structure, Topology
 from ..core.tolerance import TOL
 from ..core.topology import MAX_UNITS
 from ..errors import ScissorfabError, StructureError
-from .atomic import write_text
+from ..structure_json import FORMAT, dumps_structure, structure_to_dict, write_structure
 from .input_files import read_input_bytes
 
 #: What an arm id may be: it is engraved on the arm and names objects in 3MF and STEP.
@@ -26,79 +28,6 @@ ARM_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,31}")
 
 __all__ = ["FORMAT", "structure_to_dict", "structure_from_dict", "read_structure",
            "write_structure", "dumps_structure"]
-
-FORMAT = "scissorfab/structure@1"
-
-
-def _pin_ref(index: int) -> list:
-    return [int(index) // 3, PIN_NAMES[int(index) % 3]]
-
-
-def _points(a: np.ndarray) -> list:
-    return [[float(x), float(y)] for x, y in np.asarray(a).reshape(-1, 2)]
-
-
-def _curve_dict(c: Curve) -> dict:
-    return {"points": _points(c.points), "closed": bool(c.closed)}
-
-
-def structure_to_dict(structure: Structure) -> dict:
-    """The JSON object of ``structure``, with every key of the contract."""
-    top = structure.topology
-    arms = []
-    for k in range(top.n_arms):
-        l, o, r = structure.pins[k]
-        arms.append({"id": top.ids[k], "segment": int(top.arm_segment[k]),
-                     "unit": int(top.arm_unit[k]), "arm": int(top.arm_side[k]),
-                     "layer": top.layers[k],
-                     "l": [float(l[0]), float(l[1])], "o": [float(o[0]), float(o[1])],
-                     "r": [float(r[0]), float(r[1])]})
-    out = {
-        "format": FORMAT,
-        "units": "mm",
-        "closed": bool(top.closed),
-        "source": _curve_dict(structure.source) if structure.source is not None else None,
-        "target": _curve_dict(structure.target) if structure.target is not None else None,
-        "arms": arms,
-        "connections": [[_pin_ref(i), _pin_ref(j)] for i, j in top.connections],
-        "anchor": {"a": _pin_ref(top.anchor[0]), "b": _pin_ref(top.anchor[1]),
-                   "t0": _points(structure.anchor_t0), "t1": _points(structure.anchor_t1)},
-        "envelope": [_pin_ref(p) for p in top.envelope],
-        "fabrication": _plain(dict(structure.fabrication)),
-        "metrics": _plain(dict(structure.metrics)),
-    }
-    if out["source"] is None:
-        del out["source"]
-    if out["target"] is None:
-        del out["target"]
-    return out
-
-
-def _plain(value):
-    """Mappings, arrays and numpy scalars as plain JSON values; a non-finite number (say
-    E_conn of a deployment that stopped early) as null, since JSON has no NaN or inf."""
-    if isinstance(value, dict) or hasattr(value, "items"):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    if isinstance(value, (np.floating, float)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    return value
-
-
-def dumps_structure(structure: Structure) -> str:
-    """The structure file's text: deterministic, with floats written exactly."""
-    return json.dumps(structure_to_dict(structure), indent=1, allow_nan=False) + "\n"
-
-
-def write_structure(structure: Structure, path) -> Path:
-    """Write ``structure`` to ``path`` atomically."""
-    return write_text(path, dumps_structure(structure))
-
 
 class _Audit:
     """Collects problems with their keys (the ezdxf auditor pattern)."""
@@ -149,7 +78,7 @@ def _check_closed(audit: _Audit, n_arms: int, pairs, revolute) -> None:
     unit_of = np.full(n_arms, -1)
     for u, (i, j) in enumerate(revolute):
         unit_of[i] = unit_of[j] = u
-    neighbours = [set() for _ in revolute]
+    neighbours: list[set] = [set() for _ in revolute]
     for i, j in pairs:
         a, b = unit_of[i // 3], unit_of[j // 3]
         if a >= 0 and b >= 0 and a != b:
@@ -180,7 +109,8 @@ def _curve(audit: _Audit, key: str, v):
     return Curve(np.array(pts), closed)
 
 
-def structure_from_dict(data, *, name: str = "structure") -> Structure:
+# Over the complexity bar until the planned single auditor for design and structure files.
+def structure_from_dict(data, *, name: str = "structure") -> Structure:  # noqa: C901
     """Build a :class:`Structure` from a parsed structure file, auditing every key."""
     audit = _Audit(name)
     if not isinstance(data, dict):
@@ -209,7 +139,8 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
         audit.raise_if_any()
     n = len(arms)
     pins = np.zeros((n, 3, 2))
-    seg, unit, side, ids = np.zeros(n, int), np.zeros(n, int), np.zeros(n, int), [None] * n
+    seg, unit, side = np.zeros(n, int), np.zeros(n, int), np.zeros(n, int)
+    ids: list = [None] * n
     given: dict = {}                       # id -> the arm that has it
     described = True
     for k, arm in enumerate(arms):
@@ -301,10 +232,11 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
         if key in data and data[key] is not None and not isinstance(data[key], dict):
             audit.add(key, "must be an object")
     audit.raise_if_any()
+    assert a is not None and t0 is not None and t1 is not None     # else the audit has raised
     _check_sizes(audit, pins, np.array([t0, t1]))
     audit.raise_if_any()
-    for key, pts in (("t0", t0), ("t1", t1)):
-        if math.dist(*pts) <= TOL.zero_edge:
+    for key, ends in (("t0", t0), ("t1", t1)):
+        if math.dist(*ends) <= TOL.zero_edge:
             audit.add(f"anchor.{key}", "its two pins coincide: the anchor unit line must "
                                        "have a length")
     _check_linkage(audit, n, pairs, a)
@@ -361,7 +293,7 @@ def _check_sizes(audit: _Audit, pins: np.ndarray, anchor: np.ndarray) -> None:
                           "mm (lengths are in mm: check the units)")
         return
     beams = np.linalg.norm(np.diff(pins, axis=1), axis=2)          # (A, 2): l-o, o-r
-    k, b = np.unravel_index(np.argmin(beams), beams.shape)
+    k, b = map(int, np.unravel_index(np.argmin(beams), beams.shape))
     if beams[k, b] <= TOL.zero_edge:
         ends = ("l", "o") if b == 0 else ("o", "r")
         audit.add(f"arms[{k}]", f"beam {ends[0]}-{ends[1]} has zero length: its {ends[0]} and "
