@@ -14,9 +14,14 @@ from __future__ import annotations
 
 import types
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 from .acceptance import COVER_BAR, SHAPE_BAR
 from .errors import TopologyError
+
+if TYPE_CHECKING:
+    from .core.topology import Construction
+    from .fab.sizing import SizeNeed
 
 __all__ = ["UNIT_STEPS", "FIT_SAFETY", "UnitFit", "fit_units", "measure_construction",
            "scale_design", "size_advice", "fit_scale"]
@@ -45,8 +50,8 @@ class UnitFit:
         What was decided, for the build's notes ("" when the default was kept as it was).
     """
 
-    construction: object
-    need: object
+    construction: Construction
+    need: SizeNeed
     tried: tuple = ()
     chosen: str = ""
 
