@@ -23,13 +23,16 @@ if TYPE_CHECKING:
     from .core.topology import Construction
     from .fab.sizing import SizeNeed
 
-__all__ = ["UNIT_STEPS", "FIT_SAFETY", "UnitFit", "fit_units", "measure_construction",
+__all__ = ["UNIT_STEPS", "RATIOS", "FIT_SAFETY", "UnitFit", "fit_units", "measure_construction",
            "scale_design", "size_advice", "fit_scale"]
 
 #: Unit sizes tried, as multiples of the construction's default u0, while the default's
 #: parts overlap; the first whose parts clear with the sizing margin wins, else the first
 #: that does not overlap, else the one that needs the least scaling.
 UNIT_STEPS = (1.5, 2.25, 3.375, 5.0625, 7.59375)
+#: Ratios u0 / u1 tried when the design gives none: a larger ratio puts fewer units on a
+#: segment for the same u0 (Eq. 10), which some pairs need and others do not.
+RATIOS = (2.0, 3.0, 4.0)
 #: The scale offered is the measured one times this, rounded up: construction steps
 #: (halved unit sizes, chosen top sides) are not exactly proportional to the size.
 FIT_SAFETY = 1.02
@@ -56,13 +59,13 @@ class UnitFit:
     chosen: str = ""
 
 
-def _construct(design, u0):
+def _construct(design, u0, ratio):
     from .core.topology import construct
 
     top = design.topology
     return construct(design.source, design.target,
                      correspondence=top.get("correspondence", "auto"), u0=u0,
-                     e0=top.get("e0"), ratio=top.get("ratio", 2.0))
+                     e0=top.get("e0"), ratio=ratio)
 
 
 def measure_construction(design, con):
@@ -72,54 +75,79 @@ def measure_construction(design, con):
     return measure_size_need(con.structure, design.fabrication)
 
 
+def _candidates(design, con, ratio):
+    """Constructions with larger units (:data:`UNIT_STEPS`) at ``ratio``, each with its
+    need, while they fit the edges and the envelope bar; and a phrase for every try."""
+    out, tried = [], []
+    base = con.u0 if ratio == con.u0 / con.u1 else None
+    steps = UNIT_STEPS if base is not None else (1.0,) + UNIT_STEPS
+    for step in steps:
+        try:
+            if base is None:
+                first = _construct(design, None, ratio)
+                base = first.u0
+                bigger = first
+            else:
+                bigger = _construct(design, base * step, ratio)
+        except TopologyError:
+            tried.append(f"{(base or con.u0) * step:.4g} at ratio {ratio:g} (does not fit "
+                         "the shortest edges)")
+            break       # larger units fit the edges no better
+        where = f"{bigger.u0:.4g} at ratio {ratio:g}"
+        q = bigger.quality
+        if q["shape_ratio"] > SHAPE_BAR or q["coverage_ratio"] > COVER_BAR:
+            tried.append(f"{where} (misses the envelope bar)")
+            break       # the envelope only gets farther from the curves with larger units
+        if bigger.target_scale > con.target_scale * (1 + 1e-9):
+            tried.append(f"{where} (scales the target)")
+            continue
+        got = measure_construction(design, bigger)
+        tried.append(f"{where} ({bigger.structure.n_units} units, needs {got.scale:.3g}x)")
+        out.append((bigger, got))
+        if got.fits:
+            break       # larger units would only fit the shapes less well
+    return out, tried
+
+
 def fit_units(design, con) -> UnitFit:
     """The construction to build for a printed design, chosen for its parts.
 
     A design's own ``[topology] u0`` is kept and only measured. With the default, the
     default construction is kept when its parts do not overlap; otherwise larger units
-    (:data:`UNIT_STEPS`) are tried, each within the envelope bar and needing no more
-    scaling of the target than the default.
+    (:data:`UNIT_STEPS`) are tried, at the design's ``ratio`` or, when it gives none, at
+    each of :data:`RATIOS`; each within the envelope bar and needing no more scaling of
+    the target than the default. Of those whose parts clear by the sizing margin, the one
+    with the fewest units is kept; else the fewest of those that do not overlap; else the
+    one that needs the least scaling.
     """
     need = measure_construction(design, con)
     if design.topology.get("u0") is not None or not need.overlaps:
         return UnitFit(con, need)
-    best = (con, need)
-    tried = []
-    clear = None
-    for step in UNIT_STEPS:
-        u0 = con.u0 * step
-        try:
-            bigger = _construct(design, u0)
-        except TopologyError:
-            tried.append(f"{u0:.4g} (does not fit the shortest edges)")
-            break       # larger units fit the edges no better
-        q = bigger.quality
-        if q["shape_ratio"] > SHAPE_BAR or q["coverage_ratio"] > COVER_BAR:
-            tried.append(f"{u0:.4g} (misses the envelope bar)")
-            break       # the envelope only gets farther from the curves with larger units
-        if bigger.target_scale > con.target_scale * (1 + 1e-9):
-            tried.append(f"{u0:.4g} (scales the target)")
-            continue
-        got = measure_construction(design, bigger)
-        tried.append(f"{u0:.4g} ({bigger.structure.n_units} units, "
-                     f"needs {got.scale:.3g}x)")
-        if got.fits:
-            clear = (bigger, got)
-            break
-        if not got.overlaps and clear is None:
-            clear = (bigger, got)
-        if got.scale < best[1].scale:
-            best = (bigger, got)
-    chosen_con, chosen = clear if clear is not None else best
+    given = "ratio" in getattr(design, "topology_given", ())
+    ratios = (design.topology.get("ratio", 2.0),) if given else RATIOS
+    found, tried = [(con, need)], []
+    for ratio in ratios:
+        more, said = _candidates(design, con, ratio)
+        found += more
+        tried += said
+
+    def rank(item):
+        c, n = item
+        return (not n.fits, n.overlaps, c.structure.n_units if not n.overlaps else n.scale,
+                c.quality["shape_ratio"])
+
+    chosen_con, chosen = min(found, key=rank)
     if chosen.overlaps:
         warn = (f"the printed parts cannot be made at this size ({chosen.limit}): it builds "
                 f"at {fit_scale(chosen.scale):g}x (scissorfab build --fit)")
         chosen_con = replace(chosen_con, messages=tuple(chosen_con.messages) + (warn,))
-    if chosen_con.u0 == con.u0:
+    if chosen_con.u0 == con.u0 and chosen_con.u1 == con.u1:
         return UnitFit(chosen_con, need, tuple(tried))
+    ratio = chosen_con.u0 / chosen_con.u1
     note = (f"u0 {con.u0:.4g} mm (the default) gave {con.structure.n_units} units whose "
             f"printed parts {'overlap' if need.overlaps else 'crowd'} ({need.limit}); "
-            f"used u0 = {chosen_con.u0:.4g} mm: {chosen_con.structure.n_units} units"
+            f"used u0 = {chosen_con.u0:.4g} mm and ratio {ratio:g}: "
+            f"{chosen_con.structure.n_units} units"
             + ("" if chosen.overlaps else ", whose parts clear"))
     chosen_con = replace(chosen_con, messages=tuple(chosen_con.messages) + (note,))
     return UnitFit(chosen_con, chosen, tuple(tried), note)

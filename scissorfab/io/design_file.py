@@ -79,6 +79,9 @@ class Design:
     scales : tuple of float
         The ``scale`` of ``[source]`` and of ``[target]`` as given (1 when left out),
         which ``source`` and ``target`` already include: advice to resize names them.
+    topology_given : tuple of str
+        The ``[topology]`` keys the file gives; the others hold defaults, which the build
+        may choose otherwise for the parts (``ratio``, ``u0``).
     """
 
     name: str
@@ -90,6 +93,7 @@ class Design:
     fabrication: FabricationParams
     inputs: tuple = ()
     scales: tuple = (1.0, 1.0)
+    topology_given: tuple = ()
 
 
 def _topology(audit: Audit, table, source, target) -> dict:
@@ -297,10 +301,11 @@ def parse_design(text: str, *, path: Path | None = None) -> Design:
         for t in ("source", "target")
         if isinstance(data.get(t), dict) and isinstance(data[t].get("svg"), str))
     scales = tuple(float(data[t].get("scale", 1.0)) for t in ("source", "target"))
+    given = tuple(sorted(data["topology"])) if isinstance(data.get("topology"), dict) else ()
     return Design(name=name, path=path, source=source, target=target,
                   topology=types.MappingProxyType(topology),
                   optimize=types.MappingProxyType(optimize), fabrication=fabrication,
-                  inputs=inputs, scales=scales)
+                  inputs=inputs, scales=scales, topology_given=given)
 
 
 #: Dotted keys longer than this are refused before parsing: TOML readers take time
