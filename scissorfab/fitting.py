@@ -104,7 +104,7 @@ def _candidates(design, con, ratio):
         got = measure_construction(design, bigger)
         tried.append(f"{where} ({bigger.structure.n_units} units, needs {got.scale:.3g}x)")
         out.append((bigger, got))
-        if got.fits:
+        if got.fits and got.deploys:
             break       # larger units would only fit the shapes less well
     return out, tried
 
@@ -116,9 +116,10 @@ def fit_units(design, con) -> UnitFit:
     default construction is kept when its parts do not overlap; otherwise larger units
     (:data:`UNIT_STEPS`) are tried, at the design's ``ratio`` or, when it gives none, at
     each of :data:`RATIOS`; each within the envelope bar and needing no more scaling of
-    the target than the default. Of those whose parts clear by the sizing margin, the one
-    with the fewest units is kept; else the fewest of those that do not overlap; else the
-    one that needs the least scaling.
+    the target than the default. Constructions that deploy over the sampled times come
+    first; of those whose parts clear by the sizing margin, the one with the fewest units
+    is kept; else the fewest of those that do not overlap; else the one that needs the
+    least scaling.
     """
     need = measure_construction(design, con)
     if design.topology.get("u0") is not None or not need.overlaps:
@@ -133,8 +134,8 @@ def fit_units(design, con) -> UnitFit:
 
     def rank(item):
         c, n = item
-        return (not n.fits, n.overlaps, c.structure.n_units if not n.overlaps else n.scale,
-                c.quality["shape_ratio"])
+        return (not n.deploys, not n.fits, n.overlaps,
+                c.structure.n_units if not n.overlaps else n.scale, c.quality["shape_ratio"])
 
     chosen_con, chosen = min(found, key=rank)
     if chosen.overlaps:

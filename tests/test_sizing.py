@@ -165,3 +165,29 @@ def test_smaller_parts_offered_at_the_drawn_size_do_fit(tmp_path):
     design = parse_design(path.read_text(), path=path)
     _, fit = construct_and_fit(design, measure=True)
     assert fit.need.fits
+
+
+TRIANGLE_PENTAGON = """
+[source]
+closed = true
+points = [[0.0, 70.0], [-60.622, -35.0], [60.622, -35.0]]
+
+[target]
+closed = true
+points = [[0.0, 170.0], [-161.679, 52.533], [-99.923, -137.533], [99.923, -137.533],
+          [161.679, 52.533]]
+"""
+
+
+def test_units_are_chosen_among_ratios_unless_the_design_gives_one():
+    """Triangle -> pentagon (3 to 5 vertices, automatic correspondence) at 3.2x: at the
+    paper's ratio 2 the chosen structure jams near t = 0.08; the search also tries larger
+    ratios and keeps a structure that deploys and clears. A given ratio is kept."""
+    design = scale_design(parse_design(TRIANGLE_PENTAGON), 3.2)
+    con, fit = construct_and_fit(design, measure=True)
+    assert fit.need.deploys and fit.need.fits
+    assert con.u0 / con.u1 != pytest.approx(2.0)
+    given = scale_design(parse_design(TRIANGLE_PENTAGON.replace(
+        "[target]", "[topology]\nratio = 2.0\n\n[target]")), 3.2)
+    con2, _ = construct_and_fit(given, measure=True)
+    assert con2.u0 / con2.u1 == pytest.approx(2.0)
