@@ -189,7 +189,9 @@ def size_advice(design, fit: UnitFit) -> str:
         keys = ", ".join(f"{k} = {v:g}" for k, v in small.items())
         line += f"; or, at this size, set {keys} in [fabrication]"
     if fit.tried:
-        line += f" (larger units tried: u0 {', '.join(fit.tried)} mm)"
+        c = fit.construction
+        line += (f" ({len(fit.tried)} unit sizes tried; this is for "
+                 f"u0 = {c.u0:.4g} mm at ratio {c.u0 / c.u1:g}: {c.structure.n_units} units)")
     return line
 
 

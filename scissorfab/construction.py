@@ -1,0 +1,126 @@
+"""A design's construction (paper §5), sized for its parts: the first stage of the build.
+
+:func:`construct_design` runs the topology construction with the design's ``[topology]``
+keys and names the design key in its errors; for prints, :func:`construct_and_fit` also
+measures what the parts need (:mod:`.fitting`) and :func:`fit_to_parts` scales a design
+until they fit (``scissorfab build --fit``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["default_design_path", "load_design", "construct_design", "construct_and_fit",
+           "fit_to_parts"]
+
+
+def default_design_path() -> Path:
+    """The design that ``scissorfab build`` builds when given none."""
+    return Path(__file__).resolve().parent / "data" / "default.toml"
+
+
+def load_design(design):
+    """``design`` itself when it is a Design; else the design file it names (None: the
+    shipped default)."""
+    from .io.design_file import Design, read_design
+
+    if isinstance(design, Design):
+        return design
+    return read_design(design if design is not None else default_design_path())
+
+
+#: Core option names that are ``[topology]`` keys of the design file.
+_TOPOLOGY_OPTIONS = ("u0", "e0", "ratio", "correspondence", "anchor")
+
+
+def construct_design(design):
+    """Topology construction (paper §5) of a design with its ``[topology]`` options.
+
+    A printed design that leaves ``u0`` to the default gets units sized for its parts
+    (:func:`.fitting.fit_units`).
+
+    Raises
+    ------
+    TopologyError
+        As :func:`scissorfab.core.topology.construct`, its message led by the design file
+        and the design key (``topology.u0``, ...), like every other design error.
+    """
+    return construct_and_fit(design)[0]
+
+
+def construct_and_fit(design, *, measure: bool = False):
+    """:func:`construct_design`, with what its printed parts need.
+
+    Returns ``(construction, fit)``: ``fit`` a :class:`.fitting.UnitFit`, or None for
+    wood, line chains, and (unless ``measure``) a printed design with its own ``u0``.
+    """
+    from .core.topology import construct
+    from .errors import TopologyError
+
+    design = load_design(design)
+    top = dict(design.topology)
+    if top.get("method") == "line-chain":
+        from .line_chains import construct_line_chain_design
+
+        return construct_line_chain_design(design), None
+    try:
+        con = construct(design.source, design.target,
+                        correspondence=top.get("correspondence", "auto"), u0=top.get("u0"),
+                        e0=top.get("e0"), ratio=top.get("ratio", 2.0))
+    except TopologyError as exc:
+        def name(problem: str) -> str:
+            key = problem.split(":", 1)[0].split("[", 1)[0]
+            if key in _TOPOLOGY_OPTIONS:
+                problem = "topology." + problem
+            elif key.startswith("edge "):
+                # a matched edge the target cannot deploy to, or the source cannot hold
+                problem = ("target: " if "the target" in problem else "source: ") + problem
+            if key == "u0" and top.get("u0") is None and "units" in problem:
+                problem += (" (u0 defaults to 0.2 x the shortest source edge: set a larger "
+                            "[topology] u0, or lengthen the shortest edges)")
+            return f"{design.path or '<design>'}: {problem}"
+
+        raise TopologyError(name(str(exc)), [name(p) for p in exc.problems]) from None
+    if design.fabrication.process != "print" or (top.get("u0") is not None and not measure):
+        return con, None
+    from .fitting import fit_units
+
+    fit = fit_units(design, con)
+    return fit.construction, fit
+
+
+def fit_to_parts(design, *, say=None):
+    """``design`` scaled up until its printed parts can be made (``build --fit``).
+
+    Returns ``(design, note)``: the design itself and "" when it fits as drawn; else the
+    design at :func:`.fitting.fit_scale` of its need, grown by that rule again while the
+    scaled construction still needs more (at most three times), and what was done.
+
+    Raises
+    ------
+    SizeError
+        When no scale makes the parts fit (centre lines that cross).
+    """
+    from .errors import SizeError
+    from .fitting import fit_scale, scale_design, size_advice
+
+    design = load_design(design)
+    con, fit = construct_and_fit(design, measure=True)
+    if fit is None or not fit.need.overlaps:
+        return design, ""
+    factor, first = 1.0, fit
+    for _ in range(3):
+        if fit.need.scale == float("inf"):
+            break
+        factor = fit_scale(fit.need.scale * factor)
+        scaled = scale_design(design, factor)
+        if say is not None:
+            say("fit", {"scale": f"{factor:g}x"})
+        con, fit = construct_and_fit(scaled, measure=True)
+        if not fit.need.overlaps:
+            src, tgt = scaled.scales
+            keys = (f"scale = {src:g} in [source] and [target]" if src == tgt else
+                    f"scale = {src:g} in [source], {tgt:g} in [target]")
+            return scaled, (f"--fit: built at {factor:g}x the drawn size ({keys}), the "
+                            f"least at which the parts fit: as drawn, {first.need.limit}")
+    raise SizeError(size_advice(design, first))
