@@ -14,7 +14,8 @@ the structure as drawn tells at which scale every part would fit:
 
 Pairs farther apart than ``margin`` at the drawn size only get farther apart when scaled
 up, so the clearance check's own narrow phase, searched to ``margin``, finds every pair
-that can set the scale.
+that can set a scale of 1 or more. To resolve smaller scales (how far a design could
+shrink), the search reaches as far as a pair can be and still bind at ``least``.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import numpy as np
 from ..core.simulate import simulate
 from ..core.structure import Structure
 from ..errors import FabricationError
-from .clearance import _near_pieces, sample_times
+from .clearance import _near_pieces, _pieces, sample_times
 from .params import FIT, LIP, MM, WALL, FabricationParams
 from .pins import plan_pins
 
@@ -53,7 +54,8 @@ class SizeNeed:
     scale : float
         Least factor of the structure's size at which every part can be made: the larger
         of ``beam_scale`` and ``clearance_scale``; at most 1 when it can be made as it is,
-        ``inf`` when no scale helps (two centre lines cross).
+        ``inf`` when no scale helps (two centre lines cross). Exact down to the ``least``
+        it was measured with; a smaller need is reported as ``least``.
     beam_scale : float
         Least factor at which the shortest beam carries its holes and their wall.
     clearance_scale : float
@@ -100,7 +102,7 @@ class SizeNeed:
 
 def measure_size_need(structure: Structure, params: FabricationParams, *,
                       margin: float = CLEAR_MARGIN, samples: int = 51,
-                      deployment=None) -> SizeNeed:
+                      deployment=None, least: float = 1.0) -> SizeNeed:
     """How much larger ``structure`` must be for its parts to be made with ``params``.
 
     Parameters
@@ -113,12 +115,17 @@ def measure_size_need(structure: Structure, params: FabricationParams, *,
         Interior sampled times of the deployment, as :func:`~.clearance.check_clearance`.
     deployment : Deployment, optional
         A simulation of ``structure`` at :func:`~.clearance.sample_times` to reuse.
+    least : float
+        The smallest scale to resolve, in (0, 1]: 1 answers whether and how much larger
+        it must be; less also says how much smaller it could be (a wider search).
 
     Returns
     -------
     SizeNeed
     """
     params.check()
+    if not 0 < least <= 1:
+        raise FabricationError(f"least: must be in (0, 1], got {least!r}")
     beams = np.asarray(structure.beam_lengths, dtype=float)
     need_beam = params.hole_diameter + WALL
     at = np.unravel_index(int(np.argmin(beams)), beams.shape)
@@ -127,7 +134,11 @@ def measure_size_need(structure: Structure, params: FabricationParams, *,
     plan = plan_pins(structure, params)
     times = sample_times(samples)
     dep = deployment if deployment is not None else simulate(structure, times=times)
-    pieces, _, (k, i, j, gap), _ = _near_pieces(structure, params, dep, plan, margin)
+    # a pair binds at scale s when d <= (r + margin) / s: at least, its gap at the drawn
+    # size is at most (r + margin) / least - r, largest for the widest pair of pieces
+    widest = 2 * float(_pieces(structure, params, plan).radius.max())
+    search = margin if least >= 1 else (widest + margin) / least - widest
+    pieces, _, (k, i, j, gap), _ = _near_pieces(structure, params, dep, plan, search)
     radii = pieces.radius[i] + pieces.radius[j]
     dist = np.maximum(gap + radii, 0.0)
     with np.errstate(divide="ignore"):
@@ -150,7 +161,7 @@ def measure_size_need(structure: Structure, params: FabricationParams, *,
         limit = (f"beam {('o-l', 'o-r')[at[1]]} of arm {arm} is {shortest:.3g} mm, shorter "
                  f"than its {params.hole_diameter:g} mm holes plus a {WALL:g} mm wall "
                  f"({need_beam:g} mm)")
-    return SizeNeed(scale=max(beam_scale, clear_scale), beam_scale=beam_scale,
+    return SizeNeed(scale=max(beam_scale, clear_scale, least), beam_scale=beam_scale,
                     clearance_scale=clear_scale,
                     contact_scale=float(touch.max()) if len(touch) else 0.0, limit=limit,
                     shortest_beam=shortest,
