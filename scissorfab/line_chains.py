@@ -18,18 +18,19 @@ LINE_CHAIN_U0, LINE_CHAIN_SPACING = 0.5, 1.3
 
 
 def construct_line_chain_design(design):
-    """Straight units solved onto the design's source line and its target's vertices.
+    """Straight units solved onto the design's source and its target's vertices.
 
-    Only the line's two ends matter: the envelope pins slide along it. Returns a
+    The envelope pins slide along the source by arc length: a straight line (only its two
+    ends matter) or any open polyline (an arc, a wave). Returns a
     :class:`~scissorfab.core.topology.Construction` (no correspondence, no joint units).
 
     Raises
     ------
     TopologyError
-        When the line cannot hold the units at their pitch, or the chain is not solved;
+        When the source cannot hold the units at their pitch, or the chain is not solved;
         the message names the design file and the key to change.
     """
-    from .core.line_chain import construct_line_chain
+    from .core.line_chain import construct_line_chain, source_polyline
     from .core.metrics import coverage, shape_error
     from .core.topology import Construction
     from .errors import TopologyError
@@ -42,13 +43,16 @@ def construct_line_chain_design(design):
     per = top.get("units_per_edge", 1)
     where = design.path or "<design>"
     units = per * (len(design.target.points) - 1)
-    line = float(np.hypot(*(design.source.points[-1] - design.source.points[0])))
+    src = source_polyline(design.source)
+    line = float(np.linalg.norm(np.diff(src, axis=0), axis=1).sum())
     if units * spacing > line:
         # refused up front: the solve would only find it out (its Jacobian grows as units^2)
         raise TopologyError(
             f"{where}: topology.units_per_edge: {units} units whose envelope pins stand at "
             f"least {spacing:g} mm apart ({LINE_CHAIN_SPACING:g} x fabrication.arm_width) "
-            f"need a source line of {units * spacing:g} mm, it is {line:.4g} mm")
+            + (f"need a source line of {units * spacing:g} mm, it is {line:.4g} mm"
+               if len(src) == 2 else f"need a source polyline {units * spacing:g} mm long "
+               f"(along the curve), it is {line:.4g} mm"))
     chain = construct_line_chain(design.source, design.target, u0=u0, u1=u1, per_edge=per,
                                  min_line=spacing, min_pitch=spacing)
     if not chain.success:

@@ -1,4 +1,4 @@
-"""Straight-arm chains from a straight line to an open polyline, with the envelope on both.
+"""Straight-arm chains from one open polyline to another, with the envelope on both.
 
 The paper's wooden pieces (Fig. 15) deploy from a short line into an open polyline with
 straight arms; Table 2 gives the star shelf 12 units and E_shape 0. The regular
@@ -8,12 +8,14 @@ edge. Here the straight units are the unknowns instead:
 
 * the chain has ``per_edge`` units on every target edge; the top pin of every unit line
   (the envelope) lies on the target at t = 1, on its vertices and, for extra units, along
-  its edges, and along the source line, in order, at t = 0;
+  its edges, and along the source polyline, in order of arc length, at t = 0 (a straight
+  line, as in the paper, or any open polyline: an arc, a wave);
 * the unknowns are those slides and every line's bottom pin in both states;
 * a unit made of two straight arms crossing at their pivot is rigid exactly when the pivot
   is as far from each of its four pins at t = 0 as at t = 1 (four equations per unit);
 * hinge rows keep each pivot between ``FRACTION`` and ``1 - FRACTION`` of both arms, every
-  line at least ``min_line`` long and consecutive t = 0 top pins ``min_pitch`` apart;
+  line at least ``min_line`` long and consecutive t = 0 top pins ``min_pitch`` apart
+  along the source;
   small regularising rows pull lines towards ``u0`` and ``u1`` and along the normals.
 
 A second solve without the regularising rows takes the rigidity to round-off. The
@@ -35,7 +37,7 @@ from .structure import Structure
 from .tolerance import TOL
 
 __all__ = ["FRACTION", "LineChain", "construct_line_chain", "is_straight_line", "normals",
-           "pivots"]
+           "pivots", "source_polyline", "unrolled"]
 
 #: Each pivot stays between this fraction and one minus it of both of its arms.
 FRACTION = 0.2
@@ -46,6 +48,11 @@ _REGULARISE = 1e-3   # weight of the pulls towards u0, u1 and the normals (first
 RIGID_TOL = 1e-6
 #: Evaluations of the pulled solve before the polish (see :func:`construct_line_chain`).
 _PULL_EVALUATIONS = 300
+#: Steps of the continuation from a curved source's unrolled line to the source: started
+#: on the curve itself, lines along a wave's alternating normals cross, and the pulled
+#: solve ends with pivots off their arms (10 of 40 sizings of designs/wave-line.toml and
+#: designs/arc-zigzag.toml; none with four steps).
+CONTINUATION_STEPS = 4
 #: A hinge rule broken by more than this fraction of itself (of ``min_line``, of
 #: ``min_pitch``, or of an arm for the pivot's place) fails the chain.
 HINGE_TOL = 0.02
@@ -95,6 +102,31 @@ def is_straight_line(curve: Curve, *, tol: float | None = None) -> bool:
     return bool(off.max() <= tol and np.all(np.diff(along) > 0))
 
 
+def source_polyline(curve: Curve) -> np.ndarray:
+    """The polyline a chain's t = 0 envelope pins slide along, (n, 2): a straight line's
+    two ends (its inner vertices change nothing), otherwise the vertices without their
+    zero-length edges. Its length is the arc length the pins share."""
+    p = np.asarray(curve.points, float)
+    if is_straight_line(curve):
+        return p[[0, -1]]
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(p, axis=0), axis=1)
+                           > TOL.zero_edge])
+    return p[keep]
+
+
+def unrolled(points: np.ndarray) -> np.ndarray:
+    """A polyline ``points`` (n, 2) laid out straight with the same edge lengths, (n, 2):
+    along its chord (or its first edge, when its ends meet), centred on the chord's
+    midpoint."""
+    step = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(step)])
+    d = points[-1] - points[0]
+    if np.hypot(*d) <= TOL.zero_edge:
+        d = points[1] - points[0]
+    d = d / np.hypot(*d)
+    return 0.5 * (points[0] + points[-1]) + (arc - 0.5 * arc[-1])[:, None] * d
+
+
 def normals(points: np.ndarray) -> np.ndarray:
     """Unit normals on the left of an open polyline, bisectors at its inner vertices;
     ``points`` (..., n, 2)."""
@@ -124,7 +156,12 @@ class _Problem:
     """Unknowns, residual and Jacobian sparsity for one chain."""
 
     def __init__(self, source, target, per, u0, u1, min_line, min_pitch):
-        self.a, self.b = source[0], source[-1]
+        self.src = np.asarray(source, float)
+        self.a, self.b = self.src[0], self.src[-1]
+        # arc length at every source vertex, and as fractions of the whole (0 ... 1)
+        self.arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(self.src, axis=0),
+                                                                   axis=1))])
+        self.frac = self.arc / self.arc[-1]
         self.t = target
         self.per = per
         self.m = per * (len(target) - 1)
@@ -150,11 +187,28 @@ class _Problem:
         s0, k = x[:m - 1], m - 1
         s1 = x[k:k + (len(t) - 1) * (per - 1)].reshape(len(t) - 1, per - 1)
         bottom = x[k + s1.size:].reshape(2, m + 1, 2)
-        top0 = np.vstack([self.a, self.a + s0[:, None] * (self.b - self.a), self.b])
+        top0 = np.vstack([self.a, self.on_source(s0)[0], self.b])
         frac = np.hstack([np.zeros((len(t) - 1, 1)), s1]).reshape(-1)
         j = np.repeat(np.arange(len(t) - 1), per)
         top1 = np.vstack([t[j] + frac[:, None] * (t[j + 1] - t[j]), t[-1:]])
         return (top0, top1), bottom
+
+    def on_source(self, s):
+        """Points at arc-length fractions ``s`` (k,) of the source, (k, 2), and the
+        source edge each lies on (k,); beyond the ends the end edges go on straight."""
+        j = np.clip(np.searchsorted(self.frac, s, side="right") - 1, 0, len(self.src) - 2)
+        # an edge of a continuation's polyline may pass through zero length
+        f = (s - self.frac[j]) / np.maximum(self.frac[j + 1] - self.frac[j],
+                                            np.finfo(float).tiny)
+        return self.src[j] + f[:, None] * (self.src[j + 1] - self.src[j]), j
+
+    def along(self, x, top0):
+        """Arc length along the source (m + 1,), mm, of the t = 0 top pins ``top0``
+        (m + 1, 2) that the unknowns ``x`` place."""
+        s = np.concatenate([[0.0], x[:self.m - 1], [1.0]])
+        j = self.on_source(s)[1]
+        # on a two-vertex source: the distance from its first end
+        return self.arc[j] + np.linalg.norm(top0 - self.src[j], axis=1)
 
     def start(self):
         """Unknowns (n,): pins evenly along both shapes, lines along the normals."""
@@ -184,8 +238,7 @@ class _Problem:
     def hinges(self, x, states=None):
         """Rows that are 0 when the pivot, line and pitch rules hold (negative otherwise)."""
         tops, bottom, crossings = states or self.states(x)
-        rows = [np.minimum(np.diff(np.linalg.norm(tops[0] - self.a, axis=1))
-                           - self.min_pitch, 0.0)]
+        rows = [np.minimum(np.diff(self.along(x, tops[0])) - self.min_pitch, 0.0)]
         for top, bot, (_, f1, f2) in zip(tops, bottom, crossings):
             for f in (f1, f2):
                 rows += [np.minimum(f - FRACTION, 0.0), np.minimum(1 - FRACTION - f, 0.0)]
@@ -289,16 +342,29 @@ def _polish(prob: _Problem, x: np.ndarray, *, steps: int = 20) -> np.ndarray:
     return best[1]
 
 
+def _pulled(prob: _Problem, x: np.ndarray) -> np.ndarray:
+    """The regularised solve from ``x``: it chooses the basin and keeps the hinge rules;
+    its optimum is a compromise that converges slowly and rests on hinge kinks. The polish
+    (:func:`_polish`) then solves the rigidity rows alone (smooth, with more unknowns than
+    rows) by the least change, which moves the pins by about the misfit left, far below
+    any hinge's margin."""
+    pulled = _GroupedJacobian(prob.sparsity(_REGULARISE),
+                              lambda v: prob.residual(v, _REGULARISE))
+    return least_squares(prob.residual, x, jac=pulled, args=(_REGULARISE,), x_scale="jac",
+                         max_nfev=_PULL_EVALUATIONS).x
+
+
 def construct_line_chain(source: Curve, target: Curve, *, u0: float, u1: float,
                          per_edge: int = 1, min_line: float = 0.0,
                          min_pitch: float = 0.0) -> LineChain:
-    """Solve for a straight-arm chain whose envelope lies on a straight ``source`` at
-    t = 0 and on an open polyline ``target`` at t = 1.
+    """Solve for a straight-arm chain whose envelope lies on an open polyline ``source``
+    at t = 0 and on an open polyline ``target`` at t = 1.
 
     Parameters
     ----------
     source : Curve
-        An open straight line (its inner vertices, if any, are ignored).
+        An open polyline the t = 0 envelope pins slide along by arc length, both ends
+        taken (:func:`source_polyline`: a straight line's inner vertices are ignored).
     target : Curve
         An open polyline; ``per_edge`` units on each of its edges.
     u0, u1 : float
@@ -307,7 +373,8 @@ def construct_line_chain(source: Curve, target: Curve, *, u0: float, u1: float,
     min_line : float
         Shortest unit line in either state (mm).
     min_pitch : float
-        Least distance between consecutive envelope pins at t = 0 (mm).
+        Least arc length along the source between consecutive envelope pins at t = 0
+        (mm); on a straight line, their distance.
 
     Returns
     -------
@@ -320,9 +387,11 @@ def construct_line_chain(source: Curve, target: Curve, *, u0: float, u1: float,
     ValueError
         When an input is impossible; the message names the parameter.
     """
-    if not isinstance(source, Curve) or not is_straight_line(source):
-        raise ValueError("source: must be an open straight line (vertices in order on the "
-                         "segment between its ends)")
+    if not isinstance(source, Curve) or source.closed or len(source.points) < 2:
+        raise ValueError("source: must be an open polyline of at least two vertices")
+    src = source_polyline(source)
+    if len(src) < 2:
+        raise ValueError("source: must have a positive length (its vertices all coincide)")
     if not isinstance(target, Curve) or target.closed or len(target.points) < 2:
         raise ValueError("target: must be an open polyline of at least two vertices")
     for name, value in (("u0", u0), ("u1", u1)):
@@ -336,18 +405,19 @@ def construct_line_chain(source: Curve, target: Curve, *, u0: float, u1: float,
         if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value)
                 and value >= 0):
             raise ValueError(f"{name}: must be a length of at least 0, got {value!r}")
-    src = np.asarray(source.points, float)[[0, -1]]
-    prob = _Problem(src, np.asarray(target.points, float), int(per_edge), float(u0),
-                    float(u1), float(min_line), float(min_pitch))
-    x = prob.start()
-    # The pulled solve chooses the basin and keeps the hinge rules; its optimum is a
-    # compromise that converges slowly and rests on hinge kinks. The polish then solves
-    # the rigidity rows alone (smooth, with more unknowns than rows) by the least change,
-    # which moves the pins by about the misfit left, far below any hinge's margin.
-    pulled = _GroupedJacobian(prob.sparsity(_REGULARISE),
-                              lambda v: prob.residual(v, _REGULARISE))
-    x = least_squares(prob.residual, x, jac=pulled, args=(_REGULARISE,), x_scale="jac",
-                      max_nfev=_PULL_EVALUATIONS).x
+    # A curved source is reached from its unrolled line in steps, each solve starting
+    # from the last: the slides are arc-length fractions, the same unknowns throughout.
+    stages = [src]
+    if len(src) > 2:
+        line = unrolled(src)
+        stages = [line + lam * (src - line)
+                  for lam in np.linspace(0.0, 1.0, CONTINUATION_STEPS + 1)]
+    x = None
+    for stage in stages:
+        prob = _Problem(stage, np.asarray(target.points, float), int(per_edge), float(u0),
+                        float(u1), float(min_line), float(min_pitch))
+        x = prob.start() if x is None else x
+        x = _pulled(prob, x)
     x = _polish(prob, x)
     rigid = float(np.abs(prob.rigidity(x)).max())
     h = prob.hinges(x)

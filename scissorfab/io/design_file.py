@@ -114,14 +114,9 @@ def _topology(audit: Audit, table, source, target) -> dict:
 
 
 def _check_line_chain_shapes(audit: Audit, source, target) -> None:
-    from ..core.line_chain import is_straight_line
-
     if source is not None and source.closed:
-        audit.add("source.closed", "method = 'line-chain' needs an open source (a straight "
-                                   "line)")
-    elif source is not None and not is_straight_line(source):
-        audit.add("source.points", "method = 'line-chain' needs an open straight line (every "
-                                   "vertex, in order, on the segment between its ends)")
+        audit.add("source.closed", "method = 'line-chain' needs an open source (a line or "
+                                   "any open polyline)")
     if target is not None and target.closed:
         audit.add("target.closed", "method = 'line-chain' needs an open target")
 
