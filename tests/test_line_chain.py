@@ -1,7 +1,9 @@
-"""Straight-arm chains from a line to an open polyline (core/line_chain.py)."""
+"""Straight-arm chains from an open polyline (a line, an arc, a wave) to another
+(core/line_chain.py)."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +11,7 @@ import pytest
 from scipy.optimize._numdiff import approx_derivative
 
 from scissorfab.core import line_chain as lc
-from scissorfab.core.geometry import Curve
+from scissorfab.core.geometry import Curve, point_polyline_distance
 from scissorfab.core.line_chain import construct_line_chain, is_straight_line
 from scissorfab.core.optimize import measure
 from scissorfab.core.separation import deployed_pins
@@ -74,7 +76,8 @@ def test_a_pitch_the_line_cannot_hold_is_reported_not_raised():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    ({"source": Curve(np.array([[0.0, 0.0], [100.0, 30.0], [300.0, 0.0]]), False)}, "source"),
+    ({"source": Curve(np.array([[0.0, 0.0], [0.0, 0.0]]), False)}, "source: must have a "
+                                                                   "positive length"),
     ({"source": Curve(np.array([[0.0, 0.0], [300.0, 0.0], [0.0, 50.0]]), True)}, "source"),
     ({"target": Curve(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), True)}, "target"),
     ({"u0": -1.0}, "u0"), ({"u1": 0.0}, "u1"), ({"per_edge": 0}, "per_edge"),
@@ -140,3 +143,92 @@ def test_a_line_chain_that_deploys_on_another_branch_is_refused_with_its_keys():
     with pytest.raises(BuildError, match=r"the line chain deploys on another branch; "
                        r"change \[topology\] u0, ratio or units_per_edge"):
         design_structure(design)
+
+
+ARC = Curve(np.c_[150 * np.cos(np.radians(np.linspace(150, 30, 9))),
+                  150 * np.sin(np.radians(np.linspace(150, 30, 9)))], False)
+TEETH = Curve(np.array([[-350.0, 0.0], [-175.0, 150.0], [0.0, 0.0], [175.0, 150.0],
+                        [350.0, 0.0]]), False)
+
+
+def _envelope(pins: np.ndarray) -> np.ndarray:
+    """Top pins of every unit line, (m + 1, 2), from arm pins (2 m, 3, 2)."""
+    units = pins.reshape(-1, 2, 3, 2)
+    return np.vstack([units[:, 0, 0], units[-1:, 1, 2]])
+
+
+def _arc_length(points: np.ndarray, curve: Curve) -> np.ndarray:
+    """Arc length along ``curve`` of points lying on it (on its nearest edge)."""
+    e = curve.edges
+    d = e[:, 1] - e[:, 0]
+    rel = points[:, None] - e[None, :, 0]
+    s = np.clip(np.einsum("kij,ij->ki", rel, d) / np.einsum("ij,ij->i", d, d), 0.0, 1.0)
+    edge = np.linalg.norm(points[:, None] - (e[None, :, 0] + s[..., None] * d), axis=2
+                          ).argmin(axis=1)
+    start = np.concatenate([[0.0], np.cumsum(curve.edge_lengths)])
+    return start[edge] + s[np.arange(len(points)), edge] * curve.edge_lengths[edge]
+
+
+def test_an_arc_deploys_rigidly_onto_a_zigzag_of_straight_arms():
+    chain = construct_line_chain(ARC, TEETH, u0=140.0, u1=70.0, per_edge=2, min_line=26.0,
+                                 min_pitch=26.0)
+    assert chain.success, chain.message
+    s = chain.structure
+    assert s.n_units == 8 and all(s.arm(k).is_straight() for k in range(s.n_arms))
+    # re-simulated from the t = 0 pins alone, driven by the anchor: no deflection anywhere
+    dep = simulate(s, samples=201)
+    assert dep.success and dep.deflections.max() < 1e-8
+    pins = deployed_pins(s.pins, dep.angles, dep.offsets)
+    np.testing.assert_allclose(pins[-1], chain.pins_t1, atol=1e-6)
+    # the envelope slides along the arc at t = 0, in order and a pitch apart along it,
+    # from one end to the other, and sits on the zigzag at t = 1 (its vertices among them)
+    top0 = _envelope(s.pins)
+    assert point_polyline_distance(top0, ARC).max() < 1e-9
+    along = _arc_length(top0, ARC)
+    assert along[0] == pytest.approx(0.0, abs=1e-9)
+    assert along[-1] == pytest.approx(ARC.length, abs=1e-9)
+    assert np.diff(along).min() > 26.0 * (1 - lc.HINGE_TOL)
+    top1 = _envelope(pins[-1])
+    assert point_polyline_distance(top1, TEETH).max() < 1e-6
+    np.testing.assert_allclose(top1[::2], TEETH.points, atol=1e-6)
+    assert measure(s, samples=20)[0].E_shape < 1e-6
+
+
+def test_a_straight_source_solves_as_its_two_ends():
+    # inner vertices of a straight line change nothing: the same chain, to the bit
+    dotted = Curve(np.array([[0.0, 0.0], [40.0, 0.0], [170.0, 0.0], [300.0, 0.0]]), False)
+    a = construct_line_chain(dotted, ZIGZAG, u0=200.0, u1=80.0)
+    b = construct_line_chain(LINE, ZIGZAG, u0=200.0, u1=80.0)
+    np.testing.assert_array_equal(a.structure.pins, b.structure.pins)
+    np.testing.assert_array_equal(a.pins_t1, b.pins_t1)
+
+
+def test_a_wave_design_builds_exactly_with_straight_arms():
+    from scissorfab.pipeline import design_structure
+
+    d = read_design(DESIGNS / "wave-line.toml")
+    outcome = design_structure(d)
+    s = outcome.structure
+    assert outcome.optimization is None and s.n_units == len(d.target.points) - 1
+    assert all(s.arm(k).is_straight() for k in range(s.n_arms))
+    assert s.metrics["E_shape"] < 1e-6 and s.metrics["D_max"] < 1e-6
+    assert point_polyline_distance(_envelope(s.pins), d.source).max() < 1e-9
+
+
+def test_a_curved_source_too_short_for_its_units_is_refused_naming_file_and_key(tmp_path):
+    from scissorfab.errors import TopologyError
+    from scissorfab.pipeline import construct_design
+
+    path = tmp_path / "short-arc.toml"
+    # 9 units 26 mm apart need 234 mm along the curve; this arc is 182.5 mm long
+    path.write_text(ZIGZAG_DESIGN.replace("points = [[0, 0], [300, 0]]",
+                                          "points = [[0, 0], [40, 30], [80, 40], "
+                                          "[120, 30], [160, 0]]")
+                    .replace("u0 = 200.0", "units_per_edge = 3")
+                    .replace("arm_width = 12.0", "arm_width = 20.0"))
+    d = read_design(path)
+    with pytest.raises(TopologyError, match=rf"^{re.escape(str(path))}: topology."
+                       r"units_per_edge: 9 units .* need a source polyline 234 mm long "
+                       r"\(along the curve\), it is 182.5 mm$") as err:
+        construct_design(d)
+    assert "\n" not in str(err.value)
