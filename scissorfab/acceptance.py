@@ -82,6 +82,9 @@ def check_envelope(design, structure, metrics, quality, *, straight: bool) -> No
     ``u0`` gives a coarser envelope), not more. Straight arms (§7) have looser bars.
     """
     bars = ((STRAIGHT_SHAPE_BAR, STRAIGHT_COVER_BAR) if straight else (SHAPE_BAR, COVER_BAR))
+    # an open pair's straight units can be solved onto both shapes instead (line chain)
+    chain = ('[topology] method = "line-chain", ' if all(
+        c is not None and not c.closed for c in (structure.source, structure.target)) else "")
     for end, shape, curve in ((0, "source", structure.source), (1, "target", structure.target)):
         if curve is None or metrics.get(f"E_shape_t{end}") is None:
             continue
@@ -93,8 +96,9 @@ def check_envelope(design, structure, metrics, quality, *, straight: bool) -> No
                     f"{design.name}: the structure does not reach its {shape}: at t = {end} "
                     f"its {what} is {value / curve.diagonal:.1%} of the shape's diagonal (at "
                     f"most {allowed / curve.diagonal:.1%}"
-                    + ("; with straight arms it deploys into another shape): set [optimize] "
-                       "straight_arms = false or change the shapes" if straight else
+                    + ("; with straight arms it deploys into another shape): set "
+                       f"{chain}[optimize] straight_arms = false or change the shapes"
+                       if straight else
                        "): driven by its anchor the line chain deploys on another branch; "
                        "change [topology] u0, ratio or units_per_edge"
                        if design.topology.get("method") == "line-chain" else

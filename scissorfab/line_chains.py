@@ -8,9 +8,13 @@ construction, so that the rest of the build needs no second path.
 
 from __future__ import annotations
 
+import functools
+from dataclasses import replace
+
 import numpy as np
 
-__all__ = ["LINE_CHAIN_U0", "LINE_CHAIN_SPACING", "construct_line_chain_design"]
+__all__ = ["LINE_CHAIN_U0", "LINE_CHAIN_SPACING", "construct_line_chain_design",
+           "as_line_chain", "falls_back_to_line_chain"]
 
 #: Line chains: the default t = 0 unit line, as a multiple of the mean target edge, and
 #: the least line and t = 0 pitch, as multiples of the arm width (slats side by side).
@@ -71,3 +75,55 @@ def construct_line_chain_design(design):
                         counts=counts, quality=quality,
                         messages=(f"line chain: {chain.message} (u0 {u0:.4g} mm, "
                                   f"u1 {u1:.4g} mm)",))
+
+
+def as_line_chain(design):
+    """The design with ``[topology] method = "line-chain"``, or None when a line chain is
+    not the answer to a refusal of its straight arms: it is already one, a shape is
+    closed, or ``[optimize] straight_arms`` is false (bent arms are not refused for
+    being bent). The paper construction's ``e0`` and ``correspondence`` go unused."""
+    top = design.topology
+    if (top.get("method") == "line-chain" or design.source.closed or design.target.closed
+            or not design.optimize.get("straight_arms")):
+        return None
+    return replace(design, topology={**top, "method": "line-chain"})
+
+
+def falls_back_to_line_chain(design_structure):
+    """``design_structure`` (:mod:`.pipeline`) that builds an open pair with straight arms
+    as a line chain when the paper's construction cannot give it straight arms.
+
+    The paper's construction straightens its arms after the fact (§7): on an open pair
+    that can leave the envelope off the shapes (a lazy tong where a star was asked for),
+    and the build is refused. The line chain solves straight units onto both shapes
+    instead; it is tried on that refusal (:func:`as_line_chain` says when), and its
+    outcome says so in its messages. When it fails too, both reasons are given.
+    """
+    if getattr(design_structure, "falls_back_to_line_chain", False):
+        return design_structure
+
+    @functools.wraps(design_structure)
+    def run(design, **options):
+        from .errors import BuildError, TopologyError
+        from .pipeline import _load
+
+        design = _load(design)
+        try:
+            return design_structure(design, **options)
+        except BuildError as exc:
+            chain, refused = as_line_chain(design), str(exc)
+            if chain is None:
+                raise
+        try:
+            outcome = design_structure(chain, **options)
+        except (BuildError, TopologyError) as also:
+            raise BuildError(f"{refused}; as a line chain ([topology] method = "
+                             f"\"line-chain\") it is not built either: {also}") from None
+        note = (f"the paper's construction gives this open pair no straight arms "
+                f"({refused}); built as a line chain ([topology] method = \"line-chain\") "
+                "instead")
+        report = {**outcome.report, "messages": [*outcome.report.get("messages", ()), note]}
+        return replace(outcome, messages=(*outcome.messages, note), report=report)
+
+    run.falls_back_to_line_chain = True
+    return run

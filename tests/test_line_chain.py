@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -232,3 +233,52 @@ def test_a_curved_source_too_short_for_its_units_is_refused_naming_file_and_key(
                        r"\(along the curve\), it is 182.5 mm$") as err:
         construct_design(d)
     assert "\n" not in str(err.value)
+
+
+# the line -> zigzag pair on the paper's construction: three optimiser iterations leave
+# its straight arms 10 % of the line's diagonal off the line at t = 0 (refused, 10 s)
+PAPER_ZIGZAG = (ZIGZAG_DESIGN.replace('method = "line-chain"\nu0 = 200.0\nratio = 2.5\n', "")
+                .replace("[optimize]\n", "[optimize]\nmax_iterations = 3\n"))
+
+
+@pytest.mark.slow
+def test_an_open_pair_refused_straight_on_the_paper_construction_builds_as_a_line_chain(
+        tmp_path, monkeypatch):
+    from scissorfab import pipeline
+    from scissorfab.io.design_file import parse_design
+    from scissorfab.line_chains import falls_back_to_line_chain
+
+    d = parse_design(PAPER_ZIGZAG)
+    assert d.topology["method"] == "scissor"
+    with pytest.raises(pipeline.BuildError, match=r'with straight arms it deploys into '
+                       r'another shape\): set \[topology\] method = "line-chain", '):
+        pipeline.design_structure(d)
+    # the hook pipeline.py needs: its design_structure wrapped, once
+    wrapped = falls_back_to_line_chain(pipeline.design_structure)
+    assert falls_back_to_line_chain(wrapped) is wrapped
+    monkeypatch.setattr(pipeline, "design_structure", wrapped)
+    out = tmp_path / "zigzag"
+    # (at the default u0 two pairs of its 12 mm slats touch near t = 0, by 0.5-2.6 mm)
+    result = pipeline.build(d, out=out, pictures=False, allow_collisions=True)
+    s = result.structure
+    assert result.outcome.construction.correspondence is None            # a line chain
+    assert any("built as a line chain" in m for m in result.outcome.messages)
+    assert s.n_units == 3 and all(s.arm(k).is_straight() for k in range(s.n_arms))
+    assert s.metrics["E_shape"] < 1e-6 and s.metrics["D_max"] < 1e-6
+    report = json.loads((out / "report.json").read_text())
+    assert any("built as a line chain" in m for m in report["messages"])
+    assert (out / "cutlist.dxf").exists()
+
+
+def test_only_open_straight_armed_pairs_on_the_paper_construction_fall_back():
+    from dataclasses import replace
+
+    from scissorfab.io.design_file import parse_design
+    from scissorfab.line_chains import as_line_chain
+
+    d = parse_design(PAPER_ZIGZAG)
+    assert as_line_chain(d).topology["method"] == "line-chain"
+    assert as_line_chain(as_line_chain(d)) is None                      # already a chain
+    assert as_line_chain(replace(d, optimize={**d.optimize, "straight_arms": False})) is None
+    closed = Curve(np.array([[0.0, 0.0], [300.0, 0.0], [300.0, 300.0]]), True)
+    assert as_line_chain(replace(d, target=closed)) is None

@@ -50,8 +50,8 @@ RIGID_TOL = 1e-6
 _PULL_EVALUATIONS = 300
 #: Steps of the continuation from a curved source's unrolled line to the source: started
 #: on the curve itself, lines along a wave's alternating normals cross, and the pulled
-#: solve ends with pivots off their arms (10 of 40 sizings of designs/wave-line.toml and
-#: designs/arc-zigzag.toml; none with four steps).
+#: solve ends with pivots off their arms (10 of 40 sizings of a 1.5-period wave to a bar
+#: and of an arc to a zigzag; none with four steps).
 CONTINUATION_STEPS = 4
 #: A hinge rule broken by more than this fraction of itself (of ``min_line``, of
 #: ``min_pitch``, or of an arm for the pivot's place) fails the chain.
