@@ -29,6 +29,7 @@ from .io.staging import move_in, staging_folder
 from .construction import (construct_and_fit, construct_design,  # noqa: F401
                            default_design_path, fit_to_parts)
 from .construction import load_design as _load
+from .line_chains import falls_back_to_line_chain
 from .part_sharing import share_parts
 
 __all__ = ["DesignOutcome", "Result", "BuildError", "construct_design", "design_structure",
@@ -205,6 +206,11 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     return DesignOutcome(structure=structure, topology=structure0, construction=con,
                          optimization=result, deployment=dep, topology_deployment=dep0,
                          report=report, messages=tuple(messages))
+
+
+# An open pair whose straight arms the paper's construction cannot give is built as a line
+# chain instead (:func:`.line_chains.falls_back_to_line_chain`).
+design_structure = falls_back_to_line_chain(design_structure)
 
 
 def _share(design, con, structure, after, dep, *, options, time_left, say):

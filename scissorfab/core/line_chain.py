@@ -412,18 +412,19 @@ def construct_line_chain(source: Curve, target: Curve, *, u0: float, u1: float,
         line = unrolled(src)
         stages = [line + lam * (src - line)
                   for lam in np.linspace(0.0, 1.0, CONTINUATION_STEPS + 1)]
-    x = None
+    x: np.ndarray | None = None
     for stage in stages:
         prob = _Problem(stage, np.asarray(target.points, float), int(per_edge), float(u0),
                         float(u1), float(min_line), float(min_pitch))
         x = prob.start() if x is None else x
         x = _pulled(prob, x)
+    assert x is not None      # stages is never empty
     x = _polish(prob, x)
     rigid = float(np.abs(prob.rigidity(x)).max())
     h = prob.hinges(x)
     # as fractions of each rule: the pivot rows are fractions of an arm already
-    line = max(prob.min_line, TOL.length)
-    scale = [max(prob.min_pitch, TOL.length)] + ([1.0] * 4 + [line]) * 2
+    least_line = max(float(prob.min_line), TOL.length)
+    scale = [max(float(prob.min_pitch), TOL.length)] + ([1.0] * 4 + [least_line]) * 2
     broken = float(-min((r / q).min() for r, q in zip(h, scale)))
     p0, p1 = prob.pins(x)
     per = int(per_edge)
