@@ -125,19 +125,14 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     SizeError
         With ``require_parts``, when the parts cannot be made at the drawn size.
     """
-    from .core.optimize import measure, optimize as run_optimizer, table2_report
+    from .core.optimize import measure
 
     design = _load(design)
     say = progress or (lambda stage, info=None: None)
     opts = dict(design.optimize)
     say("topology", {"name": design.name})
     t0 = time.perf_counter()
-    con, fit = construct_and_fit(design, measure=require_parts)
-    if require_parts and fit is not None and fit.need.overlaps:
-        from .errors import SizeError
-        from .fitting import size_advice
-
-        raise SizeError(size_advice(design, fit))
+    con = _construct_checked(design, require_parts=require_parts)
     build_ms = (time.perf_counter() - t0) * 1e3
     samples = int(samples if samples is not None else opts.get("samples", 100))
     weight = float(opts.get("weight", 1e-3))
@@ -151,33 +146,19 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     now = time.perf_counter()
     left = float(opts.get("time_limit") or 300.0) - (now - t0) - (now - t_measure)
     messages = list(con.messages)
-    result = None
     straight = bool(opts.get("straight_arms", False))
     if design.topology.get("method") == "line-chain":
         # straight, open and on both shapes already: nothing for the optimiser to improve
         optimize = straight = False
         messages.append("line chain: the optimiser is not run (straight arms, open chain, "
                         "envelope on both shapes)")
-    if optimize or straight:
-        say("optimize", {"units": structure0.n_units})
-        result = run_optimizer(
-            structure0, samples=samples, weight=weight, straight_arms=straight,
-            optimizer=optimizer or opts.get("optimizer", "fast"),
-            max_iterations=opts.get("max_iterations"), time_limit=max(left, 1e-6),
-            progress=lambda it, e, d: say("iteration", {"iteration": it, "E": e, "D_max": d}),
-            measured=(before, dep0), **_separation(design, structure0))
+    result, structure, after, dep = _optimise(
+        design, structure0, (before, dep0), run=optimize or straight, straight=straight,
+        options=dict(samples=samples, weight=weight, time_limit=max(left, 1e-6),
+                     optimizer=optimizer or opts.get("optimizer", "fast"),
+                     max_iterations=opts.get("max_iterations")), say=say)
+    if result is not None:
         messages.append(result.message)
-        if not result.valid:
-            raise BuildError(f"{design.name}: the optimiser could not produce a valid "
-                             f"structure: {result.message}")
-        structure, after, dep = result.structure, result.after, result.deployment
-    else:
-        structure, after, dep = structure0, before, dep0
-        if not dep0.success:
-            # Locks, jumps, or poses the solver could not settle: either way no deployment
-            # to stand behind (a ring near a bifurcation locks on one grid, not another).
-            raise BuildError(f"{design.name}: the constructed structure does not deploy: "
-                             f"{dep0.message}")
     if result is None or result.structure is structure0:
         _check_ends(design, dep, optimised=result is not None)
     parts = None
@@ -194,6 +175,61 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     _check_envelope(design, structure, metrics, con.quality, straight=straight)
     structure = structure.with_records(fabrication=fab, metrics=metrics)
     structure0 = structure0.with_records(metrics=_metrics(structure0, before, dep0, con))
+    report = _report(design, before, after, result, parts, messages)
+    return DesignOutcome(structure=structure, topology=structure0, construction=con,
+                         optimization=result, deployment=dep, topology_deployment=dep0,
+                         report=report, messages=tuple(messages))
+
+
+def _construct_checked(design, *, require_parts: bool):
+    """The design's construction; with ``require_parts``, refused (:class:`SizeError`)
+    when its printed parts cannot be made at the drawn size."""
+    con, fit = construct_and_fit(design, measure=require_parts)
+    if require_parts and fit is not None and fit.need.overlaps:
+        from .errors import SizeError
+        from .fitting import size_advice
+
+        raise SizeError(size_advice(design, fit))
+    return con
+
+
+def _optimise(design, structure0, measured, *, run: bool, straight: bool, options: dict,
+              say):
+    """Geometry optimisation (§6) of the constructed structure, or the structure as
+    constructed; ``(result or None, structure, after, deployment)``.
+
+    Raises
+    ------
+    BuildError
+        When the optimiser finds no valid structure, or (not optimised) the constructed
+        one does not deploy.
+    """
+    from .core.optimize import optimize as run_optimizer
+
+    before, dep0 = measured
+    if not run:
+        if not dep0.success:
+            # Locks, jumps, or poses the solver could not settle: either way no deployment
+            # to stand behind (a ring near a bifurcation locks on one grid, not another).
+            raise BuildError(f"{design.name}: the constructed structure does not deploy: "
+                             f"{dep0.message}")
+        return None, structure0, before, dep0
+    say("optimize", {"units": structure0.n_units})
+    result = run_optimizer(
+        structure0, straight_arms=straight, measured=measured,
+        progress=lambda it, e, d: say("iteration", {"iteration": it, "E": e, "D_max": d}),
+        **options, **_separation(design, structure0))
+    if not result.valid:
+        raise BuildError(f"{design.name}: the optimiser could not produce a valid "
+                         f"structure: {result.message}")
+    return result, result.structure, result.after, result.deployment
+
+
+def _report(design, before, after, result, parts, messages) -> dict:
+    """The ``report.json`` object of the design step: Table 2 columns for both results,
+    the optimiser's verdict, the part sharing and every message."""
+    from .core.optimize import table2_report
+
     report = dict(table2_report(before, after))
     report["name"] = design.name
     report["optimized_run"] = result is not None
@@ -203,9 +239,7 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     if parts is not None:
         report["parts"] = parts.to_dict()
     report["messages"] = messages
-    return DesignOutcome(structure=structure, topology=structure0, construction=con,
-                         optimization=result, deployment=dep, topology_deployment=dep0,
-                         report=report, messages=tuple(messages))
+    return report
 
 
 # An open pair whose straight arms the paper's construction cannot give is built as a line
