@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .errors import Code, Problem, TopologyError
+
 __all__ = ["default_design_path", "load_design", "construct_design", "construct_and_fit",
            "fit_to_parts"]
 
@@ -48,6 +50,28 @@ def construct_design(design):
     return construct_and_fit(design)[0]
 
 
+#: Which shape a matched edge's problem is the design key of: a source edge that cannot
+#: hold its joint units (or a defect of its units), a target edge that cannot deploy.
+_EDGE_SHAPES = {Code.SOURCE_EDGE: "source", Code.DEFECT: "source", Code.TARGET_EDGE: "target"}
+
+
+def _design_problem(design, problem):
+    """A construction problem in the design's words: led by the file, with the design key
+    (``topology.u0``, ``source: edge 2 (...)``), and what to change."""
+    where = str(design.path or "<design>")
+    if not isinstance(problem, Problem):
+        return Problem("", str(problem), where=where)
+    key, rule = problem.key, problem.rule
+    if problem.name in _TOPOLOGY_OPTIONS:
+        key = "topology." + key
+    elif problem.code in _EDGE_SHAPES:
+        key = f"{_EDGE_SHAPES[problem.code]}: {key}"
+    if problem.code is Code.TOO_MANY_UNITS and design.topology.get("u0") is None:
+        rule += (" (u0 defaults to 0.2 x the shortest source edge: set a larger "
+                 "[topology] u0, or lengthen the shortest edges)")
+    return problem.restated(key=key, rule=rule, where=where)
+
+
 def construct_and_fit(design, *, measure: bool = False):
     """:func:`construct_design`, with what its printed parts need.
 
@@ -55,7 +79,6 @@ def construct_and_fit(design, *, measure: bool = False):
     wood, line chains, and (unless ``measure``) a printed design with its own ``u0``.
     """
     from .core.topology import construct
-    from .errors import TopologyError
 
     design = load_design(design)
     top = dict(design.topology)
@@ -68,19 +91,8 @@ def construct_and_fit(design, *, measure: bool = False):
                         correspondence=top.get("correspondence", "auto"), u0=top.get("u0"),
                         e0=top.get("e0"), ratio=top.get("ratio", 2.0))
     except TopologyError as exc:
-        def name(problem: str) -> str:
-            key = problem.split(":", 1)[0].split("[", 1)[0]
-            if key in _TOPOLOGY_OPTIONS:
-                problem = "topology." + problem
-            elif key.startswith("edge "):
-                # a matched edge the target cannot deploy to, or the source cannot hold
-                problem = ("target: " if "the target" in problem else "source: ") + problem
-            if key == "u0" and top.get("u0") is None and "units" in problem:
-                problem += (" (u0 defaults to 0.2 x the shortest source edge: set a larger "
-                            "[topology] u0, or lengthen the shortest edges)")
-            return f"{design.path or '<design>'}: {problem}"
-
-        raise TopologyError(name(str(exc)), [name(p) for p in exc.problems]) from None
+        named = [_design_problem(design, p) for p in exc.problems]
+        raise TopologyError(named[0], named) from None
     if design.fabrication.process != "print" or (top.get("u0") is not None and not measure):
         return con, None
     from .fitting import fit_units

@@ -11,7 +11,11 @@ built-in one (the ezdxf convention)::
 
 from __future__ import annotations
 
+from enum import Enum
+
 __all__ = [
+    "Code",
+    "Problem",
     "ScissorfabError",
     "DesignError",
     "SizeError",
@@ -21,6 +25,60 @@ __all__ = [
     "GeometryError",
     "BuildError",
 ]
+
+
+class Code(str, Enum):
+    """The kind of rule a problem breaks: callers branch on these, never on message text."""
+
+    VALUE = "value"                     # a value of the wrong kind or out of its range
+    SHAPE = "shape"                     # a curve that is not simple, or has too few vertices
+    CORRESPONDENCE = "correspondence"   # vertex pairs that cannot be matched as given
+    TOO_MANY_UNITS = "too-many-units"   # a unit size that needs more units than allowed
+    SOURCE_EDGE = "source-edge"         # a source edge too short for its joint units
+    TARGET_EDGE = "target-edge"         # a target edge too short to deploy its segment
+    JOINT_UNIT = "joint-unit"           # a corner no symmetric joint unit can turn
+    ANCHOR = "anchor"                   # no anchor from which the deployment runs
+    DEFECT = "defect"                   # the construction broke its own invariant
+
+
+class Problem(str):
+    """One problem, which reads as its line (``where: key: rule``).
+
+    A ``str`` so that every message, list and test that holds problem lines keeps working;
+    ``key``, ``rule`` and ``code`` say the same in parts, for callers to act on.
+
+    Parameters
+    ----------
+    key : str
+        The design key or the part of the input at fault (``"u0"``, ``"edge 2 (...)"``),
+        or "" when the rule is about the whole input.
+    rule : str
+        The rule broken, in words.
+    code : Code
+    where : str
+        The file (or other input) it is in, or "".
+    """
+
+    key: str
+    rule: str
+    code: Code
+    where: str
+
+    def __new__(cls, key: str, rule: str, code: Code = Code.VALUE, *, where: str = ""):
+        obj = super().__new__(cls, ": ".join(x for x in (where, key, rule) if x))
+        obj.key, obj.rule, obj.code, obj.where = key, rule, code, where
+        return obj
+
+    @property
+    def name(self) -> str:
+        """The key without an index: ``correspondence`` for ``correspondence[3]``."""
+        return self.key.split("[", 1)[0]
+
+    def restated(self, *, key: str | None = None, rule: str | None = None,
+                 where: str | None = None) -> "Problem":
+        """The same problem with another key, rule or place."""
+        return Problem(self.key if key is None else key, self.rule if rule is None else rule,
+                       self.code, where=self.where if where is None else where)
 
 
 class ScissorfabError(Exception):
@@ -37,6 +95,11 @@ class ScissorfabError(Exception):
     def __init__(self, message: str, problems=()):
         super().__init__(message)
         self.problems = tuple(problems) or (message,)
+
+    @property
+    def code(self) -> Code | None:
+        """The :class:`Code` of the first problem, when it has one."""
+        return getattr(self.problems[0], "code", None)
 
 
 class DesignError(ScissorfabError, ValueError):

@@ -17,7 +17,6 @@ Set SCISSORFAB_BAR_EXAMPLES for a longer run than CI's eight pairs of each kind.
 from __future__ import annotations
 
 import os
-import re
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +26,7 @@ from hypothesis import HealthCheck, given, settings
 from scissorfab.core.metrics import coverage, shape_error
 from scissorfab.core.simulate import simulate
 from scissorfab.core.topology import construct
-from scissorfab.errors import TopologyError
+from scissorfab.errors import Code, TopologyError
 from scissorfab.io.design_file import read_design
 
 from strategies import shape_pairs
@@ -39,7 +38,6 @@ EXACT = 1e-6            # mm
 SHAPE_BAR = 0.02        # of the bounding-box diagonal
 COVER_BAR = 0.05
 RANDOM_EXAMPLES = int(os.environ.get("SCISSORFAB_BAR_EXAMPLES", "8"))
-GENUINE = re.compile(r"^matched vertex \d+: no symmetric joint unit turns its unit lines")
 
 
 def pin_tolerance(structure) -> float:
@@ -97,7 +95,8 @@ def _random_pair(pair):
     try:
         con = construct(source, target)
     except TopologyError as exc:
-        assert GENUINE.match(str(exc)), f"refused for a reason that is not a real limit: {exc}"
+        # a real limit of the method: a corner no symmetric joint unit can turn
+        assert exc.code is Code.JOINT_UNIT, f"refused for a reason that is not a real limit: {exc}"
         return
     assert_bar(con, samples=21)
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import TopologyError
+from ..errors import Code, Problem, TopologyError
 from .geometry import Curve, cross2
 
 __all__ = ["Correspondence", "correspond", "simplify", "turning_angles", "DEFAULT_WEIGHTS"]
@@ -43,6 +43,11 @@ _CANDIDATE_OFFSETS = 12
 # Blocks with interior vertices on both curves are at most this many edges on each.
 _CROSS_BLOCK = 4
 
+
+
+def _refuse(rule: str, *, key: str = "correspondence") -> TopologyError:
+    """The error for vertex pairs that cannot be matched as given."""
+    return TopologyError(Problem(key, rule, Code.CORRESPONDENCE))
 
 @dataclass(frozen=True, slots=True)
 class Correspondence:
@@ -371,7 +376,7 @@ def _path(back: np.ndarray, ea: int, eb: int) -> list:
     while i > 0 or j > 0:
         da, db = back[i, j]
         if da == 0 or db == 0:
-            raise TopologyError("correspondence: no chain of matched edges joins the curves")
+            raise _refuse("no chain of matched edges joins the curves")
         i, j = i - da, j - db
         out.append((i, j))
     return out[::-1]
@@ -436,10 +441,10 @@ def correspond(source: Curve, target: Curve, *, correspondence="auto",
     for name, c in (("source", source), ("target", target)):
         problems = c.problems()
         if problems:
-            raise TopologyError(f"{name}: {problems[0]}")
+            raise TopologyError(Problem(name, problems[0], Code.SHAPE))
     if isinstance(correspondence, str):
         if correspondence != "auto":
-            raise TopologyError(f'correspondence: must be "auto" or a list of '
+            raise _refuse(f'must be "auto" or a list of '
                                 f'[source_vertex, target_vertex] pairs, got {correspondence!r}')
         return _auto(source, target, tuple(float(w) for w in weights))
     return _manual(source, target, np.asarray(correspondence, dtype=np.int64).reshape(-1, 2))
@@ -506,7 +511,7 @@ def _auto(source: Curve, target: Curve, weights) -> Correspondence:
             if best is None or cost[k] < best[0]:
                 best = (cost[k], A, B, back[k], int(offsets[k]))
     if best is None:
-        raise TopologyError("correspondence: no chain of matched edges joins the curves")
+        raise _refuse("no chain of matched edges joins the curves")
     cost, A, B, back, offset = best
     anchors = _path(back, A.n_edges, B.n_edges)
     loop_a = row.closed and not both_closed
@@ -517,12 +522,12 @@ def _auto(source: Curve, target: Curve, weights) -> Correspondence:
 def _manual(source: Curve, target: Curve, pairs: np.ndarray) -> Correspondence:
     ns, nt = len(source.points), len(target.points)
     if len(pairs) == 0:
-        raise TopologyError("correspondence: needs at least one [source_vertex, "
+        raise _refuse("needs at least one [source_vertex, "
                             "target_vertex] pair")
     for k, (i, j) in enumerate(pairs):
         if not (0 <= i < ns and 0 <= j < nt):
-            raise TopologyError(f"correspondence[{k}]: pair [{i}, {j}] is out of range "
-                                f"(source 0..{ns - 1}, target 0..{nt - 1})")
+            raise _refuse(f"pair [{i}, {j}] is out of range (source 0..{ns - 1}, target "
+                          f"0..{nt - 1})", key=f"correspondence[{k}]")
     both_closed = source.closed and target.closed
     swap = source.closed and not target.closed
     row, col = (target, source) if swap else (source, target)
@@ -533,13 +538,13 @@ def _manual(source: Curve, target: Curve, pairs: np.ndarray) -> Correspondence:
         if col.closed:
             first = pr[pr[:, 0] == 0]
             if len(first) == 0:
-                raise TopologyError(f"correspondence: pair {names[0]} vertex 0 (the open "
+                raise _refuse(f"pair {names[0]} vertex 0 (the open "
                                     f"curve's start) with the {names[1]} vertex where the "
                                     "closed curve is cut")
             cut = int(first[0, 1])
             last = pr[pr[:, 0] == n_row - 1]
             if len(last) and np.any(last[:, 1] != cut):
-                raise TopologyError(f"correspondence: both ends of the open {names[0]} meet "
+                raise _refuse(f"both ends of the open {names[0]} meet "
                                     f"where the closed {names[1]} is cut: pair its last vertex "
                                     f"with {names[1]} vertex {cut} too, or leave it out")
             pr = pr[pr[:, 0] != n_row - 1]
@@ -554,7 +559,7 @@ def _manual(source: Curve, target: Curve, pairs: np.ndarray) -> Correspondence:
             ends = {(0, 0), (n_row - 1, n_col - 1)}
             for i, j in pr:
                 if (i in (0, n_row - 1) or j in (0, n_col - 1)) and (int(i), int(j)) not in ends:
-                    raise TopologyError(f"correspondence: pair [{i}, {j}] breaks the rule that "
+                    raise _refuse(f"pair [{i}, {j}] breaks the rule that "
                                         "open curves match end to end (first with first, last "
                                         "with last)")
             pr = np.concatenate([[[0, 0]], pr, [[n_row - 1, n_col - 1]]])
@@ -577,7 +582,7 @@ def _manual(source: Curve, target: Curve, pairs: np.ndarray) -> Correspondence:
     bad = np.flatnonzero((steps[:, 0] <= 0) | (steps[:, 1] <= 0))
     if bad.size:
         k = int(bad[0])
-        raise TopologyError(f"correspondence: pairs must run forwards along both curves; "
+        raise _refuse(f"pairs must run forwards along both curves; "
                             f"the pairs near {names[0]} vertex {int(row_idx[pr[k + 1, 0]])} "
                             f"go backwards along the {names[1]}")
     A = _chain(row_pts, False, row_idx)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import TopologyError
+from ..errors import Code, Problem, TopologyError
 from .geometry import Curve
 from .joint_units import solve_joint_units, trapezoid_frame
 from .parallel_units import MIN_IDEAL_COUNT, ideal_count
@@ -132,20 +132,22 @@ def layout(match: MatchedPair, u0, u1, e_f, e_l, *, scale_target: bool) -> Layou
     short = np.flatnonzero(axes0.span <= 0)
     if short.size:
         j = int(short[0])
-        raise TopologyError(
-            f"{match.edge_name(j)}: the source edge ({f0.lengths[j]:.4g} mm) is "
-            f"{-axes0.span[j]:.3g} mm too short for the joint units at its ends "
-            f"(u0 = {u0:.4g} mm, e0 up to {max(e_f[j], e_l[j]):.4g} mm); lower u0 and e0")
+        raise TopologyError(Problem(
+            match.edge_name(j),
+            f"the source edge ({f0.lengths[j]:.4g} mm) is {-axes0.span[j]:.3g} mm too short "
+            f"for the joint units at its ends (u0 = {u0:.4g} mm, e0 up to "
+            f"{max(e_f[j], e_l[j]):.4g} mm); lower u0 and e0", Code.SOURCE_EDGE))
     n1 = _units_that_fit(match, u0, u1, e_f, e_l, axes0, 1.0)
     scale = 1.0
     if np.any(n1 < MIN_IDEAL_COUNT):
         j = int(np.argmin(n1))
         scale = needed_scale(match, u0, u1, e_f, e_l, axes0)
         if not scale_target:
-            raise TopologyError(
-                f"{match.edge_name(j)}: the target edge is too short to deploy from the "
-                f"source edge ({n1[j]:.3g} parallel units fit, at least {MIN_IDEAL_COUNT} "
-                f"are needed); scale the target up by {scale:.4g}")
+            raise TopologyError(Problem(
+                match.edge_name(j),
+                f"the target edge is too short to deploy from the source edge ({n1[j]:.3g} "
+                f"parallel units fit, at least {MIN_IDEAL_COUNT} are needed); scale the "
+                f"target up by {scale:.4g}", Code.TARGET_EDGE))
     f1, p1, axes1 = _target_state(match, u0, u1, e_f, e_l, axes0, scale)
     return Layout(scale, (f0, f1), (p0, p1), (axes0, axes1))
 
@@ -162,9 +164,10 @@ def needed_scale(match, u0, u1, e_f, e_l, axes0) -> float:
         if hi > MAX_SCALE:
             n = _units_that_fit(match, u0, u1, e_f, e_l, axes0, MAX_SCALE)
             j = int(np.argmin(n))
-            raise TopologyError(
-                f"{match.edge_name(j)}: even with the target scaled by {MAX_SCALE:g} its "
-                f"edge is too short to deploy from the source edge")
+            raise TopologyError(Problem(
+                match.edge_name(j),
+                f"even with the target scaled by {MAX_SCALE:g} its edge is too short to "
+                "deploy from the source edge", Code.TARGET_EDGE))
     while hi - lo > 1e-7 * hi:
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if fits(mid) else (mid, hi)

@@ -45,7 +45,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ..errors import TopologyError
+from ..errors import Code, Problem, TopologyError
 from .anchoring import choose_anchor
 from .assembly import assemble
 from .correspondence import Correspondence, correspond
@@ -129,10 +129,10 @@ class Construction:
 
 def _positive(name: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TopologyError(f"{name}: must be a positive number, got {value!r}")
+        raise TopologyError(Problem(name, f"must be a positive number, got {value!r}"))
     v = float(value)
     if not math.isfinite(v) or v <= 0:
-        raise TopologyError(f"{name}: must be a positive number, got {value!r}")
+        raise TopologyError(Problem(name, f"must be a positive number, got {value!r}"))
     return v
 
 
@@ -206,15 +206,17 @@ def _build(match: MatchedPair, shapes: tuple, u0: float, u1: float, e0, *,
         if bad.size:
             j = int(bad[0])
             v = j if which == "first" else int(match.next_vertex(j))
-            raise TopologyError(
-                f"matched vertex {v}: no symmetric joint unit turns its unit lines from "
+            raise TopologyError(Problem(
+                f"matched vertex {v}",
+                f"no symmetric joint unit turns its unit lines from "
                 f"{math.degrees(th0[j]):.1f} to {math.degrees(th1[j]):.1f} degrees with "
-                f"u0 = {u0:.4g} mm, e0 = {sol.e0[j]:.4g} mm: {sol.why(j)}")
+                f"u0 = {u0:.4g} mm, e0 = {sol.e0[j]:.4g} mm: {sol.why(j)}", Code.JOINT_UNIT))
     par = solve_parallel(a0.span, a1.span, u0, u1)
     counts = par.count + 2
     if counts.sum() > MAX_UNITS:
-        raise TopologyError(f"u0: {u0:.4g} mm would need {int(counts.sum())} units (more "
-                            f"than {MAX_UNITS}); raise u0")
+        raise TopologyError(Problem("u0", f"{u0:.4g} mm would need {int(counts.sum())} "
+                                    f"units (more than {MAX_UNITS}); raise u0",
+                                    Code.TOO_MANY_UNITS))
     seg0 = _segment_pins(a0, lay.pins[0], joints, par, u0, state=0, closed=match.closed)
     seg1 = _segment_pins(a1, lay.pins[1], joints, par, u1, state=1, closed=match.closed)
     src = shapes[0]
@@ -249,10 +251,11 @@ def _check_closure(structure: Structure, pins_t1: np.ndarray, match: MatchedPair
         k = int(np.argmax(gap))
         if gap[k] > limit:
             j = int(structure.topology.arm_segment[conn[k, 0] // 3])
-            raise TopologyError(
-                f"{match.edge_name(j)}: its constructed units leave a connection "
-                f"{gap[k]:.3g} mm apart at t = {t} (more than {limit:.1g} mm): a topology "
-                "construction defect, please report it with the design")
+            raise TopologyError(Problem(
+                match.edge_name(j),
+                f"its constructed units leave a connection {gap[k]:.3g} mm apart at "
+                f"t = {t} (more than {limit:.1g} mm): a topology construction defect, "
+                "please report it with the design", Code.DEFECT))
 
 
 def _segment_pins(axes: SegmentAxes, pins: np.ndarray, joints, par, u: float, *, state: int,
@@ -338,27 +341,28 @@ def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e
         The shapes cannot be joined as asked; the message names the edge or vertex.
     """
     if not isinstance(source, Curve) or not isinstance(target, Curve):
-        raise TopologyError("source/target: must be Curve objects")
+        raise TopologyError(Problem("source/target", "must be Curve objects"))
     lam = _positive("ratio", ratio)
     if lam <= 1.0:
-        raise TopologyError(f"ratio: u0 / u1 must be greater than 1, got {ratio!r}")
+        raise TopologyError(Problem("ratio", f"u0 / u1 must be greater than 1, got {ratio!r}"))
     user_u0 = None if u0 is None else _positive("u0", u0)
     user_e0 = None if e0 is None else _positive("e0", e0)
     if side not in ("auto", "right", "left"):
-        raise TopologyError(f'side: must be "auto", "right" or "left", got {side!r}')
+        raise TopologyError(Problem("side", f'must be "auto", "right" or "left", got {side!r}'))
     tol = (_positive("shape_tolerance", shape_tolerance),
            _positive("coverage_tolerance", coverage_tolerance))
     if not (anchor == "auto" or (isinstance(anchor, (int, np.integer))
                                  and not isinstance(anchor, bool) and anchor >= 0)):
-        raise TopologyError(f'anchor: must be "auto" or a matched vertex number, got {anchor!r}')
+        raise TopologyError(Problem("anchor", f'must be "auto" or a matched vertex number, '
+                                              f"got {anchor!r}"))
     if isinstance(simplify, bool) or not isinstance(simplify, (int, float, np.floating)) \
             or not math.isfinite(simplify) or not 0.0 <= simplify < 0.1:
-        raise TopologyError(f"simplify: must be a fraction of the diagonal in [0, 0.1), got "
-                            f"{simplify!r}")
+        raise TopologyError(Problem("simplify", f"must be a fraction of the diagonal in "
+                                                f"[0, 0.1), got {simplify!r}"))
     for name, curve in (("source", source), ("target", target)):
         problems = curve.problems()
         if problems:
-            raise TopologyError(f"{name}: {problems[0]}")
+            raise TopologyError(Problem(name, problems[0], Code.SHAPE))
     used, messages = [], []
     for name, curve in (("source", source), ("target", target)):
         if isinstance(correspondence, str) and simplify > 0:
@@ -395,8 +399,8 @@ def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e
         messages.extend(anchor_notes)
     else:
         if anchor not in ("auto", 0):
-            raise TopologyError("anchor: an open structure is driven from its first matched "
-                                "vertex (anchor 0)")
+            raise TopologyError(Problem("anchor", "an open structure is driven from its "
+                                                  "first matched vertex (anchor 0)"))
         name, built, u0_used, notes = candidates[0]
         messages.extend(notes)
     if built.scale > 1.0:
@@ -428,7 +432,7 @@ def _adapt(match: MatchedPair, shapes: tuple, lam, user_u0, user_e0, tol, scale_
             built = _build(match, shapes, u0, u0 / lam, user_e0, scale_target=scale_target)
         except TopologyError as exc:
             first_error = first_error or exc
-            if str(exc).startswith("u0:"):
+            if exc.code is Code.TOO_MANY_UNITS:
                 break           # already too many units: smaller u0 only makes more
             u0 /= 2
             continue
@@ -462,8 +466,8 @@ def _anchored(candidates: list, anchor):
         k_all = len(built.counts)
         if anchor != "auto":
             if anchor >= k_all:
-                raise TopologyError(f"anchor: matched vertex {anchor} is out of range "
-                                    f"(0 to {k_all - 1})")
+                raise TopologyError(Problem("anchor", f"matched vertex {anchor} is out of "
+                                                      f"range (0 to {k_all - 1})"))
             return name, built.starting_at(int(anchor)), u0_used, notes, []
         k, checks = choose_anchor(lambda j, b=built: b.starting_at(j).structure, k_all)
         chosen = built.starting_at(k) if k else built

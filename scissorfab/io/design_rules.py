@@ -9,7 +9,7 @@ from __future__ import annotations
 import difflib
 import math
 
-from ..errors import DesignError
+from ..errors import Code, DesignError, Problem
 
 __all__ = ["Audit", "check_value", "unknown_keys", "table_of", "show", "type_name",
            "is_number", "finite", "REQUIRED", "WRONG", "OPTIMIZERS", "METHODS", "MAX_SAMPLES",
@@ -40,9 +40,9 @@ class Audit:
         self.label = label
         self.problems: list = []
 
-    def add(self, key: str, rule: str) -> None:
+    def add(self, key: str, rule: str, code: Code = Code.VALUE) -> None:
         rule = " ".join(str(rule).split())  # always one line
-        self.problems.append(f"{self.label}: {key}: {rule}" if key else f"{self.label}: {rule}")
+        self.problems.append(Problem(key, rule, code, where=self.label))
 
     def raise_if_any(self) -> None:
         if self.problems:
