@@ -282,8 +282,16 @@ class Sizing:
 
 
 SIZING = {
-    # line-mickey and circle-star pass --check as first sized (grid search without clearance)
-    "line-mickey": Sizing(shrink=0.4, u0=0.6, e0=0.15, at=(0.0, -100.0)),
+    # "Measured: f F -> G: OLD -> NEW mm": the grid search's size (OLD) shrunk by G, which is
+    # f x 1.05 rounded up to two figures, f being scissorfab.fab.sizing.measure_size_need(
+    # least=0.25)'s scale for the structure constructed at OLD (its printed parts come
+    # within 0.3 mm of each other at f x OLD); applied where G < 0.95. At OLD the others
+    # measure f 0.94 (duck-bird), 0.93 (mushroom-heart), 0.95 (airplane-car), 0.98
+    # (capricorn-libra) and 0.91 (square-car) and keep the grid's size.
+    # line-mickey and circle-star passed --check as first sized at 800 mm (grid search
+    # without clearance).
+    # Measured: f 0.756 -> 0.80: 800 -> 640 mm
+    "line-mickey": Sizing(diagonal=640.0, shrink=0.4, u0=0.6, e0=0.15, at=(0.0, -100.0)),
     # --search duck-bird (GRID: nothing up to 1400 mm), then with the blunter bill
     # --grid scale=1.25 --grid shrink=0.7 --grid u0=0.3 --grid e0=0.3,0.33,0.36
     "duck-bird": Sizing(diagonal=1000.0, shrink=0.7, u0=0.3, e0=0.33),
@@ -291,7 +299,9 @@ SIZING = {
     # (after GRID at 800 mm and shrink 0.6-0.7, u0 0.25-0.35, e0 0.25-0.4 at 1000 mm)
     "mushroom-heart": Sizing(diagonal=1200.0, shrink=0.7, u0=0.3, e0=0.33),
     # --grid scale=1.0,1.25 --grid shrink=0.3,0.35,0.4 --grid u0=0.6,0.8 --grid e0=0.15,0.2,0.3
-    "circle-house": Sizing(diagonal=1000.0, shrink=0.3, u0=0.8, e0=0.15),
+    # (at 1000 mm).
+    # Measured: f 0.853 -> 0.90: 1000 -> 900 mm
+    "circle-house": Sizing(diagonal=900.0, shrink=0.3, u0=0.8, e0=0.15),
     # --grid shrink=0.5,0.6,0.7 --grid u0=0.3,0.4,0.5 --grid e0=0.2,0.3 at 1000 mm: only
     # this passes (shrink 0.7 and u0 >= 0.4 at 0.6 scale the target; the rest collide)
     "airplane-car": Sizing(diagonal=1000.0, shrink=0.6, u0=0.3, e0=0.3),
@@ -300,9 +310,12 @@ SIZING = {
     # (closest 0.05 mm), then --grid scale=0.9091,1 --grid shrink=0.6 --grid u0=0.35
     # --grid e0=0.3,0.33
     "capricorn-libra": Sizing(diagonal=1100.0, shrink=0.6, u0=0.35, e0=0.33),
-    # --search s-g (GRID)
-    "s-g": Sizing(shrink=0.6, u0=0.4, e0=0.3),
-    "circle-star": Sizing(shrink=0.45, u0=0.4, e0=0.15, at=(0.0, 0.0)),
+    # --search s-g (GRID, at 800 mm).
+    # Measured: f 0.582 -> 0.62: 800 -> 496 mm
+    "s-g": Sizing(diagonal=496.0, shrink=0.6, u0=0.4, e0=0.3),
+    # Measured: f 0.438 -> 0.47: 800 -> 376 mm; built there, D_max (2.4e-3 mm) missed
+    # 1e-4 x L_max^arm (2.3e-3 mm), so the factor was raised by 10 %, to 0.52: 416 mm
+    "circle-star": Sizing(diagonal=416.0, shrink=0.45, u0=0.4, e0=0.15, at=(0.0, 0.0)),
     # --grid scale=1.25,1.5,1.75 --grid shrink=0.4,0.5,0.6 --grid u0=0.4,0.5,0.6
     # --grid e0=0.2,0.3,0.4 (GRID at 800 mm: nothing)
     "square-car": Sizing(diagonal=1000.0, shrink=0.4, u0=0.6, e0=0.2),
