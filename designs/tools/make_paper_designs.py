@@ -270,7 +270,10 @@ class Sizing:
     target, printed parts clear by ``MARGIN``), and there the one that keeps a 10 %
     feasibility margin, then the longest arms. Narrow sources (Capricorn's V, a duck's
     bill) and high compaction put the arms of neighbouring units on top of each other at
-    t = 0, so the clearing sizes are 800-1200 mm diagonals with 0.3-0.7 shrink.
+    t = 0, so the clearing sizes are 800-1200 mm diagonals with 0.3-0.7 shrink. Four of
+    them (line-mickey, s-g, circle-star, circle-house) were then shrunk by what
+    ``scissorfab.fab.sizing.measure_size_need`` says their constructed structures could
+    lose, and built there (the comment above ``SIZING``), to 416-900 mm.
     """
 
     diagonal: float | None = 800.0
@@ -288,6 +291,7 @@ SIZING = {
     # within 0.3 mm of each other at f x OLD); applied where G < 0.95. At OLD the others
     # measure f 0.94 (duck-bird), 0.93 (mushroom-heart), 0.95 (airplane-car), 0.98
     # (capricorn-libra) and 0.91 (square-car) and keep the grid's size.
+    # --search's scales multiply an entry's diagonal: searching a measured entry starts at NEW.
     # line-mickey and circle-star passed --check as first sized at 800 mm (grid search
     # without clearance).
     # Measured: f 0.756 -> 0.80: 800 -> 640 mm
@@ -299,7 +303,7 @@ SIZING = {
     # (after GRID at 800 mm and shrink 0.6-0.7, u0 0.25-0.35, e0 0.25-0.4 at 1000 mm)
     "mushroom-heart": Sizing(diagonal=1200.0, shrink=0.7, u0=0.3, e0=0.33),
     # --grid scale=1.0,1.25 --grid shrink=0.3,0.35,0.4 --grid u0=0.6,0.8 --grid e0=0.15,0.2,0.3
-    # (at 1000 mm).
+    # (scales of 800 mm): 1000 mm.
     # Measured: f 0.853 -> 0.90: 1000 -> 900 mm
     "circle-house": Sizing(diagonal=900.0, shrink=0.3, u0=0.8, e0=0.15),
     # --grid shrink=0.5,0.6,0.7 --grid u0=0.3,0.4,0.5 --grid e0=0.2,0.3 at 1000 mm: only
@@ -310,7 +314,7 @@ SIZING = {
     # (closest 0.05 mm), then --grid scale=0.9091,1 --grid shrink=0.6 --grid u0=0.35
     # --grid e0=0.3,0.33
     "capricorn-libra": Sizing(diagonal=1100.0, shrink=0.6, u0=0.35, e0=0.33),
-    # --search s-g (GRID, at 800 mm).
+    # --search s-g (GRID): 800 mm.
     # Measured: f 0.582 -> 0.62: 800 -> 496 mm
     "s-g": Sizing(diagonal=496.0, shrink=0.6, u0=0.4, e0=0.3),
     # Measured: f 0.438 -> 0.47: 800 -> 376 mm; built there, D_max (2.4e-3 mm) missed
