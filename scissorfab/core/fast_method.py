@@ -159,8 +159,11 @@ class _Spacing:
     at 3.6 x the closure it reaches without the rule). With the hinge rows the model
     slides along the floor. The refusal stays as the hard guard; the margin keeps the
     pairs a little away from the floor between the samples, and c makes a pair that
-    crosses the whole margin cost as much as the input's E: a near-barrier that does not
-    compete with the deflections elsewhere. Each pair counts once, at its worst sample.
+    crosses the whole margin cost as much as the current E (:meth:`rescale`, every
+    iteration): a near-barrier that does not compete with the deflections elsewhere. Each
+    pair counts once, at its worst sample. (Scaled to the input's E, a pair a hundredth
+    of the margin inside cost as much as the whole predicted gain once E had come down
+    thirtyfold, and most trial steps of duck-bird were refused for it.)
     """
 
     def __init__(self, obj, rule, batch0, value0: float):
@@ -168,7 +171,7 @@ class _Spacing:
         self.margin = _SPACING_MARGIN * rule.separation
         self.c = math.sqrt(2.0 * max(value0, 1e-300)) / self.margin
         self._last = []
-        self._near, self._extra = None, _SPACING_REACH * rule.separation
+        self._near, self._extra = [], _SPACING_REACH * rule.separation
         # A pair already inside its margin at the start hinges at its start distance: the
         # rows resist coming closer and never push it out (a start penalty made the
         # optimiser trade the whole shape fit for spacing: airplane-car's E_shape x 14).
@@ -189,11 +192,14 @@ class _Spacing:
         """Beam pairs that can come within the margin at ``pins``: those found within a
         wider reach at pins that no pin has left by more than half the extra reach (the
         distance of two beams changes by at most twice the largest pin motion)."""
-        if (self._near is None
-                or np.sqrt(((pins - self._near[0]) ** 2).sum(-1)).max() > 0.5 * self._extra):
-            self._near = (pins, self.rule.pairs.near(
-                pins, self.rule.separation + self.margin + self._extra))
-        return self._near[1]
+        for at, near in self._near:
+            if np.sqrt(((pins - at) ** 2).sum(-1)).max() <= 0.5 * self._extra:
+                return near
+        near = self.rule.pairs.near(pins, self.rule.separation + self.margin + self._extra)
+        # the iterate's set and those of its trials: a refused long step must not evict
+        # the set the shorter steps after it still fall inside
+        self._near = [(pins, near)] + self._near[:_SPACING_SETS - 1]
+        return near
 
     def _measure(self, batch):
         for b, out in self._last:
@@ -201,7 +207,7 @@ class _Spacing:
                 return out
         a, floor = self.rule.approach(batch.pins, self.margin, self._candidates(batch.pins))
         bad = bool(np.any(a.dist < floor * (1 - 1e-9) - TOL.length))
-        f = self.c * np.maximum(self._threshold(a.pairs, floor) - a.dist, 0.0)
+        f = np.maximum(self._threshold(a.pairs, floor) - a.dist, 0.0)
         keep = f > 0
         a = type(a)(*(x[keep] for x in (a.pairs, a.sample, a.pins, a.weights, a.dist)))
         # the current iterate and its latest trials
@@ -210,7 +216,12 @@ class _Spacing:
 
     def rows(self, batch):
         """Approach of the pairs in the margin and their residuals c (threshold - d)."""
-        return self._measure(batch)[:2]
+        a, gap, _ = self._measure(batch)
+        return a, self.c * gap
+
+    def rescale(self, value: float) -> None:
+        """Make a pair that crosses the whole margin cost ``value`` (the current E)."""
+        self.c = math.sqrt(2.0 * max(value, 1e-300)) / self.margin
 
     def violated(self, batch) -> bool:
         """Whether a pair comes closer than its floor (the rule's hard check)."""
@@ -256,12 +267,18 @@ class _Spacing:
 
 
 # Margin of the separation's hinge rows, and the extra reach of the beam pairs kept as
-# candidates for the trial steps near one geometry, relative to the separation.
+# candidates for the trial steps near one geometry, relative to the separation (at half
+# the separation the pins of duck-bird's trial steps left it 48 times in 42 iterations).
 _SPACING_MARGIN = 0.05
-_SPACING_REACH = 0.5
+_SPACING_REACH = 1.5
+# Candidate sets kept (each found by one k-d tree over every sample).
+_SPACING_SETS = 3
 # Times per iteration the model takes in the pairs a refused step ran into before the
 # damping is raised.
 _ENTERING_ROUNDS = 3
+# A step that moved by less than this (relative, scaled) after an entering round is the
+# refused one again: its trial would fail the same way.
+_REPEAT = 1e-2
 
 
 def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
@@ -291,6 +308,8 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
         try:
             lsq = obj.least_squares_model(g, batch)
             if spacing is not None:
+                spacing.rescale(obj.value(batch)["E"])
+                value = total(batch)
                 lsq = spacing.extend(lsq, g, batch)
             model = _Model(lsq)
         except StructureError as err:
@@ -299,13 +318,20 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
         free = ~(((g <= lo) & (grad > 0)) | ((g >= hi) & (grad < 0)))
         if not free.any() or np.abs(grad[free]).max() == 0.0:
             return g, batch, it - 1, True, "the projected gradient vanishes"
-        rounds = 0
+        rounds, refused = 0, None
         while True:
             step, free_now = model.bounded_step(mu, g, lo, hi, free)
             accepted, trial, ratio = False, None, np.nan
+            # Rows taken in that (nearly) stay inactive at the step give the step just
+            # refused: the damping goes up without trying it again (nor more such rounds).
+            repeat = (refused is not None and np.linalg.norm(model.scale * (step - refused))
+                      <= _REPEAT * np.linalg.norm(model.scale * refused))
+            refused, first = None, step
+            if repeat:
+                rounds = _ENTERING_ROUNDS
             # The gain is judged against the first-order step's prediction: the correction
             # only bends the path so that the model's prediction holds further out.
-            pred = model.predicted(step)
+            pred = 0.0 if repeat else model.predicted(step)
             if pred > 0:
                 rvv = obj.shape_curvature(g, batch, model.lsq, step)
                 if np.any(rvv):
@@ -330,6 +356,7 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
                         # the same damping again, with the pairs the step ran into
                         rounds += 1
                         model = model.with_rows(f_new, j_new)
+                        refused = first
                         continue
             if accepted:
                 gain = value - v_try
