@@ -68,14 +68,34 @@ class _Model:
         self._factor = (None, None)
 
     def _system(self, free: np.ndarray):
-        key = free.tobytes() + self._used.tobytes()
+        used = self._used.tobytes()
+        key = free.tobytes() + used
         if key not in self._gram:
             jf = self.jac[self._used][:, free] / self.scale[free]
             wide = jf.shape[0] < jf.shape[1]
+            gram = self._from_cached(free, used, wide)
+            if gram is None:
+                gram = jf @ jf.T if wide else jf.T @ jf
             if len(self._gram) >= 4:
                 self._gram.pop(next(iter(self._gram)))
-            self._gram[key] = (jf, wide, jf @ jf.T if wide else jf.T @ jf)
-        return key, self._gram[key]
+            self._gram[key] = (jf, wide, gram, free.copy(), used)
+        return key, self._gram[key][:3]
+
+    def _from_cached(self, free, used, wide):
+        """The Gram matrix of ``free`` from a cached one of more free columns: a bounded
+        step pins a few more columns per round (blob-star: 918, 731, 683, 669 of 1236),
+        and removing them costs a fraction of forming the product again."""
+        for _, c_wide, c_gram, c_free, c_used in reversed(list(self._gram.values())):
+            if c_used != used or c_wide != wide or np.any(free & ~c_free):
+                continue
+            gone = c_free & ~free
+            if not wide:
+                keep = free[c_free]
+                return c_gram[np.ix_(keep, keep)]
+            if gone.sum() < free.sum():
+                jg = self.jac[self._used][:, gone] / self.scale[gone]
+                return c_gram - jg @ jg.T
+        return None
 
     def step(self, mu: float, free: np.ndarray, f: np.ndarray) -> np.ndarray:
         """Damped Gauss-Newton step for residual ``f`` (all rows) on the ``free`` columns,
