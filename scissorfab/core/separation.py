@@ -94,6 +94,8 @@ class SameLayerPairs:
 
     # Samples per k-d tree: bounds the memory of the candidate pairs.
     chunk = 101
+    # Samples of a dense grid that share one k-d tree (:meth:`_near_blocks`).
+    block = 10
 
     def __init__(self, topology: Topology):
         self.n_arms = topology.n_arms
@@ -129,9 +131,34 @@ class SameLayerPairs:
     def near(self, pins: np.ndarray, reach: float) -> tuple:
         """Every beam pair within ``reach`` at every sample: arrays (sample, arm i, beam i,
         arm j, beam j, d, s, t, gap (., 2)), for :meth:`reduce` and :meth:`recheck`."""
-        parts = [self._near(pins[i: i + self.chunk], reach, i)
-                 for i in range(0, len(pins), self.chunk)]
-        return tuple(np.concatenate(col) for col in zip(*parts))
+        if len(pins) > self.chunk:
+            return self._near_blocks(pins, reach)
+        return self._near(pins, reach, 0)
+
+    def _near_blocks(self, pins: np.ndarray, reach: float) -> tuple:
+        """:meth:`near` for a dense grid: one k-d tree at the middle sample of every
+        block of ``block`` samples, with the reach widened by twice the largest pin motion
+        within the block (the distance of two beams changes by at most that), then the
+        exact distances of those beam pairs at every sample of the block.
+
+        Neighbouring samples of a dense grid have nearly the same pairs: a tree per
+        sample found each of them a dozen times over.
+        """
+        n_s, size = len(pins), self.block
+        first = np.arange(0, n_s, size)
+        mid = np.minimum(first + size // 2, n_s - 1)
+        owner = np.repeat(np.arange(len(first)), np.diff(np.r_[first, n_s]))
+        motion = np.sqrt(((pins - pins[mid][owner]) ** 2).sum(-1)).max(axis=(1, 2))
+        wide = reach + 2.0 * float(motion.max())
+        parts = [self._near(pins[mid[i: i + self.chunk]], wide, i)
+                 for i in range(0, len(mid), self.chunk)]
+        blk, ai, bi, aj, bj = (np.concatenate(col) for col in list(zip(*parts))[:5])
+        lengths = np.diff(np.r_[first, n_s])[blk]
+        k = np.repeat(first[blk], lengths) + (np.arange(lengths.sum())
+                                              - np.repeat(np.cumsum(lengths) - lengths,
+                                                          lengths))
+        near = (k,) + tuple(np.repeat(x, lengths) for x in (ai, bi, aj, bj))
+        return self.recheck(pins, near, reach)
 
     def recheck(self, pins: np.ndarray, near: tuple, reach: float) -> tuple:
         """The beam pairs of ``near`` (found at other pins) measured again at ``pins``,
