@@ -49,3 +49,28 @@ def test_a_binding_separation_costs_little_of_the_free_optimum():
     assert kept.after.E_overall <= 1.5 * free.after.E_overall
     assert kept.after.D_max <= 3 * free.after.D_max
     assert kept.iterations <= 60
+
+
+def test_a_dense_grid_finds_the_same_close_pairs_as_one_search_per_sample():
+    from scissorfab.core.separation import SameLayerPairs, deployed_pins
+    from scissorfab.core.simulate import simulate
+
+    ring = perturbed_ring(12)
+    dep = simulate(ring, samples=1001)
+    pins = deployed_pins(ring.pins, dep.angles, dep.offsets)
+    pairs = SameLayerPairs(ring.topology)
+    assert len(pins) > pairs.chunk  # the grid takes the blocked search
+    reach = 30.0
+    dense = pairs.near(pins, reach)
+    single = [pairs._near(pins[k: k + 1], reach, k) for k in range(len(pins))]
+    single = tuple(np.concatenate(col) for col in zip(*single))
+    assert len(dense[0]) > 1000
+
+    def rows(near):
+        return sorted(zip(*(x.tolist() for x in near[:5])))
+
+    # the same (sample, arm, beam, arm, beam) rows, and so the same closest approach
+    assert rows(dense) == rows(single)
+    a, b = pairs.reduce(dense), pairs.reduce(single)
+    assert np.array_equal(a.pairs, b.pairs) and np.array_equal(a.sample, b.sample)
+    assert np.allclose(a.dist, b.dist, rtol=0, atol=1e-12)
