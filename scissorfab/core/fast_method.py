@@ -192,6 +192,7 @@ class _Spacing:
         self.c = math.sqrt(2.0 * max(value0, 1e-300)) / self.margin
         self._last = []
         self._near, self._extra = [], _SPACING_REACH * rule.separation
+        self._ahead = _SPACING_AHEAD * rule.separation
         # A pair already inside its margin at the start hinges at its start distance: the
         # rows resist coming closer and never push it out (a start penalty made the
         # optimiser trade the whole shape fit for spacing: airplane-car's E_shape x 14).
@@ -273,6 +274,22 @@ class _Spacing:
         jac = -self.c * self.obj.distance_rows(g, batch, a.sample, arms, a.pins, a.weights)
         return f, jac
 
+    def ahead(self, g, batch):
+        """One-sided rows (f, jac) at ``batch`` of the pairs outside their margin by less
+        than the look-ahead: those a step is likely to carry in. Foreseen, they cost no
+        refused trial (duck-bird: a third of its iterations had one) before
+        :meth:`entering` takes them in."""
+        a, floor = self.rule.approach(batch.pins, self.margin + self._ahead,
+                                      self._candidates(batch.pins))
+        gap = self._threshold(a.pairs, floor) - a.dist
+        out = gap <= 0
+        if not out.any():
+            return np.zeros(0), np.zeros((0, self.obj.n_geo))
+        arms = a.pairs[out][:, [0, 0, 1, 1]]
+        jac = -self.c * self.obj.distance_rows(g, batch, a.sample[out], arms, a.pins[out],
+                                               a.weights[out])
+        return self.c * gap[out], jac
+
     def penalty(self, batch) -> float:
         return 0.5 * float((self.rows(batch)[1] ** 2).sum())
 
@@ -291,6 +308,8 @@ class _Spacing:
 # the separation the pins of duck-bird's trial steps left it 48 times in 42 iterations).
 _SPACING_MARGIN = 0.05
 _SPACING_REACH = 1.5
+# Look-ahead of :meth:`_Spacing.ahead` beyond the margin, relative to the separation.
+_SPACING_AHEAD = 0.25
 # Candidate sets kept (each found by one k-d tree over every sample).
 _SPACING_SETS = 3
 # Times per iteration the model takes in the pairs a refused step ran into before the
@@ -332,6 +351,9 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
                 value = total(batch)
                 lsq = spacing.extend(lsq, g, batch)
             model = _Model(lsq)
+            if spacing is not None:
+                f_new, j_new = spacing.ahead(g, batch)
+                model = model.with_rows(f_new, j_new) if len(f_new) else model
         except StructureError as err:
             return g, batch, it - 1, False, f"stopped: {err}"
         grad = model.grad
