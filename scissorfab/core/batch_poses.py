@@ -33,6 +33,10 @@ _CONSTANT = [((1, 1), 1.0), ((2, 2), 1.0), ((4, 4), 1.0), ((5, 5), 1.0), ((1, 4)
              ((2, 5), -1.0)]
 # Band layouts (one per number of stacked samples) kept at once.
 _LAYOUTS_KEPT = 8
+#: Step tolerance of :meth:`BatchedPoses.solve`'s ``loose`` samples, relative to the
+#: solver's: their poses end within about 1e-5 of the length scale, where D^T D is
+#: within 1e-10 of its minimum (the deflections are stationary in the poses).
+LOOSE = 1e5
 
 
 def rotate(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -286,7 +290,7 @@ class BatchedPoses:
         return out
 
     def solve(self, v: np.ndarray, x0: np.ndarray, idx=None, *,
-              max_iterations: int = 40) -> PoseBatch:
+              max_iterations: int = 40, loose=None) -> PoseBatch:
         """Least-squares poses (Eq. 7) of samples ``idx`` from ``x0``, all in one system.
 
         Newton steps on D^T D with the exact Hessian (Gauss-Newton converges only linearly
@@ -300,6 +304,9 @@ class BatchedPoses:
             Arm pins relative to their pivots, in the t = 0 orientation.
         x0 : ndarray, shape (S, n_vars)
             Starting poses of the samples ``idx`` (default: all samples).
+        loose : ndarray of bool, shape (S,), optional
+            Samples that stop at ``LOOSE`` times the step tolerance (the rest at the
+            tolerance itself).
         """
         idx = np.arange(self.n_samples) if idx is None else np.asarray(idx)
         x = np.array(x0, dtype=float, copy=True)
@@ -309,6 +316,8 @@ class BatchedPoses:
         scale = max(self.problem.length_scale, 1.0)
         step_tol = TOL.solver_step * scale
         exact = self.n_conn * step_tol ** 2
+        if loose is not None:
+            step_tol = np.where(loose, LOOSE * step_tol, step_tol)
         mu = np.zeros(s_count)
         newton = np.zeros(s_count, dtype=bool)
         done = cost <= exact * 1e-6
@@ -360,14 +369,15 @@ class BatchedPoses:
             mu[act] = mua
             rate = np.where(np.isfinite(la) & (la > 0), step / np.where(la > 0, la, 1), 1.0)
             ahead = np.where(rate < 0.5, step * rate / np.maximum(1 - rate, 0.5), np.inf)
-            da = ok & ((step <= step_tol) | (cost[act] <= exact) | (ahead <= step_tol))
+            tol_a = step_tol[act] if np.ndim(step_tol) else step_tol
+            da = ok & ((step <= tol_a) | (cost[act] <= exact) | (ahead <= tol_a))
             # A Newton step whose predicted decrease is below the rounding of D^T D: the
             # cost is at its minimum to working precision. Along a soft mode (pose Hessian
             # eigenvalues 1e-9 on rings of 200 units) rounding alone keeps such steps far
             # above the step tolerance, and they would never stop.
             da |= ok & was_newton & (pred <= noise)
             # A rejected step already below the tolerance: the cost is at rounding level.
-            da |= ~ok & (step <= step_tol)
+            da |= ~ok & (step <= tol_a)
             last[act] = np.where(ok, step, la)
             st = ~da & (mua > 1e12 * dmax)
             stuck[act] = st

@@ -447,7 +447,7 @@ def _trial(obj, g_try, batch, start, ref, flips, spacing=None, limits=None):
     steer the steps away from the floor before it binds.
     """
     try:
-        trial = obj.solve_poses(g_try, start, max_iterations=_TRIAL_POSE_ITERATIONS)
+        trial = obj.solve_poses(g_try, start, max_iterations=_TRIAL_POSE_ITERATIONS, loose=True)
     except StructureError:
         return None, None
     # A jump to another branch is a departure from the first-order prediction, not a large

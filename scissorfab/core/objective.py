@@ -189,9 +189,19 @@ class DeploymentObjective(BatchedPoses):
 
     # -- poses ---------------------------------------------------------------------------
     def solve_poses(self, g: np.ndarray, x0: np.ndarray, idx=None, *,
-                    max_iterations: int = 40) -> PoseBatch:
-        """Least-squares poses of samples ``idx`` (default all) for geometry g, from x0."""
-        return self.solve(self.local_pins(g)[0], x0, idx, max_iterations=max_iterations)
+                    max_iterations: int = 40, loose: bool = False) -> PoseBatch:
+        """Least-squares poses of samples ``idx`` (default all) for geometry g, from x0.
+
+        ``loose``: the samples between the two ends stop at the looser step tolerance of
+        :meth:`.BatchedPoses.solve` (a trial step: its E_conn is then exact to 1e-10
+        relative, while the envelope pins at the ends are as exact as ever).
+        """
+        mask = None
+        if loose:
+            ids = np.arange(self.n_samples) if idx is None else np.asarray(idx)
+            mask = (ids != 0) & (ids != self.n_samples - 1)
+        return self.solve(self.local_pins(g)[0], x0, idx, max_iterations=max_iterations,
+                          loose=mask)
 
     def predict_poses(self, g: np.ndarray, batch: PoseBatch, step: np.ndarray) -> np.ndarray:
         """First-order poses (S, n_vars) for geometry g + step: x - H^-1 H_xg step.
