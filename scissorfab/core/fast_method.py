@@ -446,6 +446,12 @@ def _trial(obj, g_try, batch, start, ref, flips, spacing=None, limits=None):
     step), so every iterate stays feasible; the model's hinge rows (:class:`_Spacing`)
     steer the steps away from the floor before it binds.
     """
+    # A unit that the first-order poses already flip is refused before the solve: near
+    # a lock the steps that LM shrinks towards it are short and their prediction exact
+    # (blob-star ended on one refused flip after another).
+    predicted = obj.world_pins(obj.local_pins(g_try)[0], start, np.arange(len(start)))
+    if int((obj.crossings(predicted) != ref).sum()) > flips:
+        return None, None
     try:
         trial = obj.solve_poses(g_try, start, max_iterations=_TRIAL_POSE_ITERATIONS, loose=True)
     except StructureError:

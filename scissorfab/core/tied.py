@@ -142,6 +142,9 @@ class TiedObjective:
     def predict_poses(self, h, batch, step):
         return self._obj.predict_poses(self._tie.expand(h), batch, self._tie.matrix @ step)
 
+    def local_pins(self, h):
+        return self._obj.local_pins(self._tie.expand(h))
+
     def solve_poses(self, h, x0, idx=None, **kw):
         return self._obj.solve_poses(self._tie.expand(h), x0, idx, **kw)
 
