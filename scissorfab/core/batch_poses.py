@@ -195,14 +195,24 @@ class BatchedPoses:
             const = np.bincount(crow * self.n_vars + ccol, weights=cval,
                                 minlength=(band + 1) * self.n_vars).reshape(band + 1, -1)
             gsel = np.flatnonzero(self.cols.reshape(-1) >= 0)
-            self._slot = (vsel, vrow, vcol, const, gsel, self.cols.reshape(-1)[gsel])
-        vsel, vrow, vcol, const, gsel, gcol = self._slot
-        n = self.n_vars
+            # One slot's entries in (n, band + 1) order, so that the stacked matrix is
+            # the transpose of a C-ordered buffer (Fortran order for LAPACK, no copy);
+            # sorted by target, every entry of the band is one segment of a reduceat.
+            target = vcol * (band + 1) + vrow
+            order = np.argsort(target, kind="stable")
+            ts = target[order]
+            head = np.r_[True, ts[1:] != ts[:-1]]
+            self._slot = (vsel[order], np.flatnonzero(head), ts[head], const.T.copy(), gsel,
+                          self.cols.reshape(-1)[gsel])
+        src1, starts1, tgt1, const1, gsel, gcol = self._slot
+        n, n_vary = self.n_vars, 11 * len(self.cols)
         total = n * n_slots
-        offsets = n * np.arange(n_slots)[:, None]
-        vtarget = ((vrow * total + vcol)[None] + offsets).reshape(-1)
-        gtarget = (gcol[None] + offsets).reshape(-1)
-        out = (vsel, vtarget, np.tile(const, (1, n_slots)), gsel, gtarget, total)
+        slot = np.arange(n_slots)[:, None]
+        src = (slot * n_vary + src1[None]).reshape(-1)
+        starts = (slot * len(src1) + starts1[None]).reshape(-1)
+        tgt = (slot * (n * const1.shape[1]) + tgt1[None]).reshape(-1)
+        gtarget = (gcol[None] + n * slot).reshape(-1)
+        out = (src, starts, tgt, np.tile(const1, (n_slots, 1)), gsel, gtarget, total)
         if len(self._layouts) >= _LAYOUTS_KEPT:
             self._layouts.pop(next(iter(self._layouts)))
         self._layouts[n_slots] = out
@@ -211,7 +221,7 @@ class BatchedPoses:
     def _normal(self, gi, gj, res, diag_extra=None):
         """Upper band J^T J (+ diag_extra on the rotations) and gradient J^T r (S, n)."""
         n_slots, n_conn = gi.shape[:2]
-        vsel, vtarget, const, gsel, gtarget, total = self._layout(n_slots)
+        src, starts, tgt, const, gsel, gtarget, total = self._layout(n_slots)
         band = self.problem.bandwidth
         gix, giy, gjx, gjy = gi[..., 0], gi[..., 1], gj[..., 0], gj[..., 1]
         vary = np.empty((n_slots, n_conn, 11))
@@ -222,9 +232,9 @@ class BatchedPoses:
         vary[..., 6:8] = -gj
         vary[..., 8] = gjx * gjx + gjy * gjy
         vary[..., 9:11] = gj
-        ab = np.bincount(vtarget, weights=vary.reshape(n_slots, -1)[:, vsel].reshape(-1),
-                         minlength=(band + 1) * total).reshape(band + 1, total)
-        ab += const
+        buf = const.copy()
+        buf.reshape(-1)[tgt] += np.add.reduceat(vary.reshape(-1)[src], starts)
+        ab = buf.T
         if diag_extra is not None:
             rows = (self.problem.inv[np.arange(self.n_arms)][None]
                     + self.n_vars * np.arange(n_slots)[:, None])
