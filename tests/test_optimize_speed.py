@@ -1,0 +1,55 @@
+"""The fast optimiser's shortcuts give what the long way gives (issue 19)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from scissorfab.core.batch_poses import LOOSE
+from scissorfab.core.fast_method import _Model
+from scissorfab.core.objective import DeploymentObjective, LeastSquaresModel, initial_poses
+from scissorfab.core.simulate import simulate
+from test_optimize import perturbed_ring
+
+
+def _objective(ring, samples=20):
+    obj = DeploymentObjective(ring, samples=samples, weight=1e-3, straight_arms=False,
+                              smoothing=0.3)
+    g = obj.initial_geometry()
+    return obj, g, initial_poses(obj, g, ring, simulate(ring, times=obj.times))
+
+
+def test_a_gram_matrix_derived_from_a_cached_one_equals_the_product_formed_again():
+    rng = np.random.default_rng(4)
+    for rows, cols in ((30, 80), (80, 30)):  # wide (M x M system) and tall (n x n)
+        jac = rng.standard_normal((rows, cols))
+        model = _Model(LeastSquaresModel(rng.standard_normal(rows), jac, ()))
+        free = np.ones(cols, bool)
+        fewer = free.copy()
+        fewer[rng.choice(cols, 9, replace=False)] = False
+        model.step(1e-3, free, model.f)           # caches the Gram of every column
+        _, (jf, wide, gram) = model._system(fewer)  # derived from that one
+        assert wide == (rows < fewer.sum())
+        direct = jf @ jf.T if wide else jf.T @ jf
+        assert np.allclose(gram, direct, rtol=0, atol=1e-12 * np.abs(direct).max())
+        fresh = _Model(LeastSquaresModel(model.f, jac, ()))
+        assert np.allclose(model.step(1e-3, fewer, model.f), fresh.step(1e-3, fewer, model.f),
+                           rtol=1e-9, atol=1e-12)
+
+
+def test_loose_samples_stop_sooner_with_the_same_deflections_to_rounding():
+    obj, g, batch = _objective(perturbed_ring(12))
+    g_try = g + 0.05 * np.random.default_rng(1).standard_normal(len(g))
+    start = obj.predict_poses(g, batch, g_try - g)
+    strict = obj.solve_poses(g_try, start)
+    loose = obj.solve_poses(g_try, start, loose=True)
+    assert strict.converged.all() and loose.converged.all()
+    assert loose.iterations <= strict.iterations
+    # some samples between the ends did stop on the looser tolerance
+    assert not np.array_equal(loose.x, strict.x)
+    # the end samples (the envelope pins' poses) are solved as strictly as ever
+    ends = [0, obj.n_samples - 1]
+    assert np.array_equal(loose.x[ends], strict.x[ends])
+    # the others stop within LOOSE x the step tolerance; D^T D is stationary there
+    scale = max(obj.problem.length_scale, 1.0)
+    assert np.abs(loose.x - strict.x).max() <= 10 * LOOSE * 1e-11 * scale
+    assert np.allclose(loose.cost, strict.cost, rtol=1e-8, atol=1e-14)
