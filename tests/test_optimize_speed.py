@@ -53,3 +53,34 @@ def test_loose_samples_stop_sooner_with_the_same_deflections_to_rounding():
     scale = max(obj.problem.length_scale, 1.0)
     assert np.abs(loose.x - strict.x).max() <= 10 * LOOSE * 1e-11 * scale
     assert np.allclose(loose.cost, strict.cost, rtol=1e-8, atol=1e-14)
+
+
+def test_the_envelope_guard_decides_as_the_full_check_does(monkeypatch):
+    import scissorfab.core.validity as validity
+    from scissorfab.core.validity import EnvelopeGuard, envelope, envelope_exceeds
+
+    ring = perturbed_ring(12)
+    dep = simulate(ring, samples=11)
+    ends = (dep.arm_pins(ring.pins, 0), dep.arm_pins(ring.pins, 10))
+    figures = envelope(ring, ends)
+    rng = np.random.default_rng(7)
+    for headroom in (1e-6, 1e-4, 1e-3):
+        # limits just above the start's figures (fractions of the diagonal): small moves
+        # pass by the bound, larger ones need the full measurement, some of which fail
+        limits = {key: value + headroom for key, value in figures.items()}
+        guard = EnvelopeGuard(ring, limits)
+        answers, measured = [], []
+        for size in (1e-4, 1e-4, 1e-3, 1e-2, 1e-1, 1.0):
+            moved = tuple(p + size * rng.standard_normal(p.shape) for p in ends)
+            answers.append(envelope_exceeds(ring, moved, limits))
+            calls = []
+            monkeypatch.setattr(validity, "envelope",
+                                lambda *a: calls.append(1) or envelope(*a))
+            assert guard.exceeds(moved) == answers[-1]
+            monkeypatch.setattr(validity, "envelope", envelope)
+            measured.append(bool(calls))
+        assert not answers[0]
+        if headroom == 1e-3:
+            # the small moves are decided by the bound alone
+            assert not all(measured) and measured[-1]
+    assert any(answers)

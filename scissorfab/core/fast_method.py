@@ -15,7 +15,7 @@ import scipy.linalg
 
 from ..errors import StructureError
 from .tolerance import TOL
-from .validity import envelope_exceeds
+from .validity import EnvelopeGuard
 
 __all__ = []
 
@@ -333,6 +333,7 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
     flips = int((obj.crossings(batch.pins) != ref).sum())
     value = obj.value(batch)["E"]
     spacing = _Spacing(obj, rule, batch, value) if rule is not None else None
+    guard = EnvelopeGuard(obj.structure, limits) if limits is not None else None
 
     def total(b):
         return obj.value(b)["E"] + (spacing.penalty(b) if spacing is not None else 0.0)
@@ -387,7 +388,7 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
                 g_try = np.clip(g + step, lo, hi)
                 trial, solved = _trial(obj, g_try, batch,
                                        obj.predict_poses(g, batch, g_try - g), ref, flips,
-                                       spacing, limits)
+                                       spacing, guard)
                 if trial is not None:
                     v_try = total(trial)
                     ratio = (value - v_try) / pred
@@ -436,7 +437,7 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
 def _trial(obj, g_try, batch, start, ref, flips, spacing=None, limits=None):
     """Poses for a trial geometry (from ``start``), or None when they fail, jump, flip
     another unit, bring same-layer arms closer than ``spacing``'s rule allows or leave the
-    shapes by more than the envelope ``limits`` (:func:`.validity.envelope_limits`).
+    shapes by more than ``limits`` allows (a :class:`.validity.EnvelopeGuard`).
 
     Returns ``(trial or None, solved)``: ``solved`` the poses whenever they converged
     without a jump or flip and ``spacing`` is given (for :meth:`_Spacing.entering`), else
@@ -468,8 +469,7 @@ def _trial(obj, g_try, batch, start, ref, flips, spacing=None, limits=None):
     # The envelope guard of the result, on every iterate: a step that leaves the shapes
     # is refused here rather than the whole result at the end (airplane-car ended 0.4 %
     # of a diagonal past the coverage bar, and the input was returned).
-    if limits is not None and envelope_exceeds(obj.structure, (trial.pins[0], trial.pins[-1]),
-                                               limits):
+    if limits is not None and limits.exceeds((trial.pins[0], trial.pins[-1])):
         return None, trial if spacing is not None else None
     return trial, trial if spacing is not None else None
 

@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .metrics import coverage, shape_error
+from .metrics import COVERAGE_SLACK, coverage, shape_error
 from .separation import deployed_pins
 from .structure import Structure
 from .tolerance import TOL
 
-__all__ = ["problems", "ends", "envelope", "envelope_limits", "envelope_exceeds",
+__all__ = ["problems", "ends", "envelope", "envelope_limits", "envelope_exceeds", "EnvelopeGuard",
            "OPEN_DEFLECTION", "deflection_rounding", "distinct_digits"]
 
 # An open structure deflects only by solver rounding: above this (relative to L_max^arm)
@@ -127,6 +127,57 @@ def envelope_exceeds(structure: Structure, end_pins, limits: dict) -> bool:
     more than ``limits`` allows: the check of :func:`envelope_problems` on given poses."""
     return any(value > limits.get(key, np.inf) * (1 + 1e-9)
                for key, value in envelope(structure, end_pins).items())
+
+
+class EnvelopeGuard:
+    """:func:`envelope_exceeds` for many nearby poses, computed only when a bound cannot
+    decide.
+
+    Moving every envelope pin by at most delta moves each envelope point, and each point
+    of the polyline through them, by at most delta: E_shape and the coverage distance
+    change by at most delta. So a pose within delta of the last one measured passes when
+    that one's figures plus delta (and, for the coverage, its sampling slack) stay within
+    the limits, which is when :func:`envelope_exceeds` would pass it too; only the others
+    are measured (the optimiser's trial steps move pins by hundredths of a mm, far inside
+    limits of a few % of a diagonal).
+
+    Parameters
+    ----------
+    structure : Structure
+    limits : dict
+        As for :func:`envelope_exceeds`.
+    """
+
+    def __init__(self, structure: Structure, limits: dict):
+        self.structure, self.limits = structure, limits
+        self._measured = None  # (envelope points at both ends, figures)
+
+    def _points(self, end_pins):
+        env = self.structure.topology.envelope
+        return [None if p is None else np.asarray(p).reshape(-1, 2)[env] for p in end_pins]
+
+    def exceeds(self, end_pins) -> bool:
+        """Whether world pins (A, 3, 2) at t = 0 and t = 1 leave the shapes by more
+        than the limits allow."""
+        points = self._points(end_pins)
+        if self._measured is not None and self._within(points, *self._measured):
+            return False
+        figures = envelope(self.structure, end_pins)
+        self._measured = (points, figures)
+        return any(value > self.limits.get(key, np.inf) * (1 + 1e-9)
+                   for key, value in figures.items())
+
+    def _within(self, points, measured, figures) -> bool:
+        curves = (self.structure.source, self.structure.target)
+        for (end, what), value in figures.items():
+            if points[end] is None or measured[end] is None:
+                return False
+            delta = float(np.sqrt(((points[end] - measured[end]) ** 2).sum(-1)).max())
+            slack = COVERAGE_SLACK if what == "coverage" else 0.0
+            bound = value + delta / curves[end].diagonal + slack
+            if bound > self.limits.get((end, what), np.inf) * (1 + 1e-9):
+                return False
+        return True
 
 
 def distinct_digits(new: float, old: float) -> tuple:
