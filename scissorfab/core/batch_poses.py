@@ -48,6 +48,14 @@ def rotate(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
     return out
 
 
+def _rotate_cs(c: np.ndarray, s: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """:func:`rotate` with cos and sin of the angles given."""
+    out = np.empty(np.broadcast_shapes(np.shape(c) + (2,), v.shape))
+    out[..., 0] = c * v[..., 0] - s * v[..., 1]
+    out[..., 1] = s * v[..., 0] + c * v[..., 1]
+    return out
+
+
 def perp(v: np.ndarray) -> np.ndarray:
     out = np.empty_like(v)
     out[..., 0], out[..., 1] = -v[..., 1], v[..., 0]
@@ -147,8 +155,10 @@ class BatchedPoses:
 
     def _residual(self, v, x, idx):
         theta, piv = self._split(x, idx)
-        wi = rotate(theta[:, self.arm_i], v[self.arm_i, self.pin_i][None])
-        wj = rotate(theta[:, self.arm_j], v[self.arm_j, self.pin_j][None])
+        # cos and sin once per arm, not once per connection end
+        c, s = np.cos(theta), np.sin(theta)
+        wi = _rotate_cs(c[:, self.arm_i], s[:, self.arm_i], v[self.arm_i, self.pin_i][None])
+        wj = _rotate_cs(c[:, self.arm_j], s[:, self.arm_j], v[self.arm_j, self.pin_j][None])
         res = wi + piv[:, self.arm_i] - wj - piv[:, self.arm_j]
         return res, wi, wj
 
