@@ -74,3 +74,6 @@ def test_a_dense_grid_finds_the_same_close_pairs_as_one_search_per_sample():
     a, b = pairs.reduce(dense), pairs.reduce(single)
     assert np.array_equal(a.pairs, b.pairs) and np.array_equal(a.sample, b.sample)
     assert np.allclose(a.dist, b.dist, rtol=0, atol=1e-12)
+    # the same closest beams too, ties included (the ring's units are symmetric)
+    assert np.array_equal(a.pins, b.pins)
+    assert np.allclose(a.weights, b.weights, rtol=0, atol=1e-12)

@@ -100,6 +100,7 @@ class SameLayerPairs:
     def __init__(self, topology: Topology):
         self.n_arms = topology.n_arms
         self.side = np.asarray(topology.arm_side)
+        self._layers = [np.flatnonzero(self.side == v) for v in np.unique(self.side)]
         conn = topology.connections // 3
         a, b = np.minimum(conn[:, 0], conn[:, 1]), np.maximum(conn[:, 0], conn[:, 1])
         self._joined = np.unique(a * self.n_arms + b)
@@ -177,8 +178,10 @@ class SameLayerPairs:
         k, ai, bi, aj, bj, d, s, t, gap = near
         n_a = self.n_arms
         key = np.minimum(ai, aj) * n_a + np.maximum(ai, aj)
-        # the least distance of every pair: sort by (key, d), keep the first of each key
-        order = np.lexsort((d, key))
+        # the least distance of every pair: sort by (key, d), keep the first of each key;
+        # ties (a pair closest at two beam pairs at once, as symmetric units are) go to
+        # the earliest sample and the lowest beam numbers, whatever order found them
+        order = np.lexsort((bj, aj, bi, ai, k, d, key))
         first = order[np.r_[True, key[order][1:] != key[order][:-1]]] if len(key) else order
         k, ai, bi, aj, bj, d, s, t, gap, key = (x[first] for x in
                                                 (k, ai, bi, aj, bj, d, s, t, gap, key))
@@ -202,19 +205,23 @@ class SameLayerPairs:
         n_s, n_a = pins.shape[:2]
         o = pins[:, :, 1]
         ends = pins[:, :, [0, 2]]                                   # (S, A, 2, 2)
-        mid = (o[:, :, None] + ends) / 2                            # (S, A, 2 beams, 2)
-        half = 0.5 * float(np.sqrt(((ends - o[:, :, None]) ** 2).sum(-1)).max())
-        radius = 2 * half + reach
-        step = 4.0 * radius + 1.0
-        pts = np.concatenate([mid.reshape(-1, 2),
-                              np.repeat(np.arange(n_s) * step, n_a * 2)[:, None]], axis=1)
-        found = cKDTree(pts).query_pairs(radius, output_type="ndarray")
+        mid = ((o[:, :, None] + ends) / 2).reshape(n_s, -1, 2)      # (S, 2A beams, 2)
+        half = 0.5 * np.sqrt(((ends - o[:, :, None]) ** 2).sum(-1)).reshape(n_s, -1)
+        found = [self._layer_pairs(mid, half, reach, arms)
+                 for arms in self._layers]
+        found = np.concatenate(found) if found else np.empty((0, 2), dtype=np.int64)
+        flat_mid, flat_half = mid.reshape(-1, 2), half.reshape(-1)
+        gap_mid = flat_mid[found[:, 0]] - flat_mid[found[:, 1]]
+        # beams whose midpoints are farther apart than their half-lengths and the reach
+        # cannot come within the reach
+        found = found[np.hypot(gap_mid[:, 0], gap_mid[:, 1])
+                      <= flat_half[found[:, 0]] + flat_half[found[:, 1]] + reach]
         if len(found) == 0:
             return empty
         k = found[:, 0] // (2 * n_a)
         ai, bi = (found[:, 0] % (2 * n_a)) // 2, found[:, 0] % 2
         aj, bj = (found[:, 1] % (2 * n_a)) // 2, found[:, 1] % 2
-        keep = (ai != aj) & (self.side[ai] == self.side[aj])
+        keep = ai != aj
         lo, hi = np.minimum(ai, aj), np.maximum(ai, aj)
         keep &= ~np.isin(lo * n_a + hi, self._joined)
         k, ai, bi, aj, bj = (x[keep] for x in (k, ai, bi, aj, bj))
@@ -226,6 +233,25 @@ class SameLayerPairs:
         gap = (p1 + s[:, None] * (q1 - p1)) - (p2 + t[:, None] * (q2 - p2))
         return (k[near] + first, ai[near], bi[near], aj[near], bj[near], d[near], s[near],
                 t[near], gap[near])
+
+
+    @staticmethod
+    def _layer_pairs(mid, half, reach, arms):
+        """Beam pairs (flat indices sample * 2A + beam, first < second) of one layer's
+        ``arms`` whose midpoints ``mid`` (S, 2A, 2) are close enough for the beams to come
+        within ``reach``: one k-d tree over every sample, stacked along a third axis far
+        enough apart never to pair across samples. One tree per layer: the other layer's
+        beams, about half of all, never pair with these."""
+        beams = (2 * arms[:, None] + np.arange(2)).reshape(-1)
+        n_s, n_b = len(mid), len(beams)
+        if n_b < 2:
+            return np.empty((0, 2), dtype=np.int64)
+        radius = 2 * float(half[:, beams].max()) + reach
+        step = 4.0 * radius + 1.0
+        pts = np.concatenate([mid[:, beams].reshape(-1, 2),
+                              np.repeat(np.arange(n_s) * step, n_b)[:, None]], axis=1)
+        found = cKDTree(pts).query_pairs(radius, output_type="ndarray")
+        return (found // n_b) * mid.shape[1] + beams[found % n_b]
 
 
 def deployed_pins(pins: np.ndarray, angles: np.ndarray, offsets: np.ndarray) -> np.ndarray:
