@@ -278,7 +278,9 @@ class _Spacing:
         """One-sided rows (f, jac) at ``batch`` of the pairs outside their margin by less
         than the look-ahead: those a step is likely to carry in. Foreseen, they cost no
         refused trial (duck-bird: a third of its iterations had one) before
-        :meth:`entering` takes them in."""
+        :meth:`entering` takes them in. (The candidate sets are exact for the margin;
+        at the edge of a set's validity the look-ahead may miss a pair, which only
+        leaves it to :meth:`entering`.)"""
         a, floor = self.rule.approach(batch.pins, self.margin + self._ahead,
                                       self._candidates(batch.pins))
         gap = self._threshold(a.pairs, floor) - a.dist
