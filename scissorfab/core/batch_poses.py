@@ -303,9 +303,11 @@ class BatchedPoses:
         g = (blocks.swapaxes(-1, -2) @ y).reshape(s_count, -1, m)
         *_, gsel, gtarget, total = self._layout(s_count)
         vals = g[:, gsel]  # (S, nsel, m)
-        target = (gtarget[:, None] * m + np.arange(m)).reshape(-1)
-        return np.bincount(target, weights=vals.reshape(-1),
-                           minlength=total * m).reshape(s_count, self.n_vars, m)
+        out = np.empty((s_count, self.n_vars, m))
+        for c in range(m):
+            out[:, :, c] = np.bincount(gtarget, weights=vals[:, :, c].reshape(-1),
+                                       minlength=total).reshape(s_count, self.n_vars)
+        return out
 
     def solve(self, v: np.ndarray, x0: np.ndarray, idx=None, *,
               max_iterations: int = 40, loose=None) -> PoseBatch:
