@@ -131,10 +131,8 @@ class DeploymentObjective(BatchedPoses):
         self._probes = rng.standard_normal((self.n_conn, 2, self.n_defl))
         self._geo_cols = (self.n_per_arm * np.arange(n_arms)[:, None]
                           + np.arange(self.n_per_arm)[None])
-        # predict_poses' factor of the pose Hessian at the latest (batch, g), and
-        # deflection_basis' factor of J^T J at the latest (batch, v)
+        # predict_poses' factor of the pose Hessian at the latest (batch, g)
         self._prediction = None
-        self._gauss_newton = None
 
     # -- geometry ------------------------------------------------------------------------
     def initial_geometry(self, pins: np.ndarray | None = None) -> np.ndarray:
@@ -209,10 +207,7 @@ class DeploymentObjective(BatchedPoses):
         """First-order poses (S, n_vars) for geometry g + step: x - H^-1 H_xg step.
 
         A warm start for re-solving after a geometry step: long chains have soft pose
-        modes, along which the old poses are a poor start. H is J^T J when
-        :meth:`deflection_basis` factored it at these poses (the model of every outer
-        iteration does): near a solution the second-order part of the exact Hessian is
-        of the size of the deflections, and a warm start does not need it.
+        modes, along which the old poses are a poor start.
         """
         cached = self._prediction
         if cached is None or cached[0] is not batch or not np.array_equal(cached[1], g):
@@ -223,16 +218,12 @@ class DeploymentObjective(BatchedPoses):
             res, wi, wj = self._residual(v, batch.x, idx)
             gi, gj = self._geometry_blocks(dv, batch.x, idx)  # (S, C, P, 2)
             slopes = self._slopes(wi, wj)
-            known = self._gauss_newton
-            if known is not None and known[0] is batch and np.array_equal(known[1], v):
-                factor = known[2]
-            else:
-                ab, _ = self._normal(*slopes, np.zeros(wi.shape),
-                                     self._exact_hessian_diag(res, wi, wj))
-                band = self.problem.bandwidth
-                dmax = np.abs(ab[band]).reshape(self.n_samples, -1).max(axis=1)
-                ab[band] += np.repeat(1e-10 * dmax, self.n_vars)
-                factor, _ = self._factor(ab)
+            ab, _ = self._normal(*slopes, np.zeros(wi.shape),
+                                 self._exact_hessian_diag(res, wi, wj))
+            band = self.problem.bandwidth
+            dmax = np.abs(ab[band]).reshape(self.n_samples, -1).max(axis=1)
+            ab[band] += np.repeat(1e-10 * dmax, self.n_vars)
+            factor, _ = self._factor(ab)
             cached = (batch, g.copy(), res, gi, gj, slopes, factor)
             self._prediction = cached
         _, _, res, gi, gj, slopes, factor = cached
@@ -315,8 +306,6 @@ class DeploymentObjective(BatchedPoses):
         factor, _ = self._factor(ab)
         if factor is None:
             raise StructureError("structure: the pose Jacobian is singular (a locked pose)")
-        if len(idx) == self.n_samples:
-            self._gauss_newton = (batch, v.copy(), factor)
         y = np.broadcast_to(self._probes, (len(idx),) + self._probes.shape).copy()
         z = self._solve(factor, self._apply_jpt(blocks, y))
         y = y - self._apply_jp(blocks, z)
