@@ -33,12 +33,24 @@ _CONSTANT = [((1, 1), 1.0), ((2, 2), 1.0), ((4, 4), 1.0), ((5, 5), 1.0), ((1, 4)
              ((2, 5), -1.0)]
 # Band layouts (one per number of stacked samples) kept at once.
 _LAYOUTS_KEPT = 8
+#: Step tolerance of :meth:`BatchedPoses.solve`'s ``loose`` samples, relative to the
+#: solver's: their poses end within about 1e-5 of the length scale, where D^T D is
+#: within 1e-10 of its minimum (the deflections are stationary in the poses).
+LOOSE = 1e5
 
 
 def rotate(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
     """R(theta) v with theta broadcasting against v[..., 0]."""
     c, s = np.cos(theta), np.sin(theta)
     out = np.empty(np.broadcast_shapes(np.shape(theta) + (2,), v.shape))
+    out[..., 0] = c * v[..., 0] - s * v[..., 1]
+    out[..., 1] = s * v[..., 0] + c * v[..., 1]
+    return out
+
+
+def _rotate_cs(c: np.ndarray, s: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """:func:`rotate` with cos and sin of the angles given."""
+    out = np.empty(np.broadcast_shapes(np.shape(c) + (2,), v.shape))
     out[..., 0] = c * v[..., 0] - s * v[..., 1]
     out[..., 1] = s * v[..., 0] + c * v[..., 1]
     return out
@@ -145,8 +157,10 @@ class BatchedPoses:
         """Residuals (S, C, 2) of Eq. 4, Eq. 5 and Eq. 6 at every connection (as in
         :meth:`.kinematics.PoseProblem.residual`), and both rotated pins."""
         theta, piv = self._split(x, idx)
-        wi = rotate(theta[:, self.arm_i], v[self.arm_i, self.pin_i][None])
-        wj = rotate(theta[:, self.arm_j], v[self.arm_j, self.pin_j][None])
+        # cos and sin once per arm, not once per connection end
+        c, s = np.cos(theta), np.sin(theta)
+        wi = _rotate_cs(c[:, self.arm_i], s[:, self.arm_i], v[self.arm_i, self.pin_i][None])
+        wj = _rotate_cs(c[:, self.arm_j], s[:, self.arm_j], v[self.arm_j, self.pin_j][None])
         res = wi + piv[:, self.arm_i] - wj - piv[:, self.arm_j]
         return res, wi, wj
 
@@ -193,14 +207,24 @@ class BatchedPoses:
             const = np.bincount(crow * self.n_vars + ccol, weights=cval,
                                 minlength=(band + 1) * self.n_vars).reshape(band + 1, -1)
             gsel = np.flatnonzero(self.cols.reshape(-1) >= 0)
-            self._slot = (vsel, vrow, vcol, const, gsel, self.cols.reshape(-1)[gsel])
-        vsel, vrow, vcol, const, gsel, gcol = self._slot
-        n = self.n_vars
+            # One slot's entries in (n, band + 1) order, so that the stacked matrix is
+            # the transpose of a C-ordered buffer (Fortran order for LAPACK, no copy);
+            # sorted by target, every entry of the band is one segment of a reduceat.
+            target = vcol * (band + 1) + vrow
+            order = np.argsort(target, kind="stable")
+            ts = target[order]
+            head = np.r_[True, ts[1:] != ts[:-1]]
+            self._slot = (vsel[order], np.flatnonzero(head), ts[head], const.T.copy(), gsel,
+                          self.cols.reshape(-1)[gsel])
+        src1, starts1, tgt1, const1, gsel, gcol = self._slot
+        n, n_vary = self.n_vars, 11 * len(self.cols)
         total = n * n_slots
-        offsets = n * np.arange(n_slots)[:, None]
-        vtarget = ((vrow * total + vcol)[None] + offsets).reshape(-1)
-        gtarget = (gcol[None] + offsets).reshape(-1)
-        out = (vsel, vtarget, np.tile(const, (1, n_slots)), gsel, gtarget, total)
+        slot = np.arange(n_slots)[:, None]
+        src = (slot * n_vary + src1[None]).reshape(-1)
+        starts = (slot * len(src1) + starts1[None]).reshape(-1)
+        tgt = (slot * (n * const1.shape[1]) + tgt1[None]).reshape(-1)
+        gtarget = (gcol[None] + n * slot).reshape(-1)
+        out = (src, starts, tgt, np.tile(const1, (n_slots, 1)), gsel, gtarget, total)
         if len(self._layouts) >= _LAYOUTS_KEPT:
             self._layouts.pop(next(iter(self._layouts)))
         self._layouts[n_slots] = out
@@ -209,7 +233,7 @@ class BatchedPoses:
     def _normal(self, gi, gj, res, diag_extra=None):
         """Upper band J^T J (+ diag_extra on the rotations) and gradient J^T r (S, n)."""
         n_slots, n_conn = gi.shape[:2]
-        vsel, vtarget, const, gsel, gtarget, total = self._layout(n_slots)
+        src, starts, tgt, const, gsel, gtarget, total = self._layout(n_slots)
         band = self.problem.bandwidth
         gix, giy, gjx, gjy = gi[..., 0], gi[..., 1], gj[..., 0], gj[..., 1]
         vary = np.empty((n_slots, n_conn, 11))
@@ -220,9 +244,9 @@ class BatchedPoses:
         vary[..., 6:8] = -gj
         vary[..., 8] = gjx * gjx + gjy * gjy
         vary[..., 9:11] = gj
-        ab = np.bincount(vtarget, weights=vary.reshape(n_slots, -1)[:, vsel].reshape(-1),
-                         minlength=(band + 1) * total).reshape(band + 1, total)
-        ab += const
+        buf = const.copy()
+        buf.reshape(-1)[tgt] += np.add.reduceat(vary.reshape(-1)[src], starts)
+        ab = buf.T
         if diag_extra is not None:
             rows = (self.problem.inv[np.arange(self.n_arms)][None]
                     + self.n_vars * np.arange(n_slots)[:, None])
@@ -288,7 +312,7 @@ class BatchedPoses:
         return out
 
     def solve(self, v: np.ndarray, x0: np.ndarray, idx=None, *,
-              max_iterations: int = 40) -> PoseBatch:
+              max_iterations: int = 40, loose=None) -> PoseBatch:
         """Least-squares poses (Eq. 7) of samples ``idx`` from ``x0``, all in one system.
 
         Newton steps on D^T D with the exact Hessian (Gauss-Newton converges only linearly
@@ -302,6 +326,9 @@ class BatchedPoses:
             Arm pins relative to their pivots, in the t = 0 orientation.
         x0 : ndarray, shape (S, n_vars)
             Starting poses of the samples ``idx`` (default: all samples).
+        loose : ndarray of bool, shape (S,), optional
+            Samples that stop at ``LOOSE`` times the step tolerance (the rest at the
+            tolerance itself).
         """
         idx = np.arange(self.n_samples) if idx is None else np.asarray(idx)
         x = np.array(x0, dtype=float, copy=True)
@@ -311,6 +338,8 @@ class BatchedPoses:
         scale = max(self.problem.length_scale, 1.0)
         step_tol = TOL.solver_step * scale
         exact = self.n_conn * step_tol ** 2
+        if loose is not None:
+            step_tol = np.where(loose, LOOSE * step_tol, step_tol)
         mu = np.zeros(s_count)
         newton = np.zeros(s_count, dtype=bool)
         done = cost <= exact * 1e-6
@@ -362,14 +391,15 @@ class BatchedPoses:
             mu[act] = mua
             rate = np.where(np.isfinite(la) & (la > 0), step / np.where(la > 0, la, 1), 1.0)
             ahead = np.where(rate < 0.5, step * rate / np.maximum(1 - rate, 0.5), np.inf)
-            da = ok & ((step <= step_tol) | (cost[act] <= exact) | (ahead <= step_tol))
+            tol_a = step_tol[act] if np.ndim(step_tol) else step_tol
+            da = ok & ((step <= tol_a) | (cost[act] <= exact) | (ahead <= tol_a))
             # A Newton step whose predicted decrease is below the rounding of D^T D: the
             # cost is at its minimum to working precision. Along a soft mode (pose Hessian
             # eigenvalues 1e-9 on rings of 200 units) rounding alone keeps such steps far
             # above the step tolerance, and they would never stop.
             da |= ok & was_newton & (pred <= noise)
             # A rejected step already below the tolerance: the cost is at rounding level.
-            da |= ~ok & (step <= step_tol)
+            da |= ~ok & (step <= tol_a)
             last[act] = np.where(ok, step, la)
             st = ~da & (mua > 1e12 * dmax)
             stuck[act] = st

@@ -15,7 +15,7 @@ import scipy.linalg
 
 from ..errors import StructureError
 from .tolerance import TOL
-from .validity import envelope_exceeds
+from .validity import EnvelopeGuard
 
 __all__ = []
 
@@ -68,14 +68,34 @@ class _Model:
         self._factor = (None, None)
 
     def _system(self, free: np.ndarray):
-        key = free.tobytes() + self._used.tobytes()
+        used = self._used.tobytes()
+        key = free.tobytes() + used
         if key not in self._gram:
             jf = self.jac[self._used][:, free] / self.scale[free]
             wide = jf.shape[0] < jf.shape[1]
+            gram = self._from_cached(free, used, wide)
+            if gram is None:
+                gram = jf @ jf.T if wide else jf.T @ jf
             if len(self._gram) >= 4:
                 self._gram.pop(next(iter(self._gram)))
-            self._gram[key] = (jf, wide, jf @ jf.T if wide else jf.T @ jf)
-        return key, self._gram[key]
+            self._gram[key] = (jf, wide, gram, free.copy(), used)
+        return key, self._gram[key][:3]
+
+    def _from_cached(self, free, used, wide):
+        """The Gram matrix of ``free`` from a cached one of more free columns: a bounded
+        step pins a few more columns per round (blob-star: 918, 731, 683, 669 of 1236),
+        and removing them costs a fraction of forming the product again."""
+        for _, c_wide, c_gram, c_free, c_used in reversed(list(self._gram.values())):
+            if c_used != used or c_wide != wide or np.any(free & ~c_free):
+                continue
+            gone = c_free & ~free
+            if not wide:
+                keep = free[c_free]
+                return c_gram[np.ix_(keep, keep)]
+            if gone.sum() < free.sum():
+                jg = self.jac[self._used][:, gone] / self.scale[gone]
+                return c_gram - jg @ jg.T
+        return None
 
     def step(self, mu: float, free: np.ndarray, f: np.ndarray) -> np.ndarray:
         """Damped Gauss-Newton step for residual ``f`` (all rows) on the ``free`` columns,
@@ -159,8 +179,11 @@ class _Spacing:
     at 3.6 x the closure it reaches without the rule). With the hinge rows the model
     slides along the floor. The refusal stays as the hard guard; the margin keeps the
     pairs a little away from the floor between the samples, and c makes a pair that
-    crosses the whole margin cost as much as the input's E: a near-barrier that does not
-    compete with the deflections elsewhere. Each pair counts once, at its worst sample.
+    crosses the whole margin cost as much as the current E (:meth:`rescale`, every
+    iteration): a near-barrier that does not compete with the deflections elsewhere. Each
+    pair counts once, at its worst sample. (Scaled to the input's E, a pair a hundredth
+    of the margin inside cost as much as the whole predicted gain once E had come down
+    thirtyfold, and most trial steps of duck-bird were refused for it.)
     """
 
     def __init__(self, obj, rule, batch0, value0: float):
@@ -168,7 +191,8 @@ class _Spacing:
         self.margin = _SPACING_MARGIN * rule.separation
         self.c = math.sqrt(2.0 * max(value0, 1e-300)) / self.margin
         self._last = []
-        self._near, self._extra = None, _SPACING_REACH * rule.separation
+        self._near, self._extra = [], _SPACING_REACH * rule.separation
+        self._ahead = _SPACING_AHEAD * rule.separation
         # A pair already inside its margin at the start hinges at its start distance: the
         # rows resist coming closer and never push it out (a start penalty made the
         # optimiser trade the whole shape fit for spacing: airplane-car's E_shape x 14).
@@ -189,11 +213,14 @@ class _Spacing:
         """Beam pairs that can come within the margin at ``pins``: those found within a
         wider reach at pins that no pin has left by more than half the extra reach (the
         distance of two beams changes by at most twice the largest pin motion)."""
-        if (self._near is None
-                or np.sqrt(((pins - self._near[0]) ** 2).sum(-1)).max() > 0.5 * self._extra):
-            self._near = (pins, self.rule.pairs.near(
-                pins, self.rule.separation + self.margin + self._extra))
-        return self._near[1]
+        for at, near in self._near:
+            if np.sqrt(((pins - at) ** 2).sum(-1)).max() <= 0.5 * self._extra:
+                return near
+        near = self.rule.pairs.near(pins, self.rule.separation + self.margin + self._extra)
+        # the iterate's set and those of its trials: a refused long step must not evict
+        # the set the shorter steps after it still fall inside
+        self._near = [(pins, near)] + self._near[:_SPACING_SETS - 1]
+        return near
 
     def _measure(self, batch):
         for b, out in self._last:
@@ -201,7 +228,7 @@ class _Spacing:
                 return out
         a, floor = self.rule.approach(batch.pins, self.margin, self._candidates(batch.pins))
         bad = bool(np.any(a.dist < floor * (1 - 1e-9) - TOL.length))
-        f = self.c * np.maximum(self._threshold(a.pairs, floor) - a.dist, 0.0)
+        f = np.maximum(self._threshold(a.pairs, floor) - a.dist, 0.0)
         keep = f > 0
         a = type(a)(*(x[keep] for x in (a.pairs, a.sample, a.pins, a.weights, a.dist)))
         # the current iterate and its latest trials
@@ -210,7 +237,12 @@ class _Spacing:
 
     def rows(self, batch):
         """Approach of the pairs in the margin and their residuals c (threshold - d)."""
-        return self._measure(batch)[:2]
+        a, gap, _ = self._measure(batch)
+        return a, self.c * gap
+
+    def rescale(self, value: float) -> None:
+        """Make a pair that crosses the whole margin cost ``value`` (the current E)."""
+        self.c = math.sqrt(2.0 * max(value, 1e-300)) / self.margin
 
     def violated(self, batch) -> bool:
         """Whether a pair comes closer than its floor (the rule's hard check)."""
@@ -242,6 +274,24 @@ class _Spacing:
         jac = -self.c * self.obj.distance_rows(g, batch, a.sample, arms, a.pins, a.weights)
         return f, jac
 
+    def ahead(self, g, batch):
+        """One-sided rows (f, jac) at ``batch`` of the pairs outside their margin by less
+        than the look-ahead: those a step is likely to carry in. Foreseen, they cost no
+        refused trial (duck-bird: a third of its iterations had one) before
+        :meth:`entering` takes them in. (The candidate sets are exact for the margin;
+        at the edge of a set's validity the look-ahead may miss a pair, which only
+        leaves it to :meth:`entering`.)"""
+        a, floor = self.rule.approach(batch.pins, self.margin + self._ahead,
+                                      self._candidates(batch.pins))
+        gap = self._threshold(a.pairs, floor) - a.dist
+        out = gap <= 0
+        if not out.any():
+            return np.zeros(0), np.zeros((0, self.obj.n_geo))
+        arms = a.pairs[out][:, [0, 0, 1, 1]]
+        jac = -self.c * self.obj.distance_rows(g, batch, a.sample[out], arms, a.pins[out],
+                                               a.weights[out])
+        return self.c * gap[out], jac
+
     def penalty(self, batch) -> float:
         return 0.5 * float((self.rows(batch)[1] ** 2).sum())
 
@@ -256,12 +306,20 @@ class _Spacing:
 
 
 # Margin of the separation's hinge rows, and the extra reach of the beam pairs kept as
-# candidates for the trial steps near one geometry, relative to the separation.
+# candidates for the trial steps near one geometry, relative to the separation (at half
+# the separation the pins of duck-bird's trial steps left it 48 times in 42 iterations).
 _SPACING_MARGIN = 0.05
-_SPACING_REACH = 0.5
+_SPACING_REACH = 1.5
+# Look-ahead of :meth:`_Spacing.ahead` beyond the margin, relative to the separation.
+_SPACING_AHEAD = 0.25
+# Candidate sets kept (each found by one k-d tree over every sample).
+_SPACING_SETS = 3
 # Times per iteration the model takes in the pairs a refused step ran into before the
 # damping is raised.
 _ENTERING_ROUNDS = 3
+# A step that moved by less than this (relative, scaled) after an entering round is the
+# refused one again: its trial would fail the same way.
+_REPEAT = 1e-2
 
 
 # Over the complexity bar until the planned split of the optimiser's methods.
@@ -278,6 +336,7 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
     flips = int((obj.crossings(batch.pins) != ref).sum())
     value = obj.value(batch)["E"]
     spacing = _Spacing(obj, rule, batch, value) if rule is not None else None
+    guard = EnvelopeGuard(obj.structure, limits) if limits is not None else None
 
     def total(b):
         return obj.value(b)["E"] + (spacing.penalty(b) if spacing is not None else 0.0)
@@ -292,21 +351,33 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
         try:
             lsq = obj.least_squares_model(g, batch)
             if spacing is not None:
+                spacing.rescale(obj.value(batch)["E"])
+                value = total(batch)
                 lsq = spacing.extend(lsq, g, batch)
             model = _Model(lsq)
+            if spacing is not None:
+                f_new, j_new = spacing.ahead(g, batch)
+                model = model.with_rows(f_new, j_new) if len(f_new) else model
         except StructureError as err:
             return g, batch, it - 1, False, f"stopped: {err}"
         grad = model.grad
         free = ~(((g <= lo) & (grad > 0)) | ((g >= hi) & (grad < 0)))
         if not free.any() or np.abs(grad[free]).max() == 0.0:
             return g, batch, it - 1, True, "the projected gradient vanishes"
-        rounds = 0
+        rounds, refused = 0, None
         while True:
             step, free_now = model.bounded_step(mu, g, lo, hi, free)
             accepted, trial, ratio = False, None, np.nan
+            # Rows taken in that (nearly) stay inactive at the step give the step just
+            # refused: the damping goes up without trying it again (nor more such rounds).
+            repeat = (refused is not None and np.linalg.norm(model.scale * (step - refused))
+                      <= _REPEAT * np.linalg.norm(model.scale * refused))
+            refused, first = None, step
+            if repeat:
+                rounds = _ENTERING_ROUNDS
             # The gain is judged against the first-order step's prediction: the correction
             # only bends the path so that the model's prediction holds further out.
-            pred = model.predicted(step)
+            pred = 0.0 if repeat else model.predicted(step)
             if pred > 0:
                 rvv = obj.shape_curvature(g, batch, model.lsq, step)
                 if np.any(rvv):
@@ -320,7 +391,7 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
                 g_try = np.clip(g + step, lo, hi)
                 trial, solved = _trial(obj, g_try, batch,
                                        obj.predict_poses(g, batch, g_try - g), ref, flips,
-                                       spacing, limits)
+                                       spacing, guard)
                 if trial is not None:
                     v_try = total(trial)
                     ratio = (value - v_try) / pred
@@ -331,6 +402,7 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
                         # the same damping again, with the pairs the step ran into
                         rounds += 1
                         model = model.with_rows(f_new, j_new)
+                        refused = first
                         continue
             if accepted:
                 gain = value - v_try
@@ -368,7 +440,7 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
 def _trial(obj, g_try, batch, start, ref, flips, spacing=None, limits=None):
     """Poses for a trial geometry (from ``start``), or None when they fail, jump, flip
     another unit, bring same-layer arms closer than ``spacing``'s rule allows or leave the
-    shapes by more than the envelope ``limits`` (:func:`.validity.envelope_limits`).
+    shapes by more than ``limits`` allows (a :class:`.validity.EnvelopeGuard`).
 
     Returns ``(trial or None, solved)``: ``solved`` the poses whenever they converged
     without a jump or flip and ``spacing`` is given (for :meth:`_Spacing.entering`), else
@@ -378,8 +450,14 @@ def _trial(obj, g_try, batch, start, ref, flips, spacing=None, limits=None):
     step), so every iterate stays feasible; the model's hinge rows (:class:`_Spacing`)
     steer the steps away from the floor before it binds.
     """
+    # A unit that the first-order poses already flip is refused before the solve: near
+    # a lock the steps that LM shrinks towards it are short and their prediction exact
+    # (blob-star ended on one refused flip after another).
+    predicted = obj.world_pins(obj.local_pins(g_try)[0], start, np.arange(len(start)))
+    if int((obj.crossings(predicted) != ref).sum()) > flips:
+        return None, None
     try:
-        trial = obj.solve_poses(g_try, start, max_iterations=_TRIAL_POSE_ITERATIONS)
+        trial = obj.solve_poses(g_try, start, max_iterations=_TRIAL_POSE_ITERATIONS, loose=True)
     except StructureError:
         return None, None
     # A jump to another branch is a departure from the first-order prediction, not a large
@@ -394,8 +472,7 @@ def _trial(obj, g_try, batch, start, ref, flips, spacing=None, limits=None):
     # The envelope guard of the result, on every iterate: a step that leaves the shapes
     # is refused here rather than the whole result at the end (airplane-car ended 0.4 %
     # of a diagonal past the coverage bar, and the input was returned).
-    if limits is not None and envelope_exceeds(obj.structure, (trial.pins[0], trial.pins[-1]),
-                                               limits):
+    if limits is not None and limits.exceeds((trial.pins[0], trial.pins[-1])):
         return None, trial if spacing is not None else None
     return trial, trial if spacing is not None else None
 
