@@ -207,9 +207,9 @@ class SameLayerPairs:
         ends = pins[:, :, [0, 2]]                                   # (S, A, 2, 2)
         mid = ((o[:, :, None] + ends) / 2).reshape(n_s, -1, 2)      # (S, 2A beams, 2)
         half = 0.5 * np.sqrt(((ends - o[:, :, None]) ** 2).sum(-1)).reshape(n_s, -1)
-        found = [self._layer_pairs(mid, half, reach, arms)
-                 for arms in self._layers]
-        found = np.concatenate(found) if found else np.empty((0, 2), dtype=np.int64)
+        per_layer = [self._layer_pairs(mid, half, reach, arms) for arms in self._layers]
+        found = (np.concatenate(per_layer) if per_layer
+                 else np.empty((0, 2), dtype=np.int64))
         flat_mid, flat_half = mid.reshape(-1, 2), half.reshape(-1)
         gap_mid = flat_mid[found[:, 0]] - flat_mid[found[:, 1]]
         # beams whose midpoints are farther apart than their half-lengths and the reach

@@ -152,7 +152,7 @@ class EnvelopeGuard:
 
     def __init__(self, structure: Structure, limits: dict):
         self.structure, self.limits = structure, limits
-        self._measured = None  # (envelope points at both ends, figures)
+        self._measured: tuple | None = None  # (envelope points at both ends, figures)
 
     def _points(self, end_pins):
         env = self.structure.topology.envelope
@@ -172,11 +172,14 @@ class EnvelopeGuard:
     def _within(self, points, measured, figures) -> bool:
         curves = (self.structure.source, self.structure.target)
         for (end, what), value in figures.items():
+            curve = curves[end]
             if points[end] is None or measured[end] is None:
                 return False
             delta = float(np.sqrt(((points[end] - measured[end]) ** 2).sum(-1)).max())
             slack = COVERAGE_SLACK if what == "coverage" else 0.0
-            bound = value + delta / curves[end].diagonal + slack
+            if curve is None:
+                return False
+            bound = value + delta / curve.diagonal + slack
             if bound > self.limits.get((end, what), np.inf) * (1 + 1e-9):
                 return False
         return True
