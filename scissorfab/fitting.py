@@ -124,6 +124,10 @@ def fit_units(design, con) -> UnitFit:
     need = measure_construction(design, con)
     if design.topology.get("u0") is not None or not need.overlaps:
         return UnitFit(con, need)
+    if need.beam_scale > UNIT_STEPS[-1]:
+        # beams grow about in proportion to u0: when even the largest units could not
+        # carry the holes, only a larger drawing can, and the default is what scales
+        return UnitFit(_warned(con, need), need)
     given = "ratio" in getattr(design, "topology_given", ())
     ratios = (design.topology.get("ratio", 2.0),) if given else RATIOS
     found, tried = [(con, need)], []
@@ -138,10 +142,7 @@ def fit_units(design, con) -> UnitFit:
                 c.structure.n_units if not n.overlaps else n.scale, c.quality["shape_ratio"])
 
     chosen_con, chosen = min(found, key=rank)
-    if chosen.overlaps:
-        warn = (f"the printed parts cannot be made at this size ({chosen.limit}): it builds "
-                f"at {fit_scale(chosen.scale):g}x (scissorfab build --fit)")
-        chosen_con = replace(chosen_con, messages=tuple(chosen_con.messages) + (warn,))
+    chosen_con = _warned(chosen_con, chosen)
     if chosen_con.u0 == con.u0 and chosen_con.u1 == con.u1:
         return UnitFit(chosen_con, need, tuple(tried))
     ratio = chosen_con.u0 / chosen_con.u1
@@ -152,6 +153,15 @@ def fit_units(design, con) -> UnitFit:
             + ("" if chosen.overlaps else ", whose parts clear"))
     chosen_con = replace(chosen_con, messages=tuple(chosen_con.messages) + (note,))
     return UnitFit(chosen_con, chosen, tuple(tried), note)
+
+
+def _warned(con, need):
+    """``con`` with a message saying at which scale its parts fit, when they overlap."""
+    if not need.overlaps:
+        return con
+    warn = (f"the printed parts cannot be made at this size ({need.limit}): it builds at "
+            f"{fit_scale(need.scale):g}x (scissorfab build --fit)")
+    return replace(con, messages=tuple(con.messages) + (warn,))
 
 
 def fit_scale(scale: float) -> float:

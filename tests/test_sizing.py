@@ -93,13 +93,13 @@ def test_advice_names_the_scales_the_file_already_has(tmp_path):
         from scissorfab.pipeline import design_structure
 
         design_structure(path, optimize=False, require_parts=True)
-    full = parse_design(SMALL)
-    _, fit = construct_and_fit(full, measure=True)
+    _, fit = construct_and_fit(parse_design(text, path=path), measure=True)
     offered = float(str(info.value).split("set scale = ")[1].split(" ")[0])
-    # half the drawing needs twice the factor; the key to set is the file's 0.5 times it
+    # the key to set is the file's own 0.5 times the factor the drawing needs
     from scissorfab.fitting import fit_scale
 
-    assert offered == pytest.approx(0.5 * fit_scale(2 * fit.need.scale), rel=1e-9)
+    assert fit.need.scale > 2
+    assert offered == pytest.approx(0.5 * fit_scale(fit.need.scale), rel=1e-9)
 
 
 def test_a_design_that_fits_is_not_refused():

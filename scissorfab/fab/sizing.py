@@ -134,39 +134,80 @@ def measure_size_need(structure: Structure, params: FabricationParams, *,
     plan = plan_pins(structure, params)
     times = sample_times(samples)
     dep = deployment if deployment is not None else simulate(structure, times=times)
-    # a pair binds at scale s when d <= (r + margin) / s: at least, its gap at the drawn
-    # size is at most (r + margin) / least - r, largest for the widest pair of pieces
-    widest = 2 * float(_pieces(structure, params, plan).radius.max())
-    search = margin if least >= 1 else (widest + margin) / least - widest
-    pieces, _, (k, i, j, gap), _ = _near_pieces(structure, params, dep, plan, search)
-    radii = pieces.radius[i] + pieces.radius[j]
-    dist = np.maximum(gap + radii, 0.0)
-    with np.errstate(divide="ignore"):
-        need = np.where(dist > 0, (radii + margin) / np.where(dist > 0, dist, 1.0), np.inf)
-    arms = (pieces.arm[i] >= 0) & (pieces.arm[j] >= 0)
-    closest = float(dist[arms].min()) if arms.any() else math.inf
-    with np.errstate(divide="ignore"):
-        touch = np.where(dist > 0, radii / np.where(dist > 0, dist, 1.0), np.inf)
-    clear_scale, limit = 0.0, ""
-    names = structure.topology.ids + plan.ids
-    if len(need):
-        m = int(np.argmax(need))
-        clear_scale = float(need[m])
-        a, b = names[pieces.part[i[m]]], names[pieces.part[j[m]]]
-        limit = (f"{a} and {b} come within {dist[m]:.3g} mm of each other at "
-                 f"t = {dep.times[k[m]]:.2f} (centre lines; they need "
-                 f"{radii[m] + margin:.3g} mm to clear by {margin:g} mm)")
+    deploys = len(dep.times) == len(times) and dep.status != 2
+    if not math.isfinite(beam_scale):
+        return SizeNeed(math.inf, math.inf, 0.0, 0.0, "a beam has no length", shortest,
+                        math.inf, float(margin), deploys)
+    # Measured at the size the beams need (when larger): no answer is smaller, and a
+    # structure far too small would otherwise put every part near every other.
+    base = max(beam_scale, 1.0)
+    # (at that size, only pairs that bind above it can set the answer)
+    pairs = _closest_pairs(structure, params, plan, dep, base=base, margin=margin,
+                           least=least if base <= 1.0 else 1.0)
+    clear_scale, touch_scale, closest, limit = pairs
     if beam_scale >= clear_scale:
         arm = structure.topology.ids[at[0]]
         limit = (f"beam {('o-l', 'o-r')[at[1]]} of arm {arm} is {shortest:.3g} mm, shorter "
                  f"than its {params.hole_diameter:g} mm holes plus a {WALL:g} mm wall "
                  f"({need_beam:g} mm)")
     return SizeNeed(scale=max(beam_scale, clear_scale, least), beam_scale=beam_scale,
-                    clearance_scale=clear_scale,
-                    contact_scale=float(touch.max()) if len(touch) else 0.0, limit=limit,
-                    shortest_beam=shortest,
-                    closest_arms=closest, margin=float(margin),
-                    deploys=len(dep.times) == len(times) and dep.status != 2)
+                    clearance_scale=clear_scale, contact_scale=touch_scale, limit=limit,
+                    shortest_beam=shortest, closest_arms=closest, margin=float(margin),
+                    deploys=deploys)
+
+
+#: Samples searched at once: bounds the memory of the candidate pairs.
+_BLOCK = 4
+
+
+def _closest_pairs(structure, params, plan, dep, *, base: float, margin: float,
+                   least: float):
+    """Over the deployment of ``structure`` drawn ``base`` times larger: the scales (of
+    the drawn size) at which every pair clears by ``margin`` and at which none overlaps,
+    the least centre-line distance of two arms (mm, at the drawn size) and what sets the
+    first scale. Pairs that bind only below ``least`` (of the ``base`` size) are not
+    searched."""
+    big = structure.with_pins(structure.pins * base)
+    widest = 2 * float(_pieces(big, params, plan).radius.max())
+    # a pair binds at scale s when d <= (r + margin) / s: at ``least``, its gap is at
+    # most (r + margin) / least - r, largest for the widest pair of pieces
+    search = margin if least >= 1 else (widest + margin) / least - widest
+    names = structure.topology.ids + plan.ids
+    clear, touch, closest, limit = 0.0, 0.0, math.inf, ""
+    for first in range(0, len(dep.times), _BLOCK):
+        block = _Poses(dep.times[first:first + _BLOCK], dep.angles[first:first + _BLOCK],
+                       base * dep.offsets[first:first + _BLOCK])
+        pieces, _, (k, i, j, gap), _ = _near_pieces(big, params, block, plan, search)
+        if not len(gap):
+            continue
+        radii = pieces.radius[i] + pieces.radius[j]
+        dist = np.maximum(gap + radii, 0.0) / base          # at the drawn size
+        with np.errstate(divide="ignore"):
+            need = np.where(dist > 0, (radii + margin) / np.where(dist > 0, dist, 1.0),
+                            np.inf)
+            touch = max(touch, float(np.where(dist > 0, radii / np.where(dist > 0, dist,
+                                                                           1.0),
+                                              np.inf).max()))
+        arms = (pieces.arm[i] >= 0) & (pieces.arm[j] >= 0)
+        if arms.any():
+            closest = min(closest, float(dist[arms].min()))
+        m = int(np.argmax(need))
+        if need[m] > clear:
+            clear = float(need[m])
+            a, b = names[pieces.part[i[m]]], names[pieces.part[j[m]]]
+            limit = (f"{a} and {b} come within {dist[m]:.3g} mm of each other at "
+                     f"t = {block.times[k[m]]:.2f} (centre lines; they need "
+                     f"{radii[m] + margin:.3g} mm to clear by {margin:g} mm)")
+    return clear, touch, closest, limit
+
+
+@dataclass(frozen=True, slots=True)
+class _Poses:
+    """The sampled arm poses of a part of a deployment (what the clearance table reads)."""
+
+    times: np.ndarray
+    angles: np.ndarray
+    offsets: np.ndarray
 
 
 def round_scale_up(scale: float) -> float:
