@@ -243,20 +243,21 @@ PAPER_ZIGZAG = (ZIGZAG_DESIGN.replace('method = "line-chain"\nu0 = 200.0\nratio 
 
 @pytest.mark.slow
 def test_an_open_pair_refused_straight_on_the_paper_construction_builds_as_a_line_chain(
-        tmp_path, monkeypatch):
+        tmp_path):
     from scissorfab import pipeline
     from scissorfab.io.design_file import parse_design
     from scissorfab.line_chains import falls_back_to_line_chain
 
     d = parse_design(PAPER_ZIGZAG)
     assert d.topology["method"] == "scissor"
+    # the paper's construction alone refuses it ...
+    paper_only = pipeline.design_structure.__wrapped__
     with pytest.raises(pipeline.BuildError, match=r'with straight arms it deploys into '
                        r'another shape\): set \[topology\] method = "line-chain", '):
-        pipeline.design_structure(d)
-    # the hook pipeline.py needs: its design_structure wrapped, once
-    wrapped = falls_back_to_line_chain(pipeline.design_structure)
+        paper_only(d)
+    # ... and the pipeline's design step is that step wrapped, once
+    wrapped = pipeline.design_structure
     assert falls_back_to_line_chain(wrapped) is wrapped
-    monkeypatch.setattr(pipeline, "design_structure", wrapped)
     out = tmp_path / "zigzag"
     # (at the default u0 two pairs of its 12 mm slats touch near t = 0, by 0.5-2.6 mm)
     result = pipeline.build(d, out=out, pictures=False, allow_collisions=True)
