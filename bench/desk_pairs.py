@@ -119,8 +119,7 @@ def measure_pair(name, spec, work: Path) -> dict:
     m = result.metrics
     row.update(built=True, seconds=time.perf_counter() - clock, units=m.get("units"),
                collisions=m.get("collisions"), D_max=m.get("D_max"),
-               E_shape=m.get("E_shape"), parts=len(result.bom.parts)
-               if hasattr(result.bom, "parts") else None)
+               E_shape=m.get("E_shape"), parts=result.bom.n_distinct_arms)
     row.update(_resimulate(result.out_dir))
     return row
 

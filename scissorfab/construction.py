@@ -104,9 +104,11 @@ def construct_and_fit(design, *, measure: bool = False):
 def fit_to_parts(design, *, say=None):
     """``design`` scaled up until its printed parts can be made (``build --fit``).
 
-    Returns ``(design, note)``: the design itself and "" when it fits as drawn; else the
-    design at :func:`.fitting.fit_scale` of its need, grown by that rule again while the
-    scaled construction still needs more (at most three times), and what was done.
+    Returns ``(design, note, (construction, fit))``: the design itself and "" when it
+    fits as drawn; else the design at :func:`.fitting.fit_scale` of its need, grown by that
+    rule again while the scaled construction still needs more (at most three times), and
+    what was done; with the returned design's construction, to build without constructing
+    it again.
 
     Raises
     ------
@@ -119,7 +121,7 @@ def fit_to_parts(design, *, say=None):
     design = load_design(design)
     con, fit = construct_and_fit(design, measure=True)
     if fit is None or not fit.need.overlaps:
-        return design, ""
+        return design, "", (con, fit)
     factor, first = 1.0, fit
     for _ in range(3):
         if fit.need.scale == float("inf"):
@@ -133,6 +135,7 @@ def fit_to_parts(design, *, say=None):
             src, tgt = scaled.scales
             keys = (f"scale = {src:g} in [source] and [target]" if src == tgt else
                     f"scale = {src:g} in [source], {tgt:g} in [target]")
-            return scaled, (f"--fit: built at {factor:g}x the drawn size ({keys}), the "
-                            f"least at which the parts fit: as drawn, {first.need.limit}")
+            note = (f"--fit: built at {factor:g}x the drawn size ({keys}), the least at "
+                    f"which the parts fit: as drawn, {first.need.limit}")
+            return scaled, note, (con, fit)
     raise SizeError(size_advice(design, first))

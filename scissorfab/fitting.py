@@ -27,8 +27,7 @@ __all__ = ["UNIT_STEPS", "RATIOS", "FIT_SAFETY", "UnitFit", "fit_units", "measur
            "scale_design", "size_advice", "fit_scale"]
 
 #: Unit sizes tried, as multiples of the construction's default u0, while the default's
-#: parts overlap; the first whose parts clear with the sizing margin wins, else the first
-#: that does not overlap, else the one that needs the least scaling.
+#: parts overlap (:func:`fit_units` says which of them is kept).
 UNIT_STEPS = (1.5, 2.25, 3.375, 5.0625, 7.59375)
 #: Ratios u0 / u1 tried when the design gives none: a larger ratio puts fewer units on a
 #: segment for the same u0 (Eq. 10), which some pairs need and others do not.
@@ -49,14 +48,11 @@ class UnitFit:
         Of ``construction``'s structure, with the design's ``[fabrication]``.
     tried : tuple of str
         One phrase per other unit size tried, in order.
-    chosen : str
-        What was decided, for the build's notes ("" when the default was kept as it was).
     """
 
     construction: Construction
     need: SizeNeed
     tried: tuple = ()
-    chosen: str = ""
 
 
 def _construct(design, u0, ratio):
@@ -77,22 +73,22 @@ def measure_construction(design, con):
 
 def _candidates(design, con, ratio):
     """Constructions with larger units (:data:`UNIT_STEPS`) at ``ratio``, each with its
-    need, while they fit the edges and the envelope bar; and a phrase for every try."""
+    need, while they fit the edges and the envelope bar; and a phrase for every try.
+
+    At the design's own ratio the steps multiply ``con``'s u0; at another, the default
+    construction at that ratio comes first and its u0 is the one multiplied."""
     out, tried = [], []
-    base = con.u0 if ratio == con.u0 / con.u1 else None
-    steps = UNIT_STEPS if base is not None else (1.0,) + UNIT_STEPS
+    own = ratio == design.topology.get("ratio", 2.0)
+    base = con.u0 if own else None
+    steps = UNIT_STEPS if own else (1.0,) + UNIT_STEPS
     for step in steps:
         try:
-            if base is None:
-                first = _construct(design, None, ratio)
-                base = first.u0
-                bigger = first
-            else:
-                bigger = _construct(design, base * step, ratio)
+            bigger = _construct(design, None if base is None else base * step, ratio)
         except TopologyError:
-            tried.append(f"{(base or con.u0) * step:.4g} at ratio {ratio:g} (does not fit "
-                         "the shortest edges)")
+            size = "the default u0" if base is None else f"{base * step:.4g}"
+            tried.append(f"{size} at ratio {ratio:g} (does not fit the shortest edges)")
             break       # larger units fit the edges no better
+        base = bigger.u0 if base is None else base
         where = f"{bigger.u0:.4g} at ratio {ratio:g}"
         q = bigger.quality
         if q["shape_ratio"] > SHAPE_BAR or q["coverage_ratio"] > COVER_BAR:
@@ -128,7 +124,7 @@ def fit_units(design, con) -> UnitFit:
         # beams grow about in proportion to u0: when even the largest units could not
         # carry the holes, only a larger drawing can, and the default is what scales
         return UnitFit(_warned(con, need), need)
-    given = "ratio" in getattr(design, "topology_given", ())
+    given = "ratio" in design.topology_given
     ratios = (design.topology.get("ratio", 2.0),) if given else RATIOS
     found, tried = [(con, need)], []
     for ratio in ratios:
@@ -152,7 +148,7 @@ def fit_units(design, con) -> UnitFit:
             f"{chosen_con.structure.n_units} units"
             + ("" if chosen.overlaps else ", whose parts clear"))
     chosen_con = replace(chosen_con, messages=tuple(chosen_con.messages) + (note,))
-    return UnitFit(chosen_con, chosen, tuple(tried), note)
+    return UnitFit(chosen_con, chosen, tuple(tried))
 
 
 def _warned(con, need):

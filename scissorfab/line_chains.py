@@ -114,6 +114,8 @@ def falls_back_to_line_chain(design_structure):
             chain, refused = as_line_chain(design), str(exc)
             if chain is None:
                 raise
+        # a construction handed in is the refused design's, not the chain's
+        options = {k: v for k, v in options.items() if k != "constructed"}
         try:
             outcome = design_structure(chain, **options)
         except (BuildError, TopologyError) as also:

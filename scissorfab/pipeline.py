@@ -98,6 +98,7 @@ class Result:
 
 def design_structure(design, *, optimize: bool = True, optimizer: str | None = None,
                      samples: int | None = None, require_parts: bool = False,
+                     constructed: tuple | None = None,
                      progress: Callable | None = None) -> DesignOutcome:
     """Topology construction (§5), then geometry optimisation (§6), verified densely.
 
@@ -115,6 +116,9 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
         Refuse, before optimising, a printed design whose constructed parts overlap or
         whose beams cannot carry their holes (:class:`~.errors.SizeError`, saying at which
         scale it builds).
+    constructed : tuple, optional
+        ``(construction, fit)`` of this very design from
+        ``construct_and_fit(design, measure=True)``, used instead of constructing again.
     progress : callable, optional
         ``progress(stage, info)`` with ``info`` a dict (iteration, E, D_max for the optimiser).
 
@@ -132,7 +136,7 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     opts = dict(design.optimize)
     say("topology", {"name": design.name})
     t0 = time.perf_counter()
-    con = _construct_checked(design, require_parts=require_parts)
+    con = _construct_checked(design, require_parts=require_parts, constructed=constructed)
     build_ms = (time.perf_counter() - t0) * 1e3
     samples = int(samples if samples is not None else opts.get("samples", 100))
     weight = float(opts.get("weight", 1e-3))
@@ -181,10 +185,10 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
                          report=report, messages=tuple(messages))
 
 
-def _construct_checked(design, *, require_parts: bool):
-    """The design's construction; with ``require_parts``, refused (:class:`SizeError`)
-    when its printed parts cannot be made at the drawn size."""
-    con, fit = construct_and_fit(design, measure=require_parts)
+def _construct_checked(design, *, require_parts: bool, constructed=None):
+    """The design's construction (``constructed``'s when given); with ``require_parts``,
+    refused (:class:`SizeError`) when its printed parts cannot be made at the drawn size."""
+    con, fit = constructed or construct_and_fit(design, measure=require_parts)
     if require_parts and fit is not None and fit.need.overlaps:
         from .errors import SizeError
         from .fitting import size_advice
@@ -329,11 +333,11 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
              if k not in ("material", "density")}, process=process)
         design = replace(design, fabrication=params)
     out_dir = check_build_folder(design, out)
-    fitted = ""
+    fitted, constructed = "", None
     if fit and design.fabrication.process == "print":
-        design, fitted = fit_to_parts(design, say=say)
+        design, fitted, constructed = fit_to_parts(design, say=say)
     outcome = design_structure(design, optimize=optimize, progress=progress,
-                               require_parts=not allow_collisions)
+                               require_parts=not allow_collisions, constructed=constructed)
     if fitted:
         report = dict(outcome.report, messages=[fitted] + list(outcome.report["messages"]))
         outcome = replace(outcome, messages=(fitted,) + tuple(outcome.messages), report=report)

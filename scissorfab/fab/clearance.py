@@ -268,11 +268,12 @@ def _candidates(centres: np.ndarray, reach: np.ndarray, groups, search: float):
     return np.concatenate(out) if out else np.empty((0, 3), dtype=np.int64)
 
 
-def _near_pieces(structure, params, dep, plan, search_length):
+def _near_pieces(structure, params, dep, plan, search_length, *, pieces=None):
     """Pieces, point table, every piece pair (k, i, j, gap) of different parts whose
     z-ranges overlap and whose gap is at most ``search_length`` at sample k, and how many
-    pairs the narrow phase measured."""
-    pieces = _pieces(structure, params, plan)
+    pairs the narrow phase measured. ``pieces`` (:func:`_pieces` of the same structure,
+    parameters and plan) is reused when given."""
+    pieces = pieces if pieces is not None else _pieces(structure, params, plan)
     table = _point_table(structure, params, dep, plan)
     p_ends = table[:, pieces.ends[:, 0]]
     q_ends = table[:, pieces.ends[:, 1]]

@@ -168,7 +168,8 @@ def _closest_pairs(structure, params, plan, dep, *, base: float, margin: float,
     first scale. Pairs that bind only below ``least`` (of the ``base`` size) are not
     searched."""
     big = structure.with_pins(structure.pins * base)
-    widest = 2 * float(_pieces(big, params, plan).radius.max())
+    parts = _pieces(big, params, plan)
+    widest = 2 * float(parts.radius.max())
     # a pair binds at scale s when d <= (r + margin) / s: at ``least``, its gap is at
     # most (r + margin) / least - r, largest for the widest pair of pieces
     search = margin if least >= 1 else (widest + margin) / least - widest
@@ -177,17 +178,16 @@ def _closest_pairs(structure, params, plan, dep, *, base: float, margin: float,
     for first in range(0, len(dep.times), _BLOCK):
         block = _Poses(dep.times[first:first + _BLOCK], dep.angles[first:first + _BLOCK],
                        base * dep.offsets[first:first + _BLOCK])
-        pieces, _, (k, i, j, gap), _ = _near_pieces(big, params, block, plan, search)
+        pieces, _, (k, i, j, gap), _ = _near_pieces(big, params, block, plan, search,
+                                                    pieces=parts)
         if not len(gap):
             continue
         radii = pieces.radius[i] + pieces.radius[j]
         dist = np.maximum(gap + radii, 0.0) / base          # at the drawn size
         with np.errstate(divide="ignore"):
-            need = np.where(dist > 0, (radii + margin) / np.where(dist > 0, dist, 1.0),
-                            np.inf)
-            touch = max(touch, float(np.where(dist > 0, radii / np.where(dist > 0, dist,
-                                                                           1.0),
-                                              np.inf).max()))
+            inverse = 1.0 / dist                            # inf where centre lines meet
+        need = (radii + margin) * inverse
+        touch = max(touch, float((radii * inverse).max()))
         arms = (pieces.arm[i] >= 0) & (pieces.arm[j] >= 0)
         if arms.any():
             closest = min(closest, float(dist[arms].min()))
@@ -234,6 +234,8 @@ def smaller_parts(structure: Structure, params: FabricationParams, need: SizeNee
     """
     if params.process != "print" or params.pin_kind != "printed":
         return None
+    if deployment is None:      # one simulation for every try: the parts do not move it
+        deployment = simulate(structure, times=sample_times(51))
     play = 2 * params.hole_clearance
     width = math.floor((min(params.arm_width, need.closest_arms - need.margin)) * 10
                        + 1e-9) / 10
