@@ -13,7 +13,7 @@ from pathlib import Path
 from .errors import Code, Problem, TopologyError
 
 __all__ = ["default_design_path", "load_design", "construct_design", "construct_and_fit",
-           "fit_to_parts"]
+           "fit_as_drawn", "fit_to_parts"]
 
 
 def default_design_path() -> Path:
@@ -101,6 +101,34 @@ def construct_and_fit(design, *, measure: bool = False):
     return fit.construction, fit
 
 
+def fit_as_drawn(design, *, smaller: bool = True):
+    """``design`` as the build makes it at its drawn size: itself when its printed parts
+    fit, else the first of these whose parts fit at the drawn size:
+
+    1. an open pair as a line chain (:func:`.fitting.fit_line_chain`), with its parts;
+    2. with ``smaller``, and when the design gives none of the part sizes, the paper's
+       construction with the largest smaller printed parts that fit
+       (:func:`.fitting.fit_smaller_parts`).
+
+    Returns ``(design, note, (construction, fit))`` as :func:`fit_to_parts`: the note is
+    "" when the design is built as it is (whose parts may then still overlap: the build
+    refuses it, or scales it with ``--fit``).
+    """
+    from .fitting import fit_line_chain, fit_smaller_parts
+
+    design = load_design(design)
+    con, fit = construct_and_fit(design, measure=True)
+    if fit is None or not fit.need.overlaps:
+        return design, "", (con, fit)
+    got = fit_line_chain(design, fit)
+    if got is None and smaller:
+        got = fit_smaller_parts(design, fit)
+    if got is None:
+        return design, "", (con, fit)
+    other, other_fit, note = got
+    return other, note, (other_fit.construction, other_fit)
+
+
 def fit_to_parts(design, *, say=None):
     """``design`` scaled up until its printed parts can be made (``build --fit``).
 
@@ -119,9 +147,9 @@ def fit_to_parts(design, *, say=None):
     from .fitting import fit_scale, scale_design, size_advice
 
     design = load_design(design)
-    con, fit = construct_and_fit(design, measure=True)
+    drawn, note, (con, fit) = fit_as_drawn(design, smaller=False)
     if fit is None or not fit.need.overlaps:
-        return design, "", (con, fit)
+        return drawn, note, (con, fit)
     factor, first = 1.0, fit
     for _ in range(3):
         if fit.need.scale == float("inf"):

@@ -16,6 +16,8 @@ import types
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from .acceptance import COVER_BAR, SHAPE_BAR
 from .errors import TopologyError
 
@@ -23,7 +25,8 @@ if TYPE_CHECKING:
     from .core.topology import Construction
     from .fab.sizing import SizeNeed
 
-__all__ = ["UNIT_STEPS", "RATIOS", "FIT_SAFETY", "UnitFit", "fit_units", "measure_construction",
+__all__ = ["UNIT_STEPS", "RATIOS", "FIT_SAFETY", "LINE_CHAIN_TRIES", "PART_KEYS", "UnitFit",
+           "fit_units", "fit_line_chain", "fit_smaller_parts", "measure_construction",
            "scale_design", "size_advice", "fit_scale"]
 
 #: Unit sizes tried, as multiples of the construction's default u0, while the default's
@@ -48,11 +51,14 @@ class UnitFit:
         Of ``construction``'s structure, with the design's ``[fabrication]``.
     tried : tuple of str
         One phrase per other unit size tried, in order.
+    options : tuple of (Construction, SizeNeed)
+        Every construction measured, the default's first (empty when only that one was).
     """
 
     construction: Construction
     need: SizeNeed
     tried: tuple = ()
+    options: tuple = ()
 
 
 def _construct(design, u0, ratio):
@@ -71,7 +77,7 @@ def measure_construction(design, con):
     return measure_size_need(con.structure, design.fabrication)
 
 
-def _candidates(design, con, ratio):
+def _candidates(design, con, ratio, steps):
     """Constructions with larger units (:data:`UNIT_STEPS`) at ``ratio``, each with its
     need, while they fit the edges and the envelope bar; and a phrase for every try.
 
@@ -80,7 +86,7 @@ def _candidates(design, con, ratio):
     out, tried = [], []
     own = ratio == design.topology.get("ratio", 2.0)
     base = con.u0 if own else None
-    steps = UNIT_STEPS if own else (1.0,) + UNIT_STEPS
+    steps = steps if own else (1.0,) + steps
     for step in steps:
         try:
             bigger = _construct(design, None if base is None else base * step, ratio)
@@ -105,7 +111,7 @@ def _candidates(design, con, ratio):
     return out, tried
 
 
-def fit_units(design, con) -> UnitFit:
+def fit_units(design, con, *, steps=UNIT_STEPS, ratios=RATIOS) -> UnitFit:
     """The construction to build for a printed design, chosen for its parts.
 
     A design's own ``[topology] u0`` is kept and only measured. With the default, the
@@ -116,19 +122,29 @@ def fit_units(design, con) -> UnitFit:
     first; of those whose parts clear by the sizing margin, the one with the fewest units
     is kept; else the fewest of those that do not overlap; else the one that needs the
     least scaling.
+
+    Parameters
+    ----------
+    design : Design
+    con : Construction
+        The default construction of ``design``.
+    steps : tuple of float
+        Unit sizes tried, as multiples of the default u0, ascending.
+    ratios : tuple of float
+        Ratios u0 / u1 tried when the design gives none.
     """
     need = measure_construction(design, con)
     if design.topology.get("u0") is not None or not need.overlaps:
         return UnitFit(con, need)
-    if need.beam_scale > UNIT_STEPS[-1]:
+    if need.beam_scale > steps[-1]:
         # beams grow about in proportion to u0: when even the largest units could not
         # carry the holes, only a larger drawing can, and the default is what scales
         return UnitFit(_warned(con, need), need)
     given = "ratio" in design.topology_given
-    ratios = (design.topology.get("ratio", 2.0),) if given else RATIOS
+    ratios = (design.topology.get("ratio", 2.0),) if given else ratios
     found, tried = [(con, need)], []
     for ratio in ratios:
-        more, said = _candidates(design, con, ratio)
+        more, said = _candidates(design, con, ratio, steps)
         found += more
         tried += said
 
@@ -140,7 +156,7 @@ def fit_units(design, con) -> UnitFit:
     chosen_con, chosen = min(found, key=rank)
     chosen_con = _warned(chosen_con, chosen)
     if chosen_con.u0 == con.u0 and chosen_con.u1 == con.u1:
-        return UnitFit(chosen_con, need, tuple(tried))
+        return UnitFit(chosen_con, need, tuple(tried), tuple(found))
     ratio = chosen_con.u0 / chosen_con.u1
     note = (f"u0 {con.u0:.4g} mm (the default) gave {con.structure.n_units} units whose "
             f"printed parts {'overlap' if need.overlaps else 'crowd'} ({need.limit}); "
@@ -148,7 +164,7 @@ def fit_units(design, con) -> UnitFit:
             f"{chosen_con.structure.n_units} units"
             + ("" if chosen.overlaps else ", whose parts clear"))
     chosen_con = replace(chosen_con, messages=tuple(chosen_con.messages) + (note,))
-    return UnitFit(chosen_con, chosen, tuple(tried))
+    return UnitFit(chosen_con, chosen, tuple(tried), tuple(found))
 
 
 def _warned(con, need):
@@ -215,3 +231,114 @@ def scale_design(design, factor: float):
                    source=Curve(design.source.points * factor, design.source.closed),
                    target=Curve(design.target.points * factor, design.target.closed),
                    topology=types.MappingProxyType(top), scales=(src * factor, tgt * factor))
+
+
+#: Line chains tried for an open printed pair whose construction's parts overlap: (units
+#: per target edge, u0 as a multiple of the line chain's default, ratio u0 / u1), fewest
+#: units first. Neighbouring arms stand closest at t = 0 when u0 is large and at t = 1 when
+#: u1 is small, so smaller and larger u0 and ratios are tried around the default.
+LINE_CHAIN_TRIES = ((1, 1.0, 2.0), (1, 1.0, 3.0), (1, 1.0, 1.5), (1, 0.7, 2.0),
+                    (1, 1.4, 2.0), (1, 0.7, 3.0), (1, 1.4, 3.0), (1, 0.7, 1.5),
+                    (1, 1.4, 1.5), (2, 1.0, 2.0), (2, 1.0, 3.0), (2, 0.7, 2.0),
+                    (2, 0.7, 3.0), (3, 1.0, 2.0))
+#: The unit sizes and ratios searched for the smallest parts: finer than
+#: :data:`UNIT_STEPS` and :data:`RATIOS`, as a pair that the default parts miss by a
+#: little often fits smaller ones at a unit size between their steps.
+FINE_UNIT_STEPS = tuple(sorted({round(1.5 ** k, 6) for k in range(1, 6)}
+                               | {round(1.25 ** k, 6) for k in range(1, 10)}))
+FINE_RATIOS = (2.0, 2.5, 3.0, 3.5, 4.0)
+#: The finer search is not made when the smallest arms, scaling the need by their width,
+#: would still leave it above this: it has not found more than about a third.
+HOPELESS = 1.4
+#: Keys that size a print's parts: a design giving none of them may get smaller parts.
+PART_KEYS = ("arm_width", "pin_diameter", "head_diameter", "hole_clearance", "pin_kind")
+
+
+def fit_line_chain(design, fit: UnitFit):
+    """An open printed pair, whose construction's parts overlap, as a line chain whose
+    parts fit at the drawn size; or None.
+
+    The line chain (straight units solved onto the target's vertices) has one unit per
+    target edge or a few, far fewer and longer than the paper's construction gives, so
+    its parts stand farther apart. It is tried only when the design leaves the method and
+    the unit size to the build (no ``[topology] method``, ``u0``, ``e0``, ``ratio`` or
+    ``correspondence``), in the order of :data:`LINE_CHAIN_TRIES`; the first whose parts
+    clear by the sizing margin over a deployment that reaches every sampled time wins.
+
+    Returns
+    -------
+    (Design, UnitFit, str) or None
+        The design with ``[topology] method = "line-chain"`` (and the units per edge and
+        u0 found), its fit, and a note saying why.
+    """
+    from .errors import ScissorfabError
+    from .line_chains import LINE_CHAIN_U0, construct_line_chain_design
+
+    given = set(design.topology_given) & {"method", "u0", "e0", "ratio", "correspondence"}
+    if design.source.closed or design.target.closed or given:
+        return None
+    edges = np.linalg.norm(np.diff(design.target.points, axis=0), axis=1)
+    for per, factor, ratio in LINE_CHAIN_TRIES:
+        u0 = None if factor == 1.0 else factor * LINE_CHAIN_U0 * float(edges.mean())
+        top = {**design.topology, "method": "line-chain", "units_per_edge": per, "u0": u0,
+               "ratio": ratio}
+        chain = replace(design, topology=types.MappingProxyType(top))
+        try:
+            con = construct_line_chain_design(chain)
+        except ScissorfabError:
+            continue        # the source cannot hold so many units, or no solve: next try
+        need = measure_construction(chain, con)
+        if need.deploys and need.fits:
+            keys = (f"units_per_edge = {per}" + ("" if u0 is None else f", u0 = {u0:.4g}")
+                    + f", ratio = {ratio:g}")
+            note = (f"the paper's construction's printed parts overlap at the drawn size "
+                    f"({fit.need.limit}); built as a line chain of {con.structure.n_units} "
+                    f"straight units instead ([topology] method = \"line-chain\", {keys}), "
+                    "whose parts clear")
+            return chain, UnitFit(con, need), note
+    return None
+
+
+def fit_smaller_parts(design, fit: UnitFit):
+    """A printed design whose part sizes are all defaults, with the largest smaller parts
+    that fit at the drawn size; or None.
+
+    The unit sizes are searched again (:func:`fit_units`) for the smallest printed parts
+    (:func:`~scissorfab.fab.sizing.smallest_parts`); the construction found is then given
+    the largest parts that still fit it (:func:`~scissorfab.fab.sizing.smaller_parts`),
+    else the smallest.
+
+    Returns
+    -------
+    (Design, UnitFit, str) or None
+        The design with the smaller parts in its ``[fabrication]``, its fit and a note
+        naming the keys.
+    """
+    from .fab.sizing import CLEAR_MARGIN, smaller_parts, smallest_parts
+
+    p = design.fabrication
+    if set(design.fabrication_given) & set(PART_KEYS) or p.pin_kind != "printed":
+        return None
+    least = smallest_parts(p)
+    if fit.need.scale * (least.arm_width + CLEAR_MARGIN) / (p.arm_width + CLEAR_MARGIN) \
+            > HOPELESS:
+        return None     # the same-layer arms set the need, in proportion to their width
+    small = replace(design, fabrication=least)
+    default = fit.options[0][0] if fit.options else fit.construction
+    found = fit_units(small, default, steps=FINE_UNIT_STEPS, ratios=FINE_RATIOS)
+    if found.need.overlaps or not found.need.deploys:
+        return None
+    con = found.construction
+    keys = smaller_parts(con.structure, p, measure_construction(design, con))
+    if keys:
+        small = replace(design, fabrication=replace(p, **keys))
+        found = UnitFit(con, measure_construction(small, con), found.tried, found.options)
+    else:
+        keys = {k: getattr(least, k) for k in ("pin_diameter", "head_diameter", "arm_width")}
+    named = ", ".join(f"{k} = {v:g}" for k, v in keys.items())
+    note = (f"the default {p.arm_width:g} mm arms on {p.pin_diameter:g} mm pins do not "
+            f"fit at the drawn size ({fit.need.limit}); built with {named} in "
+            f"[fabrication] (set the part sizes to keep others, or run scissorfab "
+            f"build --fit to keep the defaults at {fit_scale(fit.need.scale):g}x this "
+            "size)")
+    return small, found, note

@@ -27,7 +27,7 @@ from .core.optimize import DENSE_SAMPLES
 from .errors import BuildError, FabricationError
 from .io.staging import move_in, staging_folder
 from .construction import (construct_and_fit, construct_design,  # noqa: F401
-                           default_design_path, fit_to_parts)
+                           default_design_path, fit_as_drawn, fit_to_parts)
 from .construction import load_design as _load
 from .line_chains import falls_back_to_line_chain
 from .part_sharing import share_parts
@@ -336,6 +336,8 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
     fitted, constructed = "", None
     if fit and design.fabrication.process == "print":
         design, fitted, constructed = fit_to_parts(design, say=say)
+    elif design.fabrication.process == "print" and not allow_collisions:
+        design, fitted, constructed = fit_as_drawn(design)
     outcome = design_structure(design, optimize=optimize, progress=progress,
                                require_parts=not allow_collisions, constructed=constructed)
     if fitted:

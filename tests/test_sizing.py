@@ -191,3 +191,82 @@ def test_units_are_chosen_among_ratios_unless_the_design_gives_one():
         "[target]", "[topology]\nratio = 2.0\n\n[target]")), 3.2)
     con2, _ = construct_and_fit(given, measure=True)
     assert con2.u0 / con2.u1 == pytest.approx(2.0)
+
+
+LINE_TO_ARC = """
+[source]
+closed = false
+points = [[-75, 0], [-50, 0], [-25, 0], [0, 0], [25, 0], [50, 0], [75, 0]]
+
+[target]
+closed = false
+points = [[-169.1, 58.4], [-137.9, 4.3], [-84.5, -42.1], [0.0, -60.0], [84.5, -42.1],
+          [137.9, 4.3], [169.1, 58.4]]
+"""
+
+
+def test_an_open_pair_too_small_for_the_construction_builds_as_a_line_chain():
+    """A 150 mm line -> a 338 mm arc: the paper's construction gives 36 units whose 6 mm
+    arms overlap (it needs about 3x); at the drawn size a line chain of a few long
+    straight units clears with the same parts, and the build says why it chose it."""
+    from scissorfab.construction import fit_as_drawn
+
+    design = parse_design(LINE_TO_ARC)
+    _, fit = construct_and_fit(design, measure=True)
+    assert fit.need.overlaps and fit.need.scale > 2
+    built, note, (con, chain_fit) = fit_as_drawn(design)
+    assert built.topology["method"] == "line-chain"
+    assert built.fabrication == design.fabrication          # the parts are kept
+    assert chain_fit.need.fits and chain_fit.need.deploys
+    assert con.structure.n_units < fit.construction.structure.n_units / 3
+    assert "line chain" in note and fit.need.limit in note
+    # a design that chose its own unit size keeps the paper's construction
+    own = parse_design(LINE_TO_ARC + "\n[topology]\nu0 = 7.5\n")
+    kept, note, _ = fit_as_drawn(own)
+    assert kept.topology["method"] == "scissor" and note == ""
+
+
+SQUARE_TO_DIAMOND = """
+[source]
+closed = true
+points = [[40.305, 40.305], [-40.305, 40.305], [-40.305, -40.305], [40.305, -40.305]]
+
+[target]
+closed = true
+points = [[140.0, 0.0], [0.0, 140.0], [-140.0, 0.0], [0.0, -140.0]]
+"""
+
+
+def test_a_print_left_to_default_parts_gets_the_largest_smaller_parts_that_fit():
+    """An 81 mm square -> a 280 mm diamond needs about 1.5x for 6 mm arms on 3 mm pins;
+    a design that sets no part size is built as drawn with thinner pins and narrower
+    arms, the largest that fit, named in the note; one that sets them is refused."""
+    from scissorfab.construction import fit_as_drawn
+    from scissorfab.fab.sizing import measure_size_need
+
+    design = parse_design(SQUARE_TO_DIAMOND)
+    built, note, (con, fit) = fit_as_drawn(design)
+    p = built.fabrication
+    assert p.pin_diameter < design.fabrication.pin_diameter
+    assert p.arm_width < design.fabrication.arm_width
+    assert not p.problems()                                  # the wall rule holds
+    assert fit.need.fits and not fit.need.overlaps
+    assert measure_size_need(con.structure, p).fits          # measured, not assumed
+    for key in ("arm_width", "pin_diameter"):
+        assert f"{key} = {getattr(p, key):g}" in note
+    assert "--fit" in note
+    given = parse_design(SQUARE_TO_DIAMOND + "\n[fabrication]\narm_width = 6\n")
+    kept, note, (_, fit) = fit_as_drawn(given)
+    assert kept.fabrication == given.fabrication and note == "" and fit.need.overlaps
+
+
+def test_the_smallest_parts_keep_the_wall_rule():
+    from scissorfab.fab.params import FabricationParams
+    from scissorfab.fab.sizing import SMALLEST_PIN, smallest_parts
+    from scissorfab.fab.sizes import WALL
+
+    p = smallest_parts(FabricationParams())
+    assert p.pin_diameter == SMALLEST_PIN
+    assert p.arm_width >= p.hole_diameter + 2 * WALL - 1e-9
+    assert p.arm_width < p.hole_diameter + 2 * WALL + 0.1
+    assert p.head_diameter > p.hole_diameter and not p.problems()

@@ -32,8 +32,8 @@ from .clearance import _near_pieces, _pieces, sample_times
 from .params import FIT, LIP, MM, WALL, FabricationParams
 from .pins import plan_pins
 
-__all__ = ["CLEAR_MARGIN", "SizeNeed", "measure_size_need", "round_scale_up",
-           "smaller_parts"]
+__all__ = ["CLEAR_MARGIN", "SMALLEST_PIN", "SizeNeed", "measure_size_need", "round_scale_up",
+           "smaller_parts", "smallest_parts"]
 
 #: Least gap (mm) the sizing leaves between any two parts of the constructed structure:
 #: room for a print's few-tenths error and for the optimiser, which keeps same-layer arms
@@ -210,12 +210,28 @@ class _Poses:
     offsets: np.ndarray
 
 
+def _tenths_down(value: float) -> float:
+    """``value`` rounded down to 0.1 mm (what a part's size is given in)."""
+    return math.floor(value * 10 + 1e-9) / 10
+
+
 def round_scale_up(scale: float) -> float:
     """``scale`` rounded up to two significant figures (2.37 -> 2.4, 13.2 -> 14)."""
     if not math.isfinite(scale) or scale <= 0:
         return scale
     step = 10.0 ** (math.floor(math.log10(scale)) - 1)
     return round(math.ceil(scale / step - 1e-9) * step, 10)
+
+
+def smallest_parts(params: FabricationParams) -> FabricationParams:
+    """``params`` with the smallest printed parts the sizing offers: a
+    :data:`SMALLEST_PIN` pin (unless the pin is already thinner), the least head rim
+    around its hole and the narrowest arm that carries the hole between two walls."""
+    pin = min(params.pin_diameter, SMALLEST_PIN)
+    hole = pin + 2 * params.hole_clearance
+    arm = math.ceil((hole + 2 * WALL) * 10 - 1e-9) / 10
+    return replace(params, pin_diameter=pin, arm_width=min(params.arm_width, arm),
+                   head_diameter=round(min(params.head_diameter, hole + 2 * LIP), 2))
 
 
 def smaller_parts(structure: Structure, params: FabricationParams, need: SizeNeed, *,
@@ -237,10 +253,10 @@ def smaller_parts(structure: Structure, params: FabricationParams, need: SizeNee
     if deployment is None:      # one simulation for every try: the parts do not move it
         deployment = simulate(structure, times=sample_times(51))
     play = 2 * params.hole_clearance
-    width = math.floor((min(params.arm_width, need.closest_arms - need.margin)) * 10
-                       + 1e-9) / 10
-    hole = math.floor((need.shortest_beam - WALL) * 10 + 1e-9) / 10
-    pin = round(min(params.pin_diameter, hole - play), 1)
+    width = _tenths_down(min(params.arm_width, need.closest_arms - need.margin))
+    # the pin's hole fits the shortest beam (hole + wall) and the arm (hole + 2 walls)
+    pin = _tenths_down(min(params.pin_diameter, need.shortest_beam - WALL - play,
+                           width - 2 * WALL - play))
 
     def heads(d):
         return round(min(params.head_diameter, d + play + 2 * LIP), 2)

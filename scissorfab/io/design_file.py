@@ -82,6 +82,9 @@ class Design:
     topology_given : tuple of str
         The ``[topology]`` keys the file gives; the others hold defaults, which the build
         may choose otherwise for the parts (``ratio``, ``u0``).
+    fabrication_given : tuple of str
+        The ``[fabrication]`` keys the file gives: a print whose part sizes are all left
+        to the defaults may be built with smaller ones (:mod:`scissorfab.fitting`).
     """
 
     name: str
@@ -94,6 +97,7 @@ class Design:
     inputs: tuple = ()
     scales: tuple = (1.0, 1.0)
     topology_given: tuple = ()
+    fabrication_given: tuple = ()
 
 
 def _topology(audit: Audit, table, source, target) -> dict:
@@ -296,11 +300,13 @@ def parse_design(text: str, *, path: Path | None = None) -> Design:
         for t in ("source", "target")
         if isinstance(data.get(t), dict) and isinstance(data[t].get("svg"), str))
     scales = tuple(float(data[t].get("scale", 1.0)) for t in ("source", "target"))
-    given = tuple(sorted(data["topology"])) if isinstance(data.get("topology"), dict) else ()
+    given = {t: tuple(sorted(data[t])) if isinstance(data.get(t), dict) else ()
+             for t in ("topology", "fabrication")}
     return Design(name=name, path=path, source=source, target=target,
                   topology=types.MappingProxyType(topology),
                   optimize=types.MappingProxyType(optimize), fabrication=fabrication,
-                  inputs=inputs, scales=scales, topology_given=given)
+                  inputs=inputs, scales=scales, topology_given=given["topology"],
+                  fabrication_given=given["fabrication"])
 
 
 #: Dotted keys longer than this are refused before parsing: TOML readers take time
