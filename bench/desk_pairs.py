@@ -2,8 +2,9 @@
 
 Sources 80-200 mm across, targets 2-3x larger; open and closed; equal and different
 vertex counts; the default ``[fabrication]`` (print). Each pair is built with
-``scissorfab build`` (no slicing) as drawn; a pair refused as too small for its parts is
-then built with ``--fit``. Every built structure is read back from its ``structure.json``
+``scissorfab build`` (no slicing) as drawn, which may choose a line chain or smaller
+printed parts to build it at that size (it says so: the "how" column); a pair refused as
+too small for its parts is then built with ``--fit``. Every built structure is read back from its ``structure.json``
 and simulated again over 1,001 samples (closed: D_max against 1e-4 x the longest arm;
 open: exact). Prints one row per pair and asserts nothing; ``--json PATH`` writes the rows.
 
@@ -90,6 +91,11 @@ def _resimulate(folder: Path) -> dict:
     return {"resim_D_max": d, "resim_ok": bool(ok), "longest_arm": longest}
 
 
+#: How the build's notes begin when it built a pair at its drawn size otherwise than as
+#: constructed: as a line chain, or with smaller parts (scissorfab.fitting).
+DRAWN_NOTES = ("the paper's construction's printed parts overlap", "the default ")
+
+
 def measure_pair(name, spec, work: Path) -> dict:
     path = work / f"{name}.toml"
     path.write_text(_toml(name, *spec))
@@ -117,6 +123,11 @@ def measure_pair(name, spec, work: Path) -> dict:
                    seconds=time.perf_counter() - clock)
         return row
     m = result.metrics
+    how = next((w for w in result.warnings if w.startswith(DRAWN_NOTES)), "")
+    if how.startswith(DRAWN_NOTES[0]):
+        row["how"] = "line chain"
+    elif how:
+        row["how"] = how.split("built with ")[1].split(" in [fabrication]")[0]
     row.update(built=True, seconds=time.perf_counter() - clock, units=m.get("units"),
                collisions=m.get("collisions"), D_max=m.get("D_max"),
                E_shape=m.get("E_shape"), parts=result.bom.n_distinct_arms)
@@ -153,6 +164,7 @@ def _line(r) -> str:
     if not r.get("built"):
         return head + f"  NOT BUILT: {r.get('error', '')[:160]}"
     fit = f"  refused in {r['refused_s']:.1f} s, {r['fit'][:60]}" if "refused_s" in r else ""
+    fit += f"  ({r['how']})" if r.get("how") else ""
     return (head + f"  {r['units']:4d} units  longest arm {r['longest_arm']:6.1f} mm  "
             f"collisions {r['collisions']}  resim D_max {r['resim_D_max']:.2e} "
             f"({'ok' if r['resim_ok'] else 'FAILS'})  {r['seconds']:5.1f} s" + fit)
