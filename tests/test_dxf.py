@@ -138,15 +138,17 @@ def test_layers_units_version_and_audit(tmp_path):
     _, doc, _ = _write(tmp_path, lazy_tong(5), _params())
     assert doc.dxfversion == "AC1024"  # R2010
     assert doc.header["$INSUNITS"] == 4 and doc.units == ezdxf.units.MM
-    colours = {name: doc.layers.get(name).color for name in ("CUT", "DRILL", "ENGRAVE", "NOTES")}
+    colours = {name: doc.layers.get(name).color
+               for name in ("CUT", "DRILL", "ENGRAVE", "ANNOTATION")}
     assert colours["CUT"] == 1 and colours["ENGRAVE"] == 5  # red cut, blue engrave
+    assert colours["ANNOTATION"] == 8  # grey: never cut
     assert len(set(colours.values())) == 4
     kinds = {}
     for e in doc.modelspace():
         kinds.setdefault(e.dxf.layer, set()).add(e.dxftype())
     assert kinds["CUT"] == {"LWPOLYLINE"} and kinds["DRILL"] == {"CIRCLE"}
-    assert "TEXT" in kinds["ENGRAVE"] and "TEXT" in kinds["NOTES"]
-    assert set(kinds) == {"CUT", "DRILL", "ENGRAVE", "NOTES"}
+    assert "TEXT" in kinds["ENGRAVE"] and "TEXT" in kinds["ANNOTATION"]
+    assert set(kinds) == {"CUT", "DRILL", "ENGRAVE", "ANNOTATION"}
     auditor = doc.audit()
     assert len(auditor.errors) == 0
 
@@ -191,7 +193,7 @@ def test_parts_span_several_sheets_and_stay_inside_their_borders(tmp_path):
     params = _params(sheet=(150.0, 60.0), spacing=4.0)
     _, doc, plan = _write(tmp_path, structure, params)
     assert plan.layout.n_sheets > 1
-    borders = [bbox.extents([e]) for e in _on(doc, "NOTES", "LWPOLYLINE") if e.closed]
+    borders = [bbox.extents([e]) for e in _on(doc, "ANNOTATION", "LWPOLYLINE") if e.closed]
     assert len(borders) == plan.layout.n_sheets
     for e in _on(doc, "CUT"):
         b = bbox.extents([e])

@@ -1,9 +1,9 @@
 """DXF cut list of straight arms for a laser cutter or CNC router (ezdxf, R2010, mm).
 
 Layers follow the usual laser convention: CUT red (closed outlines), DRILL green (true
-circles, cut first), ENGRAVE blue (labels and grain arrows), NOTES grey (sheet border and
-title, never cut). Each arm is one closed LWPOLYLINE of lines and bulge arcs; outlines are
-offset outward and holes inward by kerf / 2 so the finished part has its nominal size.
+circles, cut first), ENGRAVE blue (labels and grain arrows), ANNOTATION grey (sheet border
+and title, never cut). Each arm is one closed LWPOLYLINE of lines and bulge arcs; outlines
+are offset outward and holes inward by kerf / 2 so the finished part has its nominal size.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ LAYERS = {
     "CUT": (1, "cut through: closed outlines"),
     "DRILL": (3, "pin holes: cut or drill first"),
     "ENGRAVE": (5, "score: part labels and grain arrows"),
-    "NOTES": (8, "sheet border and title: never cut"),
+    "ANNOTATION": (8, "sheet border and title: never cut"),
 }
 #: Added when joints are set flush (four wooden layers, :func:`.pins.flush_features`).
 SEAT_LAYERS = {
@@ -223,21 +223,21 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
         off = layout.sheet_offset(s)
         corners = off + np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]])
         msp.add_lwpolyline([tuple(c) for c in corners], close=True,
-                           dxfattribs={"layer": "NOTES"})
+                           dxfattribs={"layer": "ANNOTATION"})
         lines = [f"{title} - sheet {s + 1} of {layout.n_sheets}",
                  f"{params.stock}, sheet {w:g} x {h:g} mm, "
                  f"kerf {params.kerf:g} mm (outlines +kerf/2, holes -kerf/2), units mm"]
         for i, line in enumerate(lines):
             y = h + TITLE_HEIGHT * (0.8 + 1.6 * (len(lines) - 1 - i))
             msp.add_text(line, height=TITLE_HEIGHT * (1.0 if i == 0 else 0.6),
-                         dxfattribs={"layer": "NOTES"}).set_placement(
+                         dxfattribs={"layer": "ANNOTATION"}).set_placement(
                              (float(off[0] + TITLE_INSET), float(off[1] + y)))
         if params.grain:
             y0 = off[1] - 1.2 * TITLE_HEIGHT
             shaft = np.array([[off[0], y0], [off[0] + 50 * MM, y0]])
-            _arrow_entities(msp, np.asarray, shaft, 0.8 * TITLE_HEIGHT, "NOTES")
+            _arrow_entities(msp, np.asarray, shaft, 0.8 * TITLE_HEIGHT, "ANNOTATION")
             msp.add_text("grain", height=TITLE_HEIGHT * 0.6,
-                         dxfattribs={"layer": "NOTES"}).set_placement(
+                         dxfattribs={"layer": "ANNOTATION"}).set_placement(
                              (float(off[0] + 55 * MM), float(y0)),
                              align=TextEntityAlignment.MIDDLE_LEFT)
     auditor = doc.audit()
