@@ -11,11 +11,14 @@ built-in one (the ezdxf convention)::
 
 from __future__ import annotations
 
+import copy
 from enum import Enum
 
 __all__ = [
     "Code",
     "Problem",
+    "summary",
+    "located",
     "ScissorfabError",
     "DesignError",
     "SizeError",
@@ -39,6 +42,13 @@ class Code(str, Enum):
     JOINT_UNIT = "joint-unit"           # a corner no symmetric joint unit can turn
     ANCHOR = "anchor"                   # no anchor from which the deployment runs
     DEFECT = "defect"                   # the construction broke its own invariant
+    MISSING = "missing"                 # a required key left out
+    UNKNOWN_KEY = "unknown-key"         # a key the format does not have
+    INDEX = "index"                     # an arm or pin reference out of range, or malformed
+    LINKAGE = "linkage"                 # arms that do not join into units or one structure
+    BEAM = "beam"                       # a beam too short to carry its holes
+    PART_FIT = "part-fit"               # a part larger than the plate or sheet it is laid on
+    BENT_ARM = "bent-arm"               # an arm that must be straight is bent
 
 
 class Problem(str):
@@ -80,6 +90,43 @@ class Problem(str):
         return Problem(self.key if key is None else key, self.rule if rule is None else rule,
                        self.code, where=self.where if where is None else where)
 
+    def located(self, where: str) -> "Problem":
+        """The same problem inside ``where``: ``where: self.where: key: rule``."""
+        return self.restated(where=f"{where}: {self.where}" if self.where else where)
+
+    @classmethod
+    def from_line(cls, line: str, code: Code = Code.VALUE) -> "Problem":
+        """A problem from a ``key: rule`` sentence, for the checks that still report their
+        problems as text (the core's shape builders and structure audits); a Problem is
+        returned as it is."""
+        if isinstance(line, Problem):
+            return line
+        key, sep, rule = str(line).partition(": ")
+        return cls(key, rule, code) if sep else cls("", str(line), code)
+
+
+def located(problem, where: str):
+    """``problem`` inside ``where``: a :class:`Problem` restated there, a line led by it."""
+    return problem.located(where) if isinstance(problem, Problem) else f"{where}: {problem}"
+
+
+def summary(problems, *, noun: str = "") -> str:
+    """The first problem, and how many more there are: ``a: b (and 2 more problems)``.
+
+    Parameters
+    ----------
+    problems : sequence of str
+        At least one.
+    noun : str
+        What the rest are counted as (``"problem"``, made plural when there are more than
+        one); "" for a bare count, ``(and 2 more)``.
+    """
+    more = len(problems) - 1
+    if not more:
+        return problems[0]
+    what = f" {noun}{'s' * (more > 1)}" if noun else ""
+    return f"{problems[0]} (and {more} more{what})"
+
 
 class ScissorfabError(Exception):
     """Base class of every error scissorfab raises on purpose.
@@ -100,6 +147,19 @@ class ScissorfabError(Exception):
     def code(self) -> Code | None:
         """The :class:`Code` of the first problem, when it has one."""
         return getattr(self.problems[0], "code", None)
+
+    @property
+    def where(self) -> str:
+        """The place of the first problem (a file), or "" when it names none."""
+        return getattr(self.problems[0], "where", "")
+
+    def located(self, where: str) -> "ScissorfabError":
+        """The same error, of the same class, inside ``where`` (a file): its message and
+        every problem are led by ``where``."""
+        out = copy.copy(self)
+        out.args = (f"{where}: {self}",)
+        out.problems = tuple(located(p, where) for p in self.problems)
+        return out
 
 
 class DesignError(ScissorfabError, ValueError):

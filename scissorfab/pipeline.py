@@ -371,9 +371,7 @@ def check_build_folder(design, out=None) -> Path:
 def _named(design, exc):
     """A fabrication error of a design's parameters, led by the design file."""
     where = str(design.path) if design.path is not None else design.name
-    if str(exc).startswith(where):
-        return exc
-    return type(exc)(f"{where}: {exc}", [f"{where}: {p}" for p in exc.problems])
+    return exc if exc.where == where else exc.located(where)
 
 
 def _describe_packing(design, structure) -> str:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..errors import Code, FabricationError, located, summary
+
 EXAMPLES = """examples:
   scissorfab fabricate designs/lazy-tong.structure.json --out output/lazy-tong
   scissorfab fabricate ring.structure.json --out build --arm-width 5 --pin-diameter 2.5 \\
@@ -70,7 +72,6 @@ def overrides(args) -> dict:
 def _params(path, record: dict, flags: dict):
     """The structure's fabrication record with the flags applied; a bad value is named by
     its flag when a flag gave it, else by the file and its key."""
-    from ..errors import FabricationError
     from ..fab.params import FabricationParams
 
     try:
@@ -79,21 +80,26 @@ def _params(path, record: dict, flags: dict):
         raise _named(exc, path, flags) from None
 
 
+def _flag_of(problem, flags) -> str | None:
+    """The flag that gave the value ``problem`` is about, or None (the file gave it)."""
+    name = getattr(problem, "key", "").removeprefix("fabrication.")
+    if name not in flags:
+        return None
+    return {dest: f for f, dest, *_ in OVERRIDES}.get(name, "--" + name.replace("_", "-"))
+
+
 def _named(exc, path, flags):
     """A fabrication error led by the flag that gave the value, else by the file."""
-    key, _, rule = str(exc).partition(": ")
-    name = key.removeprefix("fabrication.")
-    if name in flags:
-        flag = {dest: f for f, dest, *_ in OVERRIDES}.get(name, "--" + name.replace("_", "-"))
-        return type(exc)(f"{flag}: {rule}")
-    return type(exc)(f"{path}: {exc}", [f"{path}: {p}" for p in exc.problems])
+    if _flag_of(exc.problems[0], flags) is None:
+        return exc.located(path)
+    named = [p.restated(key=flag) if (flag := _flag_of(p, flags)) else located(p, path)
+             for p in exc.problems]
+    return type(exc)(summary(named), named)
 
 
 def _check_before_simulating(structure, params, path, flags) -> None:
     """Everything about the parts that needs no simulation: the arms against the
     parameters, every arm against the plate (print) or the sheet (wood)."""
-    from ..errors import FabricationError
-
     try:
         if params.process == "wood":
             from ..fab.wood import plan_wood
@@ -106,8 +112,8 @@ def _check_before_simulating(structure, params, path, flags) -> None:
             check_structure(structure, params)
             check_plate(structure.pins, structure.topology.ids, params)
     except FabricationError as exc:
-        if str(exc).startswith("arms:"):  # the structure's arms, not a parameter
-            raise FabricationError(f"{path}: {exc}") from None
+        if exc.code is Code.BENT_ARM:  # the structure's arms, not a parameter
+            raise exc.located(path) from None
         raise _named(exc, path, flags) from None
 
 
@@ -135,7 +141,6 @@ def register(sub) -> None:
 def run(args) -> int:
     from pathlib import Path
 
-    from ..errors import FabricationError
     from ..io.output_paths import BUILD_OUTPUTS, check_output_folder
     from ..io.staging import move_in, staging_folder
     from ..io.structure_file import read_structure
@@ -165,8 +170,8 @@ def run(args) -> int:
                 files = [checked.path] + list(write_wood_outputs(structure, params, stage,
                                                                  name=name))
             except FabricationError as exc:
-                if str(exc).startswith("arms:"):  # the structure's arms, not a parameter
-                    raise FabricationError(f"{args.structure}: {exc}") from None
+                if exc.code is Code.BENT_ARM:  # the structure's arms, not a parameter
+                    raise exc.located(args.structure) from None
                 raise
             pin_volume = None
             lines = [f"{args.structure}: {structure.n_arms} arms, wood"]

@@ -71,7 +71,7 @@ class _Bar:
 def run(args) -> int:
     from pathlib import Path
 
-    from ..errors import DesignError
+    from ..errors import DesignError, Problem, summary
     from ..io.design_file import parse_design
     from ..io.output_paths import SWEEP_OUTPUTS, check_default_folder, check_output_folder
     from ..io.staging import move_in, staging_folder
@@ -95,8 +95,11 @@ def run(args) -> int:
     if len(problems) == len(candidates):
         c, first = problems[0]
         values = ", ".join(f"{k} = {c.values[k]!r}" for k in keys)
+        # A candidate is text, not a file: its problems without their place.
+        unplaced = [p.restated(where="") if isinstance(p, Problem) else p
+                    for p in first.problems]
         raise DesignError(f"{args.design}: no candidate is a valid design; candidate "
-                          f"{c.index} ({values}): {str(first).partition(': ')[2] or first}")
+                          f"{c.index} ({values}): {summary(unplaced, noun='problem')}")
     name = str(data.get("name", Path(args.design).stem))
     inputs = [Path(args.design)] + [Path(data[t]["svg"]) for t in ("source", "target")
                                     if isinstance(data.get(t), dict) and "svg" in data[t]]

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from ..errors import FabricationError
+from ..errors import Code, FabricationError, Problem
 from .params import FIT, MM
 
 __all__ = ["EDGE", "Layout", "min_area_rotation", "lay_out", "check_plate"]
@@ -119,9 +119,9 @@ def lay_out(outlines, names, *, plate, spacing: float, headings=None) -> Layout:
             if h <= room_w and w <= room_d:
                 angle, w, h = angle + math.pi / 2, h, w
             else:
-                raise FabricationError(
-                    f"fabrication.plate: part {names[k]} ({w:.1f} x {h:.1f} mm) does not fit "
-                    f"on a {width:g} x {depth:g} mm plate with {EDGE:g} mm edges")
+                raise FabricationError(Problem(
+                    "fabrication.plate", f"part {names[k]} ({w:.1f} x {h:.1f} mm) does not fit "
+                    f"on a {width:g} x {depth:g} mm plate with {EDGE:g} mm edges", Code.PART_FIT))
         if headings is not None and math.cos(angle + headings[k]) < -1e-9:
             angle += math.pi
         c, s = math.cos(angle), math.sin(angle)
@@ -168,6 +168,6 @@ def check_plate(pins: np.ndarray, ids, params) -> None:
     for k, arm in enumerate(np.asarray(pins, dtype=float)):
         _, w, h = min_area_rotation((arm[:, None, :] + disc[None]).reshape(-1, 2))
         if min(w, h) > room[0] or max(w, h) > room[1]:
-            raise FabricationError(
-                f"fabrication.plate: part {ids[k]} ({w:.1f} x {h:.1f} mm) does not fit "
-                f"on a {width:g} x {depth:g} mm plate with {EDGE:g} mm edges")
+            raise FabricationError(Problem(
+                "fabrication.plate", f"part {ids[k]} ({w:.1f} x {h:.1f} mm) does not fit "
+                f"on a {width:g} x {depth:g} mm plate with {EDGE:g} mm edges", Code.PART_FIT))

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..core.geometry import rotation
 from ..core.tolerance import TOL
-from ..errors import FabricationError
+from ..errors import Code, FabricationError, Problem
 from .params import MM
 
 __all__ = ["SHEET_GAP", "Layout", "nest_rectangles"]
@@ -101,10 +101,10 @@ def nest_rectangles(sizes, *, sheet, spacing: float, grain: bool, names=None) ->
         hint = ""
         if grain and sizes[k, 0] <= h - 2 * spacing and sizes[k, 1] <= w - 2 * spacing:
             hint = "; it would fit across the grain with fabrication.grain = false"
-        raise FabricationError(
-            f"fabrication.sheet: {names[k]} needs {sizes[k, 0]:.1f} x {sizes[k, 1]:.1f} mm but "
+        raise FabricationError(Problem(
+            "fabrication.sheet", f"{names[k]} needs {sizes[k, 0]:.1f} x {sizes[k, 1]:.1f} mm but "
             f"a {w:g} x {h:g} mm sheet leaves {room_l:g} x {room_w:g} mm inside the "
-            f"{spacing:g} mm spacing{hint} ({too_big.size} part(s) too big)")
+            f"{spacing:g} mm spacing{hint} ({too_big.size} part(s) too big)", Code.PART_FIT))
     # First-fit decreasing: widest first (shelf height), then longest.
     order = np.lexsort((-sizes[:, 0], -sizes[:, 1]))
     shelf_used: list = []

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
-from ..errors import FabricationError
+from ..errors import Code, FabricationError, Problem, summary
 from .hardware import COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET
 from .printers import CUSTOM, DEFAULT_PLATE, PRINTERS
 from .sizes import FIT, MM, WALL
@@ -124,83 +124,84 @@ class FabricationParams:
 
     # Over the complexity bar until the planned structured problems (key, rule, code).
     def problems(self) -> list:  # noqa: C901
-        """Every rule the values break, as ``key: rule`` sentences (empty when valid)."""
+        """Every rule the values break, as :class:`~scissorfab.errors.Problem` values that
+        read as ``key: rule`` sentences (empty when valid)."""
         p = []
         if self.process not in PROCESSES:
-            p.append(f"process: must be one of {', '.join(map(repr, PROCESSES))}, "
-                     f"got {self.process!r}")
+            p.append(Problem("process", f"must be one of {', '.join(map(repr, PROCESSES))}, "
+                                        f"got {self.process!r}"))
         if self.pin_kind not in PIN_KINDS:
-            p.append(f"pin_kind: must be one of {', '.join(map(repr, PIN_KINDS))}, "
-                     f"got {self.pin_kind!r}")
+            p.append(Problem("pin_kind", f"must be one of {', '.join(map(repr, PIN_KINDS))}, "
+                                         f"got {self.pin_kind!r}"))
         p += self._printer_problems()
         for name in ("arm_width", "thickness", "pin_diameter", "density", "spacing",
                      "head_diameter", "head_height"):
             v = getattr(self, name)
             if not _number(v) or v <= 0:
-                p.append(f"{name}: must be a positive number of mm, got {v!r}")
+                p.append(Problem(name, f"must be a positive number of mm, got {v!r}"))
         for name in ("hole_clearance", "layer_gap", "kerf", "engrave_depth"):
             v = getattr(self, name)
             if not _number(v) or v < 0:
-                p.append(f"{name}: must be zero or a positive number of mm, got {v!r}")
+                p.append(Problem(name, f"must be zero or a positive number of mm, got {v!r}"))
         for name in ("plate", "sheet"):
             v = getattr(self, name)
             if (not isinstance(v, (tuple, list)) or len(v) != 2
                     or not all(_number(x) and x > 0 for x in v)):
-                p.append(f"{name}: must be [width, height] in mm, two positive numbers")
+                p.append(Problem(name, "must be [width, height] in mm, two positive numbers"))
         for name in ("grain", "square_ends"):
             if not isinstance(getattr(self, name), bool):
-                p.append(f"{name}: must be true or false")
+                p.append(Problem(name, "must be true or false"))
         if not isinstance(self.material, str) or not self.material.strip():
-            p.append("material: must be a non-empty string")
+            p.append(Problem("material", "must be a non-empty string"))
         elif len(self.material) > 60 or not self.material.isprintable():
-            p.append("material: must be one line of at most 60 printable characters (it is "
-                     "written into cut lists, BOMs and the DXF title)")
+            p.append(Problem("material", "must be one line of at most 60 printable characters "
+                                         "(it is written into cut lists, BOMs and the DXF title)"))
         if (isinstance(self.layers, bool) or not isinstance(self.layers, int)
                 or self.layers not in LAYER_COUNTS):
-            p.append(f"layers: must be one of {', '.join(map(str, LAYER_COUNTS))}, "
-                     f"got {self.layers!r}")
+            p.append(Problem("layers", f"must be one of {', '.join(map(str, LAYER_COUNTS))}, "
+                                       f"got {self.layers!r}"))
         elif self.layers != 2 and (self.process != "wood" or self.pin_kind != "m3"):
-            p.append(f"layers: {self.layers} layers are built from wood with M3 hardware "
-                     f"(process \"wood\", pin_kind \"m3\"), got process {self.process!r} "
-                     f"and pin_kind {self.pin_kind!r}")
+            p.append(Problem("layers", f"{self.layers} layers are built from wood with M3 "
+                                       f"hardware (process \"wood\", pin_kind \"m3\"), got "
+                                       f"process {self.process!r} and pin_kind {self.pin_kind!r}"))
         elif self.layers != 2 and _number(self.thickness) and _number(self.arm_width):
             p += self._seat_problems()
         if p:
             return p
         wall = WALL
         if self.hole_diameter + 2 * wall > self.arm_width + FIT:
-            p.append(f"pin_diameter: a hole of {self.hole_diameter:g} mm "
+            p.append(Problem("pin_diameter", f"a hole of {self.hole_diameter:g} mm "
                      f"(pin {self.pin_diameter:g} + 2 x clearance {self.hole_clearance:g}) "
                      f"plus {wall:g} mm walls needs an arm_width of at least "
-                     f"{self.hole_diameter + 2 * wall:g} mm, got {self.arm_width:g}")
+                     f"{self.hole_diameter + 2 * wall:g} mm, got {self.arm_width:g}"))
         if self.pin_kind == "snap":
             p += snap_problems(self)
         if self.pin_kind == "snap" and self.process != "print":
-            p.append(f"pin_kind: snap pins are printed with the arms (process \"print\"), "
-                     f"got process {self.process!r}")
+            p.append(Problem("pin_kind", f"snap pins are printed with the arms (process "
+                                         f"\"print\"), got process {self.process!r}"))
         if (self.pin_kind in ("printed", "snap")
                 and self.head_diameter + FIT < self.hole_diameter + 2 * LIP):
-            p.append(f"head_diameter: a pin head of {self.head_diameter:g} mm does not cover "
-                     f"the {self.hole_diameter:g} mm hole with a {LIP:g} mm rim; "
-                     f"use at least {self.hole_diameter + 2 * LIP:g}")
+            p.append(Problem("head_diameter", f"a pin head of {self.head_diameter:g} mm does "
+                     f"not cover the {self.hole_diameter:g} mm hole with a {LIP:g} mm rim; "
+                     f"use at least {self.hole_diameter + 2 * LIP:g}"))
         if self.pin_kind == "m3" and abs(self.pin_diameter - 3.0 * MM) > 1e-9:
-            p.append(f"pin_diameter: must be 3 mm for pin_kind \"m3\", "
-                     f"got {self.pin_diameter:g}")
+            p.append(Problem("pin_diameter", f"must be 3 mm for pin_kind \"m3\", "
+                                             f"got {self.pin_diameter:g}"))
         if self.thickness < MIN_THICKNESS:
-            p.append(f"thickness: must be at least {MIN_THICKNESS:g} mm (two printed layers, "
-                     f"or the thinnest sheet worth cutting), got {self.thickness:g}")
+            p.append(Problem("thickness", f"must be at least {MIN_THICKNESS:g} mm (two printed "
+                     f"layers, or the thinnest sheet worth cutting), got {self.thickness:g}"))
         if self.pin_kind in ("printed", "snap") and self.head_height < MIN_THICKNESS / 2:
-            p.append(f"head_height: must be at least {MIN_THICKNESS / 2:g} mm (one printed "
-                     f"layer), got {self.head_height:g}")
+            p.append(Problem("head_height", f"must be at least {MIN_THICKNESS / 2:g} mm (one "
+                                            f"printed layer), got {self.head_height:g}"))
         if self.engrave_depth > self.thickness / 2:
-            p.append(f"engrave_depth: {self.engrave_depth:g} mm is more than half the "
-                     f"{self.thickness:g} mm thickness")
+            p.append(Problem("engrave_depth", f"{self.engrave_depth:g} mm is more than half "
+                                              f"the {self.thickness:g} mm thickness"))
         if self.process == "wood" and self.kerf >= self.hole_diameter:
-            p.append(f"kerf: {self.kerf:g} mm is not smaller than the hole "
-                     f"({self.hole_diameter:g} mm)")
+            p.append(Problem("kerf", f"{self.kerf:g} mm is not smaller than the hole "
+                                     f"({self.hole_diameter:g} mm)"))
         if self.process == "wood" and self.spacing < self.kerf:
-            p.append(f"spacing: {self.spacing:g} mm is smaller than the kerf "
-                     f"{self.kerf:g} mm, so neighbouring cuts would merge")
+            p.append(Problem("spacing", f"{self.spacing:g} mm is smaller than the kerf "
+                                        f"{self.kerf:g} mm, so neighbouring cuts would merge"))
         return p
 
     def _printer_problems(self) -> list:
@@ -208,7 +209,7 @@ class FabricationParams:
         if not isinstance(self.printer, str) or (self.printer != CUSTOM
                                                   and self.printer not in PRINTERS):
             names = ", ".join(map(repr, (CUSTOM,) + tuple(PRINTERS)))
-            return [f"printer: must be one of {names}, got {self.printer!r}"]
+            return [Problem("printer", f"must be one of {names}, got {self.printer!r}")]
         plate = self.plate
         if self.printer == CUSTOM or not isinstance(plate, (tuple, list)) or len(plate) != 2:
             return []
@@ -217,23 +218,24 @@ class FabricationParams:
             return []           # a plate that is no plate is the plate rule's to report
         if all(abs(a - b) <= FIT for a, b in zip(plate, bed)):
             return []
-        return [f"plate: {plate[0]:g} x {plate[1]:g} mm is not the {bed[0]:g} x {bed[1]:g} mm "
-                f"bed of printer {self.printer!r}; leave plate out to use the printer's bed, "
-                f"or set printer = \"{CUSTOM}\" to lay the parts out on this plate"]
+        return [Problem("plate", f"{plate[0]:g} x {plate[1]:g} mm is not the {bed[0]:g} x "
+                f"{bed[1]:g} mm bed of printer {self.printer!r}; leave plate out to use the "
+                f"printer's bed, or set printer = \"{CUSTOM}\" to lay the parts out on this "
+                "plate")]
 
     def _seat_problems(self) -> list:
         """A four-layer stack sets joints flush inside its arms: the seats must fit."""
         p = []
         deepest = max(NUT_POCKET[1], M3_COUNTERSUNK_HEAD[1])
         if self.thickness + FIT < deepest + SEAT_FLOOR:
-            p.append(f"thickness: {self.layers} layers seat flush nuts and heads {deepest:g} mm "
-                     f"deep in the arms, with {SEAT_FLOOR:g} mm under them: at least "
-                     f"{deepest + SEAT_FLOOR:g} mm, got {self.thickness:g}")
+            p.append(Problem("thickness", f"{self.layers} layers seat flush nuts and heads "
+                     f"{deepest:g} mm deep in the arms, with {SEAT_FLOOR:g} mm under them: at "
+                     f"least {deepest + SEAT_FLOOR:g} mm, got {self.thickness:g}"))
         seat = M3_COUNTERSUNK_HEAD[0] + COUNTERSINK_CLEARANCE
         if self.arm_width + FIT < seat + 2 * WALL:
-            p.append(f"arm_width: {self.layers} layers countersink M3 heads {seat:g} mm wide "
-                     f"into the arms, with {WALL:g} mm walls: at least {seat + 2 * WALL:g} mm, "
-                     f"got {self.arm_width:g}")
+            p.append(Problem("arm_width", f"{self.layers} layers countersink M3 heads {seat:g} "
+                     f"mm wide into the arms, with {WALL:g} mm walls: at least "
+                     f"{seat + 2 * WALL:g} mm, got {self.arm_width:g}"))
         return p
 
     def beam_problems(self, beam_lengths, ids) -> list:
@@ -250,17 +252,16 @@ class FabricationParams:
         for k, (b_l, b_r) in enumerate(beam_lengths):
             for name, b in (("o-l", b_l), ("o-r", b_r)):
                 if b + FIT < need:
-                    out.append(f"pin_diameter: beam {name} of arm {ids[k]} is {b:.3g} mm, "
-                               f"shorter than its {self.hole_diameter:g} mm holes' diameter "
-                               f"plus a {WALL:g} mm wall ({need:g} mm)")
+                    out.append(Problem("pin_diameter", f"beam {name} of arm {ids[k]} is "
+                               f"{b:.3g} mm, shorter than its {self.hole_diameter:g} mm holes' "
+                               f"diameter plus a {WALL:g} mm wall ({need:g} mm)", Code.BEAM))
         return out
 
     def check(self) -> "FabricationParams":
         """Raise :class:`FabricationError` naming the first broken rule; else ``self``."""
-        p = self.problems()
+        p = [x.restated(key=f"fabrication.{x.key}") for x in self.problems()]
         if p:
-            more = f" (and {len(p) - 1} more)" if len(p) > 1 else ""
-            raise FabricationError(f"fabrication.{p[0]}{more}", [f"fabrication.{x}" for x in p])
+            raise FabricationError(summary(p), p)
         return self
 
     @classmethod
@@ -279,8 +280,9 @@ class FabricationParams:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
-            raise FabricationError(f"fabrication.{unknown[0]}: unknown key "
-                                   f"(known: {', '.join(sorted(known))})")
+            raise FabricationError(Problem(f"fabrication.{unknown[0]}", f"unknown key "
+                                           f"(known: {', '.join(sorted(known))})",
+                                           Code.UNKNOWN_KEY))
         for name in ("plate", "sheet"):
             if isinstance(values.get(name), list):
                 values[name] = tuple(values[name])

@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import FabricationError
+from ..errors import FabricationError, Problem
 from .sizes import FIT, MM, WALL
 
 if TYPE_CHECKING:
@@ -170,12 +170,12 @@ def _size(params: FabricationParams) -> SnapGeometry:
 
 def snap_problems(params: FabricationParams) -> list:
     """Why a snap pin of these (otherwise valid) parameters would not work, as
-    :meth:`~.params.FabricationParams.problems` sentences (``key: rule``)."""
+    :meth:`~.params.FabricationParams.problems` problems (``key: rule``)."""
     if params.pin_diameter + FIT < SNAP_MIN_DIAMETER:
-        return [f"pin_diameter: a snap pin (fabrication.pin_kind \"snap\") of "
+        return [Problem("pin_diameter", f"a snap pin (fabrication.pin_kind \"snap\") of "
                 f"{params.pin_diameter:g} mm leaves prongs thinner than {WALL:g} mm beside "
                 f"its {snap_slot():g} mm slot; use a pin_diameter of at least "
-                f"{SNAP_MIN_DIAMETER:g}"]
+                f"{SNAP_MIN_DIAMETER:g}")]
     g = _size(params)
     if g.strain <= SNAP_STRAIN_MAX:
         return []
@@ -183,11 +183,11 @@ def snap_problems(params: FabricationParams) -> list:
     # 3 i t / (2 L^2) <= max with L = 1.5 T + gap + play + land / 2
     need = math.sqrt(3 * g.interference * g.wall / (2 * SNAP_STRAIN_MAX))
     least = (need - params.layer_gap - SNAP_PLAY - SNAP_LAND / 2) / 1.5
-    return [f"thickness: snap pins (fabrication.pin_kind \"snap\") through "
+    return [Problem("thickness", f"snap pins (fabrication.pin_kind \"snap\") through "
             f"{params.thickness:g} mm arms have prongs {g.seat + SNAP_LAND / 2 - g.root:.2g} "
             f"mm long that bend {g.strain:.1%} to snap, more than the {SNAP_STRAIN_MAX:.0%} "
             f"PLA takes; use a thickness of at least {math.ceil(least * 10) / 10:g} mm, or "
-            f"pin_kind \"printed\""]
+            f"pin_kind \"printed\"")]
 
 
 def snap_geometry(params: FabricationParams) -> SnapGeometry:
@@ -201,7 +201,7 @@ def snap_geometry(params: FabricationParams) -> SnapGeometry:
     """
     p = snap_problems(params)
     if p:
-        raise FabricationError(f"fabrication.{p[0]}")
+        raise FabricationError(p[0].restated(key=f"fabrication.{p[0].key}"))
     return _size(params)
 
 

@@ -26,7 +26,7 @@ import manifold3d as m3d
 import numpy as np
 
 from ..core.structure import Structure
-from ..errors import FabricationError, GeometryError
+from ..errors import FabricationError, GeometryError, summary
 from .cutlist import group_parts
 from .marks import MIN_TEXT_HEIGHT, TEXT_STROKE, Mark, choose_mark, label_frame, mark_polygons
 from .params import MM, WALL, FabricationParams
@@ -299,11 +299,10 @@ def arm_part(structure: Structure, k: int, params: FabricationParams, *,
 def check_structure(structure: Structure, params: FabricationParams) -> FabricationParams:
     """Raise :class:`FabricationError` when the arms cannot be made with ``params``."""
     params.check()
-    problems = params.beam_problems(structure.beam_lengths, structure.topology.ids)
+    problems = [p.restated(key=f"fabrication.{p.key}")
+                for p in params.beam_problems(structure.beam_lengths, structure.topology.ids)]
     if problems:
-        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise FabricationError(f"fabrication.{problems[0]}{more}",
-                               [f"fabrication.{p}" for p in problems])
+        raise FabricationError(summary(problems), problems)
     return params
 
 

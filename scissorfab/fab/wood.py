@@ -13,7 +13,7 @@ import numpy as np
 
 from ..core.geometry import cross2
 from ..core.structure import Structure
-from ..errors import FabricationError
+from ..errors import Code, FabricationError, Problem
 from .cutlist import GROUP_TOL, PartGroups, group_parts, write_cutlist
 from .dxf import BarFrames, bar_frames, part_size, write_dxf
 from .nesting import Layout, nest_rectangles
@@ -66,10 +66,11 @@ def check_straight(structure: Structure) -> None:
         ids = structure.topology.ids
         named = ", ".join(ids[k] for k in bad[:SHOWN])
         more = f" and {bad.size - SHOWN} more" if bad.size > SHOWN else ""
-        raise FabricationError(
-            f"arms: --process wood needs straight arms (l, o, r collinear within "
+        raise FabricationError(Problem(
+            "arms", f"--process wood needs straight arms (l, o, r collinear within "
             f"{STRAIGHT_TOL:g} mm), but {bad.size} of {structure.n_arms} are bent: "
-            f"{named}{more}; set straight_arms = true in [optimize] and design again")
+            f"{named}{more}; set straight_arms = true in [optimize] and design again",
+            Code.BENT_ARM))
 
 
 def plan_wood(structure: Structure, params: FabricationParams, *,

@@ -223,8 +223,7 @@ def _fabrication(audit: Audit, table):
         return FabricationParams.from_mapping(values)
     except FabricationError as exc:
         for p in exc.problems:
-            key, _, rule = p.partition(": ")
-            audit.add(key, rule)
+            audit.add(p.key, p.rule, p.code)
     except (TypeError, ValueError, ArithmeticError) as exc:
         audit.add("fabrication", f"cannot be used: {exc}")
     return None

@@ -9,7 +9,8 @@ from __future__ import annotations
 import difflib
 import math
 
-from ..errors import Code, DesignError, Problem
+from ..errors import Code
+from .audit import Audit
 
 __all__ = ["Audit", "check_value", "unknown_keys", "table_of", "show", "type_name",
            "is_number", "finite", "REQUIRED", "WRONG", "OPTIMIZERS", "METHODS", "MAX_SAMPLES",
@@ -31,25 +32,6 @@ HINTS = {"translate": "offset", "move": "offset", "shift": "offset", "rotation":
          "id": "svg_id", "tolerance": "svg_tolerance", "r": "radius", "type": "shape",
          "kind": "shape", "iterations": "max_iterations", "maxiter": "max_iterations",
          "timeout": "time_limit", "lambda": "weight", "straight": "straight_arms"}
-
-
-class Audit:
-    """Collects ``file: key: rule`` lines (the ezdxf auditor pattern)."""
-
-    def __init__(self, label: str):
-        self.label = label
-        self.problems: list = []
-
-    def add(self, key: str, rule: str, code: Code = Code.VALUE) -> None:
-        rule = " ".join(str(rule).split())  # always one line
-        self.problems.append(Problem(key, rule, code, where=self.label))
-
-    def raise_if_any(self) -> None:
-        if self.problems:
-            more = len(self.problems) - 1
-            msg = self.problems[0] + (f" (and {more} more problem{'s' * (more > 1)})"
-                                      if more else "")
-            raise DesignError(msg, self.problems)
 
 
 def show(v) -> str:
@@ -156,12 +138,12 @@ def unknown_keys(audit: Audit, prefix: str, table: dict, known, context: str = "
             guess = None
         where = f"; {elsewhere}" if elsewhere and key in other else ""
         if guess:
-            audit.add(f"{prefix}{key}", f"unknown key{context}; did you mean {guess!r}?{where}")
+            rule = f"unknown key{context}; did you mean {guess!r}?{where}"
         elif where:
-            audit.add(f"{prefix}{key}", f"unknown key{context}{where}")
+            rule = f"unknown key{context}{where}"
         else:
-            audit.add(f"{prefix}{key}", f"unknown key{context} "
-                                        f"(known: {', '.join(sorted(known))})")
+            rule = f"unknown key{context} (known: {', '.join(sorted(known))})"
+        audit.add(f"{prefix}{key}", rule, Code.UNKNOWN_KEY)
 
 
 #: What :func:`table_of` returns for a value that is not a table (already reported).

@@ -27,7 +27,7 @@ import numpy as np
 from ..core import shapes
 from ..core.geometry import Curve, cross2, curve_problems
 from ..core.tolerance import TOL
-from ..errors import DesignError
+from ..errors import Code, DesignError, Problem
 from .design_rules import (REQUIRED, WRONG, Audit, check_value, finite, is_number, show,
                            type_name, unknown_keys)
 from .svg import SVGError, read_svg_curve
@@ -178,7 +178,7 @@ def _closed_flag(audit: Audit, key: str, table: dict, required: bool):
     if "closed" not in table:
         if required:
             audit.add(key, "missing: say closed = true (the last point joins the first) "
-                           "or closed = false (an open polyline)")
+                           "or closed = false (an open polyline)", Code.MISSING)
         return None
     return check_value(audit, key, "bool", table["closed"])
 
@@ -189,7 +189,7 @@ def read_shape(audit: Audit, which: str, table, base: Path | None):
         return None
     if table is None:
         audit.add(which, f"missing: a design needs a [{which}] table, the shape at "
-                         f"t = {0 if which == 'source' else 1}")
+                         f"t = {0 if which == 'source' else 1}", Code.MISSING)
         return None
     pre = f"{which}."
     kinds = [k for k in KIND_KEYS if k in table]
@@ -265,7 +265,7 @@ def _from_primitive(audit: Audit, pre: str, table: dict, base):
             params[p] = check_value(audit, pre + p, rule, table[p])
             ok &= params[p] is not None
         elif default is REQUIRED:
-            audit.add(pre + p, f"missing: shape = {name!r} needs {p}")
+            audit.add(pre + p, f"missing: shape = {name!r} needs {p}", Code.MISSING)
             ok = False
         else:
             params[p] = default
@@ -278,8 +278,8 @@ def _from_primitive(audit: Audit, pre: str, table: dict, base):
     try:
         curve = _BUILD[name](params)
     except DesignError as exc:  # rules between parameters, e.g. a star's inner < outer
-        key, _, rule = str(exc).partition(": ")
-        audit.add(pre + key, rule)
+        problem = Problem.from_line(exc.problems[0])
+        audit.add(pre + problem.key, problem.rule, problem.code)
         return None
     return curve.points, curve.closed, pre + "shape", "", count_key
 
