@@ -3,13 +3,23 @@ and each still reads as the one line the user sees."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from types import SimpleNamespace
+
 import pytest
 
+from scissorfab import pipeline
+from scissorfab.cli import fabricate
 from scissorfab.construction import construct_design
+from scissorfab.core.examples import hoberman_ring
 from scissorfab.core.geometry import Curve
 from scissorfab.core.topology import construct
-from scissorfab.errors import Code, DesignError, Problem, TopologyError
+from scissorfab.errors import Code, DesignError, FabricationError, Problem, TopologyError
+from scissorfab.fab.layout import check_plate
+from scissorfab.fab.params import FabricationParams
+from scissorfab.fab.wood import check_straight
 from scissorfab.io.design_file import parse_design
+from scissorfab.io.svg import SVGError
 
 SQUARE = Curve([[0, 0], [40, 0], [40, 40], [0, 40]], True)
 BIG = Curve([[-20, -20], [60, -20], [60, 60], [-20, 60]], True)
@@ -57,3 +67,78 @@ def test_design_file_problems_name_their_keys():
     keys = {p.key for p in info.value.problems}
     assert {"source.points", "target.closed"} <= keys
     assert all(isinstance(p, Problem) and p.where == "<design>" for p in info.value.problems)
+
+
+def test_fabrication_problems_are_keyed_by_their_parameter():
+    with pytest.raises(FabricationError) as info:
+        FabricationParams(arm_width=-1.0, thickness=-2.0).check()
+    problems = info.value.problems
+    assert [p.key for p in problems] == ["fabrication.arm_width", "fabrication.thickness"]
+    assert [p.rule for p in problems] == ["must be a positive number of mm, got -1.0",
+                                          "must be a positive number of mm, got -2.0"]
+    assert info.value.code is Code.VALUE
+    assert str(info.value) == f"{problems[0]} (and 1 more)"
+
+
+def test_an_unknown_fabrication_key_has_its_own_code():
+    with pytest.raises(FabricationError) as info:
+        FabricationParams.from_mapping({"colour": "red"})
+    first = info.value.problems[0]
+    assert (first.key, first.code) == ("fabrication.colour", Code.UNKNOWN_KEY)
+    assert first.rule.startswith("unknown key (known: arm_width, density,")
+
+
+def test_parts_that_cannot_be_made_say_why_in_a_code():
+    params = FabricationParams()
+    (beam,) = params.beam_problems([[2.0, 30.0]], ["A7"])
+    assert (beam.key, beam.code) == ("pin_diameter", Code.BEAM) and "arm A7" in beam.rule
+    ring = hoberman_ring(12)
+    with pytest.raises(FabricationError) as plate:
+        check_plate(ring.pins, ring.topology.ids, FabricationParams(plate=(20.0, 20.0)))
+    assert plate.value.code is Code.PART_FIT
+    assert plate.value.problems[0].key == "fabrication.plate"
+    with pytest.raises(FabricationError) as bent:
+        check_straight(ring)
+    assert bent.value.code is Code.BENT_ARM and bent.value.problems[0].key == "arms"
+
+
+def test_fabricate_names_a_flag_by_its_flag_and_a_record_by_its_file():
+    with pytest.raises(FabricationError) as flagged:
+        fabricate._params("s.json", {"thickness": 0.1}, {"pin_diameter": 8.0})
+    first, *rest = flagged.value.problems
+    assert (first.key, first.where) == ("--pin-diameter", "")
+    assert rest and all(p.where == "s.json" and p.key.startswith("fabrication.")
+                        for p in rest)
+    assert str(flagged.value) == f"{first} (and {len(rest)} more)"
+    with pytest.raises(FabricationError) as recorded:
+        fabricate._params("s.json", {"arm_width": -1}, {})
+    assert recorded.value.where == "s.json"
+    assert recorded.value.problems[0].key == "fabrication.arm_width"
+    assert str(recorded.value) == ("s.json: fabrication.arm_width: must be a positive number "
+                                   "of mm, got -1")
+
+
+def test_the_pipeline_places_a_fabrication_error_in_its_design_once():
+    design = SimpleNamespace(path=Path("d.toml"), name="d")
+    exc = FabricationError(Problem("fabrication.plate", "part A (9 x 9 mm) does not fit",
+                                   Code.PART_FIT))
+    named = pipeline._named(design, exc)
+    assert type(named) is FabricationError and named.code is Code.PART_FIT
+    assert (named.where, named.problems[0].key) == ("d.toml", "fabrication.plate")
+    assert str(named) == "d.toml: fabrication.plate: part A (9 x 9 mm) does not fit"
+    assert pipeline._named(design, named) is named
+
+
+def test_a_located_error_keeps_its_class_and_attributes():
+    moved = SVGError("no path with id 'x'", key="svg_id").located("d.toml")
+    assert type(moved) is SVGError and moved.key == "svg_id"
+    assert str(moved) == moved.problems[0] == "d.toml: no path with id 'x'"
+
+
+def test_design_file_codes_for_unknown_and_missing_keys():
+    with pytest.raises(DesignError) as info:
+        parse_design("colour = 3\n[source]\nshape = \"star\"\nouter = 10\ninner = 20\n")
+    codes = {p.key: p.code for p in info.value.problems}
+    assert codes["colour"] is Code.UNKNOWN_KEY
+    assert codes["target"] is Code.MISSING
+    assert codes["source.inner"] is Code.VALUE

@@ -10,7 +10,7 @@ import pytest
 from scissorfab.cli import main
 from scissorfab.core.examples import hoberman_ring, lazy_tong
 from scissorfab.core.geometry import Curve
-from scissorfab.errors import StructureError
+from scissorfab.errors import Code, Problem, StructureError
 from scissorfab.io.structure_file import (FORMAT, dumps_structure, read_structure,
                                           structure_from_dict, structure_to_dict,
                                           write_structure)
@@ -147,3 +147,56 @@ def test_simulate_command_reports_a_jam_and_fails(tmp_path, capsys):
     assert main(["simulate", str(path), "--json"]) == 1
     report = json.loads(capsys.readouterr().out)
     assert report["locks"] and report["D_max"] > 0.1 and 0.3 < report["locks"][0]["t"] < 0.8
+
+
+CODES = {
+    "missing anchor": ("anchor", Code.MISSING),
+    "missing pin": ("arms[2].o", Code.MISSING),
+    "wrong pin name": ("connections[1][0]", Code.INDEX),
+    "index out of range": ("connections[2][1]", Code.INDEX),
+    "nan": ("arms[0].l", Code.VALUE),
+    "self connection": ("connections[0]", Code.LINKAGE),
+    "bad anchor arm": ("anchor", Code.VALUE),
+    "wrong format": ("format", Code.VALUE),
+    "layer contradicts arm": ("arms[0].layer", Code.VALUE),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CODES))
+def test_each_problem_of_a_file_has_its_key_code_and_file(case):
+    data = _case(case)
+    if case == "nan":
+        data["arms"][0]["l"] = [float("nan"), 0.0]
+    with pytest.raises(StructureError) as err:
+        structure_from_dict(data, name="f.json")
+    first = err.value.problems[0]
+    assert isinstance(first, Problem)
+    assert (first.key, first.code, first.where) == (*CODES[case], "f.json")
+    assert str(err.value) == first and CASES[case] in first
+
+
+def test_the_audit_reports_every_section_at_once():
+    data = _good()
+    data["closed"] = "no"
+    del data["arms"][1]["r"]
+    data["connections"][0] = [[0, "o"], [40, "o"]]
+    data["anchor"]["t0"] = "here"
+    data["metrics"] = []
+    with pytest.raises(StructureError) as err:
+        structure_from_dict(data, name="f.json")
+    problems = err.value.problems
+    assert [(p.key, p.code) for p in problems] == [
+        ("closed", Code.VALUE), ("arms[1].r", Code.MISSING),
+        ("connections[0][1]", Code.INDEX), ("anchor.t0", Code.VALUE),
+        ("metrics", Code.VALUE)]
+    assert str(err.value) == f"{problems[0]} (and 4 more problems)"
+    assert problems[0] == "f.json: closed: must be true or false"
+
+
+def test_a_broken_linkage_is_a_linkage_problem():
+    data = _good()
+    unit = next(i for i, (p, q) in enumerate(data["connections"]) if p[1] == q[1] == "o")
+    del data["connections"][unit]
+    with pytest.raises(StructureError) as err:
+        structure_from_dict(data, name="f.json")
+    assert err.value.code is Code.LINKAGE and err.value.problems[0].key.endswith(".o")
