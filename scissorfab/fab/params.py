@@ -122,10 +122,14 @@ class FabricationParams:
         """Height of the arm layers and the gaps between them (mm)."""
         return self.layers * self.thickness + (self.layers - 1) * self.layer_gap
 
-    # Over the complexity bar until the planned structured problems (key, rule, code).
-    def problems(self) -> list:  # noqa: C901
+    def problems(self) -> list:
         """Every rule the values break, as :class:`~scissorfab.errors.Problem` values that
-        read as ``key: rule`` sentences (empty when valid)."""
+        read as ``key: rule`` sentences (empty when valid). The rules between values are
+        checked once every value is of its kind."""
+        p = self._kind_problems() + self._number_problems() + self._material_layer_problems()
+        return p or self._combination_problems()
+
+    def _kind_problems(self) -> list:
         p = []
         if self.process not in PROCESSES:
             p.append(Problem("process", f"must be one of {', '.join(map(repr, PROCESSES))}, "
@@ -133,7 +137,10 @@ class FabricationParams:
         if self.pin_kind not in PIN_KINDS:
             p.append(Problem("pin_kind", f"must be one of {', '.join(map(repr, PIN_KINDS))}, "
                                          f"got {self.pin_kind!r}"))
-        p += self._printer_problems()
+        return p + self._printer_problems()
+
+    def _number_problems(self) -> list:
+        p = []
         for name in ("arm_width", "thickness", "pin_diameter", "density", "spacing",
                      "head_diameter", "head_height"):
             v = getattr(self, name)
@@ -151,6 +158,10 @@ class FabricationParams:
         for name in ("grain", "square_ends"):
             if not isinstance(getattr(self, name), bool):
                 p.append(Problem(name, "must be true or false"))
+        return p
+
+    def _material_layer_problems(self) -> list:
+        p = []
         if not isinstance(self.material, str) or not self.material.strip():
             p.append(Problem("material", "must be a non-empty string"))
         elif len(self.material) > 60 or not self.material.isprintable():
@@ -166,8 +177,10 @@ class FabricationParams:
                                        f"process {self.process!r} and pin_kind {self.pin_kind!r}"))
         elif self.layers != 2 and _number(self.thickness) and _number(self.arm_width):
             p += self._seat_problems()
-        if p:
-            return p
+        return p
+
+    def _combination_problems(self) -> list:
+        p = []
         wall = WALL
         if self.hole_diameter + 2 * wall > self.arm_width + FIT:
             p.append(Problem("pin_diameter", f"a hole of {self.hole_diameter:g} mm "
