@@ -34,6 +34,7 @@ __all__ = ["FORMAT", "structure_to_dict", "structure_from_dict", "read_structure
 #: The keys a structure file must have.
 REQUIRED_KEYS = ("closed", "arms", "connections", "anchor")
 
+
 def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
