@@ -138,12 +138,16 @@ def test_every_shipped_design_is_large_enough_for_its_parts(path):
     """``scissorfab build`` with no option would not refuse a shipped design as too small."""
     from scissorfab.io.design_file import read_design
 
+    from scissorfab.construction import fit_as_drawn
+
     design = read_design(path)
-    con, fit = construct_and_fit(design, measure=True)
+    built, _, (con, fit) = fit_as_drawn(design)
     if fit is None:      # wood and line chains: their slats are checked after straightening
         assert design.fabrication.process == "wood" or design.topology["method"] == "line-chain"
         return
     assert not fit.need.overlaps, fit.need.limit
+    if path.stem.startswith("desk-"):    # drawn at desk size: built as drawn another way
+        assert built != design and fit.need.fits
 
 
 def test_smaller_parts_offered_at_the_drawn_size_do_fit(tmp_path):
