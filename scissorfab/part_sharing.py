@@ -11,6 +11,7 @@ not; otherwise a smaller tolerance is tried, and at the end the untied structure
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from dataclasses import dataclass, replace
@@ -83,7 +84,8 @@ def count_parts(structure) -> int:
 
 
 def share_parts(design, structure, after, deployment, *, optimize_options: dict,
-                time_left: float = math.inf, say=None) -> SharingOutcome:
+                time_left: float = math.inf, say=None,
+                workers: int | None = None) -> SharingOutcome:
     """Share arm shapes of an optimised ``structure`` when the result stays good enough.
 
     Parameters
@@ -99,6 +101,10 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
         :data:`TRY_ITERATIONS` iterations within them.
     say : callable, optional
         ``say(stage, info)`` progress.
+    workers : int, optional
+        Processes that run the tied optimisations of the tolerances at once (default: one
+        per core, at most one per tolerance; 1 runs them one after another). The outcome
+        is the same either way: the largest tolerance whose result passes is kept.
     """
     say = say or (lambda stage, info=None: None)
     tol = float(design.optimize.get("part_tolerance", 1.0))
@@ -122,37 +128,98 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
         optimize_options = dict(optimize_options, start="kept")
     rule = _untied_rule(structure, deployment, optimize_options)
     tried = []
-    deadline = time.perf_counter() + time_left
+    groupings = []
     for step in TOLERANCE_STEPS:
-        left = deadline - time.perf_counter()
-        if left <= 1.0:
-            tried.append("the time limit was reached")
-            break
-        t_try = tol * step
-        shared = share_shapes(structure.pins, tol=t_try)
+        shared = share_shapes(structure.pins, tol=tol * step)
         if shared.n_shapes >= before:
             break
-        say("share", {"tolerance": t_try, "shapes": shared.n_shapes})
-        clock = time.perf_counter()
-        result = _tied_run(structure, shared, optimize_options, time_left=left)
-        row = result.after
-        n = count_parts(result.structure)
-        closer = _closer_pairs(rule, result)
-        if (result.valid and result.structure is not structure and row.D_max <= d_bar
-                and row.E_shape <= e_bar and n < before and not closer):
-            return SharingOutcome(
-                result.structure, row, result.deployment, before, n, t_try,
-                f"parts: {before} distinct arms -> {n} (shapes shared within {t_try:g} mm and "
-                f"optimised again in {time.perf_counter() - clock:.1f} s; E_shape "
-                f"{after.E_shape:.4g} -> {row.E_shape:.4g} mm, D_max {after.D_max:.3g} -> "
-                f"{row.D_max:.3g} mm)")
-        tried.append(f"{t_try:g} mm: "
-                     f"{closer or _why(result, structure, n, before, d_bar, e_bar)}")
+        groupings.append((tol * step, shared))
+    runs = _tied_runs(structure, groupings, optimize_options,
+                      deadline=time.monotonic() + time_left, workers=workers, say=say)
+    with contextlib.closing(runs):      # closing stops the tries no longer needed
+        for t_try, _shared, result, seconds in runs:
+            if result is None:
+                tried.append("the time limit was reached")
+                break
+            row = result.after
+            n = count_parts(result.structure)
+            closer = _closer_pairs(rule, result)
+            if (result.valid and result.structure is not structure and row.D_max <= d_bar
+                    and row.E_shape <= e_bar and n < before and not closer):
+                return SharingOutcome(
+                    result.structure, row, result.deployment, before, n, t_try,
+                    f"parts: {before} distinct arms -> {n} (shapes shared within {t_try:g} mm and "
+                    f"optimised again in {seconds:.1f} s; E_shape "
+                    f"{after.E_shape:.4g} -> {row.E_shape:.4g} mm, D_max {after.D_max:.3g} -> "
+                    f"{row.D_max:.3g} mm)")
+            tried.append(f"{t_try:g} mm: "
+                         f"{closer or _why(result, structure, n, before, d_bar, e_bar)}")
     if not tried:
         return keep
     return SharingOutcome(structure, after, deployment, before, before, 0.0,
                           f"parts: {before} distinct arms; sharing shapes did not keep the "
                           f"fit ({'; '.join(tried)})")
+
+
+def _tied_runs(structure, groupings, options, *, deadline: float, workers, say):
+    """``(tolerance, grouping, result, seconds)`` of the tied run of every grouping, in
+    order; ``result`` is None when the time limit (``deadline``, on ``time.monotonic``)
+    was reached first, and nothing follows it.
+
+    The runs do not depend on each other, so with ``workers`` > 1 they run at once in
+    forked processes, the earlier tolerances first; closing the generator stops those
+    still running. Forking copies the structure without pickling it in, and no module is
+    imported again (a script that calls the build needs no ``__main__`` guard).
+    """
+    workers = _worker_count(workers, len(groupings))
+    if workers <= 1:
+        for t_try, shared in groupings:
+            say("share", {"tolerance": t_try, "shapes": shared.n_shapes})
+            got = _timed_tied_run(structure, shared, options, deadline)
+            yield (t_try, shared) + got
+            if got[0] is None:
+                return
+        return
+    import multiprocessing
+
+    pool = multiprocessing.get_context("fork").Pool(processes=workers)
+    try:
+        pending = [pool.apply_async(_timed_tied_run, (structure, shared, options, deadline))
+                   for _, shared in groupings]
+        for (t_try, shared), job in zip(groupings, pending):
+            say("share", {"tolerance": t_try, "shapes": shared.n_shapes})
+            got = job.get()
+            yield (t_try, shared) + got
+            if got[0] is None:
+                return
+    finally:
+        pool.terminate()
+        pool.join()
+
+
+def _worker_count(workers, tries: int) -> int:
+    """Processes for ``tries`` tied runs: ``workers``, else one per core this process
+    may use; never more than the tries, and 1 where processes cannot be forked."""
+    import multiprocessing
+    import os
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return 1
+    if workers is None:
+        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") \
+            else (os.cpu_count() or 1)
+    return max(1, min(int(workers), tries))
+
+
+def _timed_tied_run(structure, shared, options, deadline: float):
+    """``(result, seconds)`` of :func:`_tied_run` within ``deadline``; ``(None, 0.0)`` when
+    less than a second is left."""
+    left = deadline - time.monotonic()
+    if left <= 1.0:
+        return None, 0.0
+    clock = time.perf_counter()
+    result = _tied_run(structure, shared, options, time_left=left)
+    return result, time.perf_counter() - clock
 
 
 def _tied_run(structure, shared, options, *, time_left: float):

@@ -173,6 +173,25 @@ def test_no_sharing_when_turned_off_or_when_the_fit_would_suffer(optimised_ring)
     assert "sharing shapes did not keep the fit (50 mm:" in strict.message
 
 
+def test_the_tolerances_tried_at_once_keep_what_one_after_another_keeps(optimised_ring):
+    """The tied runs of the tolerances run in parallel processes; the kept outcome is
+    the serial one, to the bit (a strict design, where every try fails, and the note's
+    list of what each broke, too)."""
+    from scissorfab.part_sharing import share_parts
+
+    r = optimised_ring
+    for keys in (dict(part_tolerance=1.0, part_slack=0.1),
+                 dict(part_tolerance=50.0, part_slack=0.0)):
+        serial, parallel = (share_parts(_design(**keys), r.structure, r.after, r.deployment,
+                                        optimize_options={}, workers=w) for w in (1, 2))
+        assert parallel.tolerance == serial.tolerance
+        assert parallel.parts_after == serial.parts_after
+        np.testing.assert_array_equal(parallel.structure.pins, serial.structure.pins)
+        cut = (lambda m: m.split(" (shapes shared")[0] + m.split(" s;")[-1]) if \
+            serial.tolerance else (lambda m: m)
+        assert cut(parallel.message) == cut(serial.message)
+
+
 def test_a_shared_beam_respects_the_floor_of_every_member():
     from types import SimpleNamespace
 

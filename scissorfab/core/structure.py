@@ -286,6 +286,13 @@ class Structure:
     fabrication: Mapping = field(default_factory=dict)
     metrics: Mapping = field(default_factory=dict)
 
+    def __reduce__(self):
+        # the read-only records are mapping proxies, which do not pickle: a structure
+        # pickles as the arguments that make it again (the part sharing's processes)
+        return (type(self), (self.topology, self.pins, self.anchor_t0, self.anchor_t1,
+                             self.source, self.target, dict(self.fabrication),
+                             dict(self.metrics)))
+
     def __post_init__(self):
         object.__setattr__(self, "pins", _frozen_array(self.pins))
         object.__setattr__(self, "anchor_t0", _frozen_array(self.anchor_t0))
