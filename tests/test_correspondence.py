@@ -175,3 +175,18 @@ def test_random_pairs_match_every_vertex_of_both_curves(pair):
     _check_matched(c, source, target)
     assert c.closed == (source.closed and target.closed)
     assert c.n_vertices >= max(len(source.points), len(target.points))
+
+
+def test_one_douglas_peucker_serves_the_construction_and_the_svg_reader():
+    """Ends kept, a vertex nearer the chord than the tolerance dropped, a corner kept; the
+    SVG reader's simplification and the construction's give the same open polyline."""
+    from scissorfab.core.correspondence import simplify
+    from scissorfab.core.geometry import Curve, douglas_peucker
+    from scissorfab.io.svg import simplify_polyline
+
+    pts = np.array([[0, 0], [5, 0.05], [10, 0], [10, 10], [10.04, 15], [10, 20.0]])
+    assert douglas_peucker(pts, 0.1).tolist() == [0, 2, 5]
+    assert douglas_peucker(pts, 0.01).tolist() == [0, 1, 2, 3, 4, 5]
+    np.testing.assert_array_equal(simplify_polyline(pts, False, 0.1), pts[[0, 2, 5]])
+    curve, kept = simplify(Curve(pts, False), 0.1)
+    assert kept.tolist() == [0, 2, 5]

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import Code, Problem, TopologyError
-from .geometry import Curve, cross2
+from .geometry import Curve, cross2, douglas_peucker
 
 __all__ = ["Correspondence", "correspond", "simplify", "turning_angles", "DEFAULT_WEIGHTS"]
 
@@ -119,32 +119,6 @@ def turning_angles(points: np.ndarray, closed: bool) -> np.ndarray:
     return out
 
 
-def _douglas_peucker(points: np.ndarray, tol: float) -> np.ndarray:
-    """Indices kept by Douglas-Peucker on an open polyline (ends always kept)."""
-    keep = np.zeros(len(points), dtype=bool)
-    keep[[0, -1]] = True
-    stack = [(0, len(points) - 1)]
-    while stack:
-        i, j = stack.pop()
-        if j <= i + 1:
-            continue
-        a, b = points[i], points[j]
-        d = b - a
-        rel = points[i + 1:j] - a
-        dd = float(d @ d)
-        if dd > 0:
-            s = np.clip(rel @ d / dd, 0.0, 1.0)
-            dist = np.linalg.norm(rel - s[:, None] * d, axis=1)
-        else:
-            dist = np.linalg.norm(rel, axis=1)
-        k = int(np.argmax(dist))
-        if dist[k] > tol:
-            m = i + 1 + k
-            keep[m] = True
-            stack.extend([(i, m), (m, j)])
-    return np.flatnonzero(keep)
-
-
 def simplify(curve: Curve, tolerance: float) -> tuple:
     """Drop vertices that move the curve by at most ``tolerance`` mm (Douglas-Peucker).
 
@@ -156,11 +130,11 @@ def simplify(curve: Curve, tolerance: float) -> tuple:
     if tolerance <= 0 or len(p) <= (3 if curve.closed else 2):
         return curve, np.arange(len(p))
     if not curve.closed:
-        kept = _douglas_peucker(p, tolerance)
+        kept = douglas_peucker(p, tolerance)
     else:
         far = int(np.argmax(np.linalg.norm(p - p[0], axis=1)))
-        first = _douglas_peucker(p[: far + 1], tolerance)
-        second = _douglas_peucker(np.concatenate([p[far:], p[:1]]), tolerance)[1:-1] + far
+        first = douglas_peucker(p[: far + 1], tolerance)
+        second = douglas_peucker(np.concatenate([p[far:], p[:1]]), tolerance)[1:-1] + far
         kept = np.concatenate([first, second])
         if len(kept) < 3:
             # A sliver: keep the vertex farthest from the chord 0-far as the third.

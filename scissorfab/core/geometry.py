@@ -12,8 +12,11 @@ from .tolerance import TOL
 __all__ = [
     "Curve",
     "rotation",
+    "rotate",
     "perp",
     "cross2",
+    "segment_distances",
+    "douglas_peucker",
     "point_polyline_distance",
     "segments_intersect",
     "curve_problems",
@@ -24,6 +27,43 @@ def rotation(theta) -> np.ndarray:
     """Rotation matrices; ``theta`` of shape S gives an array of shape S + (2, 2)."""
     c, s = np.cos(theta), np.sin(theta)
     return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def rotate(v: np.ndarray, angle) -> np.ndarray:
+    """Vectors ``v`` (..., 2) turned by ``angle`` (...) counter-clockwise."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
+
+
+def segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance of every point (n, 2) from the segment a-b; shape (n,)."""
+    d = b - a
+    dd = float(d @ d)
+    rel = points - a
+    if dd == 0.0:
+        return np.linalg.norm(rel, axis=1)
+    s = np.clip(rel @ d / dd, 0.0, 1.0)
+    return np.linalg.norm(rel - s[:, None] * d, axis=1)
+
+
+def douglas_peucker(points: np.ndarray, tol: float) -> np.ndarray:
+    """Indices of the vertices (n, 2) of an open polyline that Douglas-Peucker keeps
+    within ``tol``: both ends, and every vertex farther than ``tol`` from the chord of the
+    part it splits; ascending."""
+    keep = np.zeros(len(points), dtype=bool)
+    keep[[0, -1]] = True
+    stack = [(0, len(points) - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j <= i + 1:
+            continue
+        dist = segment_distances(points[i + 1:j], points[i], points[j])
+        k = int(np.argmax(dist))
+        if dist[k] > tol:
+            m = i + 1 + k
+            keep[m] = True
+            stack += [(i, m), (m, j)]
+    return np.flatnonzero(keep)
 
 
 def perp(v: np.ndarray) -> np.ndarray:

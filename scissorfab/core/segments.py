@@ -26,11 +26,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import cross2
+from .geometry import cross2, rotate
 from .joint_units import trapezoid_frame
 from .tolerance import TOL
 
-__all__ = ["Frames", "edge_frames", "SegmentAxes", "solve_axes", "pin_offsets", "rotate",
+__all__ = ["Frames", "edge_frames", "SegmentAxes", "solve_axes", "pin_offsets",
            "PIN_SHIFT"]
 
 _TILT_ITERATIONS = 100
@@ -42,12 +42,6 @@ _TILT_STEP = 1e-15
 _SLOPE_STEP = 1e-7
 #: A joint line's envelope pin moves along its bisector by at most this times e.
 PIN_SHIFT = 0.5
-
-
-def rotate(v: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Rotate vectors (..., 2) by angles (...)."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
 
 
 @dataclass(frozen=True, slots=True)

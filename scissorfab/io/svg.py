@@ -39,7 +39,7 @@ from xml.etree.ElementTree import ParseError
 
 import numpy as np
 
-from ..core.geometry import Curve
+from ..core.geometry import Curve, douglas_peucker, segment_distances
 from ..errors import DesignError
 from .input_files import read_input_bytes
 
@@ -209,34 +209,6 @@ def flatten_subpaths(path, *, tolerance: float) -> list:
     return out
 
 
-def _chord_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    d = b - a
-    dd = float(d @ d)
-    rel = points - a
-    if dd == 0.0:
-        return np.linalg.norm(rel, axis=1)
-    s = np.clip(rel @ d / dd, 0.0, 1.0)
-    return np.linalg.norm(rel - s[:, None] * d, axis=1)
-
-
-def _douglas_peucker(points: np.ndarray, eps: float) -> np.ndarray:
-    """Indices kept by Douglas-Peucker on an open polyline (both ends kept)."""
-    keep = np.zeros(len(points), dtype=bool)
-    keep[[0, -1]] = True
-    stack = [(0, len(points) - 1)]
-    while stack:
-        i, j = stack.pop()
-        if j - i < 2:
-            continue
-        dist = _chord_distances(points[i + 1:j], points[i], points[j])
-        k = int(np.argmax(dist))
-        if dist[k] > eps:
-            m = i + 1 + k
-            keep[m] = True
-            stack += [(i, m), (m, j)]
-    return np.flatnonzero(keep)
-
-
 def simplify_polyline(points: np.ndarray, closed: bool, eps: float) -> np.ndarray:
     """Drop vertices within ``eps`` of the simplified polyline (collinear or repeated).
 
@@ -256,16 +228,16 @@ def simplify_polyline(points: np.ndarray, closed: bool, eps: float) -> np.ndarra
     if len(pts) < 3:
         return pts
     if not closed:
-        return pts[_douglas_peucker(pts, eps)]
+        return pts[douglas_peucker(pts, eps)]
     far = int(np.argmax(np.linalg.norm(pts - pts[0], axis=1)))
     if far == 0:
         return pts[:1]
     ring = np.concatenate([pts, pts[:1]])
-    first = _douglas_peucker(ring[: far + 1], eps)
-    second = far + _douglas_peucker(ring[far:], eps)
+    first = douglas_peucker(ring[: far + 1], eps)
+    second = far + douglas_peucker(ring[far:], eps)
     kept = np.concatenate([first, second[1:-1]])
     out = pts[kept]
-    if len(out) > 3 and _chord_distances(out[:1], out[-1], out[1])[0] <= eps:
+    if len(out) > 3 and segment_distances(out[:1], out[-1], out[1])[0] <= eps:
         out = out[1:]
     return out
 
