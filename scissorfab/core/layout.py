@@ -20,7 +20,7 @@ from .joint_units import solve_joint_units, trapezoid_frame
 from .parallel_units import MIN_IDEAL_COUNT, ideal_count
 from .segments import SegmentAxes, edge_frames, pin_offsets, solve_axes
 
-__all__ = ["MatchedPair", "Layout", "layout", "needed_scale", "MAX_SCALE"]
+__all__ = ["MatchedPair", "SegmentLayout", "layout", "needed_scale", "MAX_SCALE"]
 
 #: Largest automatic scaling of the target.
 MAX_SCALE = 100.0
@@ -83,7 +83,7 @@ class MatchedPair:
 
 
 @dataclass(frozen=True, slots=True)
-class Layout:
+class SegmentLayout:
     """Both states: the target scale, and per state (t = 0, t = 1) the frames, the joint
     lines' envelope pins P (K, 2) and the segment axes."""
 
@@ -126,7 +126,7 @@ def _units_that_fit(match, u0, u1, e_f, e_l, axes0, scale) -> np.ndarray:
     return np.where(np.isfinite(n), n, 0.0)
 
 
-def layout(match: MatchedPair, u0, u1, e_f, e_l, *, scale_target: bool) -> Layout:
+def layout(match: MatchedPair, u0, u1, e_f, e_l, *, scale_target: bool) -> SegmentLayout:
     """Both states, with the target scaled up just enough for every segment to deploy."""
     f0, p0, axes0 = _source_state(match, e_f, e_l)
     short = np.flatnonzero(axes0.span <= 0)
@@ -149,7 +149,7 @@ def layout(match: MatchedPair, u0, u1, e_f, e_l, *, scale_target: bool) -> Layou
                 f"parallel units fit, at least {MIN_IDEAL_COUNT} are needed); scale the "
                 f"target up by {scale:.4g}", Code.TARGET_EDGE))
     f1, p1, axes1 = _target_state(match, u0, u1, e_f, e_l, axes0, scale)
-    return Layout(scale, (f0, f1), (p0, p1), (axes0, axes1))
+    return SegmentLayout(scale, (f0, f1), (p0, p1), (axes0, axes1))
 
 
 def needed_scale(match, u0, u1, e_f, e_l, axes0) -> float:

@@ -161,7 +161,7 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
         Straight arms at t = 0.
     ids, parts : sequence of str, length A
         Every arm's id and the cut-list part it belongs to (engraved on it).
-    layout : Layout
+    layout : SheetLayout
         From :func:`scissorfab.fab.nesting.nest_rectangles` on :func:`part_size`.
     title : str
         First line of every sheet's title.

@@ -17,13 +17,13 @@ from scipy.spatial import ConvexHull
 from ..errors import Code, FabricationError, Problem
 from .params import FIT, MM
 
-__all__ = ["EDGE", "Layout", "min_area_rotation", "lay_out", "check_plate"]
+__all__ = ["EDGE", "PlateLayout", "min_area_rotation", "lay_out", "check_plate"]
 
 EDGE = 5.0 * MM   # keeps skirts and brims on the plate
 
 
 @dataclass(frozen=True, slots=True)
-class Layout:
+class PlateLayout:
     """Where every part lies.
 
     Attributes
@@ -91,7 +91,7 @@ def _turn(angle: float) -> np.ndarray:
     return t
 
 
-def lay_out(outlines, names, *, plate, spacing: float, headings=None) -> Layout:
+def lay_out(outlines, names, *, plate, spacing: float, headings=None) -> PlateLayout:
     """Pack parts on as many plates of size ``plate`` as needed.
 
     Parameters
@@ -145,7 +145,8 @@ def lay_out(outlines, names, *, plate, spacing: float, headings=None) -> Layout:
         transforms[k] = t
         x += w + spacing
         row_h = max(row_h, h)
-    return Layout(plate_of, transforms, boxes, (width, depth), int(plate_of.max()) + 1 if n else 0)
+    return PlateLayout(plate_of, transforms, boxes, (width, depth),
+                       int(plate_of.max()) + 1 if n else 0)
 
 
 def check_plate(pins: np.ndarray, ids, params) -> None:

@@ -22,7 +22,7 @@ import trimesh
 
 from ..atomic import write_bytes
 from ..errors import GeometryError
-from .layout import Layout
+from .layout import PlateLayout
 
 __all__ = ["PRUSASLICER_CONFIG", "to_trimesh", "plate_names", "write_plates",
            "write_assembly_stl", "assembly_meshes", "threemf_bytes"]
@@ -82,14 +82,14 @@ def plate_names(n_plates: int, suffix: str) -> list:
     return [f"plate.{suffix}" if p == 0 else f"plate-{p + 1}.{suffix}" for p in range(n_plates)]
 
 
-def write_plates(parts, layout: Layout, out_dir, *, config: str | None = None) -> list:
+def write_plates(parts, layout: PlateLayout, out_dir, *, config: str | None = None) -> list:
     """Write every plate as 3MF (named objects) and STL; returns the paths written.
 
     Parameters
     ----------
     parts : sequence of Part
         The printed parts, in the order ``layout`` was made for.
-    layout : Layout
+    layout : PlateLayout
     out_dir : path
     config : str, optional
         PrusaSlicer project settings for every 3MF (:func:`threemf_bytes`).

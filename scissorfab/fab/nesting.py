@@ -17,13 +17,13 @@ from ..core.tolerance import TOL
 from ..errors import Code, FabricationError, Problem
 from .params import MM
 
-__all__ = ["SHEET_GAP", "Layout", "nest_rectangles"]
+__all__ = ["SHEET_GAP", "SheetLayout", "nest_rectangles"]
 
 SHEET_GAP = 50.0 * MM  # between sheets drawn side by side in one DXF model space
 
 
 @dataclass(frozen=True, slots=True)
-class Layout:
+class SheetLayout:
     """Where every part lies.
 
     A part is drawn in its own frame with its bounding box [0, L] x [0, W] and its long
@@ -73,7 +73,7 @@ class Layout:
         return np.stack([c.min(axis=1), c.max(axis=1)], axis=1)
 
 
-def nest_rectangles(sizes, *, sheet, spacing: float, grain: bool, names=None) -> Layout:
+def nest_rectangles(sizes, *, sheet, spacing: float, grain: bool, names=None) -> SheetLayout:
     """Place rectangles (L, W) on as few sheets of ``sheet = (w, h)`` as shelves allow.
 
     Parameters
@@ -145,5 +145,5 @@ def nest_rectangles(sizes, *, sheet, spacing: float, grain: bool, names=None) ->
         # Shelves run up the sheet: turn each part by +90 degrees, (x, y) -> (-y, x).
         origin = np.column_stack([w - vv, uu])
         angle = np.full(len(sizes), np.pi / 2)
-    return Layout(sheet_size=np.array([w, h]), sizes=sizes, sheet=shelf_sheet[shelf_of],
+    return SheetLayout(sheet_size=np.array([w, h]), sizes=sizes, sheet=shelf_sheet[shelf_of],
                   origin=origin, angle=angle, n_sheets=int(sheet_no + 1) if len(sizes) else 0)

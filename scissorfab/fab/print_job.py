@@ -24,7 +24,7 @@ from ..core.structure import Structure
 from ..structure_json import write_structure
 from .clearance import (RATIO_WARNING, ClearanceResult, check_clearance, clearance_report,
                         deflection_ratio, sample_times)
-from .layout import Layout, lay_out
+from .layout import PlateLayout, lay_out
 from .mesh_export import write_assembly_stl, write_plates
 from .params import FabricationParams
 from .pins import PinPlan, joint_parts, plan_pins
@@ -49,7 +49,7 @@ class PrintResult:
     params : FabricationParams
     clearance : ClearanceResult
     plan : PinPlan
-    layout : Layout or None
+    layout : PlateLayout or None
         None when a collision stopped the build.
     n_parts : int
         Parts to print.
@@ -75,7 +75,7 @@ class PrintResult:
     params: FabricationParams
     clearance: ClearanceResult
     plan: PinPlan
-    layout: Layout | None
+    layout: PlateLayout | None
     n_parts: int
     n_plates: int
     deflection_ratio: float

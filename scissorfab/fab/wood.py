@@ -16,7 +16,7 @@ from ..core.structure import Structure
 from ..errors import Code, FabricationError, Problem
 from .cutlist import GROUP_TOL, PartGroups, group_parts, write_cutlist
 from .dxf import BarFrames, bar_frames, part_size, write_dxf
-from .nesting import Layout, nest_rectangles
+from .nesting import SheetLayout, nest_rectangles
 from .params import MM, FabricationParams
 
 __all__ = ["STRAIGHT_TOL", "WoodPlan", "WoodClearance", "bent_arms", "check_straight",
@@ -36,13 +36,13 @@ class WoodPlan:
         Arms grouped into distinct parts.
     frames : BarFrames
         Every arm's pins along its bar axis.
-    layout : Layout
+    layout : SheetLayout
         Where every arm (part k of the layout is arm k) lies on the sheets.
     """
 
     groups: PartGroups
     frames: BarFrames
-    layout: Layout
+    layout: SheetLayout
 
 
 def bent_arms(pins: np.ndarray, *, tol: float = STRAIGHT_TOL) -> np.ndarray:
