@@ -31,6 +31,8 @@ import numpy as np
 
 from ..errors import Code, Problem, TopologyError
 from .geometry import Curve, cross2, douglas_peucker
+from .matching import (Chain, allowed_block, block_costs, block_windows, make_chain, reorder,
+                       turning_angles)
 
 __all__ = ["Correspondence", "correspond", "simplify", "turning_angles", "DEFAULT_WEIGHTS"]
 
@@ -40,14 +42,13 @@ DEFAULT_WEIGHTS = (1.0, 0.1, 1.0)
 # offsets by a cheap alignment and runs the programme on the best few.
 _FULL_SEARCH_WORK = 2e7
 _CANDIDATE_OFFSETS = 12
-# Blocks with interior vertices on both curves are at most this many edges on each.
-_CROSS_BLOCK = 4
 
 
 
 def _refuse(rule: str, *, key: str = "correspondence") -> TopologyError:
     """The error for vertex pairs that cannot be matched as given."""
     return TopologyError(Problem(key, rule, Code.CORRESPONDENCE))
+
 
 @dataclass(frozen=True, slots=True)
 class Correspondence:
@@ -105,20 +106,6 @@ class Correspondence:
         return self._curve(self.target_points, self.target_loop)
 
 
-def turning_angles(points: np.ndarray, closed: bool) -> np.ndarray:
-    """Signed turn at every vertex, counter-clockwise positive; 0 at open ends. Shape (n,)."""
-    p = np.asarray(points, float)
-    if closed:
-        d_in = p - np.roll(p, 1, axis=0)
-        d_out = np.roll(p, -1, axis=0) - p
-        return np.arctan2(cross2(d_in, d_out), np.einsum("ij,ij->i", d_in, d_out))
-    out = np.zeros(len(p))
-    if len(p) > 2:
-        d_in, d_out = p[1:-1] - p[:-2], p[2:] - p[1:-1]
-        out[1:-1] = np.arctan2(cross2(d_in, d_out), np.einsum("ij,ij->i", d_in, d_out))
-    return out
-
-
 def simplify(curve: Curve, tolerance: float) -> tuple:
     """Drop vertices that move the curve by at most ``tolerance`` mm (Douglas-Peucker).
 
@@ -149,172 +136,15 @@ def simplify(curve: Curve, tolerance: float) -> tuple:
 
 
 # -- a chain as the dynamic programme sees it ----------------------------------------------
-@dataclass(frozen=True, slots=True)
-class _Chain:
-    points: np.ndarray      # (n, 2) original vertices
-    cyclic: bool            # indices wrap (a closed curve or a loop side)
-    turn: np.ndarray        # (n,) turn at every vertex (0 at the ends of an open curve)
-    arc: np.ndarray         # cumulative length at every vertex, plus one lap if cyclic
-    index: np.ndarray       # (n,) original vertex numbers
-    min_edge: float
-
-    @property
-    def n(self) -> int:
-        return len(self.points)
-
-    @property
-    def n_edges(self) -> int:
-        return self.n if self.cyclic else self.n - 1
-
-    def arc_at(self, k) -> np.ndarray:
-        """Arc length at unrolled vertex k (k may exceed n for cyclic chains)."""
-        k = np.asarray(k)
-        if not self.cyclic:
-            return self.arc[k]
-        laps, r = np.divmod(k, self.n)
-        return laps * self.arc[-1] + self.arc[r]
-
-    def point_at(self, s: np.ndarray) -> np.ndarray:
-        """Point at unrolled arc length s; shape (k, 2)."""
-        total = self.arc[-1]
-        s = np.asarray(s, float)
-        if self.cyclic:
-            s = np.mod(s, total)
-        pts = np.concatenate([self.points, self.points[:1]]) if self.cyclic else self.points
-        k = np.clip(np.searchsorted(self.arc, s, side="right") - 1, 0, len(pts) - 2)
-        f = (s - self.arc[k]) / (self.arc[k + 1] - self.arc[k])
-        return pts[k] + f[:, None] * (pts[k + 1] - pts[k])
-
-
-def _chain(curve_points: np.ndarray, cyclic: bool, index: np.ndarray,
-           end_turn: float | None = None) -> _Chain:
-    """A chain for the programme; ``end_turn`` is the turn at both ends of a closed curve
-    unrolled from a cut vertex (an open chain whose last point repeats the first)."""
-    pts = np.asarray(curve_points, float)
-    nxt = np.concatenate([pts[1:], pts[:1]]) if cyclic else pts[1:]
-    lengths = np.linalg.norm(nxt - pts[: len(nxt)], axis=1)
-    arc = np.concatenate([[0.0], np.cumsum(lengths)])
-    turn = turning_angles(pts, cyclic)
-    if end_turn is not None:
-        turn[0] = turn[-1] = end_turn
-    return _Chain(pts, cyclic, turn, arc, np.asarray(index), float(lengths.min()))
-
-
-def _reorder(curve: Curve, start: int, reverse: bool) -> tuple:
-    """Points and original indices of a closed curve read from ``start``, either way."""
-    n = len(curve.points)
-    idx = (start - np.arange(n)) % n if reverse else (start + np.arange(n)) % n
-    return curve.points[idx], idx
-
-
-# -- block costs -----------------------------------------------------------------------------
-def _interior_sq(chain: _Chain, width: int) -> np.ndarray:
-    """Sum of turn^2 over the interior vertices of every block; shape (n_start, width + 1)."""
-    t2 = chain.turn ** 2
-    reps = (width // chain.n + 2) if chain.cyclic else 1
-    t2 = np.tile(t2, reps) if chain.cyclic else t2
-    cs = np.concatenate([[0.0], np.cumsum(t2)])
-    n_start = chain.n if chain.cyclic else chain.n_edges
-    starts = np.arange(n_start)[:, None]
-    w = np.arange(width + 1)[None]
-    hi = np.minimum(starts + w, len(t2))
-    lo = np.minimum(starts + 1, len(t2))
-    out = cs[hi] - cs[lo]
-    return np.where(w >= 1, out, 0.0)
-
-
-def _block_costs(A: _Chain, B: _Chain, wa: int, wb: int, weights) -> np.ndarray:
-    """Cost of every block (i, da, j, db); shape (nA_start, wa + 1, nB_start, wb + 1).
-
-    Entries with da = 0 or db = 0, or running past the end of an open chain, are inf.
-    """
-    w_stretch, w_bend, w_short = weights
-    na = A.n if A.cyclic else A.n_edges
-    nb = B.n if B.cyclic else B.n_edges
-    ia = np.arange(na)[:, None] + np.arange(wa + 1)[None]          # (na, wa+1) end vertex
-    jb = np.arange(nb)[:, None] + np.arange(wb + 1)[None]
-    valid_a = (np.arange(wa + 1)[None] >= 1) & (A.cyclic | (ia <= A.n_edges))
-    valid_b = (np.arange(wb + 1)[None] >= 1) & (B.cyclic | (jb <= B.n_edges))
-    shape_ok = np.array([[da >= 1 and db >= 1 and _allowed(da, db) for db in range(wb + 1)]
-                         for da in range(wa + 1)])
-    ia_c = np.minimum(ia, A.n_edges) if not A.cyclic else ia
-    jb_c = np.minimum(jb, B.n_edges) if not B.cyclic else jb
-    s_len = A.arc_at(ia_c) - A.arc_at(np.arange(na))[:, None]
-    t_len = B.arc_at(jb_c) - B.arc_at(np.arange(nb))[:, None]
-    total_a, total_b = A.arc[-1], B.arc[-1]
-    log_ratio = np.log(total_b / total_a)
-    s_safe = np.where(s_len > 0, s_len, 1.0)
-    t_safe = np.where(t_len > 0, t_len, 1.0)
-    stretch = (np.log(t_safe[None, None] / s_safe[:, :, None, None]) - log_ratio) ** 2
-    # Weighted by the block's share of both curves: a short piece of one curve matched to
-    # a long stretch of the other is as costly as its long side.
-    # Scaled by the vertex count so that stretch and bend have comparable totals.
-    share = 0.5 * ((s_len / total_a)[:, :, None, None] + (t_len / total_b)[None, None])
-    stretch = w_stretch * (A.n + B.n) * stretch * share
-    turn_a = A.turn[np.mod(ia_c, A.n)]
-    turn_b = B.turn[np.mod(jb_c, B.n)]
-    bend = (turn_a[:, :, None, None] - turn_b[None, None]) ** 2
-    bend = bend + _interior_sq(A, wa)[:, :, None, None] + _interior_sq(B, wb)[None, None]
-    cost = stretch + w_bend * bend
-    cost = cost + w_short * _short_penalty(A, B, wa, wb, s_len, t_len)
-    ok = valid_a[:, :, None, None] & valid_b[None, None] & shape_ok[None, :, None, :]
-    return np.where(ok, cost, np.inf)
-
-
-def _allowed(da: int, db: int) -> bool:
-    """Block shapes: long blocks against one edge, or small blocks of both curves."""
-    return min(da, db) == 1 or max(da, db) <= _CROSS_BLOCK
-
-
-def _short_penalty(A: _Chain, B: _Chain, wa: int, wb: int, s_len, t_len) -> np.ndarray:
-    """Penalty for merged edges made by an inserted point next to a vertex of the other curve.
-
-    Only blocks with interior vertices on both curves can make such an edge; one that is
-    shorter than half of its curve's shortest edge is penalised by log(ratio)^2.
-    """
-    na, nb = s_len.shape[0], t_len.shape[0]
-    out = np.zeros((na, wa + 1, nb, wb + 1))
-    ref_a, ref_b = 0.5 * A.min_edge, 0.5 * B.min_edge
-    for da in range(2, min(wa, _CROSS_BLOCK) + 1):
-        for db in range(2, min(wb, _CROSS_BLOCK) + 1):
-            ra = _relative_interior(A, da, s_len[:, da])                # (na, da - 1)
-            rb = _relative_interior(B, db, t_len[:, db])                # (nb, db - 1)
-            gap = np.abs(ra[:, None, :, None] - rb[None, :, None, :])    # (na, nb, da-1, db-1)
-            ls = gap * s_len[:, da][:, None, None, None]
-            lt = gap * t_len[:, db][None, :, None, None]
-            pa = np.maximum(0.0, np.log(ref_a / np.maximum(ls, 1e-300))) ** 2
-            pb = np.maximum(0.0, np.log(ref_b / np.maximum(lt, 1e-300))) ** 2
-            out[:, da, :, db] = (pa + pb).sum(axis=(2, 3))
-    return out
-
-
-def _relative_interior(chain: _Chain, width: int, lengths: np.ndarray) -> np.ndarray:
-    n_start = len(lengths)
-    starts = np.arange(n_start)
-    k = starts[:, None] + np.arange(1, width)[None]
-    if not chain.cyclic:
-        k = np.minimum(k, chain.n_edges)
-    rel = chain.arc_at(k) - chain.arc_at(starts)[:, None]
-    return rel / np.where(lengths > 0, lengths, 1.0)[:, None]
-
-
-# -- the dynamic programme -----------------------------------------------------------------
-def _windows(A: _Chain, B: _Chain) -> tuple:
-    ea, eb = A.n_edges, B.n_edges
-    wa = min(ea, max(3, int(np.ceil(2.0 * ea / eb)) + 1))
-    wb = min(eb, max(3, int(np.ceil(2.0 * eb / ea)) + 1))
-    return wa, wb
-
-
-def _solve(A: _Chain, B: _Chain, offsets: np.ndarray, weights):
+def _solve(A: Chain, B: Chain, offsets: np.ndarray, weights):
     """Least-cost block chains from (0, c) to (nA_edges, c + nB_edges) for every offset c.
 
     Vectorised over offsets and target positions: one Python step per source vertex.
     Returns (cost per offset, back-pointers) with back-pointers of shape
     (n_offsets, nA_edges + 1, nB_edges + 1, 2) holding (da, db).
     """
-    wa, wb = _windows(A, B)
-    costs = _block_costs(A, B, wa, wb, weights)
+    wa, wb = block_windows(A, B)
+    costs = block_costs(A, B, wa, wb, weights)
     ea, eb = A.n_edges, B.n_edges
     n_off = len(offsets)
     dp = np.full((n_off, ea + 1, eb + 1), np.inf)
@@ -329,7 +159,7 @@ def _solve(A: _Chain, B: _Chain, offsets: np.ndarray, weights):
             prev = dp[:, i - da]                                      # (n_off, eb + 1)
             i0 = (i - da) % A.n if A.cyclic else i - da
             for db in range(1, wb + 1):
-                if not _allowed(da, db):
+                if not allowed_block(da, db):
                     continue
                 j_prev = jj - db
                 ok = j_prev >= 0
@@ -356,7 +186,7 @@ def _path(back: np.ndarray, ea: int, eb: int) -> list:
     return out[::-1]
 
 
-def _merge(A: _Chain, B: _Chain, anchors: list, offset_b: int):
+def _merge(A: Chain, B: Chain, anchors: list, offset_b: int):
     """Matched points and index maps from a chain of anchors (unrolled indices)."""
     sp, tp, si, ti = [], [], [], []
     for (i0, j0), (i1, j1) in zip(anchors[:-1], anchors[1:]):
@@ -436,7 +266,7 @@ def _result(A, B, anchors, offset, cost, swap, closed, loop_a, loop_b):
                           target_index=ib, pairs=pairs.reshape(-1, 2), cost=float(cost))
 
 
-def _cheap_rank(A: _Chain, B: _Chain, offsets: np.ndarray) -> np.ndarray:
+def _cheap_rank(A: Chain, B: Chain, offsets: np.ndarray) -> np.ndarray:
     """Rank offsets by the bend cost of a plain arc-length alignment (no programme)."""
     ra = A.arc[:-1] / A.arc[-1]
     cost = np.empty(len(offsets))
@@ -459,24 +289,24 @@ def _auto(source: Curve, target: Curve, weights) -> Correspondence:
     else:
         row_turn = turning_angles(row.points, True)
         cuts = np.argsort(-np.abs(row_turn), kind="stable")[:3]
-        row_starts = [_reorder(row, int(c), False) for c in cuts]
+        row_starts = [reorder(row, int(c), False) for c in cuts]
     directions = (False, True) if col.closed else (False,)
     for pts_a, idx_a in row_starts:
         if row.closed:
-            A = _chain(np.concatenate([pts_a, pts_a[:1]]), False,
+            A = make_chain(np.concatenate([pts_a, pts_a[:1]]), False,
                        np.concatenate([idx_a, idx_a[:1]]), end_turn=row_turn[idx_a[0]])
         else:
-            A = _chain(pts_a, False, idx_a)
+            A = make_chain(pts_a, False, idx_a)
         for rev in directions:
             if col.closed:
-                pts_b, idx_b = _reorder(col, 0, rev)
-                B = _chain(pts_b, True, idx_b)
+                pts_b, idx_b = reorder(col, 0, rev)
+                B = make_chain(pts_b, True, idx_b)
                 offsets = np.arange(B.n)
-                wa, wb = _windows(A, B)
+                wa, wb = block_windows(A, B)
                 if B.n * A.n_edges * B.n_edges * wa * wb > _FULL_SEARCH_WORK:
                     offsets = _cheap_rank(A, B, offsets)
             else:
-                B = _chain(col.points, False, np.arange(len(col.points)))
+                B = make_chain(col.points, False, np.arange(len(col.points)))
                 offsets = np.zeros(1, dtype=np.int64)
             cost, back = _solve(A, B, offsets, weights)
             k = int(np.argmin(cost))
@@ -522,7 +352,7 @@ def _manual(source: Curve, target: Curve, pairs: np.ndarray) -> Correspondence:
                                     f"where the closed {names[1]} is cut: pair its last vertex "
                                     f"with {names[1]} vertex {cut} too, or leave it out")
             pr = pr[pr[:, 0] != n_row - 1]
-            col_pts, col_idx = _reorder(col, cut, False)
+            col_pts, col_idx = reorder(col, cut, False)
             col_pts = np.concatenate([col_pts, col_pts[:1]])
             col_idx = np.concatenate([col_idx, col_idx[:1]])
             unrolled = (pr[:, 1] - cut) % n_col
@@ -542,8 +372,8 @@ def _manual(source: Curve, target: Curve, pairs: np.ndarray) -> Correspondence:
         order = np.argsort(pr[:, 0], kind="stable")
         pr = pr[order]
         i0, j0 = int(pr[0, 0]), int(pr[0, 1])
-        row_pts, row_idx = _reorder(row, i0, False)
-        col_pts, col_idx = _reorder(col, j0, False)
+        row_pts, row_idx = reorder(row, i0, False)
+        col_pts, col_idx = reorder(col, j0, False)
         row_pts = np.concatenate([row_pts, row_pts[:1]])
         row_idx = np.concatenate([row_idx, row_idx[:1]])
         col_pts = np.concatenate([col_pts, col_pts[:1]])
@@ -559,8 +389,8 @@ def _manual(source: Curve, target: Curve, pairs: np.ndarray) -> Correspondence:
         raise _refuse(f"pairs must run forwards along both curves; "
                             f"the pairs near {names[0]} vertex {int(row_idx[pr[k + 1, 0]])} "
                             f"go backwards along the {names[1]}")
-    A = _chain(row_pts, False, row_idx)
-    B = _chain(col_pts, False, col_idx)
+    A = make_chain(row_pts, False, row_idx)
+    B = make_chain(col_pts, False, col_idx)
     anchors = [tuple(map(int, p)) for p in pr]
     return _result(A, B, anchors, 0, 0.0, swap, both_closed,
                    row.closed and not both_closed, col.closed and not both_closed)
