@@ -154,7 +154,8 @@ def test_a_collision_stops_the_build_unless_allowed(tmp_path):
     stopped = fabricate_print(structure, params, tmp_path / "a", samples=11)
     assert stopped.status == 1 and not stopped.success
     assert [p.name for p in stopped.files] == ["clearance.json"]
-    assert not (tmp_path / "a" / "plate.3mf").exists()
+    # the STEP export started beside the check is stopped, and leaves nothing behind
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["clearance.json"]
     report = json.loads((tmp_path / "a" / "clearance.json").read_text())
     first = report["collisions"][0]
     assert first["kind"] == "arm-arm" and first["t"] > 0.45
@@ -296,6 +297,22 @@ def test_layout_keeps_parts_apart_on_the_plate_and_refuses_a_part_too_big():
     with pytest.raises(FabricationError, match=r"^fabrication\.plate: part big \(120\.0 x"):
         lay_out([np.array([[0, 0], [120, 0], [120, 5], [0, 5]])], ["big"], plate=(100, 80),
                 spacing=2.0)
+
+
+def test_the_step_written_beside_the_rest_is_the_one_written_in_turn(tong, tmp_path,
+                                                                      monkeypatch):
+    """assembly.step comes from a forked process while the solids are made; it is the
+    file written in this process, byte for byte (with a fixed header time)."""
+    from scissorfab.fab.pins import plan_pins
+    from scissorfab.fab.step import write_step
+
+    structure, params, _, _ = tong
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
+    result = fabricate_print(structure, params, tmp_path / "fab", samples=11)
+    here = write_step(structure, params, plan_pins(structure, params), tmp_path / "here.step")
+    assert (tmp_path / "fab" / "assembly.step").read_bytes() == here.read_bytes()
+    assert not [p for p in (tmp_path / "fab").iterdir() if p.name.startswith(".")]
+    assert result.success
 
 
 def test_fabrication_modules_leave_build123d_unimported_until_step():

@@ -10,6 +10,9 @@ checks clearance over it and writes ``clearance.json``; unless a collision stops
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -123,6 +126,15 @@ def fabricate_print(structure: Structure, params: FabricationParams, out_dir, *,
 
     check_structure(structure, params)
     plan = plan_pins(structure, params)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with _StepWriter(structure, params, plan, out_dir / "assembly.step") as step:
+        return _fabricate(structure, params, out_dir, plan, step, allow_collisions=allow_collisions,
+                          samples=samples, say=say, timings=timings, lap=lap)
+
+
+def _fabricate(structure, params, out_dir, plan, step, *, allow_collisions, samples, say,
+               timings, lap) -> PrintResult:
+    """:func:`fabricate_print` once the joints are planned and ``step`` is under way."""
     say(f"simulating and checking clearance at {samples + 2} times")
     times = sample_times(samples)
     dep = simulate(structure, times=times)
@@ -139,7 +151,6 @@ def fabricate_print(structure: Structure, params: FabricationParams, out_dir, *,
                         f"up to t = {clearance.times[-1]:.4g} only")
     if clearance.collisions and allow_collisions:
         warnings.append(f"collisions: {len(clearance.collisions)} colliding pair(s) allowed")
-    out_dir.mkdir(parents=True, exist_ok=True)
     report_path = out_dir / "clearance.json"
 
     def report():
@@ -170,7 +181,7 @@ def fabricate_print(structure: Structure, params: FabricationParams, out_dir, *,
     files.append(write_assembly_stl(parts, out_dir / "assembly.stl"))
     lap("assembly_stl")
     say("writing assembly.step (OpenCASCADE)")
-    files.append(write_step(structure, params, plan, out_dir / "assembly.step"))
+    files.append(step.finish())
     lap("step")
     files.append(write_structure(recorded, out_dir / "structure.json"))
     write_text(report_path, report())          # with the warnings found while building
@@ -180,3 +191,60 @@ def fabricate_print(structure: Structure, params: FabricationParams, out_dir, *,
     return PrintResult(out_dir, tuple(files), recorded, params, clearance, plan, layout,
                        len(printed), layout.n_plates, ratio, pin_volume, tuple(warnings),
                        MappingProxyType(timings), True, 0, message)
+
+
+class _StepWriter:
+    """``assembly.step``, written by a forked process while the rest is made.
+
+    The STEP export (OpenCASCADE, about half of the fabrication, a good part of it the
+    import of build123d) needs only the structure, the parameters and the joint plan, so
+    it runs beside the clearance check, the solids and the plates. The child writes into a
+    private folder of ``path``'s; :meth:`finish` waits for it and moves the file into
+    place, or writes it here when the child failed (which raises the child's error) or
+    processes cannot be forked. Leaving the ``with`` block ends a child still running and
+    removes its folder, so that a refused or interrupted build leaves no partial file.
+    """
+
+    def __init__(self, structure, params, plan, path):
+        self.path, self.args = Path(path), (structure, params, plan)
+        self.proc, self.folder = None, None
+
+    def __enter__(self):
+        import multiprocessing
+
+        if "fork" in multiprocessing.get_all_start_methods():
+            self.folder = Path(tempfile.mkdtemp(prefix=".step.", dir=self.path.parent))
+            self.proc = multiprocessing.get_context("fork").Process(
+                target=_write_step_child, args=self.args + (self.folder / self.path.name,),
+                daemon=True)
+            self.proc.start()
+        return self
+
+    def finish(self) -> Path:
+        """The written file: the child's, else written in turn."""
+        if self.proc is not None:
+            self.proc.join()
+            made = self.folder / self.path.name
+            if self.proc.exitcode == 0 and made.is_file():
+                os.replace(made, self.path)
+                return self.path
+        return write_step(*self.args, self.path)
+
+    def __exit__(self, *exc):
+        if self.proc is not None:
+            if self.proc.is_alive():
+                self.proc.terminate()
+            self.proc.join()
+        if self.folder is not None:
+            shutil.rmtree(self.folder, ignore_errors=True)
+        return False
+
+
+def _write_step_child(structure, params, plan, path) -> None:
+    """The forked child of :class:`_StepWriter`: its exit status says whether ``path``
+    was written; it leaves without the parent's exit handlers or buffered output."""
+    try:
+        write_step(structure, params, plan, path)
+    except BaseException:       # the parent writes it again in turn, and raises there
+        os._exit(1)
+    os._exit(0)
