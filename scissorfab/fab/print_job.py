@@ -228,7 +228,8 @@ class _StepWriter:
             if self.proc.exitcode == 0 and made.is_file():
                 os.replace(made, self.path)
                 return self.path
-        return write_step(*self.args, self.path)
+        structure, params, plan = self.args
+        return write_step(structure, params, plan, self.path)
 
     def __exit__(self, *exc):
         if self.proc is not None:
