@@ -12,6 +12,7 @@ makes that design for ``scissorfab build --fit``.
 
 from __future__ import annotations
 
+import math
 import types
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
@@ -190,7 +191,7 @@ def size_advice(design, fit: UnitFit) -> str:
     The scale is given as the ``scale`` keys to set (the shapes' own ``scale`` times the
     factor); smaller printed parts are offered when some fit at the drawn size.
     """
-    from .fab.sizing import smaller_parts
+    from .fab.sizing import measure_size_need, smaller_parts, smallest_parts
 
     need = fit.need
     where = design.path or "<design>"
@@ -210,6 +211,15 @@ def size_advice(design, fit: UnitFit) -> str:
     if small:
         keys = ", ".join(f"{k} = {v:g}" for k, v in small.items())
         line += f"; or, at this size, set {keys} in [fabrication]"
+    elif p.process == "print" and p.pin_kind == "printed":
+        least = smallest_parts(p)
+        if least != p:
+            got = measure_size_need(fit.construction.structure, least, margin=need.margin)
+            if got.scale < need.scale and math.isfinite(got.scale):
+                keys = ", ".join(f"{k} = {getattr(least, k):g}" for k in
+                                 ("pin_diameter", "head_diameter", "arm_width"))
+                line += (f"; with the smallest printed parts ({keys} in [fabrication]) it "
+                         f"builds at {fit_scale(got.scale):g}x")
     if fit.tried:
         c = fit.construction
         line += (f" ({len(fit.tried)} unit sizes tried; this is for "

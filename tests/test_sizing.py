@@ -82,6 +82,10 @@ def test_a_pair_too_small_is_refused_before_optimising_with_the_scale(tmp_path, 
     assert 2 < offered < 10
     assert "--fit" in err
     assert not out.exists()
+    # the second answer: the scale with the smallest printed parts, which is smaller
+    smallest = err.split("with the smallest printed parts (")[1]
+    assert smallest.startswith("pin_diameter = 2, head_diameter = 3.5, arm_width = 4.1")
+    assert 1 < float(smallest.split("it builds at ")[1].split("x")[0]) < offered
 
 
 def test_advice_names_the_scales_the_file_already_has(tmp_path):
