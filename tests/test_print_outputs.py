@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -299,20 +300,32 @@ def test_layout_keeps_parts_apart_on_the_plate_and_refuses_a_part_too_big():
                 spacing=2.0)
 
 
-def test_the_step_written_beside_the_rest_is_the_one_written_in_turn(tong, tmp_path,
-                                                                      monkeypatch):
+def test_the_step_written_beside_the_rest_is_the_one_written_in_turn(tong, tmp_path):
     """assembly.step comes from a forked process while the solids are made; it is the
-    file written in this process, byte for byte (with a fixed header time)."""
-    from scissorfab.fab.pins import plan_pins
-    from scissorfab.fab.step import write_step
-
-    structure, params, _, _ = tong
-    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
-    result = fabricate_print(structure, params, tmp_path / "fab", samples=11)
-    here = write_step(structure, params, plan_pins(structure, params), tmp_path / "here.step")
-    assert (tmp_path / "fab" / "assembly.step").read_bytes() == here.read_bytes()
-    assert not [p for p in (tmp_path / "fab").iterdir() if p.name.startswith(".")]
-    assert result.success
+    file a fresh process writes in turn, byte for byte (with a fixed header time). Both
+    run in fresh interpreters: OpenCASCADE numbers its entities by what it exported
+    before in the same process, and a process that has loaded it writes in turn."""
+    structure, _, _, _ = tong
+    write_structure(structure.with_records(fabrication=FabricationParams().to_dict()),
+                    tmp_path / "s.json")
+    common = ("from scissorfab.io.structure_file import read_structure\n"
+              "from scissorfab.fab.params import FabricationParams\n"
+              f"s = read_structure({str(tmp_path / 's.json')!r})\n"
+              "p = FabricationParams.from_mapping(dict(s.fabrication))\n")
+    beside = common + ("from scissorfab.fab.print_job import fabricate_print\n"
+                       f"assert fabricate_print(s, p, {str(tmp_path / 'fab')!r}, "
+                       "samples=11).success\n")
+    in_turn = common + ("from scissorfab.fab.pins import plan_pins\n"
+                        "from scissorfab.fab.step import write_step\n"
+                        f"write_step(s, p, plan_pins(s, p), {str(tmp_path / 'turn.step')!r})\n")
+    env = dict(os.environ, SOURCE_DATE_EPOCH="1700000000")
+    for code in (beside, in_turn):
+        run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             timeout=300, env=env)
+        assert run.returncode == 0, run.stderr
+    made = (tmp_path / "fab" / "assembly.step").read_bytes()
+    assert made == (tmp_path / "turn.step").read_bytes()
+    assert not [p for p in (tmp_path / "fab").iterdir() if p.name.startswith(".step")]
 
 
 def test_fabrication_modules_leave_build123d_unimported_until_step():

@@ -13,7 +13,7 @@ from __future__ import annotations
 import csv
 import io
 import textwrap
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +28,7 @@ from .hardware import (M3_NUT_HEIGHT, M3_THIN_NUT, M3_WASHER_THICKNESS, NUT_POCK
 from .marks import plan_marks
 from .params import FabricationParams
 
-__all__ = ["BomLine", "BomResult", "printed_pin_volume", "arm_areas", "write_bom"]
+__all__ = ["BomLine", "BomResult", "printed_pin_volume", "arm_areas", "make_bom", "write_bom"]
 
 CSV_COLUMNS = ("item", "size", "qty", "unit", "note", "mark", "arms")
 TABLE_WIDTH = 100               # the printed table wraps a part's arm ids at this width
@@ -201,13 +201,29 @@ def _part_size(part, params: FabricationParams) -> tuple:
 def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
               name: str = "scissorfab", tol: float = GROUP_TOL,
               pin_volume: float | None = None, extra_lines=()) -> BomResult:
-    """Write ``bom.csv`` and ``bom.md`` into ``out_dir`` and return the bill.
+    """Write ``bom.csv`` and ``bom.md`` of :func:`make_bom` into ``out_dir`` and return
+    the bill, with the two paths."""
+    bom = make_bom(structure, params, name=name, tol=tol, pin_volume=pin_volume,
+                   extra_lines=extra_lines)
+    out_dir = Path(out_dir)
+    paths = (write_text(out_dir / "bom.csv", _csv(list(bom.lines))),
+             write_text(out_dir / "bom.md", _markdown(list(bom.lines), name, params)))
+    return replace(bom, paths=paths)
+
+
+def make_bom(structure: Structure, params: FabricationParams, *, name: str = "scissorfab",
+             tol: float = GROUP_TOL, pin_volume: float | None = None,
+             extra_lines=()) -> BomResult:
+    """The bill of materials of ``structure`` made with ``params`` (no file written:
+    ``paths`` is empty).
 
     Parameters
     ----------
     structure : Structure
     params : FabricationParams
         ``params.process`` chooses the material lines; wood needs straight arms.
+    name : str
+        The design's name, for the table's title.
     tol : float
         Arms identical within ``tol`` mm count as one part.
     pin_volume : float, optional
@@ -218,62 +234,89 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
         (:func:`scissorfab.fab.slicer.estimate_lines`).
     """
     params.check()
-    top = structure.topology
+    conn = structure.topology.connections
     groups = group_parts(structure, tol=tol)
     hw = select_hardware(params)
-    conn = top.connections
     n_joints = int(conn.shape[0])
     n_revolute = int(np.count_nonzero((conn[:, 0] % 3 == 1) & (conn[:, 1] % 3 == 1)))
     lines = _arm_lines(structure, params, groups)
-    if hw.kind == "snap":
-        n_pins, n_screws, n_nuts, n_washers = n_joints, 0, 0, 0
-        lines.append(_snap_line(params, hw, n_pins))
-    elif hw.kind == "printed":
-        n_pins, n_screws, n_nuts, n_washers = n_joints, 0, 0, 0
-        if params.process == "print":
-            lines.append(BomLine("pin", f"printed pin and cap, shank {params.pin_diameter:g} "
-                                 f"mm, grip {hw.grip:g} mm, heads {params.head_diameter:g} x "
-                                 f"{params.head_height:g} mm", n_pins, "sets",
-                                 "one per joint: pin head below, cap pressed on above"))
-        else:
-            lines.append(BomLine("pin", f"pin {params.pin_diameter:g} mm (dowel, clevis pin "
-                                 f"or rivet), grip {hw.grip:g} mm", n_pins, "pcs",
-                                 "one per joint, held on each side"))
-    elif params.layers > 2:
-        stacked, (n_screws, n_nuts, n_washers) = _stacked_hardware(structure, params)
-        n_pins = 0
-        lines += stacked
-    else:
-        n_pins, n_screws, n_nuts = 0, n_joints, n_joints
-        n_washers = WASHERS_PER_JOINT * n_joints
-        lines += [
-            BomLine("screw", f"M3 x {hw.screw_length:g} socket head cap screw, ISO 4762",
-                    n_screws, "pcs",
-                    f"needs >= {hw.needed:g} mm: stack {hw.grip:g} + {WASHERS_PER_JOINT} "
-                    f"washers {M3_WASHER_THICKNESS:g} + nut {M3_NUT_HEIGHT:g}"),
-            BomLine("nut", "M3 nylon-insert lock nut, ISO 10511", n_nuts, "pcs",
-                    "tighten until the joint turns freely"),
-            BomLine("washer", "M3 flat washer 3.2 x 7 x 0.5, ISO 7089", n_washers, "pcs",
-                    f"{WASHERS_PER_JOINT} per joint"),
-        ]
+    joint_lines, (n_pins, n_screws, n_nuts, n_washers) = _joint_lines(structure, params, hw,
+                                                                      n_joints)
+    lines += joint_lines
     lines.append(BomLine("joints", "connections", n_joints, "pcs",
                          f"{n_revolute} revolute (o-o), {n_joints - n_revolute} between units"))
-    areas = arm_areas(structure.pins, params)
-    volume = float(areas.sum() * params.thickness)
-    stock = sheets = None
-    if params.process == "wood":
-        from .wood import plan_wood
+    stock_lines, stock, sheets = _stock_lines(structure, params, tol)
+    lines += stock_lines
+    volume, what = _material_volume(structure, params, hw, n_pins, pin_volume)
+    mass = volume / 1000.0 * params.density
+    lines.append(BomLine("material", f"{params.material} volume",
+                         round(volume / 1000.0, 3), "cm3", what))
+    lines.append(BomLine("material", f"{params.material} mass at {params.density:g} g/cm3",
+                         round(mass, 2), "g", ""))
+    lines += list(extra_lines)
+    return BomResult(process=params.process, n_arms=groups.n_arms,
+                     n_distinct_arms=groups.n_distinct,
+                     parts=tuple((p.name, p.qty) for p in groups.parts), n_joints=n_joints,
+                     n_revolute=n_revolute, n_pins=n_pins, n_screws=n_screws, n_nuts=n_nuts,
+                     n_washers=n_washers, hardware=hw, volume_mm3=volume, mass_g=mass,
+                     stock_length_mm=stock, n_sheets=sheets, lines=tuple(lines),
+                     table=_table(lines, name, params), paths=(),
+                     part_arms=tuple((p.name, p.ids) for p in groups.parts))
 
-        plan = plan_wood(structure, params, tol=tol)
-        stock = float((plan.frames.span + params.arm_width + params.kerf).sum())
-        sheets = int(plan.layout.n_sheets)
-        lines.append(BomLine("stock", f"strip {params.arm_width:g} x {params.thickness:g} mm "
-                             f"{params.material}", round(stock, 1), "mm",
-                             f"for hand cutting: parts end to end, one {params.kerf:g} mm kerf "
-                             f"each"))
-        w, h = params.sheet
-        lines.append(BomLine("sheet", f"{w:g} x {h:g} x {params.thickness:g} mm "
-                             f"{params.material}", sheets, "pcs", "for the DXF layout"))
+
+def _joint_lines(structure, params, hw, n_joints: int) -> tuple:
+    """The rows of the joints' pins or hardware, and ``(pins, screws, nuts, washers)``."""
+    if hw.kind == "snap":
+        return [_snap_line(params, hw, n_joints)], (n_joints, 0, 0, 0)
+    if hw.kind == "printed":
+        if params.process == "print":
+            line = BomLine("pin", f"printed pin and cap, shank {params.pin_diameter:g} "
+                           f"mm, grip {hw.grip:g} mm, heads {params.head_diameter:g} x "
+                           f"{params.head_height:g} mm", n_joints, "sets",
+                           "one per joint: pin head below, cap pressed on above")
+        else:
+            line = BomLine("pin", f"pin {params.pin_diameter:g} mm (dowel, clevis pin "
+                           f"or rivet), grip {hw.grip:g} mm", n_joints, "pcs",
+                           "one per joint, held on each side")
+        return [line], (n_joints, 0, 0, 0)
+    if params.layers > 2:
+        stacked, (n_screws, n_nuts, n_washers) = _stacked_hardware(structure, params)
+        return stacked, (0, n_screws, n_nuts, n_washers)
+    n_washers = WASHERS_PER_JOINT * n_joints
+    return [
+        BomLine("screw", f"M3 x {hw.screw_length:g} socket head cap screw, ISO 4762",
+                n_joints, "pcs",
+                f"needs >= {hw.needed:g} mm: stack {hw.grip:g} + {WASHERS_PER_JOINT} "
+                f"washers {M3_WASHER_THICKNESS:g} + nut {M3_NUT_HEIGHT:g}"),
+        BomLine("nut", "M3 nylon-insert lock nut, ISO 10511", n_joints, "pcs",
+                "tighten until the joint turns freely"),
+        BomLine("washer", "M3 flat washer 3.2 x 7 x 0.5, ISO 7089", n_washers, "pcs",
+                f"{WASHERS_PER_JOINT} per joint"),
+    ], (0, n_joints, n_joints, n_washers)
+
+
+def _stock_lines(structure, params, tol: float) -> tuple:
+    """Wood's strip and sheet rows, the strip length (mm) and the sheet count; no rows
+    and None for a print."""
+    if params.process != "wood":
+        return [], None, None
+    from .wood import plan_wood
+
+    plan = plan_wood(structure, params, tol=tol)
+    stock = float((plan.frames.span + params.arm_width + params.kerf).sum())
+    sheets = int(plan.layout.n_sheets)
+    w, h = params.sheet
+    return [BomLine("stock", f"strip {params.arm_width:g} x {params.thickness:g} mm "
+                    f"{params.material}", round(stock, 1), "mm",
+                    f"for hand cutting: parts end to end, one {params.kerf:g} mm kerf each"),
+            BomLine("sheet", f"{w:g} x {h:g} x {params.thickness:g} mm "
+                    f"{params.material}", sheets, "pcs", "for the DXF layout")], stock, sheets
+
+
+def _material_volume(structure, params, hw, n_pins: int, pin_volume) -> tuple:
+    """The material's volume (mm^3: the arms with their holes, and printed pins) and what
+    it counts, in words."""
+    volume = float(arm_areas(structure.pins, params).sum() * params.thickness)
     what = "arms with holes removed"
     if hw.kind in ("printed", "snap") and params.process == "print":
         if pin_volume is None and hw.kind == "snap":
@@ -283,23 +326,7 @@ def write_bom(structure: Structure, params: FabricationParams, out_dir, *,
         one = printed_pin_volume(params) if pin_volume is None else float(pin_volume)
         volume += one * n_pins
         what += f", and {n_pins} pins of {one:.4g} mm3"
-    mass = volume / 1000.0 * params.density
-    lines.append(BomLine("material", f"{params.material} volume",
-                         round(volume / 1000.0, 3), "cm3", what))
-    lines.append(BomLine("material", f"{params.material} mass at {params.density:g} g/cm3",
-                         round(mass, 2), "g", ""))
-    lines += list(extra_lines)
-    table = _table(lines, name, params)
-    out_dir = Path(out_dir)
-    paths = (write_text(out_dir / "bom.csv", _csv(lines)),
-             write_text(out_dir / "bom.md", _markdown(lines, name, params)))
-    return BomResult(process=params.process, n_arms=groups.n_arms,
-                     n_distinct_arms=groups.n_distinct,
-                     parts=tuple((p.name, p.qty) for p in groups.parts), n_joints=n_joints,
-                     n_revolute=n_revolute, n_pins=n_pins, n_screws=n_screws, n_nuts=n_nuts,
-                     n_washers=n_washers, hardware=hw, volume_mm3=volume, mass_g=mass,
-                     stock_length_mm=stock, n_sheets=sheets, lines=tuple(lines), table=table,
-                     paths=paths, part_arms=tuple((p.name, p.ids) for p in groups.parts))
+    return volume, what
 
 
 def _part_marks(structure: Structure, params: FabricationParams, groups) -> list:

@@ -198,8 +198,9 @@ class _StepWriter:
 
     The STEP export (OpenCASCADE, about half of the fabrication, a good part of it the
     import of build123d) needs only the structure, the parameters and the joint plan, so
-    it runs beside the clearance check, the solids and the plates. The child writes into a
-    private folder of ``path``'s; :meth:`finish` waits for it and moves the file into
+    it runs beside the clearance check, the solids and the plates, in a forked process
+    while this one has not loaded OpenCASCADE itself. The child writes into a private
+    folder of ``path``'s; :meth:`finish` waits for it and moves the file into
     place, or writes it here when the child failed (which raises the child's error) or
     processes cannot be forked. Leaving the ``with`` block ends a child still running and
     removes its folder, so that a refused or interrupted build leaves no partial file.
@@ -211,8 +212,12 @@ class _StepWriter:
 
     def __enter__(self):
         import multiprocessing
+        import sys
 
-        if "fork" in multiprocessing.get_all_start_methods():
+        # OpenCASCADE keeps a thread pool once used: a process forked after that waits
+        # for threads it does not have (a second STEP export in one session), so fork
+        # only while this process has not loaded it; the command line never has.
+        if "fork" in multiprocessing.get_all_start_methods() and "OCP" not in sys.modules:
             self.folder = Path(tempfile.mkdtemp(prefix=".step.", dir=self.path.parent))
             self.proc = multiprocessing.get_context("fork").Process(
                 target=_write_step_child, args=self.args + (self.folder / self.path.name,),
