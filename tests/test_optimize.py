@@ -342,6 +342,25 @@ def test_the_paper_baseline_stops_inside_an_iteration_when_time_is_up(monkeypatc
     np.testing.assert_allclose(g_end, np.clip(g, lo, hi))
 
 
+def test_the_paper_method_keeps_its_time_limit_on_the_real_clock():
+    # One finite-difference gradient of this ring is 96 simulations of 101 samples (about
+    # 2.7 s here), so waiting for BFGS to end its first iteration overshoots 0.5 s fivefold.
+    import time
+
+    ring = perturbed_ring(16)
+    limit = 0.5
+    t0 = time.perf_counter()
+    result = optimize(ring, optimizer="paper", time_limit=limit)
+    elapsed = time.perf_counter() - t0
+    assert elapsed < 3 * limit
+    assert result.status == 1 and not result.success and result.valid
+    assert "time limit" in result.message and result.iterations == 0
+    # the best iterate so far is the start, reported with the input's own figures
+    np.testing.assert_array_equal(result.structure.pins, ring.pins)
+    assert result.after.D_max == result.before.D_max
+    assert len(result.history.E) == 1
+
+
 def test_structure_without_shapes_only_closes():
     ring = replace(perturbed_ring(12), source=None, target=None)
     result = optimize(ring, samples=20)

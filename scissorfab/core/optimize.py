@@ -486,7 +486,8 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3, 
                            contact=contact)
             if separation is not None and separation > 0 else None)
     # The never-worse reference: the input, or the straightened start it was made into.
-    reference = measure(layout0, samples=samples, weight=weight)[0] if reshaped else before
+    start_measured = measure(layout0, samples=samples, weight=weight) if reshaped else measured
+    reference = start_measured[0]
     # The envelope may not end worse than its fixed bar or the input's. Straight arms (§7)
     # are exempt: they trade the fit for flat stock, and on the paper's wood designs the
     # best straight structure found leaves a quarter of a shape's diagonal uncovered, which
@@ -519,15 +520,23 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3, 
             fast_obj, g0 if shapes is None else h0, batch, lo, hi,
             max_iterations=max_iterations, deadline=deadline, record=record, rule=rule,
             limits=limits, path=path, excess=excess)
-        candidate = structure.with_pins(batch.pins[0])
+        candidate, unmoved = structure.with_pins(batch.pins[0]), False
     else:
         record(0, obj.value(batch)["E"], batch.D_max)
         g, batch, iterations, converged, reason = run_paper(
             obj, structure, g0, lo, hi, max_iterations=max_iterations, deadline=deadline,
-            record=record)
-        candidate = layout_of(obj, structure, g)
+            record=record, start=batch)
+        unmoved = np.array_equal(g, g0)
+        candidate = layout0 if unmoved else layout_of(obj, structure, g)
     last = path[-1] if optimizer == "fast" and path else None
-    if last is not None and not no_worse(last[2], last[3]):
+    if optimizer == "paper" and unmoved:
+        # Stopped (by the time limit) before its first step: the start, already measured,
+        # so that the limit is not spent again on the same dense simulation.
+        after, dep1 = replace(start_measured[0], iterations=iterations), start_measured[1]
+        problems = _problems(candidate, after, dep1, floor=floor, straight=straight,
+                             envelope=limits, rule=rule)
+        only_worse = False
+    elif last is not None and not no_worse(last[2], last[3]):
         # Worse than the input on its own samples already (the dense D_max is at least
         # the sampled one): not worth a dense simulation.
         problems = []

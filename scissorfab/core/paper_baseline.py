@@ -45,11 +45,14 @@ def paper_value(obj, structure, g, lo, hi):
     return e_conn + obj.weight * smooth, dep
 
 
-def run_paper(obj, structure, g, lo, hi, *, max_iterations, deadline, record):
+def run_paper(obj, structure, g, lo, hi, *, max_iterations, deadline, record, start=None):
     """BFGS with finite-difference gradients on E re-simulated for every geometry.
 
-    Returns ``(g, PoseBatch, iterations, converged, reason)`` like the fast method.
+    ``start`` is the poses of ``g`` (a PoseBatch), returned as they are when the run stops
+    before its first step. Returns ``(g, PoseBatch, iterations, converged, reason)`` like
+    the fast method.
     """
+    g = np.asarray(g, dtype=float)
     seen = {}
     state = {"it": 0, "x": np.asarray(g, dtype=float).copy()}
 
@@ -90,5 +93,7 @@ def run_paper(obj, structure, g, lo, hi, *, max_iterations, deadline, record):
         reason = "converged" if converged else str(res.message)
         if time.perf_counter() > deadline:
             converged, reason = False, "time limit reached"
+    if start is not None and np.array_equal(g_best, g):
+        return g_best, start, state["it"], converged, reason
     batch = initial_poses(obj, g_best, layout_of(obj, structure, g_best))
     return g_best, batch, state["it"], converged, reason
