@@ -180,6 +180,26 @@ class PoseProblem:
         gj[:, 0], gj[:, 1] = -wj[:, 1], wj[:, 0]
         return res, gi / self._rho_i, gj / self._rho_j
 
+    def residual_change(self, x: np.ndarray, x_new: np.ndarray) -> np.ndarray:
+        """D(x_new) - D(x), shape (C, 2), from the increments (same t).
+
+        R(a + d) - R(a) is 2 sin(d / 2) R(a + d / 2 + pi / 2), so the change keeps its
+        digits when the two residuals agree in most of theirs.
+        """
+        n = self.n_arms
+        theta, theta_new = x[:n] / self.rho, x_new[:n] / self.rho
+        d = theta_new - theta
+        h = 2.0 * np.sin(0.5 * d)
+        mid = theta + 0.5 * d
+        dc, ds = -h * np.sin(mid), h * np.cos(mid)
+        shift = np.zeros((n, 2))
+        shift[self.free] = (x_new[n:] - x[n:]).reshape(-1, 2)
+        i, j, vi, vj = self.arm_i, self.arm_j, self.v_i, self.v_j
+        out = shift[i] - shift[j]
+        out[:, 0] += dc[i] * vi[:, 0] - ds[i] * vi[:, 1] - dc[j] * vj[:, 0] + ds[j] * vj[:, 1]
+        out[:, 1] += ds[i] * vi[:, 0] + dc[i] * vi[:, 1] - ds[j] * vj[:, 0] - dc[j] * vj[:, 1]
+        return out
+
     def residual_blocks(self, x: np.ndarray, t: float, anchor=None):
         """Residuals (C, 2) and Jacobian blocks (C, 2, 6) at ``x``."""
         res, gi, gj = self.residual_and_slopes(x, t, anchor)

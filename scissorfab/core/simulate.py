@@ -157,6 +157,10 @@ class Deployment:
 MAX_UNCONVERGED = 25
 STALL_WINDOW = 0.02
 
+#: Relative rounding of D^T D: a trial step that raises the cost by less is not worse.
+_COST_ROUNDING = 1e-12
+
+
 def unit_crossings(structure: Structure, arm_pins: np.ndarray) -> np.ndarray:
     """Signed crossing of every unit's beams; shape (U, 2) for the l and r sides.
 
@@ -210,13 +214,18 @@ def _lm(problem: PoseProblem, x0: np.ndarray, t: float, opts: SolverOptions) -> 
             x_new = x + dx
             res_new, gi_new, gj_new = problem.residual_and_slopes(x_new, t, anchor)
             cost_new = float((res_new * res_new).sum())
-            if cost_new <= cost * (1 + 1e-12) + 1e-300:
+            # The change of D^T D from the change of D: the difference of the two sums
+            # loses the digits that near the minimum of an over-constrained structure
+            # decide, and every step there was refused and damped down to nothing.
+            dr = problem.residual_change(x, x_new)
+            change = float((dr * (res + res + dr)).sum())
+            if change <= _COST_ROUNDING * cost + 1e-300:
                 break
             mu = max(10 * mu, 1e-8 * diag_max)
             if mu > 1e12 * diag_max:
                 return PoseSolution(x, cost, it, False, res)
         step = float(np.abs(dx).max())
-        gain = cost - cost_new
+        gain = -change
         x, res, gi, gj, cost = x_new, res_new, gi_new, gj_new, cost_new
         mu = mu / 10 if mu > floor else 0.0
         rate = step / last_step if np.isfinite(last_step) and last_step > 0 else 1.0
