@@ -85,9 +85,6 @@ class PoseProblem:
         self.local = local
         rho = np.sqrt((local ** 2).sum(axis=2).mean(axis=1))
         self.rho = np.maximum(rho, 1e-3 * max(rho.max(), 1e-12))
-        arms_i, arms_j = (conn // 3).T
-        self._rho_i = self.rho[arms_i, None]
-        self._rho_j = self.rho[arms_j, None]
         self.length_scale = float(np.median(structure.beam_lengths))
 
         free = np.ones(n_arms, dtype=bool)
@@ -101,6 +98,20 @@ class PoseProblem:
         self.pin_i, self.pin_j = conn[:, 0] % 3, conn[:, 1] % 3
         self.v_i = local[i, self.pin_i]
         self.v_j = local[j, self.pin_j]
+        # The hot evaluations in complex form: a pin is v_x + i v_y, a rotation e^(i theta).
+        # Both ends of every connection are stacked, the i ends first.
+        self._ends = np.concatenate([i, j])
+        self._v_ends = _complex(np.concatenate([self.v_i, self.v_j]))
+        self._slope_ends = 1j / self.rho[self._ends]
+        self._pivots_c = _complex(pivots)
+        self._free_arms = np.flatnonzero(free)
+        # cross(R(a) u, R(b) w) = Im(conj(u) w e^(i (b - a))): the beam crossings of a unit
+        # (see simulate.unit_crossings) from its two arms' angles.
+        units = top.units
+        diffs = pins[:, [0, 2]] - pins[:, [1, 1]]
+        self._unit_arms = units
+        self._cross_t0 = (np.conj(_complex(diffs[units[:, 0]]))
+                          * _complex(diffs[units[:, 1]]))
         # Columns of the 2 x 6 block of every connection: s_i, tx_i, ty_i, s_j, tx_j, ty_j.
         cols = np.stack([i, tcol[i], tcol[i] + 1, j, tcol[j], tcol[j] + 1], axis=1)
         cols[:, [2, 5]] = np.where(cols[:, [1, 4]] < 0, -1, cols[:, [2, 5]])
@@ -122,17 +133,27 @@ class PoseProblem:
         band = int((nb - na)[upper].max()) if upper.any() else 0
         self.perm, self.inv, self.bandwidth = perm, inv, band
         self._band_sel = np.flatnonzero(upper)
-        self._band_target = ((band + na - nb) * n + nb)[upper]
-        c = len(cols)
         tpl = np.zeros((6, 6))
         for a_, b_, v in ((1, 1, 1), (2, 2, 1), (4, 4, 1), (5, 5, 1), (1, 4, -1), (4, 1, -1),
                           (2, 5, -1), (5, 2, -1)):
             tpl[a_, b_] = v
-        self._prod_template = np.broadcast_to(tpl.reshape(1, 36), (c, 36)).copy()
         pairs = [(0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (0, 5), (1, 3), (2, 3), (3, 3),
                  (3, 4), (3, 5)]
-        self._vary_ab = [6 * p + q for p, q in pairs]
-        self._vary_ba = [6 * q + p for p, q in pairs]
+        vary_ab = [6 * p + q for p, q in pairs]
+        vary_ba = [6 * q + p for p, q in pairs]
+        # Fortran-ordered band storage, as LAPACK takes it without a copy.
+        target = (nb * (band + 1) + band + na - nb)[upper]
+        slot = self._band_sel % 36
+        column = -np.ones(36, dtype=np.int64)
+        column[vary_ab], column[vary_ba] = np.arange(11), np.arange(11)
+        k = column[slot]
+        varies = k >= 0
+        size = (band + 1) * n
+        # the translation part of every block is constant: summed once here
+        self._ab_const = np.bincount(target[~varies], weights=tpl.reshape(-1)[slot[~varies]],
+                                     minlength=size)
+        self._vary_sel = (self._band_sel // 36 * 11 + k)[varies]
+        self._vary_target = target[varies]
         self._grad_sel = cols.reshape(-1) >= 0
         self._grad_target = cols.reshape(-1)[self._grad_sel]
 
@@ -158,47 +179,48 @@ class PoseProblem:
         out[..., 1] = s * v[..., 0] + c * v[..., 1] + offs[:, None, 1]
         return out
 
-    def _rotated(self, theta: np.ndarray):
-        """R(theta) v for both ends of every connection: (C, 2) each."""
-        c, s = np.cos(theta), np.sin(theta)
-        ci, si, cj, sj = c[self.arm_i], s[self.arm_i], c[self.arm_j], s[self.arm_j]
-        vi, vj = self.v_i, self.v_j
-        wi, wj = np.empty_like(vi), np.empty_like(vj)
-        wi[:, 0] = ci * vi[:, 0] - si * vi[:, 1]
-        wi[:, 1] = si * vi[:, 0] + ci * vi[:, 1]
-        wj[:, 0] = cj * vj[:, 0] - sj * vj[:, 1]
-        wj[:, 1] = sj * vj[:, 0] + cj * vj[:, 1]
-        return wi, wj
+    def _offsets_c(self, x: np.ndarray, t: float, anchor) -> np.ndarray:
+        """World offsets c + tau (A,) in complex form, as :meth:`split`."""
+        n = self.n_arms
+        offs = self._pivots_c.copy()
+        offs[self._free_arms] += x[n::2] + 1j * x[n + 1::2]
+        if anchor is None:
+            anchor = anchor_placement(self.structure, t)
+        ka, kb = self.anchor_arms
+        offs[ka], offs[kb] = complex(anchor[0, 0], anchor[0, 1]), complex(*anchor[1])
+        return offs
 
     def residual_and_slopes(self, x: np.ndarray, t: float, anchor=None):
         """Residuals (C, 2) and the rotation columns g_i, g_j (C, 2) of every block."""
-        theta, offs = self.split(x, t, anchor)
-        wi, wj = self._rotated(theta)
-        res = wi + offs[self.arm_i] - wj - offs[self.arm_j]
-        gi, gj = np.empty_like(wi), np.empty_like(wj)
-        gi[:, 0], gi[:, 1] = -wi[:, 1], wi[:, 0]
-        gj[:, 0], gj[:, 1] = -wj[:, 1], wj[:, 0]
-        return res, gi / self._rho_i, gj / self._rho_j
+        c = len(self.arm_i)
+        turn = np.exp(1j * (x[: self.n_arms] / self.rho))
+        w = turn[self._ends] * self._v_ends
+        at = w + self._offsets_c(x, t, anchor)[self._ends]
+        res = _pairs(at[:c] - at[c:])
+        slopes = _pairs(w * self._slope_ends)
+        return res, slopes[:c], slopes[c:]
 
     def residual_change(self, x: np.ndarray, x_new: np.ndarray) -> np.ndarray:
         """D(x_new) - D(x), shape (C, 2), from the increments (same t).
 
-        R(a + d) - R(a) is 2 sin(d / 2) R(a + d / 2 + pi / 2), so the change keeps its
+        e^(i (a + d)) - e^(i a) is 2 i sin(d / 2) e^(i (a + d / 2)), so the change keeps its
         digits when the two residuals agree in most of theirs.
         """
-        n = self.n_arms
-        theta, theta_new = x[:n] / self.rho, x_new[:n] / self.rho
-        d = theta_new - theta
-        h = 2.0 * np.sin(0.5 * d)
-        mid = theta + 0.5 * d
-        dc, ds = -h * np.sin(mid), h * np.cos(mid)
-        shift = np.zeros((n, 2))
-        shift[self.free] = (x_new[n:] - x[n:]).reshape(-1, 2)
-        i, j, vi, vj = self.arm_i, self.arm_j, self.v_i, self.v_j
-        out = shift[i] - shift[j]
-        out[:, 0] += dc[i] * vi[:, 0] - ds[i] * vi[:, 1] - dc[j] * vj[:, 0] + ds[j] * vj[:, 1]
-        out[:, 1] += ds[i] * vi[:, 0] + dc[i] * vi[:, 1] - ds[j] * vj[:, 0] - dc[j] * vj[:, 1]
-        return out
+        n, c = self.n_arms, len(self.arm_i)
+        theta = x[:n] / self.rho
+        d = x_new[:n] / self.rho - theta
+        turn = np.exp(1j * (theta + 0.5 * d)) * (2j * np.sin(0.5 * d))
+        shift = np.zeros(n, dtype=complex)
+        shift[self._free_arms] = (x_new[n::2] - x[n::2]) + 1j * (x_new[n + 1::2] - x[n + 1::2])
+        moved = turn[self._ends] * self._v_ends + shift[self._ends]
+        return _pairs(moved[:c] - moved[c:])
+
+    def crossings(self, x: np.ndarray) -> np.ndarray:
+        """The beam crossings of every unit (U, 2) at unknowns ``x``, as
+        :func:`.simulate.unit_crossings` of the posed arms."""
+        theta = x[: self.n_arms] / self.rho
+        a, b = self._unit_arms[:, 0], self._unit_arms[:, 1]
+        return (np.exp(1j * (theta[b] - theta[a]))[:, None] * self._cross_t0).imag
 
     def residual_blocks(self, x: np.ndarray, t: float, anchor=None):
         """Residuals (C, 2) and Jacobian blocks (C, 2, 6) at ``x``."""
@@ -214,9 +236,7 @@ class PoseProblem:
         """Flat residual vector D (2C,) of Eq. 7: M_i p_i - M_j p_j at every connection, which
         is Eq. 4 at a revolute joint, Eq. 5 between two units of a segment and Eq. 6 across a
         joint unit line."""
-        theta, offs = self.split(x, t, anchor)
-        wi, wj = self._rotated(theta)
-        return (wi + offs[self.arm_i] - wj - offs[self.arm_j]).reshape(-1)
+        return self.residual_and_slopes(x, t, anchor)[0].reshape(-1)
 
     def jacobian(self, x: np.ndarray, t: float, anchor=None) -> sp.csr_matrix:
         """Sparse Jacobian dD/dx, shape (2C, n_vars)."""
@@ -228,13 +248,12 @@ class PoseProblem:
         return sp.csr_matrix((blocks[ok], (rows[ok], cols[ok])), shape=(2 * c, self.n_vars))
 
     def normal_equations(self, res: np.ndarray, gi: np.ndarray, gj: np.ndarray):
-        """J^T J in upper band storage (permuted) and J^T D (unpermuted).
+        """J^T J in upper band storage (permuted, Fortran-ordered) and J^T D (unpermuted).
 
         A block row is [g_i, e_r, -g_j, -e_r] (columns s_i, tau_i, s_j, tau_j), so the
-        6 x 6 product B^T B has a constant translation part and 15 entries that vary.
+        6 x 6 product B^T B has a constant translation part and 11 entries that vary.
         """
         n, band = self.n_vars, self.bandwidth
-        prod = self._prod_template.copy()
         gix, giy, gjx, gjy = gi[:, 0], gi[:, 1], gj[:, 0], gj[:, 1]
         vary = np.empty((len(gi), 11))
         vary[:, 0] = gix * gix + giy * giy
@@ -244,14 +263,24 @@ class PoseProblem:
         vary[:, 6:8] = -gj
         vary[:, 8] = gjx * gjx + gjy * gjy
         vary[:, 9:11] = gj
-        prod[:, self._vary_ab] = vary
-        prod[:, self._vary_ba] = vary
-        ab = np.bincount(self._band_target, weights=prod.reshape(-1)[self._band_sel],
-                         minlength=(band + 1) * n).reshape(band + 1, n)
-        gr_i = (gi * res).sum(1)
-        gr_j = (gj * res).sum(1)
+        ab = np.bincount(self._vary_target, weights=vary.reshape(-1)[self._vary_sel],
+                         minlength=len(self._ab_const))
+        ab += self._ab_const
         g = np.empty((len(res), 6))
-        g[:, 0], g[:, 1:3], g[:, 3], g[:, 4:6] = gr_i, res, -gr_j, -res
+        g[:, 0] = (gi * res).sum(1)
+        g[:, 1:3] = res
+        g[:, 3] = -(gj * res).sum(1)
+        g[:, 4:6] = -res
         grad = np.bincount(self._grad_target, weights=g.reshape(-1)[self._grad_sel],
                            minlength=n)
-        return ab, grad
+        return ab.reshape(n, band + 1).T, grad
+
+
+def _complex(v: np.ndarray) -> np.ndarray:
+    """Points (..., 2) as complex numbers (...)."""
+    return v[..., 0] + 1j * v[..., 1]
+
+
+def _pairs(z: np.ndarray) -> np.ndarray:
+    """Complex numbers (C,) as points (C, 2), without a copy."""
+    return z.view(np.float64).reshape(-1, 2)

@@ -174,6 +174,11 @@ def unit_crossings(structure: Structure, arm_pins: np.ndarray) -> np.ndarray:
     return np.stack([left, right], axis=1)
 
 
+def _sum_sq(res: np.ndarray) -> float:
+    flat = res.reshape(-1)
+    return float(np.dot(flat, flat))
+
+
 def _lm(problem: PoseProblem, x0: np.ndarray, t: float, opts: SolverOptions) -> PoseSolution:
     """Levenberg-Marquardt on the band-stored normal equations.
 
@@ -183,7 +188,7 @@ def _lm(problem: PoseProblem, x0: np.ndarray, t: float, opts: SolverOptions) -> 
     anchor = anchor_placement(problem.structure, t)
     x = x0.copy()
     res, gi, gj = problem.residual_and_slopes(x, t, anchor)
-    cost = float((res * res).sum())
+    cost = _sum_sq(res)
     scale = max(problem.length_scale, 1e-12)
     step_tol = opts.tol.solver_step * max(1.0, scale)
     exact_cost = len(res) * (opts.tol.solver_step * max(1.0, scale)) ** 2
@@ -198,7 +203,7 @@ def _lm(problem: PoseProblem, x0: np.ndarray, t: float, opts: SolverOptions) -> 
         floor = 1e-14 * diag_max
         rhs = -grad[problem.perm]
         while True:
-            ab_try = ab.copy()
+            ab_try = ab.copy(order="F")
             # Undamped first: the normal equations of a long chain have a condition number
             # far above 1e14, and a floor of 1e-14 of the largest diagonal on every step
             # turned Gauss-Newton into a slow damped iteration (a 5,000-unit tong took
@@ -213,12 +218,12 @@ def _lm(problem: PoseProblem, x0: np.ndarray, t: float, opts: SolverOptions) -> 
             dx[problem.perm] = dp
             x_new = x + dx
             res_new, gi_new, gj_new = problem.residual_and_slopes(x_new, t, anchor)
-            cost_new = float((res_new * res_new).sum())
+            cost_new = _sum_sq(res_new)
             # The change of D^T D from the change of D: the difference of the two sums
             # loses the digits that near the minimum of an over-constrained structure
             # decide, and every step there was refused and damped down to nothing.
             dr = problem.residual_change(x, x_new)
-            change = float((dr * (res + res + dr)).sum())
+            change = float(np.dot(dr.reshape(-1), (res + res + dr).reshape(-1)))
             if change <= _COST_ROUNDING * cost + 1e-300:
                 break
             mu = max(10 * mu, 1e-8 * diag_max)
@@ -301,7 +306,7 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
     problem = problem or PoseProblem(structure)
     tol = options.tol
     sol = _lm(problem, np.zeros(problem.n_vars), 0.0, options)
-    crossing0 = unit_crossings(structure, problem.arm_pins(sol.x, 0.0))
+    crossing0 = problem.crossings(sol.x)
     ref = np.sign(crossing0)
     start_crossing = np.abs(crossing0)
     t_cur, history, locks = 0.0, [(0.0, sol.x)], []
@@ -319,7 +324,7 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
                         and failed_at[-1] - failed_at[0] < STALL_WINDOW):
                     stalled = t_cur
                     break
-            sign = np.sign(unit_crossings(structure, problem.arm_pins(cand.x, t_try)))
+            sign = np.sign(problem.crossings(cand.x))
             flipped = (sign * ref < 0).any(axis=1)
             turn = np.abs(cand.x[: problem.n_arms] - sol.x[: problem.n_arms]) / problem.rho
             jumped = turn.max() > tol.max_rotation_step
@@ -335,7 +340,7 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
                 if flipped.any():
                     # Beams that met were nearly aligned just before; a sign change from
                     # far away means the least-squares pose left its branch (a jam).
-                    before = np.abs(unit_crossings(structure, problem.arm_pins(sol.x, t_cur)))
+                    before = np.abs(problem.crossings(sol.x))
                     met = (before <= 0.05 * start_crossing).any(axis=1) & flipped
                     kind = np.where(met, "lock", "jump")
                     locks = [Lock(int(u), float(t_try), str(kind[u]))
