@@ -159,6 +159,9 @@ STALL_WINDOW = 0.02
 
 #: Relative rounding of D^T D: a trial step that raises the cost by less is not worse.
 _COST_ROUNDING = 1e-12
+#: A change of D^T D by more than this fraction is far above that rounding: the difference
+#: of the two sums then has the digits that acceptance and the gain test read.
+_DIRECT_GAIN = 1e-6
 
 
 def unit_crossings(structure: Structure, arm_pins: np.ndarray) -> np.ndarray:
@@ -222,8 +225,10 @@ def _lm(problem: PoseProblem, x0: np.ndarray, t: float, opts: SolverOptions) -> 
             # The change of D^T D from the change of D: the difference of the two sums
             # loses the digits that near the minimum of an over-constrained structure
             # decide, and every step there was refused and damped down to nothing.
-            dr = problem.residual_change(x, x_new)
-            change = float(np.dot(dr.reshape(-1), (res + res + dr).reshape(-1)))
+            change = cost_new - cost
+            if abs(change) < _DIRECT_GAIN * cost:
+                dr = problem.residual_change(x, x_new)
+                change = float(np.dot(dr.reshape(-1), (res + res + dr).reshape(-1)))
             if change <= _COST_ROUNDING * cost + 1e-300:
                 break
             mu = max(10 * mu, 1e-8 * diag_max)
@@ -381,15 +386,17 @@ def _deployment(problem: PoseProblem, reached: list, locks: tuple, converged,
                 stalled: float | None = None) -> Deployment:
     n, k = problem.n_arms, len(reached)
     ts = np.array([t for t, _ in reached])
-    angles = np.empty((k, n))
-    offsets = np.empty((k, n, 2))
-    defl = np.empty((k, len(problem.arm_i)))
-    for m, (t, sol) in enumerate(reached):
-        theta, offs = problem.split(sol.x, t)
-        angles[m] = theta
-        # a pin p moves to R (p - c) + offs = R p + (offs - R c)
-        offsets[m] = offs - np.einsum("aij,aj->ai", rotation(theta), problem.pivots)
-        defl[m] = np.hypot(sol.residual[:, 0], sol.residual[:, 1])
+    xs = np.array([sol.x for _, sol in reached]).reshape(k, problem.n_vars)
+    angles = xs[:, :n] / problem.rho
+    offs = np.broadcast_to(problem.pivots, (k, n, 2)).copy()
+    offs[:, problem.free] += xs[:, n:].reshape(k, -1, 2)
+    ka, kb = problem.anchor_arms
+    for m, t in enumerate(ts):
+        offs[m, ka], offs[m, kb] = anchor_placement(problem.structure, float(t))
+    # a pin p moves to R (p - c) + offs = R p + (offs - R c)
+    offsets = offs - np.einsum("kaij,aj->kai", rotation(angles), problem.pivots)
+    res = np.array([sol.residual for _, sol in reached]).reshape(k, -1, 2)
+    defl = np.hypot(res[..., 0], res[..., 1])
     its = np.array([sol.iterations for _, sol in reached], dtype=np.int64)
     if locks:
         # Hundreds of units can lock at one step; the first names the place, locks has all.
