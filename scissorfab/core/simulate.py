@@ -394,7 +394,11 @@ def _deployment(problem: PoseProblem, reached: list, locks: tuple, converged,
     for m, t in enumerate(ts):
         offs[m, ka], offs[m, kb] = anchor_placement(problem.structure, float(t))
     # a pin p moves to R (p - c) + offs = R p + (offs - R c)
-    offsets = offs - np.einsum("kaij,aj->kai", rotation(angles), problem.pivots)
+    c, s = np.cos(angles), np.sin(angles)
+    px, py = problem.pivots[:, 0], problem.pivots[:, 1]
+    offs[..., 0] -= c * px - s * py
+    offs[..., 1] -= s * px + c * py
+    offsets = offs
     res = np.array([sol.residual for _, sol in reached]).reshape(k, -1, 2)
     defl = np.hypot(res[..., 0], res[..., 1])
     its = np.array([sol.iterations for _, sol in reached], dtype=np.int64)
