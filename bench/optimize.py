@@ -11,11 +11,16 @@ Sections (each can be run alone):
 * ``paper``    the same closed structure of ``--paper-units`` units optimised by
   ``optimizer="paper"`` (finite-difference BFGS, ``--paper-iterations`` cap) and by the
   fast method: time for the fast method to reach the baseline's final E, and the ratio.
-* ``scaling``  time per outer iteration of the fast method for bent rings of 25 ... 400
-  units.
+* ``scaling``  time per outer iteration of the fast method for bent rings of 25 ... 1,000
+  units, and the fitted exponent.
+
+Every figure is printed with issue #19's goal for it (duck -> bird <= 5 s, every closed
+design <= 10 s, >= 100 x the paper's method, linear scaling); ``--json PATH`` also writes
+the figures as JSON, so that runs can be compared.
 
     python bench/optimize.py [designs ring70 paper scaling] [--paper-units 24]
-        [--paper-iterations 20] [--scaling-iterations 6] [--only NAME] [--json PATH]
+        [--paper-iterations 20] [--scaling-iterations 6] [--scaling-units 25,...,1000]
+        [--only NAME] [--json PATH]
 """
 
 from __future__ import annotations
@@ -109,15 +114,19 @@ def section_designs(args) -> None:
               f"{'met' if wall <= limit else 'NOT met'})")
         summary.append((path.stem, structure.n_units, after.L_max_arm, before.D_max,
                         after.D_max, goal, before.E_shape, after.E_shape, wall,
-                        result.iterations, result.status))
+                        result.iterations, result.status, limit,
+                        bool(wall <= limit and after.D_max <= goal
+                             and after.E_shape <= before.E_shape)))
     print(f"== summary (separation: {args.separation})")
     print(f"  {'design':<17}{'units':>6}{'L_max':>8}{'D_max topo':>12}{'D_max opt':>11}"
-          f"{'target':>10}{'E_sh topo':>11}{'E_sh opt':>10}{'s':>8}{'its':>5}{'st':>4}")
-    for name, n, lmax, d0, d1, goal, e0, e1, wall, its, st in summary:
+          f"{'goal':>10}{'E_sh topo':>11}{'E_sh opt':>10}{'s':>8}{'its':>5}{'st':>4}")
+    for name, n, lmax, d0, d1, goal, e0, e1, wall, its, st, limit, ok in summary:
         print(f"  {name:<17}{n:>6}{lmax:>8.2f}{d0:>12.3e}{d1:>11.3e}{goal:>10.2e}"
-              f"{e0:>11.4f}{e1:>10.4f}{wall:>8.1f}{its:>5}{st:>4}")
+              f"{e0:>11.4f}{e1:>10.4f}{wall:>8.1f}{its:>5}{st:>4}  "
+              f"(goal <= {limit:g} s: {'met' if ok else 'NOT met'})")
     keys = ("design", "units", "L_max_arm", "D_max_topology", "D_max", "D_max_goal",
-            "E_shape_topology", "E_shape", "seconds", "iterations", "status")
+            "E_shape_topology", "E_shape", "seconds", "iterations", "status",
+            "goal_seconds", "goals_met")
     return {"designs": [dict(zip(keys, row)) for row in summary]}
 
 
@@ -133,7 +142,8 @@ def section_ring70(args) -> None:
     print(f"  wall time {wall:.2f} s (goal <= {DUCK_BIRD_GOAL_S:g} s: "
           f"{'met' if wall <= DUCK_BIRD_GOAL_S else 'NOT met'})")
     return {"ring70": {"seconds": wall, "D_max": result.after.D_max,
-                       "iterations": result.iterations, "status": result.status}}
+                       "iterations": result.iterations, "status": result.status,
+                       "goal_seconds": DUCK_BIRD_GOAL_S}}
 
 
 def _time_to_reach(history, value):
@@ -157,15 +167,19 @@ def section_paper(args) -> None:
           f"{fast.history.time_ms[-1] / 1e3:.2f} s ({fast.message})")
     print(row_text("paper", paper.after))
     print(row_text("fast", fast.after))
+    ratio = None
     if t_fast is None:
-        print("  the fast method did not reach the baseline's final E")
+        print("  the fast method did not reach the baseline's final E "
+              f"(goal >= {SPEEDUP_GOAL:g}x: NOT met)")
     else:
         ratio = t_paper / t_fast
         print(f"  fast reaches E <= {e_paper:.6e} after {t_fast / 1e3:.3f} s: "
               f"{ratio:.0f}x less time (goal >= {SPEEDUP_GOAL:g}x: "
               f"{'met' if ratio >= SPEEDUP_GOAL else 'NOT met'})")
     return {"paper": {"units": n, "paper_seconds": t_paper / 1e3, "paper_E": e_paper,
-                      "fast_seconds_to_paper_E": None if t_fast is None else t_fast / 1e3}}
+                      "paper_iterations": paper.iterations,
+                      "fast_seconds_to_paper_E": None if t_fast is None else t_fast / 1e3,
+                      "speedup": ratio, "goal_speedup": SPEEDUP_GOAL}}
 
 
 def section_scaling(args) -> None:
@@ -174,7 +188,7 @@ def section_scaling(args) -> None:
     print(f"  {'units':>6} {'arms':>6} {'unknowns/sample':>16} {'s/iteration':>12} "
           f"{'per unit (ms)':>14}")
     rows = []
-    for n in (25, 50, 100, 200, 400):
+    for n in (int(v) for v in args.scaling_units.split(",")):
         ring = bent_ring(n)
         result = optimize(ring, max_iterations=its)
         h = result.history
@@ -201,6 +215,8 @@ def main() -> None:
     ap.add_argument("--paper-units", type=int, default=24)
     ap.add_argument("--paper-iterations", type=int, default=20)
     ap.add_argument("--scaling-iterations", type=int, default=6)
+    ap.add_argument("--scaling-units", default="25,50,100,200,400,1000",
+                    help="unit counts of the scaling section (comma-separated)")
     ap.add_argument("--only", default="", help="run only designs whose name contains this")
     ap.add_argument("--separation", choices=("pipeline", "none"), default="pipeline",
                     help="designs: separation as scissorfab.pipeline passes it, or none")
