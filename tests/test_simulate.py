@@ -210,3 +210,62 @@ def test_a_long_open_chain_solves_each_state_in_about_one_newton_step():
     assert dep.success and dep.D_max < 1e-9
     assert dep.iterations.mean() < 1.2
     assert len(dep.times) == 101
+
+
+def _straight_ring(n=100):
+    r0 = 40.0 / np.sin(np.pi / n) * np.sin(np.pi / 12)
+    return hoberman_ring(n, beam=30.0, radii=(r0 * 0.6, r0 * 0.62), straight=True)
+
+
+def test_the_residual_change_keeps_the_digits_the_difference_of_residuals_loses():
+    ring = hoberman_ring(10, radii=(40.0, 60.0), straight=True)
+    prob = PoseProblem(ring)
+    rng = np.random.default_rng(3)
+    x = rng.normal(scale=0.3, size=prob.n_vars)
+    direction = rng.normal(size=prob.n_vars)
+    t = 0.4
+    big = x + 1e-3 * direction
+    exact = prob.residual(big, t) - prob.residual(x, t)
+    assert np.abs(prob.residual_change(x, big).reshape(-1) - exact).max() < 1e-12
+    # a step of 1e-10 mm: D changes by about J dx, which the plain difference gets to a few
+    # digits only (the pins are tens of mm from the origin)
+    tiny = x + 1e-10 * direction
+    linear = prob.jacobian(x, t) @ (tiny - x)
+    plain = prob.residual(tiny, t) - prob.residual(x, t)
+    change = prob.residual_change(x, tiny).reshape(-1)
+    scale = np.abs(linear).max()
+    # (to the rounding of theta = s / rho itself, which the residuals use as well)
+    assert np.abs(change - linear).max() < 1e-6 * scale
+    assert np.abs(plain - linear).max() > 10 * np.abs(change - linear).max()
+
+
+def test_crossings_from_the_angles_are_those_of_the_posed_arms():
+    from scissorfab.core.simulate import unit_crossings
+
+    for structure in (hoberman_ring(12, radii=(40.0, 60.0), straight=True),
+                      hoberman_ring(9, radii=(40.0, 70.0)), lazy_tong(6)):
+        prob = PoseProblem(structure)
+        x = np.random.default_rng(5).normal(scale=0.4, size=prob.n_vars)
+        posed = unit_crossings(structure, prob.arm_pins(x, 0.6))
+        np.testing.assert_allclose(prob.crossings(x), posed,
+                                   atol=1e-9 * np.abs(posed).max())
+
+
+def test_a_pose_at_the_least_squares_minimum_is_not_solved_again():
+    """At the minimum of an over-constrained ring the Gauss-Newton step lowers D^T D by less
+    than the sum of squares can show: judged by that difference, such steps were refused and
+    damped trial after trial (13 residual evaluations here, ~5 a state in a deployment)."""
+    from scissorfab.core.simulate import solve_pose
+
+    ring = _straight_ring()
+    prob = PoseProblem(ring)
+    x = solve_pose(ring, 0.5, problem=prob).x
+    for _ in range(3):
+        x = solve_pose(ring, 0.5, initial=x, problem=prob).x
+    calls = []
+    real = prob.residual_and_slopes
+    prob.residual_and_slopes = lambda *a: calls.append(1) or real(*a)
+    sol = solve_pose(ring, 0.5, initial=x, problem=prob)
+    assert sol.success
+    assert len(calls) <= 3
+    assert np.abs(sol.x - x).max() < 1e-9
