@@ -266,14 +266,17 @@ class PoseProblem:
         ab = np.bincount(self._vary_target, weights=vary.reshape(-1)[self._vary_sel],
                          minlength=len(self._ab_const))
         ab += self._ab_const
+        return ab.reshape(n, band + 1).T, self.gradient(res, gi, gj)
+
+    def gradient(self, res: np.ndarray, gi: np.ndarray, gj: np.ndarray) -> np.ndarray:
+        """J^T D (n_vars,), unpermuted, from the residuals and slopes of every block."""
         g = np.empty((len(res), 6))
         g[:, 0] = (gi * res).sum(1)
         g[:, 1:3] = res
         g[:, 3] = -(gj * res).sum(1)
         g[:, 4:6] = -res
-        grad = np.bincount(self._grad_target, weights=g.reshape(-1)[self._grad_sel],
-                           minlength=n)
-        return ab.reshape(n, band + 1).T, grad
+        return np.bincount(self._grad_target, weights=g.reshape(-1)[self._grad_sel],
+                           minlength=self.n_vars)
 
 
 def _complex(v: np.ndarray) -> np.ndarray:

@@ -20,7 +20,7 @@ from .kinematics import PoseProblem, anchor_placement
 from .structure import Structure
 from .tolerance import TOL, Tolerance
 
-_PBSV = lapack.get_lapack_funcs("pbsv", (np.zeros(1),))
+_PBSV, _PBTRS = lapack.get_lapack_funcs(("pbsv", "pbtrs"), (np.zeros(1),))
 
 __all__ = ["SolverOptions", "PoseSolution", "Lock", "Deployment", "solve_pose", "simulate",
            "unit_crossings"]
@@ -162,6 +162,9 @@ _COST_ROUNDING = 1e-12
 #: A change of D^T D by more than this fraction is far above that rounding: the difference
 #: of the two sums then has the digits that acceptance and the gain test read.
 _DIRECT_GAIN = 1e-6
+#: A step at most this fraction of the median beam changes J^T J by about as little,
+#: relatively: the next step is solved with the same factorisation.
+_CHORD_STEP = 1e-6
 
 
 def unit_crossings(structure: Structure, arm_pins: np.ndarray) -> np.ndarray:
@@ -182,6 +185,29 @@ def _sum_sq(res: np.ndarray) -> float:
     return float(np.dot(flat, flat))
 
 
+def _trial(problem: PoseProblem, x, res, cost, dx, t, anchor):
+    """The pose x + dx: ``(x_new, res_new, gi_new, gj_new, cost_new, change)``.
+
+    ``change`` is that of D^T D, from the change of D where the difference of the two sums
+    loses the digits that decide: near the minimum of an over-constrained structure every
+    step was refused by that difference and damped down to nothing.
+    """
+    x_new = x + dx
+    res_new, gi_new, gj_new = problem.residual_and_slopes(x_new, t, anchor)
+    cost_new = _sum_sq(res_new)
+    change = cost_new - cost
+    if abs(change) < _DIRECT_GAIN * cost:
+        dr = problem.residual_change(x, x_new)
+        change = float(np.dot(dr.reshape(-1), (res + res + dr).reshape(-1)))
+    return x_new, res_new, gi_new, gj_new, cost_new, change
+
+
+def _unpermuted(problem: PoseProblem, dp: np.ndarray) -> np.ndarray:
+    dx = np.empty_like(dp)
+    dx[problem.perm] = dp
+    return dx
+
+
 def _lm(problem: PoseProblem, x0: np.ndarray, t: float, opts: SolverOptions) -> PoseSolution:
     """Levenberg-Marquardt on the band-stored normal equations.
 
@@ -196,48 +222,52 @@ def _lm(problem: PoseProblem, x0: np.ndarray, t: float, opts: SolverOptions) -> 
     step_tol = opts.tol.solver_step * max(1.0, scale)
     exact_cost = len(res) * (opts.tol.solver_step * max(1.0, scale)) ** 2
     band = problem.bandwidth
-    mu, last_step, it = 0.0, np.inf, 0
+    mu, last_step, it, factor = 0.0, np.inf, 0, None
     if cost <= exact_cost * 1e-6:
         return PoseSolution(x, cost, 0, True, res)
     while it < opts.max_iterations:
         it += 1
-        ab, grad = problem.normal_equations(res, gi, gj)
-        diag_max = float(ab[band].max())
-        floor = 1e-14 * diag_max
-        rhs = -grad[problem.perm]
-        while True:
-            ab_try = ab.copy(order="F")
-            # Undamped first: the normal equations of a long chain have a condition number
-            # far above 1e14, and a floor of 1e-14 of the largest diagonal on every step
-            # turned Gauss-Newton into a slow damped iteration (a 5,000-unit tong took
-            # minutes). The floor is for systems Cholesky refuses.
-            if mu > 0:
-                ab_try[band] += max(mu, floor)
-            _, dp, info = _PBSV(ab_try, rhs, lower=0, overwrite_ab=1)
-            if info != 0:
-                mu = max(10 * mu, 1e-10 * diag_max)
-                continue
-            dx = np.empty_like(dp)
-            dx[problem.perm] = dp
-            x_new = x + dx
-            res_new, gi_new, gj_new = problem.residual_and_slopes(x_new, t, anchor)
-            cost_new = _sum_sq(res_new)
-            # The change of D^T D from the change of D: the difference of the two sums
-            # loses the digits that near the minimum of an over-constrained structure
-            # decide, and every step there was refused and damped down to nothing.
-            change = cost_new - cost
-            if abs(change) < _DIRECT_GAIN * cost:
-                dr = problem.residual_change(x, x_new)
-                change = float(np.dot(dr.reshape(-1), (res + res + dr).reshape(-1)))
-            if change <= _COST_ROUNDING * cost + 1e-300:
-                break
-            mu = max(10 * mu, 1e-8 * diag_max)
-            if mu > 1e12 * diag_max:
-                return PoseSolution(x, cost, it, False, res)
+        trial = None
+        if factor is not None:
+            # After a tiny undamped step J^T J has changed by as little, relatively: the
+            # last factorisation gives the next step (checked like any other).
+            dp, _ = _PBTRS(factor, -problem.gradient(res, gi, gj)[problem.perm], lower=0)
+            dx = _unpermuted(problem, dp)
+            trial = _trial(problem, x, res, cost, dx, t, anchor)
+            if trial[5] > _COST_ROUNDING * cost + 1e-300:
+                trial = None
+        factor = None
+        if trial is None:
+            ab, grad = problem.normal_equations(res, gi, gj)
+            diag_max = float(ab[band].max())
+            floor = 1e-14 * diag_max
+            rhs = -grad[problem.perm]
+            while True:
+                ab_try = ab.copy(order="F")
+                # Undamped first: the normal equations of a long chain have a condition
+                # number far above 1e14, and a floor of 1e-14 of the largest diagonal on
+                # every step turned Gauss-Newton into a slow damped iteration (a 5,000-unit
+                # tong took minutes). The floor is for systems Cholesky refuses.
+                if mu > 0:
+                    ab_try[band] += max(mu, floor)
+                c, dp, info = _PBSV(ab_try, rhs, lower=0, overwrite_ab=1)
+                if info != 0:
+                    mu = max(10 * mu, 1e-10 * diag_max)
+                    continue
+                dx = _unpermuted(problem, dp)
+                trial = _trial(problem, x, res, cost, dx, t, anchor)
+                if trial[5] <= _COST_ROUNDING * cost + 1e-300:
+                    break
+                mu = max(10 * mu, 1e-8 * diag_max)
+                if mu > 1e12 * diag_max:
+                    return PoseSolution(x, cost, it, False, res)
+            mu = mu / 10 if mu > floor else 0.0
+            factor = c if mu == 0 else None
         step = float(np.abs(dx).max())
+        x, res, gi, gj, cost, change = trial
         gain = -change
-        x, res, gi, gj, cost = x_new, res_new, gi_new, gj_new, cost_new
-        mu = mu / 10 if mu > floor else 0.0
+        if step > _CHORD_STEP * scale:
+            factor = None
         rate = step / last_step if np.isfinite(last_step) and last_step > 0 else 1.0
         if (step <= step_tol or cost <= exact_cost
                 or (rate < 0.5 and step * rate / (1 - rate) <= step_tol)
