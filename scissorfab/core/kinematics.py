@@ -251,7 +251,7 @@ class PoseProblem:
         """J^T J in upper band storage (permuted, Fortran-ordered) and J^T D (unpermuted).
 
         A block row is [g_i, e_r, -g_j, -e_r] (columns s_i, tau_i, s_j, tau_j), so the
-        6 x 6 product B^T B has a constant translation part and 11 entries that vary.
+        6 x 6 product B^T B has a constant translation part and 11 nonzero entries that vary.
         """
         n, band = self.n_vars, self.bandwidth
         gix, giy, gjx, gjy = gi[:, 0], gi[:, 1], gj[:, 0], gj[:, 1]

@@ -261,8 +261,8 @@ def _lm(problem: PoseProblem, x0: np.ndarray, t: float, opts: SolverOptions) -> 
                 mu = max(10 * mu, 1e-8 * diag_max)
                 if mu > 1e12 * diag_max:
                     return PoseSolution(x, cost, it, False, res)
+            factor = c if mu == 0 else None  # the factor of an undamped step only
             mu = mu / 10 if mu > floor else 0.0
-            factor = c if mu == 0 else None
         step = float(np.abs(dx).max())
         x, res, gi, gj, cost, change = trial
         gain = -change
