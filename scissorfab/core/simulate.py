@@ -222,7 +222,7 @@ def _lm(problem: PoseProblem, x0: np.ndarray, t: float, opts: SolverOptions) -> 
     step_tol = opts.tol.solver_step * max(1.0, scale)
     exact_cost = len(res) * (opts.tol.solver_step * max(1.0, scale)) ** 2
     band = problem.bandwidth
-    mu, last_step, it, factor = 0.0, np.inf, 0, None
+    mu, last_step, it, factor, gain = 0.0, np.inf, 0, None, np.inf
     if cost <= exact_cost * 1e-6:
         return PoseSolution(x, cost, 0, True, res)
     while it < opts.max_iterations:
@@ -274,7 +274,9 @@ def _lm(problem: PoseProblem, x0: np.ndarray, t: float, opts: SolverOptions) -> 
                 or gain <= opts.tol.solver_cost * cost):
             return PoseSolution(x, cost, it, True, res)
         last_step = step
-    return PoseSolution(x, cost, it, False, res)
+    # Out of iterations on a slow (near-singular) descent: converged when the last step
+    # lowered D^T D by less than its rounding, which no step could be told from.
+    return PoseSolution(x, cost, it, bool(gain <= _COST_ROUNDING * cost), res)
 
 
 def solve_pose(structure: Structure, t: float, *, initial: np.ndarray | None = None,
