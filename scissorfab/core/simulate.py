@@ -20,7 +20,7 @@ from .kinematics import PoseProblem, anchor_placement
 from .structure import Structure
 from .tolerance import TOL, Tolerance
 
-_PBSV = lapack.get_lapack_funcs("pbsv", (np.zeros(1),))
+_PBSV, _PBTRS = lapack.get_lapack_funcs(("pbsv", "pbtrs"), (np.zeros(1),))
 
 __all__ = ["SolverOptions", "PoseSolution", "Lock", "Deployment", "solve_pose", "simulate",
            "unit_crossings"]
@@ -157,6 +157,16 @@ class Deployment:
 MAX_UNCONVERGED = 25
 STALL_WINDOW = 0.02
 
+#: Relative rounding of D^T D: a trial step that raises the cost by less is not worse.
+_COST_ROUNDING = 1e-12
+#: A change of D^T D by more than this fraction is far above that rounding: the difference
+#: of the two sums then has the digits that acceptance and the gain test read.
+_DIRECT_GAIN = 1e-6
+#: A step at most this fraction of the median beam changes J^T J by about as little,
+#: relatively: the next step is solved with the same factorisation.
+_CHORD_STEP = 1e-6
+
+
 def unit_crossings(structure: Structure, arm_pins: np.ndarray) -> np.ndarray:
     """Signed crossing of every unit's beams; shape (U, 2) for the l and r sides.
 
@@ -170,6 +180,34 @@ def unit_crossings(structure: Structure, arm_pins: np.ndarray) -> np.ndarray:
     return np.stack([left, right], axis=1)
 
 
+def _sum_sq(res: np.ndarray) -> float:
+    flat = res.reshape(-1)
+    return float(np.dot(flat, flat))
+
+
+def _trial(problem: PoseProblem, x, res, cost, dx, t, anchor):
+    """The pose x + dx: ``(x_new, res_new, gi_new, gj_new, cost_new, change)``.
+
+    ``change`` is that of D^T D, from the change of D where the difference of the two sums
+    loses the digits that decide: near the minimum of an over-constrained structure every
+    step was refused by that difference and damped down to nothing.
+    """
+    x_new = x + dx
+    res_new, gi_new, gj_new = problem.residual_and_slopes(x_new, t, anchor)
+    cost_new = _sum_sq(res_new)
+    change = cost_new - cost
+    if abs(change) < _DIRECT_GAIN * cost:
+        dr = problem.residual_change(x, x_new)
+        change = float(np.dot(dr.reshape(-1), (res + res + dr).reshape(-1)))
+    return x_new, res_new, gi_new, gj_new, cost_new, change
+
+
+def _unpermuted(problem: PoseProblem, dp: np.ndarray) -> np.ndarray:
+    dx = np.empty_like(dp)
+    dx[problem.perm] = dp
+    return dx
+
+
 def _lm(problem: PoseProblem, x0: np.ndarray, t: float, opts: SolverOptions) -> PoseSolution:
     """Levenberg-Marquardt on the band-stored normal equations.
 
@@ -179,53 +217,66 @@ def _lm(problem: PoseProblem, x0: np.ndarray, t: float, opts: SolverOptions) -> 
     anchor = anchor_placement(problem.structure, t)
     x = x0.copy()
     res, gi, gj = problem.residual_and_slopes(x, t, anchor)
-    cost = float((res * res).sum())
+    cost = _sum_sq(res)
     scale = max(problem.length_scale, 1e-12)
     step_tol = opts.tol.solver_step * max(1.0, scale)
     exact_cost = len(res) * (opts.tol.solver_step * max(1.0, scale)) ** 2
     band = problem.bandwidth
-    mu, last_step, it = 0.0, np.inf, 0
+    mu, last_step, it, factor, gain = 0.0, np.inf, 0, None, np.inf
     if cost <= exact_cost * 1e-6:
         return PoseSolution(x, cost, 0, True, res)
     while it < opts.max_iterations:
         it += 1
-        ab, grad = problem.normal_equations(res, gi, gj)
-        diag_max = float(ab[band].max())
-        floor = 1e-14 * diag_max
-        rhs = -grad[problem.perm]
-        while True:
-            ab_try = ab.copy()
-            # Undamped first: the normal equations of a long chain have a condition number
-            # far above 1e14, and a floor of 1e-14 of the largest diagonal on every step
-            # turned Gauss-Newton into a slow damped iteration (a 5,000-unit tong took
-            # minutes). The floor is for systems Cholesky refuses.
-            if mu > 0:
-                ab_try[band] += max(mu, floor)
-            _, dp, info = _PBSV(ab_try, rhs, lower=0, overwrite_ab=1)
-            if info != 0:
-                mu = max(10 * mu, 1e-10 * diag_max)
-                continue
-            dx = np.empty_like(dp)
-            dx[problem.perm] = dp
-            x_new = x + dx
-            res_new, gi_new, gj_new = problem.residual_and_slopes(x_new, t, anchor)
-            cost_new = float((res_new * res_new).sum())
-            if cost_new <= cost * (1 + 1e-12) + 1e-300:
-                break
-            mu = max(10 * mu, 1e-8 * diag_max)
-            if mu > 1e12 * diag_max:
-                return PoseSolution(x, cost, it, False, res)
+        trial = None
+        if factor is not None:
+            # After a tiny undamped step J^T J has changed by as little, relatively: the
+            # last factorisation gives the next step (checked like any other).
+            dp, _ = _PBTRS(factor, -problem.gradient(res, gi, gj)[problem.perm], lower=0)
+            dx = _unpermuted(problem, dp)
+            trial = _trial(problem, x, res, cost, dx, t, anchor)
+            if trial[5] > _COST_ROUNDING * cost + 1e-300:
+                trial = None
+        factor = None
+        if trial is None:
+            ab, grad = problem.normal_equations(res, gi, gj)
+            diag_max = float(ab[band].max())
+            floor = 1e-14 * diag_max
+            rhs = -grad[problem.perm]
+            while True:
+                ab_try = ab.copy(order="F")
+                # Undamped first: the normal equations of a long chain have a condition
+                # number far above 1e14, and a floor of 1e-14 of the largest diagonal on
+                # every step turned Gauss-Newton into a slow damped iteration (a 5,000-unit
+                # tong took minutes). The floor is for systems Cholesky refuses.
+                if mu > 0:
+                    ab_try[band] += max(mu, floor)
+                c, dp, info = _PBSV(ab_try, rhs, lower=0, overwrite_ab=1)
+                if info != 0:
+                    mu = max(10 * mu, 1e-10 * diag_max)
+                    continue
+                dx = _unpermuted(problem, dp)
+                trial = _trial(problem, x, res, cost, dx, t, anchor)
+                if trial[5] <= _COST_ROUNDING * cost + 1e-300:
+                    break
+                mu = max(10 * mu, 1e-8 * diag_max)
+                if mu > 1e12 * diag_max:
+                    return PoseSolution(x, cost, it, False, res)
+            factor = c if mu == 0 else None  # the factor of an undamped step only
+            mu = mu / 10 if mu > floor else 0.0
         step = float(np.abs(dx).max())
-        gain = cost - cost_new
-        x, res, gi, gj, cost = x_new, res_new, gi_new, gj_new, cost_new
-        mu = mu / 10 if mu > floor else 0.0
+        x, res, gi, gj, cost, change = trial
+        gain = -change
+        if step > _CHORD_STEP * scale:
+            factor = None
         rate = step / last_step if np.isfinite(last_step) and last_step > 0 else 1.0
         if (step <= step_tol or cost <= exact_cost
                 or (rate < 0.5 and step * rate / (1 - rate) <= step_tol)
                 or gain <= opts.tol.solver_cost * cost):
             return PoseSolution(x, cost, it, True, res)
         last_step = step
-    return PoseSolution(x, cost, it, False, res)
+    # Out of iterations on a slow (near-singular) descent: converged when the last step
+    # lowered D^T D by less than its rounding, which no step could be told from.
+    return PoseSolution(x, cost, it, bool(gain <= _COST_ROUNDING * cost), res)
 
 
 def solve_pose(structure: Structure, t: float, *, initial: np.ndarray | None = None,
@@ -292,7 +343,7 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
     problem = problem or PoseProblem(structure)
     tol = options.tol
     sol = _lm(problem, np.zeros(problem.n_vars), 0.0, options)
-    crossing0 = unit_crossings(structure, problem.arm_pins(sol.x, 0.0))
+    crossing0 = problem.crossings(sol.x)
     ref = np.sign(crossing0)
     start_crossing = np.abs(crossing0)
     t_cur, history, locks = 0.0, [(0.0, sol.x)], []
@@ -310,7 +361,7 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
                         and failed_at[-1] - failed_at[0] < STALL_WINDOW):
                     stalled = t_cur
                     break
-            sign = np.sign(unit_crossings(structure, problem.arm_pins(cand.x, t_try)))
+            sign = np.sign(problem.crossings(cand.x))
             flipped = (sign * ref < 0).any(axis=1)
             turn = np.abs(cand.x[: problem.n_arms] - sol.x[: problem.n_arms]) / problem.rho
             jumped = turn.max() > tol.max_rotation_step
@@ -326,7 +377,7 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
                 if flipped.any():
                     # Beams that met were nearly aligned just before; a sign change from
                     # far away means the least-squares pose left its branch (a jam).
-                    before = np.abs(unit_crossings(structure, problem.arm_pins(sol.x, t_cur)))
+                    before = np.abs(problem.crossings(sol.x))
                     met = (before <= 0.05 * start_crossing).any(axis=1) & flipped
                     kind = np.where(met, "lock", "jump")
                     locks = [Lock(int(u), float(t_try), str(kind[u]))
@@ -367,15 +418,21 @@ def _deployment(problem: PoseProblem, reached: list, locks: tuple, converged,
                 stalled: float | None = None) -> Deployment:
     n, k = problem.n_arms, len(reached)
     ts = np.array([t for t, _ in reached])
-    angles = np.empty((k, n))
-    offsets = np.empty((k, n, 2))
-    defl = np.empty((k, len(problem.arm_i)))
-    for m, (t, sol) in enumerate(reached):
-        theta, offs = problem.split(sol.x, t)
-        angles[m] = theta
-        # a pin p moves to R (p - c) + offs = R p + (offs - R c)
-        offsets[m] = offs - np.einsum("aij,aj->ai", rotation(theta), problem.pivots)
-        defl[m] = np.hypot(sol.residual[:, 0], sol.residual[:, 1])
+    xs = np.array([sol.x for _, sol in reached]).reshape(k, problem.n_vars)
+    angles = xs[:, :n] / problem.rho
+    offs = np.broadcast_to(problem.pivots, (k, n, 2)).copy()
+    offs[:, problem.free] += xs[:, n:].reshape(k, -1, 2)
+    ka, kb = problem.anchor_arms
+    for m, t in enumerate(ts):
+        offs[m, ka], offs[m, kb] = anchor_placement(problem.structure, float(t))
+    # a pin p moves to R (p - c) + offs = R p + (offs - R c)
+    c, s = np.cos(angles), np.sin(angles)
+    px, py = problem.pivots[:, 0], problem.pivots[:, 1]
+    offs[..., 0] -= c * px - s * py
+    offs[..., 1] -= s * px + c * py
+    offsets = offs
+    res = np.array([sol.residual for _, sol in reached]).reshape(k, -1, 2)
+    defl = np.hypot(res[..., 0], res[..., 1])
     its = np.array([sol.iterations for _, sol in reached], dtype=np.int64)
     if locks:
         # Hundreds of units can lock at one step; the first names the place, locks has all.
