@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from .core.sharing import share_shapes
+from .fab.sizing import round_scale_up
 from .core.tolerance import TOL
 
 __all__ = ["SharingOutcome", "share_parts", "count_parts", "PLAY_SHARE", "TOLERANCE_STEPS",
@@ -30,6 +31,9 @@ PLAY_SHARE = 0.2
 #: untied structure fits: 10 % of a 0.09 mm E_shape is 0.009 mm, which no one can see on an
 #: object 800 mm across, while a part fewer is one less to print.
 FIT_FLOOR = 5e-4
+#: Grouping of the constructed arms (mm): the units the construction made alike differ by
+#: round-off only.
+CONSTRUCTION_TOL = 0.05
 #: Tolerances tried, as fractions of ``part_tolerance``, largest first.
 TOLERANCE_STEPS = (1.0, 0.5, 0.25)
 #: At most this many distinct arms are few already: sharing is not worth its seconds.
@@ -84,8 +88,8 @@ def count_parts(structure) -> int:
 
 
 def share_parts(design, structure, after, deployment, *, optimize_options: dict,
-                time_left: float = math.inf, say=None,
-                workers: int | None = None) -> SharingOutcome:
+                time_left: float = math.inf, say=None, workers: int | None = None,
+                constructed=None) -> SharingOutcome:
     """Share arm shapes of an optimised ``structure`` when the result stays good enough.
 
     Parameters
@@ -105,6 +109,11 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
         Processes that run the tied optimisations of the tolerances at once (default: one
         per core, at most one per tolerance; 1 runs them one after another). The outcome
         is the same either way: the largest tolerance whose result passes is kept.
+    constructed : Structure, optional
+        The structure as constructed (same topology). Its arms come in few shapes (the
+        parallel units of a segment are alike, the joint units symmetric), which the
+        optimiser spreads apart; when they are fewer than any tolerance gives, they are
+        tried first, tied, from the constructed geometry, and kept on the same terms.
     """
     say = say or (lambda stage, info=None: None)
     tol = float(design.optimize.get("part_tolerance", 1.0))
@@ -134,10 +143,18 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
         if shared.n_shapes >= before:
             break
         groupings.append((tol * step, shared))
+    kinds = [f"shapes shared within {t:g} mm" for t, _ in groupings]
+    if constructed is not None:
+        # snapped to the construction's shapes, the tied run starts from its geometry
+        shared = share_shapes(constructed.pins, tol=CONSTRUCTION_TOL)
+        if shared.n_shapes < min([before] + [g.n_shapes for _, g in groupings]):
+            # the fewest shapes, so tried first, like the largest tolerance
+            groupings.insert(0, (CONSTRUCTION_TOL, shared))
+            kinds.insert(0, f"the construction's {shared.n_shapes} shapes")
     runs = _tied_runs(structure, groupings, optimize_options,
                       deadline=time.monotonic() + time_left, workers=workers, say=say)
     with contextlib.closing(runs):      # closing stops the tries no longer needed
-        for t_try, _shared, result, seconds in runs:
+        for kind, (t_try, _shared, result, seconds) in zip(kinds, runs):
             if result is None:
                 tried.append("the time limit was reached")
                 break
@@ -148,12 +165,16 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
                     and row.E_shape <= e_bar and n < before and not closer):
                 return SharingOutcome(
                     result.structure, row, result.deployment, before, n, t_try,
-                    f"parts: {before} distinct arms -> {n} (shapes shared within {t_try:g} mm and "
-                    f"optimised again in {seconds:.1f} s; E_shape "
+                    f"parts: {before} distinct arms -> {n} ({kind}, optimised again in "
+                    f"{seconds:.1f} s; E_shape "
                     f"{after.E_shape:.4g} -> {row.E_shape:.4g} mm, D_max {after.D_max:.3g} -> "
                     f"{row.D_max:.3g} mm)")
-            tried.append(f"{t_try:g} mm: "
-                         f"{closer or _why(result, structure, n, before, d_bar, e_bar)}")
+            why = closer or _why(result, structure, n, before, d_bar, e_bar)
+            if kind.startswith("the construction") and why.startswith("E_shape") \
+                    and after.E_shape > 0:
+                slack_needed = round_scale_up((row.E_shape / after.E_shape - 1.0) * 1.01)
+                why += f" (part_slack = {slack_needed:g} would keep them)"
+            tried.append(f"{kind.replace('shapes shared within ', '')}: {why}")
     if not tried:
         return keep
     return SharingOutcome(structure, after, deployment, before, before, 0.0,

@@ -256,7 +256,7 @@ def _share(design, con, structure, after, dep, *, options, time_left, say):
     pass on the shared structure. Returns ``(outcome, structure, after, deployment)``."""
     say("share", {"arms": structure.n_arms})
     parts = share_parts(design, structure, after, dep, say=say, time_left=time_left,
-                        optimize_options=options)
+                        optimize_options=options, constructed=con.structure)
     if not parts.tolerance:
         return parts, structure, after, dep
     try:

@@ -213,3 +213,45 @@ def test_a_shared_beam_respects_the_floor_of_every_member():
     assert np.all(tie.expand(h0) >= lo - 1e-12) and np.all(tie.expand(h0) <= hi + 1e-12)
     # the bend is shared as a mirror image
     assert expanded[0, 2] + expanded[1, 2] == pytest.approx(2 * np.pi * 10.0)
+
+
+@pytest.fixture(scope="module")
+def default_untied():
+    """The default design optimised with no sharing, and its construction."""
+    import types
+
+    from scissorfab.pipeline import default_design_path, design_structure
+    from scissorfab.io.design_file import read_design
+
+    design = read_design(default_design_path())
+    off = replace(design, optimize=types.MappingProxyType(
+        {**design.optimize, "part_tolerance": 0.0}))
+    return design, design_structure(off)
+
+
+def test_the_construction_shapes_are_kept_when_the_slack_allows_them(default_untied):
+    """The optimiser makes every arm of the default design different; the construction's
+    few shapes, tied and optimised from the constructed geometry, close the ring as well
+    and fit worse. With the default slack they are refused, and the note says which
+    part_slack keeps them; with that slack they are kept."""
+    from scissorfab.part_sharing import share_parts
+    from scissorfab.pipeline import _separation
+
+    design, out = default_untied
+    con = out.construction
+    options = dict(samples=100, weight=1e-3, **_separation(design, con.structure))
+
+    def share(slack):
+        d = replace(design, optimize={**design.optimize, "part_slack": slack})
+        return share_parts(d, out.structure, out.optimization.after, out.deployment,
+                           optimize_options=options, constructed=con.structure)
+
+    strict = share(0.1)
+    said = strict.message.split("the construction's ")[1]
+    assert strict.tolerance == 0.0 and said.split(" shapes:")[0] == "4"
+    slack = float(said.split("part_slack = ")[1].split(" ")[0])
+    kept = share(slack)
+    assert kept.parts_after == 4 < kept.parts_before
+    assert kept.message.split("(")[1].startswith("the construction's 4 shapes, optimised")
+    assert kept.after.D_max <= 0.2 * design.fabrication.hole_clearance
+    assert kept.after.E_shape <= (1 + slack) * out.optimization.after.E_shape + 1e-9
