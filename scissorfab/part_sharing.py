@@ -201,9 +201,7 @@ def _tied_runs(structure, groupings, options, *, deadline: float, workers, say):
             if got[0] is None:
                 return
         return
-    import multiprocessing
-
-    pool = multiprocessing.get_context("fork").Pool(processes=workers)
+    pool = _pool(workers)
     try:
         pending = [pool.apply_async(_timed_tied_run, (structure, shared, options, deadline))
                    for _, shared in groupings]
@@ -216,6 +214,23 @@ def _tied_runs(structure, groupings, options, *, deadline: float, workers, say):
     finally:
         pool.terminate()
         pool.join()
+
+
+def _pool(workers: int):
+    """A pool of ``workers`` forked processes that end silently when stopped."""
+    import multiprocessing
+
+    return multiprocessing.get_context("fork").Pool(processes=workers, initializer=_quiet)
+
+
+def _quiet() -> None:
+    """A worker of :func:`_tied_runs` ends silently when stopped: the parent handles
+    Ctrl-C and ends its workers (the command line's handlers, inherited by the fork,
+    would turn that into a traceback each)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _worker_count(workers, tries: int) -> int:

@@ -255,3 +255,28 @@ def test_the_construction_shapes_are_kept_when_the_slack_allows_them(default_unt
     assert kept.message.split("(")[1].startswith("the construction's 4 shapes, optimised")
     assert kept.after.D_max <= 0.2 * design.fabrication.hole_clearance
     assert kept.after.E_shape <= (1 + slack) * out.optimization.after.E_shape + 1e-9
+
+
+def test_workers_stopped_early_end_without_a_traceback(capfd):
+    """When an early tolerance passes, the tries still running are stopped; under the
+    command line's signal handlers (SIGTERM raises KeyboardInterrupt, inherited by the
+    fork) they end silently."""
+    import signal
+    import time
+
+    from scissorfab.part_sharing import _pool
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        pool = _pool(1)
+        job = pool.apply_async(time.sleep, (60,))
+        time.sleep(1.0)                 # the worker is in its task
+        pool.terminate()
+        pool.join()
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    assert not job.ready()
+    assert "Traceback" not in capfd.readouterr().err
