@@ -107,7 +107,7 @@ def _candidates(design, con, ratio, steps):
         got = measure_construction(design, bigger)
         tried.append(f"{where} ({bigger.structure.n_units} units, needs {got.scale:.3g}x)")
         out.append((bigger, got))
-        if got.fits and got.deploys:
+        if got.fits and got.converged:
             break       # larger units would only fit the shapes less well
     return out, tried
 
@@ -151,7 +151,7 @@ def fit_units(design, con, *, steps=UNIT_STEPS, ratios=RATIOS) -> UnitFit:
 
     def rank(item):
         c, n = item
-        return (not n.deploys, not n.fits, n.overlaps,
+        return (not n.deploys, not n.converged, not n.fits, n.overlaps,
                 c.structure.n_units if not n.overlaps else n.scale, c.quality["shape_ratio"])
 
     chosen_con, chosen = min(found, key=rank)

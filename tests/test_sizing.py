@@ -189,11 +189,14 @@ points = [[0.0, 170.0], [-161.679, 52.533], [-99.923, -137.533], [99.923, -137.5
 
 def test_units_are_chosen_among_ratios_unless_the_design_gives_one():
     """Triangle -> pentagon (3 to 5 vertices, automatic correspondence) at 3.2x: at the
-    paper's ratio 2 the chosen structure jams near t = 0.08; the search also tries larger
-    ratios and keeps a structure that deploys and clears. A given ratio is kept."""
+    paper's ratio 2 the larger units jam near t = 0.08; the search also tries larger
+    ratios and keeps a structure that deploys with every pose converged (a ratio-4 one
+    whose parts would clear has poses that stop converging near t = 0.43, by a
+    bifurcation, so it comes after). A given ratio is kept."""
     design = scale_design(parse_design(TRIANGLE_PENTAGON), 3.2)
     con, fit = construct_and_fit(design, measure=True)
-    assert fit.need.deploys and fit.need.fits
+    assert fit.need.deploys and fit.need.converged
+    assert any(n.deploys and not n.converged and n.fits for _, n in fit.options)
     assert con.u0 / con.u1 != pytest.approx(2.0)
     given = scale_design(parse_design(TRIANGLE_PENTAGON.replace(
         "[target]", "[topology]\nratio = 2.0\n\n[target]")), 3.2)

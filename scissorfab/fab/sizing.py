@@ -75,6 +75,9 @@ class SizeNeed:
     deploys : bool
         Whether the simulation reached every sampled time (else the scale is only what the
         reached times need).
+    converged : bool
+        Whether, moreover, every pose converged to the solver's tolerance: one that did
+        not is near a bifurcation, where finer or coarser steps may deploy another way.
     """
 
     scale: float
@@ -86,6 +89,7 @@ class SizeNeed:
     closest_arms: float
     margin: float
     deploys: bool
+    converged: bool = True
 
     @property
     def fits(self) -> bool:
@@ -135,9 +139,10 @@ def measure_size_need(structure: Structure, params: FabricationParams, *,
     times = sample_times(samples)
     dep = deployment if deployment is not None else simulate(structure, times=times)
     deploys = len(dep.times) == len(times) and dep.status != 2
+    converged = deploys and dep.status == 0
     if not math.isfinite(beam_scale):
         return SizeNeed(math.inf, math.inf, 0.0, 0.0, "a beam has no length", shortest,
-                        math.inf, float(margin), deploys)
+                        math.inf, float(margin), deploys, converged)
     # Measured at the size the beams need (when larger): no answer is smaller, and a
     # structure far too small would otherwise put every part near every other.
     base = max(beam_scale, 1.0)
@@ -153,7 +158,7 @@ def measure_size_need(structure: Structure, params: FabricationParams, *,
     return SizeNeed(scale=max(beam_scale, clear_scale, least), beam_scale=beam_scale,
                     clearance_scale=clear_scale, contact_scale=touch_scale, limit=limit,
                     shortest_beam=shortest, closest_arms=closest, margin=float(margin),
-                    deploys=deploys)
+                    deploys=deploys, converged=converged)
 
 
 #: Samples searched at once: bounds the memory of the candidate pairs.
