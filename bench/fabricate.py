@@ -1,7 +1,8 @@
-"""Benchmark: 3D-print fabrication of a 100-unit ring (issue 5 targets).
+"""Benchmark: 3D-print fabrication of a 100-unit ring (issue #19's goal).
 
-Prints the time for every output (target <= 20 s) and for the clearance check over 53
-sampled times (target <= 5 s), with the time of each stage.
+Prints the time for every output (solids, clearance at 53 times, 3MF, STEP: goal <= 5 s)
+and for the clearance check over 53 sampled times alone, with the time of each stage
+(``step`` is the wait for the STEP export, which runs beside the other stages).
 
     python bench/fabricate.py [--units 100] [--samples 51] [--pin-kind printed|m3]
 """
@@ -37,7 +38,7 @@ def main() -> None:
     result = check_clearance(structure, params, times=times, deployment=dep)
     t2 = time.perf_counter()
     print(f"clearance check, {len(times)} samples: {t2 - t0:.2f} s "
-          f"(simulate {t1 - t0:.2f} s, check {t2 - t1:.2f} s; target <= 5 s); "
+          f"(simulate {t1 - t0:.2f} s, check {t2 - t1:.2f} s); "
           f"{result.pairs_tested} piece pairs in the narrow phase; {result.message}")
 
     with tempfile.TemporaryDirectory() as out:
@@ -45,7 +46,8 @@ def main() -> None:
         job = fabricate_print(structure, params, out, samples=args.samples)
         total = time.perf_counter() - t0
     stages = ", ".join(f"{k} {v:.2f} s" for k, v in job.timings.items())
-    print(f"all outputs: {total:.2f} s (target <= 20 s): {stages}")
+    print(f"all outputs: {total:.2f} s (goal <= 5 s: {'met' if total <= 5 else 'NOT met'}): "
+          f"{stages}")
     print(f"  {job.n_parts} printed parts on {job.n_plates} plates, {len(job.files)} files; "
           f"{job.message}")
 
