@@ -112,7 +112,8 @@ def _candidates(design, con, ratio, steps):
     return out, tried
 
 
-def fit_units(design, con, *, steps=UNIT_STEPS, ratios=RATIOS) -> UnitFit:
+def fit_units(design, con, *, steps=UNIT_STEPS, ratios=RATIOS,
+              parts: str = "printed parts") -> UnitFit:
     """The construction to build for a printed design, chosen for its parts.
 
     A design's own ``[topology] u0`` is kept and only measured. With the default, the
@@ -133,6 +134,8 @@ def fit_units(design, con, *, steps=UNIT_STEPS, ratios=RATIOS) -> UnitFit:
         Unit sizes tried, as multiples of the default u0, ascending.
     ratios : tuple of float
         Ratios u0 / u1 tried when the design gives none.
+    parts : str
+        What the design's ``[fabrication]`` parts are, for the note on the unit size.
     """
     need = measure_construction(design, con)
     if design.topology.get("u0") is not None or not need.overlaps:
@@ -160,7 +163,7 @@ def fit_units(design, con, *, steps=UNIT_STEPS, ratios=RATIOS) -> UnitFit:
         return UnitFit(chosen_con, need, tuple(tried), tuple(found))
     ratio = chosen_con.u0 / chosen_con.u1
     note = (f"u0 {con.u0:.4g} mm (the default) gave {con.structure.n_units} units whose "
-            f"printed parts {'overlap' if need.overlaps else 'crowd'} ({need.limit}); "
+            f"{parts} {'overlap' if need.overlaps else 'crowd'} ({need.limit}); "
             f"used u0 = {chosen_con.u0:.4g} mm and ratio {ratio:g}: "
             f"{chosen_con.structure.n_units} units"
             + ("" if chosen.overlaps else ", whose parts clear"))
@@ -335,7 +338,9 @@ def fit_smaller_parts(design, fit: UnitFit):
         return None     # the same-layer arms set the need, in proportion to their width
     small = replace(design, fabrication=least)
     default = fit.options[0][0] if fit.options else fit.construction
-    found = fit_units(small, default, steps=FINE_UNIT_STEPS, ratios=FINE_RATIOS)
+    found = fit_units(small, default, steps=FINE_UNIT_STEPS, ratios=FINE_RATIOS,
+                      parts=f"smallest printed parts ({least.arm_width:g} mm arms on "
+                            f"{least.pin_diameter:g} mm pins)")
     if found.need.overlaps or not found.need.deploys:
         return None
     con = found.construction

@@ -263,6 +263,9 @@ def test_a_print_left_to_default_parts_gets_the_largest_smaller_parts_that_fit()
     assert not p.problems()                                  # the wall rule holds
     assert fit.need.fits and not fit.need.overlaps
     assert measure_size_need(con.structure, p).fits          # measured, not assumed
+    # the unit size was searched for the smallest parts, and its note says so
+    assert any("smallest printed parts (4.1 mm arms on 2 mm pins) overlap" in m
+               for m in con.messages)
     for key in ("arm_width", "pin_diameter"):
         assert f"{key} = {getattr(p, key):g}" in note
     assert "--fit" in note
