@@ -53,7 +53,7 @@ class UnitFit:
     tried : tuple of str
         One phrase per other unit size tried, in order.
     options : tuple of (Construction, SizeNeed)
-        Every construction measured, the default's first (empty when only that one was).
+        Every construction measured, the default's first.
     """
 
     construction: Construction
@@ -139,11 +139,11 @@ def fit_units(design, con, *, steps=UNIT_STEPS, ratios=RATIOS,
     """
     need = measure_construction(design, con)
     if design.topology.get("u0") is not None or not need.overlaps:
-        return UnitFit(con, need)
+        return UnitFit(con, need, options=((con, need),))
     if need.beam_scale > steps[-1]:
         # beams grow about in proportion to u0: when even the largest units could not
         # carry the holes, only a larger drawing can, and the default is what scales
-        return UnitFit(_warned(con, need), need)
+        return UnitFit(_warned(con, need), need, options=((con, need),))
     given = "ratio" in design.topology_given
     ratios = (design.topology.get("ratio", 2.0),) if given else ratios
     found, tried = [(con, need)], []
@@ -261,7 +261,8 @@ FINE_UNIT_STEPS = tuple(sorted({round(1.5 ** k, 6) for k in range(1, 6)}
                                | {round(1.25 ** k, 6) for k in range(1, 10)}))
 FINE_RATIOS = (2.0, 2.5, 3.0, 3.5, 4.0)
 #: The finer search is not made when the smallest arms, scaling the need by their width,
-#: would still leave it above this: it has not found more than about a third.
+#: would still leave it above this: on the desk pairs it found needs at most 7 % below
+#: that estimate, and the closed pairs it skips need 1.5-2.2 by it.
 HOPELESS = 1.4
 #: Keys that size a print's parts: a design giving none of them may get smaller parts.
 PART_KEYS = ("arm_width", "pin_diameter", "head_diameter", "hole_clearance", "pin_kind")
@@ -308,7 +309,7 @@ def fit_line_chain(design, fit: UnitFit):
                     f"({fit.need.limit}); built as a line chain of {con.structure.n_units} "
                     f"straight units instead ([topology] method = \"line-chain\", {keys}), "
                     "whose parts clear")
-            return chain, UnitFit(con, need), note
+            return chain, UnitFit(con, need, options=((con, need),)), note
     return None
 
 
@@ -337,8 +338,7 @@ def fit_smaller_parts(design, fit: UnitFit):
             > HOPELESS:
         return None     # the same-layer arms set the need, in proportion to their width
     small = replace(design, fabrication=least)
-    default = fit.options[0][0] if fit.options else fit.construction
-    found = fit_units(small, default, steps=FINE_UNIT_STEPS, ratios=FINE_RATIOS,
+    found = fit_units(small, fit.options[0][0], steps=FINE_UNIT_STEPS, ratios=FINE_RATIOS,
                       parts=f"smallest printed parts ({least.arm_width:g} mm arms on "
                             f"{least.pin_diameter:g} mm pins)")
     if found.need.overlaps or not found.need.deploys:

@@ -18,7 +18,6 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from .core.sharing import share_shapes
-from .fab.sizing import round_scale_up
 from .core.tolerance import TOL
 
 __all__ = ["SharingOutcome", "share_parts", "count_parts", "PLAY_SHARE", "TOLERANCE_STEPS",
@@ -137,24 +136,23 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
         optimize_options = dict(optimize_options, start="kept")
     rule = _untied_rule(structure, deployment, optimize_options)
     tried = []
-    groupings = []
+    tries = []
     for step in TOLERANCE_STEPS:
         shared = share_shapes(structure.pins, tol=tol * step)
         if shared.n_shapes >= before:
             break
-        groupings.append((tol * step, shared))
-    kinds = [f"shapes shared within {t:g} mm" for t, _ in groupings]
+        tries.append(_Try(tol * step, shared, f"{tol * step:g} mm"))
     if constructed is not None:
         # snapped to the construction's shapes, the tied run starts from its geometry
         shared = share_shapes(constructed.pins, tol=CONSTRUCTION_TOL)
-        if shared.n_shapes < min([before] + [g.n_shapes for _, g in groupings]):
+        if shared.n_shapes < min([before] + [t.shared.n_shapes for t in tries]):
             # the fewest shapes, so tried first, like the largest tolerance
-            groupings.insert(0, (CONSTRUCTION_TOL, shared))
-            kinds.insert(0, f"the construction's {shared.n_shapes} shapes")
-    runs = _tied_runs(structure, groupings, optimize_options,
+            tries.insert(0, _Try(CONSTRUCTION_TOL, shared,
+                                 f"the construction's {shared.n_shapes} shapes", True))
+    runs = _tied_runs(structure, tries, optimize_options,
                       deadline=time.monotonic() + time_left, workers=workers, say=say)
     with contextlib.closing(runs):      # closing stops the tries no longer needed
-        for kind, (t_try, _shared, result, seconds) in zip(kinds, runs):
+        for one, result, seconds in runs:
             if result is None:
                 tried.append("the time limit was reached")
                 break
@@ -163,18 +161,22 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
             closer = _closer_pairs(rule, result)
             if (result.valid and result.structure is not structure and row.D_max <= d_bar
                     and row.E_shape <= e_bar and n < before and not closer):
+                how = one.name if one.constructed else f"shapes shared within {one.name}"
                 return SharingOutcome(
-                    result.structure, row, result.deployment, before, n, t_try,
-                    f"parts: {before} distinct arms -> {n} ({kind}, optimised again in "
+                    result.structure, row, result.deployment, before, n, one.tolerance,
+                    f"parts: {before} distinct arms -> {n} ({how}, optimised again in "
                     f"{seconds:.1f} s; E_shape "
                     f"{after.E_shape:.4g} -> {row.E_shape:.4g} mm, D_max {after.D_max:.3g} -> "
                     f"{row.D_max:.3g} mm)")
             why = closer or _why(result, structure, n, before, d_bar, e_bar)
-            if kind.startswith("the construction") and why.startswith("E_shape") \
-                    and after.E_shape > 0:
+            # only the fit keeps them out: say how much more slack would keep them
+            if (one.constructed and not closer and result.valid and row.D_max <= d_bar
+                    and row.E_shape > e_bar and after.E_shape > 0):
+                from .fab.sizing import round_scale_up
+
                 slack_needed = round_scale_up((row.E_shape / after.E_shape - 1.0) * 1.01)
                 why += f" (part_slack = {slack_needed:g} would keep them)"
-            tried.append(f"{kind.replace('shapes shared within ', '')}: {why}")
+            tried.append(f"{one.name}: {why}")
     if not tried:
         return keep
     return SharingOutcome(structure, after, deployment, before, before, 0.0,
@@ -182,38 +184,54 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
                           f"fit ({'; '.join(tried)})")
 
 
-def _tied_runs(structure, groupings, options, *, deadline: float, workers, say):
-    """``(tolerance, grouping, result, seconds)`` of the tied run of every grouping, in
-    order; ``result`` is None when the time limit (``deadline``, on ``time.monotonic``)
-    was reached first, and nothing follows it.
+@dataclass(frozen=True, slots=True)
+class _Try:
+    """One grouping of the arms to optimise tied.
+
+    Attributes
+    ----------
+    tolerance : float
+        The grouping's tolerance (mm).
+    shared : SharedShapes
+    name : str
+        What it is, for the notes ("0.5 mm", "the construction's 4 shapes").
+    constructed : bool
+        The construction's own shapes, rather than the optimised arms shared.
+    """
+
+    tolerance: float
+    shared: Any
+    name: str
+    constructed: bool = False
+
+
+def _tied_runs(structure, tries, options, *, deadline: float, workers, say):
+    """``(try, result, seconds)`` of the tied run of every :class:`_Try`, in order;
+    ``result`` is None when the time limit (``deadline``, on ``time.monotonic``) was
+    reached first, and nothing follows it.
 
     The runs do not depend on each other, so with ``workers`` > 1 they run at once in
     forked processes, the earlier tolerances first; closing the generator stops those
     still running. Forking copies the structure without pickling it in, and no module is
     imported again (a script that calls the build needs no ``__main__`` guard).
     """
-    workers = _worker_count(workers, len(groupings))
-    if workers <= 1:
-        for t_try, shared in groupings:
-            say("share", {"tolerance": t_try, "shapes": shared.n_shapes})
-            got = _timed_tied_run(structure, shared, options, deadline)
-            yield (t_try, shared) + got
-            if got[0] is None:
-                return
-        return
-    pool = _pool(workers)
+    workers = _worker_count(workers, len(tries))
+    pool = _pool(workers) if workers > 1 else None
     try:
-        pending = [pool.apply_async(_timed_tied_run, (structure, shared, options, deadline))
-                   for _, shared in groupings]
-        for (t_try, shared), job in zip(groupings, pending):
-            say("share", {"tolerance": t_try, "shapes": shared.n_shapes})
-            got = job.get()
-            yield (t_try, shared) + got
+        pending = [None if pool is None else
+                   pool.apply_async(_timed_tied_run, (structure, t.shared, options, deadline))
+                   for t in tries]
+        for one, job in zip(tries, pending):
+            say("share", {"tolerance": one.tolerance, "shapes": one.shared.n_shapes})
+            got = (_timed_tied_run(structure, one.shared, options, deadline) if job is None
+                   else job.get())
+            yield (one,) + got
             if got[0] is None:
                 return
     finally:
-        pool.terminate()
-        pool.join()
+        if pool is not None:
+            pool.terminate()
+            pool.join()
 
 
 def _pool(workers: int):
