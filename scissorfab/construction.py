@@ -8,27 +8,11 @@ until they fit (``scissorfab build --fit``).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from .errors import Code, Problem, TopologyError
+from .io.design_file import default_design_path, load_design  # noqa: F401 (re-exported)
 
 __all__ = ["default_design_path", "load_design", "construct_design", "construct_and_fit",
            "fit_as_drawn", "fit_to_parts"]
-
-
-def default_design_path() -> Path:
-    """The design that ``scissorfab build`` builds when given none."""
-    return Path(__file__).resolve().parent / "data" / "default.toml"
-
-
-def load_design(design):
-    """``design`` itself when it is a Design; else the design file it names (None: the
-    shipped default)."""
-    from .io.design_file import Design, read_design
-
-    if isinstance(design, Design):
-        return design
-    return read_design(design if design is not None else default_design_path())
 
 
 #: Core option names that are ``[topology]`` keys of the design file.

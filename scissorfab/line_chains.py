@@ -105,9 +105,9 @@ def falls_back_to_line_chain(design_structure):
     @functools.wraps(design_structure)
     def run(design, **options):
         from .errors import BuildError, TopologyError
-        from .pipeline import _load
+        from .io.design_file import load_design
 
-        design = _load(design)
+        design = load_design(design)
         try:
             return design_structure(design, **options)
         except BuildError as exc:

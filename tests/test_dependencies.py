@@ -5,8 +5,11 @@ so that an upstream release that changes an API fails one test named after that 
 instead of dozens scattered over the suite. The versions installed are printed by
 ``python -m pytest -q tests/test_dependencies.py -rA`` (see ``test_versions_are_within_bounds``).
 
-The last tests check the package's own import graph: ``scissorfab.fab`` has no import cycle
-and does not import ``scissorfab.io``. Every import counts, those inside functions too
+The last tests check the package's own import graph, in the order of its layers: no import
+cycle anywhere; the core imports nothing of the package but itself and the exception
+classes (``scissorfab.errors``, which imports nothing of the package); the pictures
+(``scissorfab.viz``) never import the fabrication layer; and ``scissorfab.fab`` does not
+import ``scissorfab.io``. Every import counts, those inside functions too
 (they only put a cycle off until the call); those under ``if TYPE_CHECKING:`` do not run,
 so they do not.
 """
@@ -341,4 +344,27 @@ def test_fab_does_not_import_io():
     found = {m: sorted(d for d in deps if d == "scissorfab.io" or d.startswith("scissorfab.io."))
              for m, deps in _import_graph().items()
              if m == "scissorfab.fab" or m.startswith("scissorfab.fab.")}
+    assert {m: d for m, d in found.items() if d} == {}
+
+
+def test_the_package_has_no_import_cycle():
+    assert _cycles(_import_graph()) == []
+
+
+def _inside(module: str, package: str) -> bool:
+    return module == package or module.startswith(package + ".")
+
+
+def test_the_core_imports_only_itself_and_the_exceptions():
+    graph = _import_graph()
+    assert graph["scissorfab.errors"] == set()
+    found = {m: sorted(d for d in deps if not _inside(d, "scissorfab.core")
+                       and d not in ("scissorfab", "scissorfab.errors"))
+             for m, deps in graph.items() if _inside(m, "scissorfab.core")}
+    assert {m: d for m, d in found.items() if d} == {}
+
+
+def test_the_pictures_do_not_import_the_fabrication_layer():
+    found = {m: sorted(d for d in deps if _inside(d, "scissorfab.fab"))
+             for m, deps in _import_graph().items() if _inside(m, "scissorfab.viz")}
     assert {m: d for m, d in found.items() if d} == {}

@@ -9,13 +9,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from html import escape
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import StructureError
 from .geometry import Curve, rotation
-from .structure import Structure
 from .tolerance import TOL
+
+if TYPE_CHECKING:
+    from .structure import Structure
 
 __all__ = [
     "arm_entries",

@@ -382,6 +382,6 @@ class Structure:
 
     def _repr_svg_(self) -> str:
         """SVG of the t = 0 pose, so that Jupyter shows a structure as a picture."""
-        from .drawing import structure_svg  # drawing imports this module
+        from .drawing import structure_svg
 
         return structure_svg(self)

@@ -31,8 +31,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["Design", "read_design", "parse_design", "MAX_VERTICES", "PRIMITIVES",
-           "TOPOLOGY_KEYS", "OPTIMIZE_KEYS", "OPTIMIZERS"]
+__all__ = ["Design", "read_design", "parse_design", "load_design", "default_design_path",
+           "MAX_VERTICES", "PRIMITIVES", "TOPOLOGY_KEYS", "OPTIMIZE_KEYS", "OPTIMIZERS"]
 
 TOP_KEYS = ("name", "description", "source", "target", "topology", "optimize", "fabrication")
 # key -> (rule of design_rules.check_value, default)
@@ -347,3 +347,16 @@ def read_design(path) -> Design:
         raise DesignError(f"{path}: not UTF-8 text (byte {exc.start}); save the design "
                           "file as UTF-8") from None
     return parse_design(text, path=path)
+
+
+def default_design_path() -> Path:
+    """The design that ``scissorfab build`` builds when given none."""
+    return Path(__file__).resolve().parents[1] / "data" / "default.toml"
+
+
+def load_design(design) -> "Design":
+    """``design`` itself when it is a Design; else the design file it names (None: the
+    shipped default)."""
+    if isinstance(design, Design):
+        return design
+    return read_design(design if design is not None else default_design_path())
