@@ -551,13 +551,14 @@ def deployed_pins_of(structure, dep):
 def test_a_measured_input_is_not_simulated_again_and_the_result_carries_its_deployment(
         monkeypatch):
     import scissorfab.core.optimize as opt
+    import scissorfab.core.table2 as table2
 
     ring = perturbed_ring(12)
     plain = opt.optimize(ring, samples=10, max_iterations=3)
     measured = opt.measure(ring, samples=10, weight=1e-3)
     calls = []
-    real = opt.simulate
-    monkeypatch.setattr(opt, "simulate", lambda s, **kw: calls.append(s) or real(s, **kw))
+    real = table2.simulate
+    monkeypatch.setattr(table2, "simulate", lambda s, **kw: calls.append(s) or real(s, **kw))
     reused = opt.optimize(ring, samples=10, max_iterations=3, measured=measured)
     assert not any(s is ring for s in calls)
     assert reused.message == plain.message

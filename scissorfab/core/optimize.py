@@ -10,7 +10,10 @@ plus the envelope pins' rows by implicit differentiation (docs/paper-notes.md §
 paper's own method, BFGS on finite-difference gradients with the simulator re-run for
 every evaluation (:mod:`.paper_baseline`), kept only as a baseline to measure against.
 
-Every candidate is checked by the plain simulator over a dense grid; a structure that
+The steps are those of ``scipy.optimize.least_squares``: validate the options
+(:func:`_check_options`), prepare the objective and the rules (:func:`_prepare`), run one
+method of :data:`METHODS`, and select what is returned (:func:`.outcome.select_result`):
+every candidate is checked by the plain simulator over a dense grid, and a structure that
 locks, flips, jumps, has a beam below the minimum or (open) deflects is never returned as
 valid: the best valid structure is, with ``success = False`` and a message saying why.
 """
@@ -19,32 +22,30 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
 from ..errors import DesignError
 from .fast_method import _fast
-from .metrics import shape_error
 from .objective import TIME_DIGITS, DeploymentObjective, initial_poses, layout_of
+from .outcome import History, OptimizeResult, Prepared, Run, select_result
 from .paper_baseline import run_paper
 from .separation import SameLayerPairs, SeparationRule, deployed_pins
-from .simulate import Deployment, simulate
+from .simulate import Deployment
 from .straighten import fit_straight_arms
 from .structure import Structure
+from .table2 import (DENSE_SAMPLES, Table2Row, measure, measure_times, never_worse_problems,
+                     table2_report)
 from .tied import ShapeTie, TiedObjective
-from .tolerance import TOL
-from .validity import deflection_rounding, distinct_digits
+from .validity import deflection_rounding
 from .validity import ends as _ends, envelope as _envelope, envelope_limits as _envelope_limits
 from .validity import problems as _problems
 
 __all__ = ["OptimizeResult", "History", "Table2Row", "optimize", "measure", "table2_report",
            "default_min_beam", "never_worse_problems", "deflection_rounding", "OPTIMIZERS",
-           "DENSE_SAMPLES", "STARTS"]
+           "METHODS", "DENSE_SAMPLES", "STARTS"]
 
-OPTIMIZERS = ("fast", "paper")
-#: Dense grid on which D_max is verified and reported (issue #4: at least 1,001 samples).
-DENSE_SAMPLES = 1001
 # Wall left around a pin hole in a beam (mm), as the fabrication checks use.
 _WALL = 0.8
 # delta of the smooth distance, relative to the median beam (docs/paper-notes.md §6). Near 0 the
@@ -53,111 +54,8 @@ _WALL = 0.8
 # D_max 1.0e-2 after 18 iterations; with 1e-2 it reaches 4.4e-3 in 8). The first-power
 # E_shape is what is reported.
 _SMOOTHING = 1e-2
-@dataclass(frozen=True, slots=True)
-class Table2Row:
-    """The Table 2 columns of one structure (paper §8).
-
-    Attributes
-    ----------
-    units, iterations : int
-    time_ms : float
-    L_max_arm : float
-        Largest b_l + b_r (mm).
-    E_overall : float
-        Ê_conn + λ E_shape, with the first-power E_shape (Eq. 15).
-    D_max : float
-        Largest connection deflection over the dense grid (mm).
-    E_shape : float
-        Eq. 14, first-power mean distances (mm).
-    E_conn : float
-        Ê_conn of Eq. 12 over the K + 1 samples (mm^2).
-    locks : tuple of str
-        Descriptions of locks or jumps the dense simulation met (empty when none).
-    """
-
-    units: int
-    iterations: int
-    time_ms: float
-    L_max_arm: float
-    E_overall: float
-    D_max: float
-    E_shape: float
-    E_conn: float
-    locks: tuple = ()
-
-    def to_dict(self) -> dict:
-        """Plain JSON values; a measure the simulation could not reach is None."""
-        def num(v):
-            return float(v) if math.isfinite(v) else None
-        return {"units": self.units, "iterations": self.iterations,
-                "time_ms": round(self.time_ms, 3), "L_max_arm": num(self.L_max_arm),
-                "E_overall": num(self.E_overall), "D_max": num(self.D_max),
-                "E_shape": num(self.E_shape), "E_conn": num(self.E_conn),
-                "locks": list(self.locks)}
-
-
-@dataclass(frozen=True, slots=True)
-class History:
-    """Progress of the optimiser; entry 0 is the start.
-
-    Attributes
-    ----------
-    E : ndarray, shape (n,)
-        Objective (smooth E_shape) after every iteration.
-    D_max : ndarray, shape (n,)
-        Largest deflection over the K + 1 samples (mm).
-    time_ms : ndarray, shape (n,)
-        Wall time since the start.
-    """
-
-    E: np.ndarray
-    D_max: np.ndarray
-    time_ms: np.ndarray
-
-
-@dataclass(frozen=True, slots=True)
-class OptimizeResult:
-    """Result of :func:`optimize`, in the style of ``scipy.optimize.OptimizeResult``.
-
-    Attributes
-    ----------
-    success : bool
-        Converged and the returned structure passed every check.
-    status : int
-        0 converged; 1 iteration or time limit reached (structure valid, not converged);
-        2 the optimised structure failed a check, the input is returned; 3 neither the
-        optimised structure nor the input is valid (do not write it).
-    message : str
-    structure : Structure
-        The best valid structure (see ``valid``).
-    valid : bool
-        Whether ``structure`` passed every check: no lock, flip or jump over the dense grid,
-        beams at least ``min_beam`` (a beam the input has shorter: at least its input
-        length), arms straight in straight mode, open structures D = 0.
-    iterations : int
-    time_ms : float
-    history : History
-    before, after : Table2Row
-        Table 2 of the input and of ``structure``.
-    optimizer : str
-    deployment : Deployment
-        ``structure``'s deployment by the plain simulator over the dense grid merged with
-        the K + 1 samples, the one ``after`` was measured on (callers need not simulate
-        it again).
-    """
-
-    success: bool
-    status: int
-    message: str
-    structure: Structure
-    valid: bool
-    iterations: int
-    time_ms: float
-    history: History
-    before: Table2Row
-    after: Table2Row
-    optimizer: str
-    deployment: Deployment
+#: Straight starts :func:`optimize` knows (``start=``).
+STARTS = ("auto", "kept", "fitted")
 
 
 def default_min_beam(structure: Structure) -> float:
@@ -172,86 +70,7 @@ def default_min_beam(structure: Structure) -> float:
     return 2.0 * ((pin + 2.0 * clearance) / 2.0 + _WALL)
 
 
-def measure(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
-            dense: int = DENSE_SAMPLES, iterations: int = 0, time_ms: float = 0.0):
-    """Table 2 of ``structure`` by the plain simulator, and the dense deployment.
 
-    Ê_conn and E_shape use the K + 1 objective samples, D_max the ``dense`` grid (the
-    two grids are merged into one simulation). Returns ``(Table2Row, Deployment)``.
-    """
-    k_times = np.linspace(0.0, 1.0, samples + 1)
-    dep = simulate(structure, times=_measure_times(samples, dense))
-    reached = np.isin(np.round(k_times, TIME_DIGITS), dep.times)
-    pick = np.flatnonzero(np.isin(dep.times, np.round(k_times, TIME_DIGITS)))
-    e_conn = float((dep.deflections[pick] ** 2).sum(axis=1).mean()) if pick.size else math.inf
-    e_shape = 0.0
-    for curve, k, ok in ((structure.source, 0, reached[0]),
-                         (structure.target, len(dep.times) - 1, reached[-1])):
-        if curve is not None:
-            e_shape += (shape_error(structure, dep.arm_pins(structure.pins, k), curve)
-                        if ok else math.inf)
-    if not reached.all():
-        e_conn = math.inf
-    row = Table2Row(units=structure.n_units, iterations=int(iterations),
-                    time_ms=float(time_ms), L_max_arm=structure.max_arm_length,
-                    E_overall=e_conn + weight * e_shape, D_max=dep.D_max, E_shape=e_shape,
-                    E_conn=e_conn, locks=tuple(lk.describe() for lk in dep.locks))
-    return row, dep
-
-
-def _measure_times(samples: int, dense: int = DENSE_SAMPLES) -> np.ndarray:
-    """The times :func:`measure` simulates: the dense grid merged with the K + 1 samples."""
-    return np.unique(np.round(np.concatenate([np.linspace(0.0, 1.0, dense),
-                                              np.linspace(0.0, 1.0, samples + 1)]),
-                              TIME_DIGITS))
-
-
-def table2_report(before: Table2Row, after: Table2Row) -> dict:
-    """The ``report.json`` object: Table 2 columns for the topology and optimised results."""
-    columns = ["units", "iterations", "time_ms", "L_max_arm", "E_overall", "D_max",
-               "E_shape", "E_conn"]
-    return {"columns": columns, "topology": before.to_dict(), "optimized": after.to_dict(),
-            "units_of_measure": {"time_ms": "ms", "L_max_arm": "mm", "D_max": "mm",
-                                 "E_shape": "mm", "E_conn": "mm^2", "E_overall": "mixed"}}
-
-
-def never_worse_problems(row: Table2Row, reference: Table2Row, *,
-                         shape: bool = True, rounding: float = 0.0) -> list:
-    """How ``row`` is worse than ``reference`` in E_shape or the dense D_max (empty: not).
-
-    The optimised structure may not fit its shapes worse than the topology
-    result, and a result that closes worse than its input is no optimisation.
-    ``shape=False`` leaves E_shape out (straight arms trade the fit for flat stock, as
-    the envelope guard already allows). A D_max up to ``rounding`` (mm) is never worse:
-    an open structure deflects by solver rounding only
-    (:func:`.validity.deflection_rounding`).
-    """
-    p = []
-    for name in ("E_shape", "D_max") if shape else ("D_max",):
-        new, old = getattr(row, name), getattr(reference, name)
-        if name == "D_max":
-            old = max(old, rounding)
-        if math.isfinite(old) and not new <= old * (1 + 1e-9) + TOL.length:
-            a, b = distinct_digits(new, old)
-            p.append(f"{name} {a} mm is worse than the input's {b} mm")
-    return p
-
-
-
-# Iterates no worse than the input that are checked densely, best first.
-_NEVER_WORSE_TRIES = 3
-
-
-def _backoff(last: int, tries: int = 6) -> list:
-    """Accepted iterates to check, newest first, at doubling distances from ``last``."""
-    out, step = [], 1
-    while last - step + 1 >= 1 and len(out) < tries:
-        out.append(last - step + 1)
-        step *= 2
-    return out
-
-
-# -- entry point ---------------------------------------------------------------------------
 def _check_options(samples, weight, optimizer, max_iterations, time_limit, min_beam,
                    progress, separation, contact):
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
@@ -289,9 +108,6 @@ def _check_options(samples, weight, optimizer, max_iterations, time_limit, min_b
         raise DesignError("optimize.progress: must be callable as progress(iteration, E, D_max)")
 
 
-#: Straight starts :func:`optimize` knows (``start=``).
-STARTS = ("auto", "kept", "fitted")
-
 
 def _contacts(result: OptimizeResult, contact) -> int:
     """Same-layer arm pairs of ``result`` that come closer than ``contact`` (touching)."""
@@ -321,8 +137,7 @@ def _better_start(fitted: OptimizeResult, kept: OptimizeResult, contact) -> Opti
                    time_ms=fitted.time_ms + kept.time_ms)
 
 
-# Over the complexity bar until the planned split: validate, prepare, a method table, select.
-def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,  # noqa: C901
+def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
              straight_arms: bool = False, optimizer: str = "fast",
              max_iterations: int | None = None, time_limit: float | None = None,
              min_beam: float | None = None, progress=None,
@@ -397,51 +212,89 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3, 
     if start == "fitted" and (not straight or structure.closed):
         raise DesignError("optimize.start: 'fitted' needs straight_arms and an open "
                           "structure")
+    if shapes is not None and optimizer != "fast":
+        raise DesignError("optimize.shapes: shared shapes need the 'fast' optimizer")
     if start == "auto" and straight and not structure.closed:
-        if measured is None:
-            measured = measure(structure, samples=samples, weight=weight)
-        both = dict(samples=samples, weight=weight, straight_arms=True, optimizer=optimizer,
-                    max_iterations=max_iterations,
-                    time_limit=None if time_limit is None else 0.5 * time_limit,
-                    min_beam=min_beam, progress=progress, separation=separation,
-                    contact=contact, measured=measured)
-        dep_in = measured[1] if isinstance(measured, tuple) and len(measured) == 2 else None
-        if isinstance(dep_in, Deployment) and dep_in.times[-1] != 1.0:
-            # the chain to fit is the constructed one at t = 1, which it never reaches
-            kept = optimize(structure, start="kept", **both)
-            return replace(kept, message=f"{kept.message}; straight start beam lengths "
-                           f"kept (the input stops at t = {dep_in.times[-1]:.4g}, so "
-                           "there is no chain at t = 1 to fit)")
-        fitted = optimize(structure, start="fitted", **both)
-        if progress is not None:
-            # numbered on from the fitted run, so that live lines never restart at 0
-            offset = len(fitted.history.E)
-            both["progress"] = lambda it, e, d: progress(offset + it, e, d)
-        kept = optimize(structure, start="kept", **both)
-        return _better_start(fitted, kept, contact if contact is not None else separation)
+        return _both_starts(structure, samples=samples, weight=weight, optimizer=optimizer,
+                            max_iterations=max_iterations, time_limit=time_limit,
+                            min_beam=min_beam, progress=progress, separation=separation,
+                            contact=contact, measured=measured)
     t_start = time.perf_counter()
-    min_beam = default_min_beam(structure) if min_beam is None else float(min_beam)
     if max_iterations is None:
         max_iterations = 200 if optimizer == "fast" else 30
     deadline = t_start + (time_limit if time_limit is not None else math.inf)
+    measured = _checked_measured(structure, measured, samples=samples, weight=weight)
+    prepared = _prepare(structure, measured, samples=samples, weight=weight,
+                        straight=straight, start=start, shapes=shapes,
+                        min_beam=default_min_beam(structure) if min_beam is None
+                        else float(min_beam),
+                        separation=separation, contact=contact)
+    hist_e, hist_d, hist_t = [], [], []
 
+    def record(it, e, d):
+        hist_e.append(float(e))
+        hist_d.append(float(d))
+        hist_t.append(1e3 * (time.perf_counter() - t_start))
+        if progress is not None:
+            progress(int(it), float(e), float(d))
+
+    run = METHODS[optimizer](prepared, max_iterations=max_iterations, deadline=deadline,
+                             record=record)
+    history = History(np.array(hist_e), np.array(hist_d), np.array(hist_t))
+    return select_result(prepared, run, optimizer=optimizer, history=history,
+                         t_start=t_start)
+
+
+def _both_starts(structure: Structure, *, time_limit, progress, measured, samples, weight,
+                 **options) -> OptimizeResult:
+    """``start="auto"`` of an open straight structure: both straight starts, the better
+    returned (:func:`_better_start`), ``time_limit`` split between them."""
     if measured is None:
         measured = measure(structure, samples=samples, weight=weight)
-    elif not (isinstance(measured, tuple) and len(measured) == 2
-              and isinstance(measured[0], Table2Row) and isinstance(measured[1], Deployment)):
+    both = dict(options, samples=samples, weight=weight, straight_arms=True,
+                time_limit=None if time_limit is None else 0.5 * time_limit,
+                progress=progress, measured=measured)
+    dep_in = measured[1] if isinstance(measured, tuple) and len(measured) == 2 else None
+    if isinstance(dep_in, Deployment) and dep_in.times[-1] != 1.0:
+        # the chain to fit is the constructed one at t = 1, which it never reaches
+        kept = optimize(structure, start="kept", **both)
+        return replace(kept, message=f"{kept.message}; straight start beam lengths "
+                       f"kept (the input stops at t = {dep_in.times[-1]:.4g}, so "
+                       "there is no chain at t = 1 to fit)")
+    fitted = optimize(structure, start="fitted", **both)
+    if progress is not None:
+        # numbered on from the fitted run, so that live lines never restart at 0
+        offset = len(fitted.history.E)
+        both["progress"] = lambda it, e, d: progress(offset + it, e, d)
+    kept = optimize(structure, start="kept", **both)
+    contact = options.get("contact")
+    return _better_start(fitted, kept, contact if contact is not None
+                         else options.get("separation"))
+
+
+def _checked_measured(structure: Structure, measured, *, samples: int, weight: float):
+    """``measured`` when it is ``measure(structure)`` over the times of ``samples``; the
+    measurement itself when it is None."""
+    if measured is None:
+        return measure(structure, samples=samples, weight=weight)
+    if not (isinstance(measured, tuple) and len(measured) == 2
+            and isinstance(measured[0], Table2Row) and isinstance(measured[1], Deployment)):
         raise DesignError("optimize.measured: must be the (Table2Row, Deployment) pair "
                           "measure(structure, samples=, weight=) returns")
-    else:
-        expected = _measure_times(samples)
-        got = np.round(measured[1].times, TIME_DIGITS)
-        if len(got) > len(expected) or not np.array_equal(got, expected[:len(got)]):
-            raise DesignError("optimize.measured: its deployment is not over the times "
-                              f"measure() uses for samples={samples}")
+    expected = measure_times(samples)
+    got = np.round(measured[1].times, TIME_DIGITS)
+    if len(got) > len(expected) or not np.array_equal(got, expected[:len(got)]):
+        raise DesignError("optimize.measured: its deployment is not over the times "
+                          f"measure() uses for samples={samples}")
+    return measured
+
+
+def _prepare(structure: Structure, measured, *, samples: int, weight: float, straight: bool,
+             start: str, shapes, min_beam: float, separation, contact) -> Prepared:
+    """The objective, the start and the rules of one run (:class:`.outcome.Prepared`)."""
     before, dep0 = measured
     # Beams the input already has shorter than the minimum are not shortened further.
     floor = np.minimum(min_beam, structure.beam_lengths)
-    n_short = int((structure.beam_lengths < min_beam).sum())
-    input_problems = _problems(structure, before, dep0, floor=floor, straight=straight)
     smoothing = _SMOOTHING * float(np.median(structure.beam_lengths))
     obj = DeploymentObjective(structure, samples=samples, weight=weight,
                               straight_arms=straight, smoothing=smoothing)
@@ -453,26 +306,14 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3, 
                               f"input stops at t = {dep0.times[-1]:.4g}: use 'kept'")
         g_in = fit_straight_arms(structure, _ends(structure, dep0), floor=floor).beams.reshape(-1)
     g0 = np.clip(g_in, lo, hi)
-    fast_obj = obj
+    fast_obj, x0 = obj, g0
     if shapes is not None:
-        if optimizer != "fast":
-            raise DesignError("optimize.shapes: shared shapes need the 'fast' optimizer")
         tie = ShapeTie.of(obj, g0, shapes)
         lo, hi = tie.bounds(lo, hi)
-        h0 = np.clip(tie.reduce(g0), lo, hi)
-        fast_obj, g0 = TiedObjective(obj, tie), tie.expand(h0)
+        x0 = np.clip(tie.reduce(g0), lo, hi)
+        fast_obj, g0 = TiedObjective(obj, tie), tie.expand(x0)
     reshaped = straight or not np.array_equal(g0, g_in)
     layout0 = layout_of(obj, structure, g0) if reshaped else structure
-
-    hist_e, hist_d, hist_t = [], [], []
-
-    def record(it, e, d):
-        hist_e.append(float(e))
-        hist_d.append(float(d))
-        hist_t.append(1e3 * (time.perf_counter() - t_start))
-        if progress is not None:
-            progress(int(it), float(e), float(d))
-
     # Shared shapes: the input has its groups' shapes already, up to rounding and the
     # members' beam floors, so its own poses are the start; a cold simulation of the
     # layout could settle on another branch at t = 0.
@@ -485,147 +326,46 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3, 
                            else deployed_pins(structure.pins, dep0.angles, dep0.offsets),
                            contact=contact)
             if separation is not None and separation > 0 else None)
-    # The never-worse reference: the input, or the straightened start it was made into.
-    start_measured = measure(layout0, samples=samples, weight=weight) if reshaped else measured
-    reference = start_measured[0]
     # The envelope may not end worse than its fixed bar or the input's. Straight arms (§7)
     # are exempt: they trade the fit for flat stock, and on the paper's wood designs the
     # best straight structure found leaves a quarter of a shape's diagonal uncovered, which
     # the result's E_shape and the build report say.
     limits = (None if straight else
               _envelope_limits(_envelope(structure, _ends(structure, dep0))))
-    path = []
+    return Prepared(
+        structure=structure, samples=samples, weight=weight, straight=straight, start=start,
+        min_beam=min_beam, floor=floor, n_short=int((structure.beam_lengths < min_beam).sum()),
+        before=before, dep0=dep0,
+        input_problems=_problems(structure, before, dep0, floor=floor, straight=straight),
+        obj=obj, fast_obj=fast_obj, lo=lo, hi=hi, g0=g0, x0=x0, layout0=layout0, batch=batch,
+        rule=rule,
+        start_measured=(measure(layout0, samples=samples, weight=weight) if reshaped
+                        else measured),
+        limits=limits, rounding=deflection_rounding(structure))
 
-    # E_shape at t = 0 and 1 is the dense one; the sampled D_max is at most the dense.
-    def shape_ok(e_shape):
-        return straight or e_shape <= reference.E_shape * (1 + 1e-9) + TOL.length
 
-    rounding = deflection_rounding(structure)
+def _run_fast(p: Prepared, *, max_iterations: int, deadline: float, record) -> Run:
+    """The fast method (:mod:`.fast_method`)."""
+    path: list = []
+    _, batch, iterations, converged, reason = _fast(
+        p.fast_obj, p.x0, p.batch, p.lo, p.hi, max_iterations=max_iterations,
+        deadline=deadline, record=record, rule=p.rule, limits=p.limits, path=path,
+        excess=p.excess)
+    return Run(iterations, converged, reason, p.structure.with_pins(batch.pins[0]), path)
 
-    def closure_ok(d_max):
-        return d_max <= max(reference.D_max, rounding) * (1 + 1e-9) + TOL.length
 
-    def no_worse(e_shape, d_max):
-        return shape_ok(e_shape) and closure_ok(d_max)
+def _run_paper(p: Prepared, *, max_iterations: int, deadline: float, record) -> Run:
+    """The paper's method (:mod:`.paper_baseline`)."""
+    record(0, p.obj.value(p.batch)["E"], p.batch.D_max)
+    g, _, iterations, converged, reason = run_paper(
+        p.obj, p.structure, p.g0, p.lo, p.hi, max_iterations=max_iterations,
+        deadline=deadline, record=record, start=p.batch)
+    unmoved = bool(np.array_equal(g, p.g0))
+    candidate = p.layout0 if unmoved else layout_of(p.obj, p.structure, g)
+    return Run(iterations, converged, reason, candidate, [], unmoved)
 
-    def excess(e_shape, d_max):
-        # how much worse than the input, relative: <= 0 when no worse
-        if no_worse(e_shape, d_max):
-            return 0.0
-        return max(0.0 if straight else e_shape / max(reference.E_shape, TOL.length) - 1,
-                   d_max / max(reference.D_max, TOL.length) - 1)
 
-    if optimizer == "fast":
-        g, batch, iterations, converged, reason = _fast(
-            fast_obj, g0 if shapes is None else h0, batch, lo, hi,
-            max_iterations=max_iterations, deadline=deadline, record=record, rule=rule,
-            limits=limits, path=path, excess=excess)
-        candidate, unmoved = structure.with_pins(batch.pins[0]), False
-    else:
-        record(0, obj.value(batch)["E"], batch.D_max)
-        g, batch, iterations, converged, reason = run_paper(
-            obj, structure, g0, lo, hi, max_iterations=max_iterations, deadline=deadline,
-            record=record, start=batch)
-        unmoved = np.array_equal(g, g0)
-        candidate = layout0 if unmoved else layout_of(obj, structure, g)
-    last = path[-1] if optimizer == "fast" and path else None
-    if optimizer == "paper" and unmoved:
-        # Stopped (by the time limit) before its first step: the start, already measured,
-        # so that the limit is not spent again on the same dense simulation.
-        after, dep1 = replace(start_measured[0], iterations=iterations), start_measured[1]
-        problems = _problems(candidate, after, dep1, floor=floor, straight=straight,
-                             envelope=limits, rule=rule)
-        only_worse = False
-    elif last is not None and not no_worse(last[2], last[3]):
-        # Worse than the input on its own samples already (the dense D_max is at least
-        # the sampled one): not worth a dense simulation.
-        problems = []
-        if not shape_ok(last[2]):
-            a, b = distinct_digits(last[2], reference.E_shape)
-            problems.append(f"E_shape {a} mm is worse than the input's {b} mm")
-        if not closure_ok(last[3]):
-            a, b = distinct_digits(last[3], reference.D_max)
-            problems.append(f"D_max {a} mm (objective samples) is worse than the input's "
-                            f"{b} mm")
-        only_worse = True
-    else:
-        after, dep1 = measure(candidate, samples=samples, weight=weight,
-                              iterations=iterations)
-        worse = never_worse_problems(after, reference, shape=not straight,
-                                     rounding=rounding)
-        problems = _problems(candidate, after, dep1, floor=floor, straight=straight,
-                             envelope=limits, rule=rule) + worse
-        only_worse = len(problems) == len(worse)
-    history = History(np.array(hist_e), np.array(hist_d), np.array(hist_t))
-    common = dict(iterations=iterations, history=history, before=before, optimizer=optimizer)
-    elapsed = 1e3 * (time.perf_counter() - t_start)
-    notes = ""
-    if n_short:
-        notes += (f"; note: {n_short} beams of the input are shorter than the "
-                  f"minimum {min_beam:.4g} mm and were kept at least as long")
-    if rule is not None and rule.n_ignored:
-        notes += (f"; note: {rule.n_ignored} same-layer arm pairs already collide in "
-                  f"the {'fitted start' if start == 'fitted' else 'input'} (closer than "
-                  f"{rule.contact:.4g} mm) and were left to the clearance check")
-    ending = (f"converged ({reason}) in {iterations} iterations" if converged
-              else f"not converged: {reason} after {iterations} iterations")
-    if not problems:
-        return OptimizeResult(success=converged, status=0 if converged else 1,
-                              message=ending + notes, structure=candidate, valid=True,
-                              after=replace(after, time_ms=elapsed), time_ms=elapsed,
-                              deployment=dep1, **common)
-    why = "; ".join(problems)
-
-    def check(pins):
-        cand = structure.with_pins(pins)
-        row, dep = measure(cand, samples=samples, weight=weight, iterations=iterations)
-        return cand, row, dep, (_problems(cand, row, dep, floor=floor, straight=straight,
-                                          envelope=limits, rule=rule)
-                                + never_worse_problems(row, reference, shape=not straight,
-                                                     rounding=rounding))
-
-    # Only worse than the input in E_shape or D_max (the closure term buys its decrease
-    # with the shape fit, or the mean deflection with the largest): the path usually went
-    # through iterates that are not, and the best of them (least E) is the result.
-    fits = [j for j, (_, e, e_shape, d) in enumerate(path[:-1], start=1)
-            if no_worse(e_shape, d)]
-    tried = set()
-    if only_worse:
-        for j in sorted(fits, key=lambda j: path[j - 1][1])[:_NEVER_WORSE_TRIES]:
-            tried.add(j)
-            cand, row, dep, found = check(path[j - 1][0])
-            if not found:
-                elapsed = 1e3 * (time.perf_counter() - t_start)
-                return OptimizeResult(
-                    success=converged, status=0 if converged else 1, structure=cand,
-                    valid=True, time_ms=elapsed, deployment=dep, **common,
-                    message=(f"{ending}; the last iterate is worse than the input ({why}): "
-                             f"returned iterate {j}, the best that is no worse" + notes),
-                    after=replace(row, iterations=j, time_ms=elapsed))
-    # The dense grid can fail where the K + 1 samples passed (a pose the plain simulator
-    # cannot converge on a soft structure): the last iterate that passes is returned.
-    for j in _backoff(len(path) - 1):
-        if j in tried or j not in fits:
-            continue
-        cand, row, dep, found = check(path[j - 1][0])
-        if not found:
-            elapsed = 1e3 * (time.perf_counter() - t_start)
-            return OptimizeResult(
-                success=False, status=1, structure=cand, valid=True,
-                message=(f"not converged: the optimised structure is invalid ({why}); "
-                         f"returned iterate {j} of {iterations}, the last that passes"),
-                after=replace(row, iterations=j, time_ms=elapsed), time_ms=elapsed,
-                deployment=dep, **common)
-    if not input_problems:
-        return OptimizeResult(success=False, status=2,
-                              message=f"{ending}; the optimised structure is invalid "
-                                      f"({why}); returned the input", structure=structure,
-                              valid=True,
-                              after=replace(before, iterations=iterations, time_ms=elapsed),
-                              time_ms=elapsed, deployment=dep0, **common)
-    return OptimizeResult(success=False, status=3,
-                          message=f"no valid structure: the optimised one fails ({why}) and "
-                                  f"so does the input ({'; '.join(input_problems)})",
-                          structure=structure, valid=False,
-                          after=replace(before, iterations=iterations, time_ms=elapsed),
-                          time_ms=elapsed, deployment=dep0, **common)
+#: The methods of :func:`optimize` (``optimizer=``): each runs from a :class:`Prepared`
+#: start and returns the :class:`.outcome.Run` it ends on.
+METHODS = {"fast": _run_fast, "paper": _run_paper}
+OPTIMIZERS = tuple(METHODS)

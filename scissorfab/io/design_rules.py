@@ -9,6 +9,7 @@ from __future__ import annotations
 import difflib
 import math
 
+from ..core.optimize import OPTIMIZERS
 from ..errors import Code
 from .audit import Audit
 
@@ -16,7 +17,6 @@ __all__ = ["Audit", "check_value", "unknown_keys", "table_of", "show", "type_nam
            "is_number", "finite", "REQUIRED", "WRONG", "OPTIMIZERS", "METHODS", "MAX_SAMPLES",
            "MAX_COUNT"]
 
-OPTIMIZERS = ("fast", "paper")
 #: ``[topology] method``: the paper's construction (§5), or straight units solved onto a
 #: line and an open polyline (:mod:`scissorfab.core.line_chain`).
 METHODS = ("scissor", "line-chain")
