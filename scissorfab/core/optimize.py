@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -251,9 +252,9 @@ def _both_starts(structure: Structure, *, time_limit, progress, measured, sample
     returned (:func:`_better_start`), ``time_limit`` split between them."""
     if measured is None:
         measured = measure(structure, samples=samples, weight=weight)
-    both = dict(options, samples=samples, weight=weight, straight_arms=True,
-                time_limit=None if time_limit is None else 0.5 * time_limit,
-                progress=progress, measured=measured)
+    both: dict[str, Any] = dict(options, samples=samples, weight=weight, straight_arms=True,
+                                time_limit=None if time_limit is None else 0.5 * time_limit,
+                                progress=progress, measured=measured)
     dep_in = measured[1] if isinstance(measured, tuple) and len(measured) == 2 else None
     if isinstance(dep_in, Deployment) and dep_in.times[-1] != 1.0:
         # the chain to fit is the constructed one at t = 1, which it never reaches
@@ -306,7 +307,8 @@ def _prepare(structure: Structure, measured, *, samples: int, weight: float, str
                               f"input stops at t = {dep0.times[-1]:.4g}: use 'kept'")
         g_in = fit_straight_arms(structure, _ends(structure, dep0), floor=floor).beams.reshape(-1)
     g0 = np.clip(g_in, lo, hi)
-    fast_obj, x0 = obj, g0
+    fast_obj: DeploymentObjective | TiedObjective = obj
+    x0 = g0
     if shapes is not None:
         tie = ShapeTie.of(obj, g0, shapes)
         lo, hi = tie.bounds(lo, hi)

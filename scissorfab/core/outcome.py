@@ -228,8 +228,8 @@ def select_result(p: Prepared, run: Run, *, optimizer: str, history: History,
     """The :class:`OptimizeResult` of ``run``: its candidate when it passes, else the best
     earlier iterate that does, else the input (``t_start`` on ``time.perf_counter``)."""
     problems, only_worse, after, dep1 = _judge(p, run)
-    common = dict(iterations=run.iterations, history=history, before=p.before,
-                  optimizer=optimizer)
+    common: dict[str, Any] = dict(iterations=run.iterations, history=history,
+                                  before=p.before, optimizer=optimizer)
     elapsed = 1e3 * (time.perf_counter() - t_start)
     notes = ""
     if p.n_short:
@@ -345,7 +345,8 @@ def _earlier_iterate(p: Prepared, run: Run, *, why: str, ending: str, notes: str
 
 def _backoff(last: int, tries: int = 6) -> list:
     """Accepted iterates to check, newest first, at doubling distances from ``last``."""
-    out, step = [], 1
+    out: list[int] = []
+    step = 1
     while last - step + 1 >= 1 and len(out) < tries:
         out.append(last - step + 1)
         step *= 2
