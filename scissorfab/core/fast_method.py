@@ -322,8 +322,7 @@ _ENTERING_ROUNDS = 3
 _REPEAT = 1e-2
 
 
-# Over the complexity bar until the planned split of the optimiser's methods.
-def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,  # noqa: C901
+def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
           limits=None, path=None, excess=None):
     """Projected Levenberg-Marquardt with geodesic acceleration on the variable-projection
     model (objective.py). Returns (g, batch, iterations, converged, reason); ``path``, a
@@ -344,97 +343,127 @@ def _fast(obj, g, batch, lo, hi, *, max_iterations, deadline, record, rule=None,
     value = total(batch)
     record(0, value, batch.D_max)
     values = [value]
-    mu, nu, small, last_fit, excesses = 1e-4, 2.0, 0, 0, [0.0]
+    mu, small, last_fit, excesses = 1e-4, 0, 0, [0.0]
     for it in range(1, max_iterations + 1):
         if time.perf_counter() > deadline:
             return g, batch, it - 1, False, "time limit reached"
         try:
-            lsq = obj.least_squares_model(g, batch)
-            if spacing is not None:
-                spacing.rescale(obj.value(batch)["E"])
-                value = total(batch)
-                lsq = spacing.extend(lsq, g, batch)
-            model = _Model(lsq)
-            if spacing is not None:
-                f_new, j_new = spacing.ahead(g, batch)
-                model = model.with_rows(f_new, j_new) if len(f_new) else model
+            model, value = _model_at(obj, g, batch, spacing, total, value)
         except StructureError as err:
             return g, batch, it - 1, False, f"stopped: {err}"
         grad = model.grad
         free = ~(((g <= lo) & (grad > 0)) | ((g >= hi) & (grad < 0)))
         if not free.any() or np.abs(grad[free]).max() == 0.0:
             return g, batch, it - 1, True, "the projected gradient vanishes"
-        rounds, refused = 0, None
-        while True:
-            step, free_now = model.bounded_step(mu, g, lo, hi, free)
-            accepted, trial, ratio = False, None, np.nan
-            # Rows taken in that (nearly) stay inactive at the step give the step just
-            # refused: the damping goes up without trying it again (nor more such rounds).
-            repeat = (refused is not None and np.linalg.norm(model.scale * (step - refused))
-                      <= _REPEAT * np.linalg.norm(model.scale * refused))
-            refused, first = None, step
-            if repeat:
-                rounds = _ENTERING_ROUNDS
-            # The gain is judged against the first-order step's prediction: the correction
-            # only bends the path so that the model's prediction holds further out.
-            pred = 0.0 if repeat else model.predicted(step)
-            if pred > 0:
-                rvv = obj.shape_curvature(g, batch, model.lsq, step)
-                if np.any(rvv):
-                    second = model.step(mu, free_now, rvv)
-                    size = np.linalg.norm(model.scale * step)
-                    if 2 * np.linalg.norm(model.scale * second) <= _ACCELERATION * size:
-                        step = np.clip(g + step + 0.5 * second, lo, hi) - g
-                    else:
-                        pred = 0.0
-            if pred > 0:
-                g_try = np.clip(g + step, lo, hi)
-                trial, solved = _trial(obj, g_try, batch,
-                                       obj.predict_poses(g, batch, g_try - g), ref, flips,
-                                       spacing, guard)
-                if trial is not None:
-                    v_try = total(trial)
-                    ratio = (value - v_try) / pred
-                    accepted = ratio > 1e-4
-                if not accepted and solved is not None and rounds < _ENTERING_ROUNDS:
-                    f_new, j_new = spacing.entering(g, batch, solved)
-                    if len(f_new):
-                        # the same damping again, with the pairs the step ran into
-                        rounds += 1
-                        model = model.with_rows(f_new, j_new)
-                        refused = first
-                        continue
-            if accepted:
-                gain = value - v_try
-                g, batch, value = g_try, trial, v_try
-                e_shape = obj.value(batch)["E_shape"]
-                if path is not None:
-                    path.append((batch.pins[0].copy(), v_try, e_shape, batch.D_max))
-                excesses.append(0.0 if excess is None else excess(e_shape, batch.D_max))
-                if excesses[-1] <= 0:
-                    last_fit = it
-                flips = int((obj.crossings(batch.pins) != ref).sum())
-                mu *= max(1 / 3, 1 - (2 * ratio - 1) ** 3)
-                nu = 2.0
-                break
-            mu *= nu
-            nu *= 2
-            if mu > 1e12:
-                return g, batch, it - 1, True, "no step decreases E further"
+        step = _accepted_step(obj, model, g, batch, lo, hi, free, mu=mu, value=value,
+                              ref=ref, flips=flips, spacing=spacing, guard=guard, total=total)
+        if step is None:
+            return g, batch, it - 1, True, "no step decreases E further"
+        g_try, trial, v_try, ratio, mu = step
+        gain = value - v_try
+        g, batch, value = g_try, trial, v_try
+        e_shape = obj.value(batch)["E_shape"]
+        if path is not None:
+            path.append((batch.pins[0].copy(), v_try, e_shape, batch.D_max))
+        excesses.append(0.0 if excess is None else excess(e_shape, batch.D_max))
+        if excesses[-1] <= 0:
+            last_fit = it
+        flips = int((obj.crossings(batch.pins) != ref).sum())
+        mu *= max(1 / 3, 1 - (2 * ratio - 1) ** 3)
         record(it, value, batch.D_max)
         values.append(value)
-        if len(values) > _WINDOW and values[-1 - _WINDOW] - value <= _WINDOW_FTOL * value:
-            return g, batch, it, True, (f"E decreased by less than {_WINDOW_FTOL:g} relative "
-                                        f"in {_WINDOW} iterations")
-        if (it - last_fit >= _STALE
-                and excesses[-1] > 0.5 * excesses[-1 - _STALE_TREND]):
-            return g, batch, it, True, (f"no iterate of the last {_STALE} fits or closes "
-                                        "as well as the input")
         small = small + 1 if gain <= _FTOL * value else 0
-        if small >= _PATIENCE:
-            return g, batch, it, True, (f"E decreased by less than {_FTOL:g} relative in "
-                                        f"{_PATIENCE} iterations")
+        reason = _stop_reason(values, it - last_fit, excesses, small)
+        if reason:
+            return g, batch, it, True, reason
     return g, batch, max_iterations, False, "iteration limit reached"
+
+
+def _model_at(obj, g, batch, spacing, total, value):
+    """The Gauss-Newton model at ``g`` with the separation's hinge rows, and the value
+    ``value`` of E it is a model of (with the hinge penalty rescaled to the current E)."""
+    lsq = obj.least_squares_model(g, batch)
+    if spacing is not None:
+        spacing.rescale(obj.value(batch)["E"])
+        value = total(batch)
+        lsq = spacing.extend(lsq, g, batch)
+    model = _Model(lsq)
+    if spacing is not None:
+        f_new, j_new = spacing.ahead(g, batch)
+        model = model.with_rows(f_new, j_new) if len(f_new) else model
+    return model, value
+
+
+def _accepted_step(obj, model, g, batch, lo, hi, free, *, mu, value, ref, flips, spacing,
+                   guard, total):
+    """The first trial step from ``g`` that decreases E: ``(g_try, trial, E, ratio, mu)``,
+    with the damping ``mu`` it was found at; None when the damping passed 1e12 first.
+
+    A refused step whose trial ran into same-layer pairs the model did not hold is tried
+    again, at the same damping, with those pairs as rows (at most _ENTERING_ROUNDS times);
+    otherwise the damping goes up.
+    """
+    nu, rounds, refused = 2.0, 0, None
+    while True:
+        step, free_now = model.bounded_step(mu, g, lo, hi, free)
+        accepted, trial, ratio = False, None, np.nan
+        # Rows taken in that (nearly) stay inactive at the step give the step just
+        # refused: the damping goes up without trying it again (nor more such rounds).
+        repeat = (refused is not None and np.linalg.norm(model.scale * (step - refused))
+                  <= _REPEAT * np.linalg.norm(model.scale * refused))
+        refused, first = None, step
+        if repeat:
+            rounds = _ENTERING_ROUNDS
+        # The gain is judged against the first-order step's prediction: the correction
+        # only bends the path so that the model's prediction holds further out.
+        pred = 0.0 if repeat else model.predicted(step)
+        if pred > 0:
+            rvv = obj.shape_curvature(g, batch, model.lsq, step)
+            if np.any(rvv):
+                second = model.step(mu, free_now, rvv)
+                size = np.linalg.norm(model.scale * step)
+                if 2 * np.linalg.norm(model.scale * second) <= _ACCELERATION * size:
+                    step = np.clip(g + step + 0.5 * second, lo, hi) - g
+                else:
+                    pred = 0.0
+        if pred > 0:
+            g_try = np.clip(g + step, lo, hi)
+            trial, solved = _trial(obj, g_try, batch,
+                                   obj.predict_poses(g, batch, g_try - g), ref, flips,
+                                   spacing, guard)
+            if trial is not None:
+                v_try = total(trial)
+                ratio = (value - v_try) / pred
+                accepted = ratio > 1e-4
+            if not accepted and solved is not None and rounds < _ENTERING_ROUNDS:
+                f_new, j_new = spacing.entering(g, batch, solved)
+                if len(f_new):
+                    # the same damping again, with the pairs the step ran into
+                    rounds += 1
+                    model = model.with_rows(f_new, j_new)
+                    refused = first
+                    continue
+        if accepted:
+            return g_try, trial, v_try, ratio, mu
+        mu *= nu
+        nu *= 2
+        if mu > 1e12:
+            return None
+
+
+def _stop_reason(values: list, since_fit: int, excesses: list, small: int) -> str:
+    """Why the loop stops after the iterate just accepted ("" when it goes on):
+    ``values`` the E of every iterate, ``since_fit`` iterations since the last one that
+    could be returned, ``excesses`` each iterate's excess over the input, ``small`` the
+    iterations running that gained less than _FTOL."""
+    value = values[-1]
+    if len(values) > _WINDOW and values[-1 - _WINDOW] - value <= _WINDOW_FTOL * value:
+        return f"E decreased by less than {_WINDOW_FTOL:g} relative in {_WINDOW} iterations"
+    if since_fit >= _STALE and excesses[-1] > 0.5 * excesses[-1 - _STALE_TREND]:
+        return f"no iterate of the last {_STALE} fits or closes as well as the input"
+    if small >= _PATIENCE:
+        return f"E decreased by less than {_FTOL:g} relative in {_PATIENCE} iterations"
+    return ""
 
 
 def _trial(obj, g_try, batch, start, ref, flips, spacing=None, limits=None):

@@ -11,6 +11,7 @@ from .tolerance import TOL
 
 __all__ = [
     "Curve",
+    "nearest_on_polyline",
     "rotation",
     "rotate",
     "perp",
@@ -199,12 +200,37 @@ def segments_intersect(p1, p2, q1, q2) -> np.ndarray:
     return proper | touch
 
 
-def point_polyline_distance(points: np.ndarray, curve: Curve) -> np.ndarray:
-    """Distance from each point to the polyline; ``points`` (k, 2) gives (k,)."""
-    e = curve.edges
-    a, d = e[:, 0], e[:, 1] - e[:, 0]
+def nearest_on_polyline(points: np.ndarray, curve_points: np.ndarray, closed: bool):
+    """Distance, nearest point and nearest feature of every point on a polyline.
+
+    Parameters
+    ----------
+    points : ndarray, shape (k, 2)
+    curve_points : ndarray, shape (n, 2)
+    closed : bool
+
+    Returns
+    -------
+    dist : ndarray, shape (k,)
+    near : ndarray, shape (k, 2)
+    at_vertex : ndarray of bool, shape (k,)
+        The nearest point is a vertex (an end of its edge), not inside an edge.
+    """
+    p = np.asarray(curve_points, dtype=float)
+    q = np.roll(p, -1, axis=0) if closed else p[1:]
+    a, d = p[: len(q)], q - p[: len(q)]
     dd = np.einsum("ij,ij->i", d, d)
     rel = points[:, None, :] - a[None]
-    s = np.clip(np.einsum("kij,ij->ki", rel, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    raw = np.einsum("kij,ij->ki", rel, d) / np.where(dd > 0, dd, 1.0)
+    s = np.clip(raw, 0.0, 1.0)
     near = a[None] + s[..., None] * d[None]
-    return np.linalg.norm(points[:, None, :] - near, axis=2).min(axis=1)
+    dist = np.linalg.norm(points[:, None, :] - near, axis=2)
+    best = dist.argmin(axis=1)
+    rows = np.arange(len(points))
+    sb = s[rows, best]
+    return dist[rows, best], near[rows, best], (sb <= 0.0) | (sb >= 1.0)
+
+
+def point_polyline_distance(points: np.ndarray, curve: Curve) -> np.ndarray:
+    """Distance from each point to the polyline; ``points`` (k, 2) gives (k,)."""
+    return nearest_on_polyline(points, curve.points, curve.closed)[0]

@@ -32,48 +32,18 @@ from ..errors import StructureError
 from .batch_poses import BatchedPoses, PoseBatch
 from .batch_poses import perp as _perp
 from .batch_poses import rotate as _rot
+from .geometry import nearest_on_polyline
 from .simulate import simulate
 from .structure import Structure
 
-__all__ = ["DeploymentObjective", "PoseBatch", "LeastSquaresModel", "nearest_on_polyline",
-           "initial_poses", "layout_of", "TIME_DIGITS"]
+__all__ = ["DeploymentObjective", "PoseBatch", "LeastSquaresModel", "initial_poses",
+           "layout_of", "TIME_DIGITS"]
 
 # Times of two grids are matched (and merged) after rounding to this many digits.
 TIME_DIGITS = 12
 
 # Fixed pseudo-random probe vectors span the deflection space of a closed chain.
 _PROBE_SEED = 20150504
-
-
-def nearest_on_polyline(points: np.ndarray, curve_points: np.ndarray, closed: bool):
-    """Distance, nearest point and nearest feature of every point on a polyline.
-
-    Parameters
-    ----------
-    points : ndarray, shape (k, 2)
-    curve_points : ndarray, shape (n, 2)
-    closed : bool
-
-    Returns
-    -------
-    dist : ndarray, shape (k,)
-    near : ndarray, shape (k, 2)
-    at_vertex : ndarray of bool, shape (k,)
-        The nearest point is a vertex (an end of its edge), not inside an edge.
-    """
-    p = np.asarray(curve_points, dtype=float)
-    q = np.roll(p, -1, axis=0) if closed else p[1:]
-    a, d = p[: len(q)], q - p[: len(q)]
-    dd = np.einsum("ij,ij->i", d, d)
-    rel = points[:, None, :] - a[None]
-    raw = np.einsum("kij,ij->ki", rel, d) / np.where(dd > 0, dd, 1.0)
-    s = np.clip(raw, 0.0, 1.0)
-    near = a[None] + s[..., None] * d[None]
-    dist = np.linalg.norm(points[:, None, :] - near, axis=2)
-    best = dist.argmin(axis=1)
-    rows = np.arange(len(points))
-    sb = s[rows, best]
-    return dist[rows, best], near[rows, best], (sb <= 0.0) | (sb >= 1.0)
 
 
 @dataclass(frozen=True, slots=True)

@@ -141,8 +141,7 @@ def _better_start(fitted: OptimizeResult, kept: OptimizeResult, contact) -> Opti
 def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
              straight_arms: bool = False, optimizer: str = "fast",
              max_iterations: int | None = None, time_limit: float | None = None,
-             min_beam: float | None = None, progress=None,
-             separation: float | None = None,
+             min_beam: float | None = None, progress=None, separation: float | None = None,
              contact: float | None = None, measured=None,
              start: str = "auto", shapes=None) -> OptimizeResult:
     """Optimise every arm's shape for closure during deployment and shape fit (Eq. 15).
@@ -162,39 +161,29 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     max_iterations : int, optional
         Outer iterations (default 200 for ``"fast"``, 30 for ``"paper"``).
     time_limit : float, optional
-        Wall-clock seconds; when reached the best structure so far is checked and returned
-        with status 1 ("not converged").
+        Wall-clock seconds; then the best structure so far is checked and returned (status 1).
     min_beam : float, optional
-        Shortest allowed beam (mm); default :func:`default_min_beam`. A beam the input
-        already has shorter is never shortened (the message counts them).
+        Shortest beam (mm), default :func:`default_min_beam`; one the input has shorter is
+        never shortened.
     progress : callable, optional
         ``progress(iteration, E, D_max)`` after every iteration (D_max over the K + 1
-        samples). With two straight starts (``start="auto"``) the fitted run reports
-        first and the kept run's iterations are numbered on from it.
+        samples); with two straight starts, the kept run's numbered on from the fitted.
     separation : float, optional
-        Least distance (mm) between the centre-line beams of two same-layer arms that are
-        not joined, at every objective sample (arm width plus the wanted gap: the caller
-        derives it from its fabrication parameters). The model carries the rule as hinge
-        rows and steps that break it are refused; the returned structure is checked over
-        the dense grid as well.
+        Least distance (mm) between the centre-line beams of same-layer arms not joined,
+        at every sample (arm width plus gap): hinge rows of the model, and a refusal of
+        steps that break it; the result is checked over the dense grid too.
     contact : float, optional
         Centre-line distance at which two beams touch (the arm width), at most
-        ``separation``. A pair the input already has closer than ``separation`` may come
-        down to ``contact``; one the input has closer than ``contact`` already collides
-        and is left to the fabrication clearance check. Default ``separation``: every pair
-        the input has too close is left out.
+        ``separation``: a pair the input has closer than ``separation`` may come down to
+        it; one closer already is left to the clearance check. Default ``separation``.
     measured : tuple, optional
         ``measure(structure, samples=samples, weight=weight)`` when the caller has it
         already: the input is not simulated again.
     start : {"auto", "kept", "fitted"}
-        The straight start (``straight_arms`` only). ``"kept"`` straightens every arm
-        with its beam lengths kept; ``"fitted"`` (open structures) fits straight beams to
-        the constructed chain unit by unit (:func:`.straighten.fit_straight_arms`), and
-        the separation floors are then those of that start. ``"auto"`` optimises an open
-        structure from both and returns the better: valid first, then the fewer same-layer
-        pairs closer than ``contact``, then the lower E_shape (``time_limit`` is split
-        between the two); an input that stops before t = 1 has no chain to fit and gets
-        ``"kept"`` alone. Ignored without ``straight_arms``.
+        The straight start (``straight_arms`` only): ``"kept"`` keeps every beam's length;
+        ``"fitted"`` (open) fits straight beams to the constructed chain
+        (:func:`.straighten.fit_straight_arms`); ``"auto"`` runs an open structure from
+        both, ``time_limit`` split, and returns the better (:func:`_better_start`).
     shapes : ndarray of int, shape (A,), optional
         Shape group of every arm (``"fast"`` only): arms of one group keep one shape, up
         to a mirror image (:mod:`.tied`), so the result has that many distinct parts.
@@ -206,15 +195,9 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     """
     _check_options(samples, weight, optimizer, max_iterations, time_limit, min_beam, progress,
                    separation, contact)
-    if start not in STARTS:
-        raise DesignError(f"optimize.start: must be one of {', '.join(map(repr, STARTS))}, "
-                          f"got {start!r}")
     straight = bool(straight_arms)
-    if start == "fitted" and (not straight or structure.closed):
-        raise DesignError("optimize.start: 'fitted' needs straight_arms and an open "
-                          "structure")
-    if shapes is not None and optimizer != "fast":
-        raise DesignError("optimize.shapes: shared shapes need the 'fast' optimizer")
+    _check_start(start, straight=straight, closed=structure.closed, shapes=shapes,
+                 optimizer=optimizer)
     if start == "auto" and straight and not structure.closed:
         return _both_starts(structure, samples=samples, weight=weight, optimizer=optimizer,
                             max_iterations=max_iterations, time_limit=time_limit,
@@ -230,20 +213,41 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
                         min_beam=default_min_beam(structure) if min_beam is None
                         else float(min_beam),
                         separation=separation, contact=contact)
-    hist_e, hist_d, hist_t = [], [], []
-
-    def record(it, e, d):
-        hist_e.append(float(e))
-        hist_d.append(float(d))
-        hist_t.append(1e3 * (time.perf_counter() - t_start))
-        if progress is not None:
-            progress(int(it), float(e), float(d))
-
+    record = _Recorder(t_start, progress)
     run = METHODS[optimizer](prepared, max_iterations=max_iterations, deadline=deadline,
                              record=record)
-    history = History(np.array(hist_e), np.array(hist_d), np.array(hist_t))
-    return select_result(prepared, run, optimizer=optimizer, history=history,
+    return select_result(prepared, run, optimizer=optimizer, history=record.history(),
                          t_start=t_start)
+
+
+def _check_start(start, *, straight: bool, closed: bool, shapes, optimizer: str) -> None:
+    if start not in STARTS:
+        raise DesignError(f"optimize.start: must be one of {', '.join(map(repr, STARTS))}, "
+                          f"got {start!r}")
+    if start == "fitted" and (not straight or closed):
+        raise DesignError("optimize.start: 'fitted' needs straight_arms and an open "
+                          "structure")
+    if shapes is not None and optimizer != "fast":
+        raise DesignError("optimize.shapes: shared shapes need the 'fast' optimizer")
+
+
+class _Recorder:
+    """``record(iteration, E, D_max)`` of a method: the :class:`History` as it grows, each
+    entry passed on to ``progress``."""
+
+    def __init__(self, t_start: float, progress):
+        self._t0, self._progress = t_start, progress
+        self._rows: list = []
+
+    def __call__(self, it, e, d) -> None:
+        self._rows.append((float(e), float(d), 1e3 * (time.perf_counter() - self._t0)))
+        if self._progress is not None:
+            self._progress(int(it), float(e), float(d))
+
+    def history(self) -> History:
+        e, d, t = (np.array(c, dtype=float) for c in zip(*self._rows)) if self._rows \
+            else (np.zeros(0),) * 3
+        return History(e, d, t)
 
 
 def _both_starts(structure: Structure, *, time_limit, progress, measured, samples, weight,
