@@ -64,8 +64,8 @@ class _Model:
         # step as it was
         diag = np.einsum("ij,ij->j", self.jac[:n], self.jac[:n])
         self.scale = np.sqrt(np.maximum(diag, 1e-10 * max(diag.max(), 1e-300)))
-        self._gram = {}
-        self._factor = (None, None)
+        self._gram: dict = {}
+        self._factor: tuple = (None, None)
 
     def _system(self, free: np.ndarray):
         used = self._used.tobytes()
@@ -190,8 +190,9 @@ class _Spacing:
         self.obj, self.rule = obj, rule
         self.margin = _SPACING_MARGIN * rule.separation
         self.c = math.sqrt(2.0 * max(value0, 1e-300)) / self.margin
-        self._last = []
-        self._near, self._extra = [], _SPACING_REACH * rule.separation
+        self._last: list = []
+        self._near: list = []
+        self._extra = _SPACING_REACH * rule.separation
         self._ahead = _SPACING_AHEAD * rule.separation
         # A pair already inside its margin at the start hinges at its start distance: the
         # rows resist coming closer and never push it out (a start penalty made the

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,6 +19,9 @@ from .cutlist import GROUP_TOL, PartGroups, group_parts, write_cutlist
 from .dxf import BarFrames, bar_frames, part_size, write_dxf
 from .nesting import SheetLayout, nest_rectangles
 from .params import MM, FabricationParams
+
+if TYPE_CHECKING:
+    from .clearance import ClearanceResult
 
 __all__ = ["STRAIGHT_TOL", "WoodPlan", "WoodClearance", "bent_arms", "check_straight",
            "plan_wood", "check_wood_clearance", "write_wood_outputs"]
@@ -100,7 +104,7 @@ class WoodClearance:
     message : str
     """
 
-    clearance: object
+    clearance: "ClearanceResult"
     path: Path
     warnings: tuple
     success: bool
