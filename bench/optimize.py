@@ -76,7 +76,7 @@ def row_text(label, row) -> str:
 
 def section_designs(args) -> None:
     from scissorfab.io.design_file import read_design
-    from scissorfab.pipeline import _separation, construct_design
+    from scissorfab.pipeline import construct_design, optimizer_separation
 
     print("== closed designs: topology, then optimize (fast), dense check over 1,001 samples")
     summary = []
@@ -94,7 +94,7 @@ def section_designs(args) -> None:
         opts = {k: v for k, v in design.optimize.items() if k not in SHARING_KEYS}
         # as scissorfab.pipeline passes them: same-layer beams an arm width + play apart,
         # none when the arms cannot carry their holes
-        spacing = {} if args.separation == "none" else _separation(design, structure)
+        spacing = {} if args.separation == "none" else optimizer_separation(design, structure)
         t0 = time.perf_counter()
         result = optimize(structure, **opts, **spacing)
         wall = time.perf_counter() - t0

@@ -116,7 +116,8 @@ def test_straight_arms_may_miss_the_shapes_a_little_but_not_deploy_into_another_
 
 
     from scissorfab.core.geometry import Curve
-    from scissorfab.pipeline import BuildError, _check_envelope
+    from scissorfab.acceptance import check_envelope as _check_envelope
+    from scissorfab.pipeline import BuildError
 
     square = Curve(points=[[0, 0], [100, 0], [100, 100], [0, 100]], closed=True)
     structure = SimpleNamespace(source=None, target=square)
