@@ -16,7 +16,7 @@ from .core.table2 import DENSE_SAMPLES
 from .errors import BuildError
 from .io.design_file import load_design
 from .line_chains import falls_back_to_line_chain
-from .part_sharing import share_parts
+from .part_sharing import keep_constructed, run_constructed, share_parts
 
 __all__ = ["DesignOutcome", "design_structure", "optimizer_separation"]
 
@@ -65,12 +65,10 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     optimizer : {"fast", "paper"}, optional
         Overrides ``[optimize] optimizer``.
     samples : int, optional
-        K of Eq. 12; overrides ``[optimize] samples``. D_max is always measured over
-        :data:`DENSE_SAMPLES` samples.
+        K of Eq. 12, overriding ``[optimize] samples`` (D_max: over :data:`DENSE_SAMPLES`).
     require_parts : bool
-        Refuse, before optimising, a printed design whose constructed parts overlap or
-        whose beams cannot carry their holes (:class:`~.errors.SizeError`, saying at which
-        scale it builds).
+        Refuse, before optimising, printed parts that cannot be made at the drawn size
+        (:class:`~.errors.SizeError`, saying at which scale they can).
     constructed : tuple, optional
         ``(construction, fit)`` of this very design from
         ``construct_and_fit(design, measure=True)``, used instead of constructing again.
@@ -82,28 +80,19 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     BuildError
         When neither the optimised nor the constructed structure is valid.
     SizeError
-        With ``require_parts``, when the parts cannot be made at the drawn size.
+        See ``require_parts``.
     """
-    from .core.table2 import measure
-
     design = load_design(design)
     say = progress or (lambda stage, info=None: None)
     opts = dict(design.optimize)
-    say("topology", {"name": design.name})
     t0 = time.perf_counter()
-    con = _construct_checked(design, require_parts=require_parts, constructed=constructed)
-    build_ms = (time.perf_counter() - t0) * 1e3
     samples = int(samples if samples is not None else opts.get("samples", 100))
     weight = float(opts.get("weight", 1e-3))
-    fab = design.fabrication.to_dict()
-    structure0 = con.structure.with_records(fabrication=fab)
-    say("simulate", {"samples": DENSE_SAMPLES})
-    t_measure = time.perf_counter()
-    before, dep0 = measure(structure0, samples=samples, weight=weight, dense=DENSE_SAMPLES,
-                           time_ms=build_ms)
+    con, structure0, (before, dep0), measuring = _measured_construction(
+        design, samples=samples, weight=weight, require_parts=require_parts,
+        constructed=constructed, say=say)
     # time_limit bounds the whole step: the optimiser gets what is left, less a dense check.
-    now = time.perf_counter()
-    left = float(opts.get("time_limit") or 300.0) - (now - t0) - (now - t_measure)
+    left = float(opts.get("time_limit") or 300.0) - (time.perf_counter() - t0) - measuring
     messages = list(con.messages)
     straight = bool(opts.get("straight_arms", False))
     if design.topology.get("method") == "line-chain":
@@ -111,11 +100,24 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
         optimize = straight = False
         messages.append("line chain: the optimiser is not run (straight arms, open chain, "
                         "envelope on both shapes)")
+    optimiser = dict(samples=samples, weight=weight, optimizer=optimizer or opts.get(
+        "optimizer", "fast"), max_iterations=opts.get("max_iterations"))
+    share_options = dict(samples=samples, weight=weight, straight_arms=straight,
+                         **optimizer_separation(design, structure0))
+    early = None
+    if (optimize or straight) and optimiser["optimizer"] == "fast":
+        early, kept = _constructed_first(design, con, structure0, (before, dep0),
+                                         options=share_options, time_left=left, say=say)
+        if kept is not None:
+            messages += [early[0].message, kept.message]
+            return _checked_outcome(design, con, (structure0, before, dep0),
+                                    (kept.structure, kept.after, kept.deployment),
+                                    result=early[0], parts=kept, straight=straight,
+                                    messages=messages)
+    left -= early[1] if early is not None else 0.0
     result, structure, after, dep = _optimise(
         design, structure0, (before, dep0), run=optimize or straight, straight=straight,
-        options=dict(samples=samples, weight=weight, time_limit=max(left, 1e-6),
-                     optimizer=optimizer or opts.get("optimizer", "fast"),
-                     max_iterations=opts.get("max_iterations")), say=say)
+        options=dict(optimiser, time_limit=max(left, 1e-6)), say=say)
     if result is not None:
         messages.append(result.message)
     if result is None or result.structure is structure0:
@@ -124,9 +126,8 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     if result is not None and result.optimizer == "fast":
         left = float(opts.get("time_limit") or 300.0) - (time.perf_counter() - t0)
         parts, structure, after, dep = _share(
-            design, con, structure, after, dep, say=say, time_left=left, options=dict(
-                samples=samples, weight=weight, straight_arms=straight,
-                **optimizer_separation(design, structure0)))
+            design, con, structure, after, dep, say=say, time_left=left,
+            options=share_options, constructed_run=early)
         messages.append(parts.message)
     return _checked_outcome(design, con, (structure0, before, dep0), (structure, after, dep),
                             result=result, parts=parts, straight=straight, messages=messages)
@@ -150,6 +151,24 @@ def _checked_outcome(design, con, topology: tuple, designed: tuple, *, result, p
     return DesignOutcome(structure=structure, topology=structure0, construction=con,
                          optimization=result, deployment=dep, topology_deployment=dep0,
                          report=report, messages=tuple(messages))
+
+
+def _measured_construction(design, *, samples: int, weight: float, require_parts: bool,
+                           constructed, say):
+    """``(construction, structure, (Table 2 row, dense deployment), seconds measuring)``
+    of the design's construction, with its fabrication record."""
+    from .core.table2 import measure
+
+    say("topology", {"name": design.name})
+    t0 = time.perf_counter()
+    con = _construct_checked(design, require_parts=require_parts, constructed=constructed)
+    build_ms = (time.perf_counter() - t0) * 1e3
+    structure0 = con.structure.with_records(fabrication=design.fabrication.to_dict())
+    say("simulate", {"samples": DENSE_SAMPLES})
+    t_measure = time.perf_counter()
+    measured = measure(structure0, samples=samples, weight=weight, dense=DENSE_SAMPLES,
+                       time_ms=build_ms)
+    return con, structure0, measured, time.perf_counter() - t_measure
 
 
 def _construct_checked(design, *, require_parts: bool, constructed=None):
@@ -218,22 +237,45 @@ def _report(design, before, after, result, parts, messages) -> dict:
 design_structure = falls_back_to_line_chain(design_structure)
 
 
-def _share(design, con, structure, after, dep, *, options, time_left, say):
+def _share(design, con, structure, after, dep, *, options, time_left, say,
+           constructed_run=None):
     """Few distinct parts (:mod:`.part_sharing`), kept only when the build's own checks
     pass on the shared structure. Returns ``(outcome, structure, after, deployment)``."""
     say("share", {"arms": structure.n_arms})
     parts = share_parts(design, structure, after, dep, say=say, time_left=time_left,
-                        optimize_options=options, constructed=con.structure)
+                        optimize_options=options, constructed=con.structure,
+                        constructed_run=constructed_run)
     if not parts.tolerance:
         return parts, structure, after, dep
     try:
-        check_coarse_grids(design, parts.structure)
-        check_envelope(design, parts.structure,
-                        structure_metrics(parts.structure, parts.after, parts.deployment, con),
-                        con.quality, straight=bool(options.get("straight_arms")))
+        _check_shared(design, con, parts, straight=bool(options.get("straight_arms")))
     except BuildError as err:
         return parts.refused(str(err)), structure, after, dep
     return parts, parts.structure, parts.after, parts.deployment
+
+
+def _check_shared(design, con, parts, *, straight: bool) -> None:
+    """The build's bars on a shared structure (raises :class:`BuildError`)."""
+    check_coarse_grids(design, parts.structure)
+    check_envelope(design, parts.structure,
+                   structure_metrics(parts.structure, parts.after, parts.deployment, con),
+                   con.quality, straight=straight)
+
+
+def _constructed_first(design, con, structure0, measured, *, options, time_left, say):
+    """``(run, kept)``: the construction's own shapes tied (:func:`.part_sharing.run_constructed`,
+    None when the design sets no ``part_fit``) and, when they meet the design's budgets and
+    the build's bars, the sharing outcome that keeps them without an untied optimisation
+    (else None)."""
+    say("share", {"arms": structure0.n_arms, "stage": "the construction's shapes first"})
+    run = run_constructed(design, structure0, optimize_options=options, time_left=time_left)
+    kept = keep_constructed(design, structure0, *measured, run, optimize_options=options)
+    if kept is not None:
+        try:
+            _check_shared(design, con, kept, straight=bool(options.get("straight_arms")))
+        except BuildError:
+            kept = None
+    return run, kept
 
 
 def optimizer_separation(design, structure) -> dict:

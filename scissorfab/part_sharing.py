@@ -20,8 +20,8 @@ from typing import Any
 from .core.sharing import share_shapes
 from .core.tolerance import TOL
 
-__all__ = ["SharingOutcome", "share_parts", "count_parts", "PLAY_SHARE", "TOLERANCE_STEPS",
-           "FEW_PARTS", "FIT_FLOOR"]
+__all__ = ["SharingOutcome", "share_parts", "run_constructed", "keep_constructed",
+           "count_parts", "PLAY_SHARE", "TOLERANCE_STEPS", "FEW_PARTS", "FIT_FLOOR"]
 
 #: Default ``[optimize] part_play``: shared shapes may add deflection up to this fraction of
 #: the hole clearance, well inside the play that print_job warns about (half the clearance).
@@ -88,7 +88,7 @@ def count_parts(structure) -> int:
 
 def share_parts(design, structure, after, deployment, *, optimize_options: dict,
                 time_left: float = math.inf, say=None, workers: int | None = None,
-                constructed=None) -> SharingOutcome:
+                constructed=None, constructed_run: tuple | None = None) -> SharingOutcome:
     """Share arm shapes of an optimised ``structure`` when the result stays good enough.
 
     Parameters
@@ -113,6 +113,10 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
         parallel units of a segment are alike, the joint units symmetric), which the
         optimiser spreads apart; when they are fewer than any tolerance gives, they are
         tried first, tied, from the constructed geometry, and kept on the same terms.
+    constructed_run : tuple, optional
+        ``(result, seconds)`` of that tied run, made already by :func:`run_constructed`
+        with the same options (it starts from the constructed geometry, not from
+        ``structure``): it is judged here on this function's terms, not run again.
     """
     say = say or (lambda stage, info=None: None)
     tol = float(design.optimize.get("part_tolerance", 1.0))
@@ -130,10 +134,9 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
         play = PLAY_SHARE * design.fabrication.hole_clearance
     d_bar = max(after.D_max, play)
     diagonal = structure.target.diagonal if structure.target is not None else 0.0
-    e_bar = max(after.E_shape * (1.0 + slack), after.E_shape + FIT_FLOOR * diagonal) + TOL.length
-    if optimize_options.get("straight_arms"):
-        # the arms are straight already: no second, fitted start
-        optimize_options = dict(optimize_options, start="kept")
+    e_bar = max(after.E_shape * (1.0 + slack), after.E_shape + FIT_FLOOR * diagonal,
+                _part_fit(design)) + TOL.length
+    optimize_options = _try_options(optimize_options)
     rule = _untied_rule(structure, deployment, optimize_options)
     tried = []
     tries = []
@@ -148,7 +151,8 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
         if shared.n_shapes < min([before] + [t.shared.n_shapes for t in tries]):
             # the fewest shapes, so tried first, like the largest tolerance
             tries.insert(0, _Try(CONSTRUCTION_TOL, shared,
-                                 f"the construction's {shared.n_shapes} shapes", True))
+                                 f"the construction's {shared.n_shapes} shapes", True,
+                                 constructed_run))
     runs = _tied_runs(structure, tries, optimize_options,
                       deadline=time.monotonic() + time_left, workers=workers, say=say)
     with contextlib.closing(runs):      # closing stops the tries no longer needed
@@ -184,6 +188,79 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
                           f"fit ({'; '.join(tried)})")
 
 
+def _part_fit(design) -> float:
+    """``[optimize] part_fit`` (mm), 0 when not set."""
+    return float(design.optimize.get("part_fit") or 0.0)
+
+
+def _try_options(optimize_options: dict) -> dict:
+    """The options of a tied run."""
+    if optimize_options.get("straight_arms"):
+        # the arms are straight already: no second, fitted start
+        return dict(optimize_options, start="kept")
+    return optimize_options
+
+
+def run_constructed(design, structure, *, optimize_options: dict,
+                    time_left: float = math.inf) -> tuple | None:
+    """The tied run of the construction's own shapes, before any untied optimisation.
+
+    For a design that sets ``[optimize] part_fit``, and shares parts: the fewest parts
+    the construction offers, optimised tied from the constructed geometry, as
+    :func:`share_parts` would try them first. Returns ``(result, seconds)``, or None
+    when the design does not ask for it or the construction's shapes are not fewer than
+    its arms.
+
+    Parameters
+    ----------
+    design : Design
+    structure : Structure
+        The structure as constructed.
+    optimize_options : dict
+        As for :func:`share_parts`.
+    time_left : float
+        Seconds of ``[optimize] time_limit`` left.
+    """
+    if (not _part_fit(design) or float(design.optimize.get("part_tolerance", 1.0)) <= 0):
+        return None
+    shared = share_shapes(structure.pins, tol=CONSTRUCTION_TOL)
+    if shared.n_shapes >= structure.n_arms:
+        return None
+    return _timed_tied_run(structure, shared, _try_options(optimize_options),
+                           time.monotonic() + time_left)
+
+
+def keep_constructed(design, structure, before, deployment, run: tuple | None, *,
+                     optimize_options: dict) -> SharingOutcome | None:
+    """The tied construction ``run`` (:func:`run_constructed`) as the build's result, with
+    no untied optimisation, when it meets the design's own budgets: it fits within
+    ``part_fit`` (E_shape, mm), closes within ``part_play`` and brings no same-layer arms
+    into contact that the constructed structure (``structure``, with its Table 2
+    ``before`` row and dense ``deployment``) keeps apart. None when it does not: the
+    build then optimises the arms untied and shares them as usual (:func:`share_parts`
+    judges the same run again on its terms).
+    """
+    if run is None or run[0] is None:
+        return None
+    result, seconds = run
+    row = result.after
+    n = count_parts(result.structure)
+    play = design.optimize.get("part_play")
+    if play is None:
+        play = PLAY_SHARE * design.fabrication.hole_clearance
+    fit = _part_fit(design)
+    if (not result.valid or row.D_max > play + TOL.length or row.E_shape > fit + TOL.length
+            or _closer_pairs(_untied_rule(structure, deployment, optimize_options), result)):
+        return None
+    before_parts = count_parts(structure)
+    return SharingOutcome(
+        result.structure, row, result.deployment, before_parts, n, CONSTRUCTION_TOL,
+        f"parts: the construction's {n} shapes, optimised tied in {seconds:.1f} s, fit "
+        f"within part_fit = {fit:g} mm (E_shape {before.E_shape:.4g} -> {row.E_shape:.4g} mm, "
+        f"D_max {before.D_max:.3g} -> {row.D_max:.3g} mm): kept without optimising every "
+        "arm on its own")
+
+
 @dataclass(frozen=True, slots=True)
 class _Try:
     """One grouping of the arms to optimise tied.
@@ -197,12 +274,16 @@ class _Try:
         What it is, for the notes ("0.5 mm", "the construction's 4 shapes").
     constructed : bool
         The construction's own shapes, rather than the optimised arms shared.
+    done : tuple, optional
+        ``(result, seconds)`` of its tied run when it was run already
+        (:func:`run_constructed`).
     """
 
     tolerance: float
     shared: Any
     name: str
     constructed: bool = False
+    done: tuple | None = None
 
 
 def _tied_runs(structure, tries, options, *, deadline: float, workers, say):
@@ -215,15 +296,16 @@ def _tied_runs(structure, tries, options, *, deadline: float, workers, say):
     still running. Forking copies the structure without pickling it in, and no module is
     imported again (a script that calls the build needs no ``__main__`` guard).
     """
-    workers = _worker_count(workers, len(tries))
+    workers = _worker_count(workers, sum(t.done is None for t in tries))
     pool = _pool(workers) if workers > 1 else None
     try:
-        pending = [None if pool is None else
+        pending = [None if pool is None or t.done is not None else
                    pool.apply_async(_timed_tied_run, (structure, t.shared, options, deadline))
                    for t in tries]
         for one, job in zip(tries, pending):
             say("share", {"tolerance": one.tolerance, "shapes": one.shared.n_shapes})
-            got = (_timed_tied_run(structure, one.shared, options, deadline) if job is None
+            got = (one.done if one.done is not None else
+                   _timed_tied_run(structure, one.shared, options, deadline) if job is None
                    else job.get())
             yield (one,) + got
             if got[0] is None:

@@ -235,14 +235,15 @@ def test_the_construction_shapes_are_kept_when_the_slack_allows_them(default_unt
     and fit worse. With the default slack they are refused, and the note says which
     part_slack keeps them; with that slack they are kept."""
     from scissorfab.part_sharing import share_parts
-    from scissorfab.pipeline import _separation
+    from scissorfab.pipeline import optimizer_separation
 
     design, out = default_untied
     con = out.construction
-    options = dict(samples=100, weight=1e-3, **_separation(design, con.structure))
+    options = dict(samples=100, weight=1e-3, **optimizer_separation(design, con.structure))
 
     def share(slack):
-        d = replace(design, optimize={**design.optimize, "part_slack": slack})
+        d = replace(design, optimize={**design.optimize, "part_slack": slack,
+                                      "part_fit": None})
         return share_parts(d, out.structure, out.optimization.after, out.deployment,
                            optimize_options=options, constructed=con.structure)
 
@@ -255,6 +256,56 @@ def test_the_construction_shapes_are_kept_when_the_slack_allows_them(default_unt
     assert kept.message.split("(")[1].startswith("the construction's 4 shapes, optimised")
     assert kept.after.D_max <= 0.2 * design.fabrication.hole_clearance
     assert kept.after.E_shape <= (1 + slack) * out.optimization.after.E_shape + 1e-9
+
+
+def test_with_part_fit_the_construction_shapes_are_kept_without_the_untied_optimiser(
+        default_untied):
+    """The default design sets part_fit: the build tries the construction's shapes, tied,
+    before anything else, and keeps them without optimising every arm on its own. The
+    structure is the one sharing keeps after the untied optimisation on the same terms,
+    pin for pin; only the seconds of the untied optimisation are saved."""
+    from scissorfab.part_sharing import share_parts
+    from scissorfab.pipeline import design_structure, optimizer_separation
+
+    design, untied = default_untied
+    con = untied.construction
+    assert design.optimize["part_fit"] == 2.0
+    options = dict(samples=100, weight=1e-3, **optimizer_separation(design, con.structure))
+    after_untied = share_parts(design, untied.structure, untied.optimization.after,
+                               untied.deployment, optimize_options=options,
+                               constructed=con.structure)
+    assert after_untied.parts_after == 4
+    first = design_structure(design)
+    assert np.array_equal(first.structure.pins, after_untied.structure.pins)
+    assert "within part_fit = 2 mm" in first.report["parts"]["message"]
+    assert first.optimization.iterations <= 30 < untied.optimization.iterations
+    assert first.report["optimized"]["E_shape"] <= 2.0
+    assert first.report["optimized"]["D_max"] <= 0.2 * design.fabrication.hole_clearance
+
+
+def test_a_construction_run_outside_part_fit_is_left_to_the_usual_sharing(default_untied):
+    """The tied run of the construction's shapes is kept only within the design's own
+    budget; outside it the build optimises untied (keep_constructed gives None), and
+    without part_fit the run is not made at all."""
+    from scissorfab.part_sharing import keep_constructed, run_constructed
+    from scissorfab.pipeline import optimizer_separation
+
+    design, untied = default_untied
+    con = untied.construction
+    structure0 = con.structure.with_records(fabrication=design.fabrication.to_dict())
+    options = dict(samples=100, weight=1e-3, **optimizer_separation(design, structure0))
+    before, dep0 = measure(structure0, samples=100, weight=1e-3)
+    run = run_constructed(design, structure0, optimize_options=options)
+    assert run is not None and run[0].valid
+
+    def with_fit(fit):
+        return replace(design, optimize={**design.optimize, "part_fit": fit})
+
+    assert keep_constructed(with_fit(2.0), structure0, before, dep0, run,
+                            optimize_options=options) is not None
+    assert keep_constructed(with_fit(0.5), structure0, before, dep0, run,
+                            optimize_options=options) is None
+    assert run_constructed(with_fit(None), structure0, optimize_options=options) is None
 
 
 def test_workers_stopped_early_end_without_a_traceback(capfd):

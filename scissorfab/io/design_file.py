@@ -45,7 +45,7 @@ OPTIMIZE_KEYS = {"samples": ("samples", 100), "weight": ("nonnegative", 0.001),
                  "straight_arms": ("bool", False), "optimizer": ("optimizer", "fast"),
                  "max_iterations": ("count1", 200), "time_limit": ("length", 300.0),
                  "part_tolerance": ("nonnegative", 1.0), "part_slack": ("nonnegative", 0.1),
-                 "part_play": ("nonnegative", None)}
+                 "part_play": ("nonnegative", None), "part_fit": ("nonnegative", None)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,6 +70,8 @@ class Design:
         (``"fast"`` or ``"paper"``), ``max_iterations`` (int), ``time_limit`` (float, s),
         ``part_tolerance`` (float, mm: arms this alike share one shape; 0 for none),
         ``part_slack`` (float: how much worse, relative, the shared shapes may fit) and
+        ``part_fit`` (float, mm, or None: a fit the shared shapes may always have; when
+        set, the construction's own shapes are tried tied before any untied optimisation),
         ``part_play`` (float, mm, or None for a fifth of the hole clearance: the largest
         connection deflection shared shapes may have).
     fabrication : FabricationParams
