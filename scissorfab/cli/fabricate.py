@@ -42,14 +42,16 @@ OVERRIDES = (
 
 def add_fabrication_options(p) -> None:
     """The ``[fabrication]`` overrides shared by ``fabricate`` and ``coupon``."""
+    from ..fab.params import PIN_KINDS
     from ..fab.printers import PRINTERS
 
     g = p.add_argument_group("fabrication parameters (override the structure's record)")
     for flag, dest, kind, text in OVERRIDES:
         g.add_argument(flag, dest=dest, type=kind, default=None, help=text)
-    g.add_argument("--pin-kind", dest="pin_kind", choices=("printed", "snap", "m3"),
+    g.add_argument("--pin-kind", dest="pin_kind", choices=PIN_KINDS,
                    default=None, help="printed pins with caps, one-piece printed snap pins, "
-                   "or M3 screws, washers and lock nuts")
+                   "M3 screws, washers and lock nuts, or M2 screws, washers and nuts "
+                   "(with --pin-diameter 2)")
     g.add_argument("--printer", dest="printer", default=None, metavar="NAME",
                    help="printer whose bed the plates are laid out for: "
                         + ", ".join(("custom",) + tuple(PRINTERS)) + " (custom: --plate)")
@@ -189,7 +191,8 @@ def run(args) -> int:
                 return 1
             lines = _report_print(args.structure, structure, params, result, None)
             files = list(result.files)
-            pin_volume = result.pin_volume if params.pin_kind != "m3" else None
+            pin_volume = (result.pin_volume if params.pin_kind in ("printed", "snap")
+                          else None)
         from ..fab.bom import write_bom
         from ..fab.guide import write_assembly_guide
         from ..fab.slicer import slice_for_bom

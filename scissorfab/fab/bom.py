@@ -23,8 +23,8 @@ from ..core.geometry import cross2
 from ..core.structure import Structure
 from .cells import compact_ids, csv_cell, md_cell
 from .cutlist import GROUP_TOL, group_parts
-from .hardware import (M3_NUT_HEIGHT, M3_THIN_NUT, M3_WASHER_THICKNESS, NUT_POCKET, SPACER_OD,
-                       WASHERS_PER_JOINT, Hardware, select_hardware, stock_length)
+from .hardware import (M3_THIN_NUT, NUT_POCKET, SCREWS, SPACER_OD, WASHERS_PER_JOINT,
+                       Hardware, select_hardware, stock_length)
 from .marks import plan_marks
 from .params import FabricationParams
 
@@ -67,7 +67,7 @@ class BomResult:
     n_joints, n_revolute : int
         Connections, and those that are a unit's revolute joint (o with o).
     n_pins, n_screws, n_nuts, n_washers : int
-        Joint hardware (printed pins, or M3 screws, nuts and washers).
+        Joint hardware (printed pins, or M3 or M2 screws, nuts and washers).
     hardware : Hardware
     volume_mm3, mass_g : float
         Material of the arms (holes removed) and, for prints, of the printed pins; mass
@@ -282,15 +282,17 @@ def _joint_lines(structure, params, hw, n_joints: int) -> tuple:
     if params.layers > 2:
         stacked, (n_screws, n_nuts, n_washers) = _stacked_hardware(structure, params)
         return stacked, (0, n_screws, n_nuts, n_washers)
+    screws = SCREWS[hw.kind]
+    inner, outer, thick = screws.washer
     n_washers = WASHERS_PER_JOINT * n_joints
     return [
-        BomLine("screw", f"M3 x {hw.screw_length:g} socket head cap screw, ISO 4762",
-                n_joints, "pcs",
+        BomLine("screw", f"{screws.name} x {hw.screw_length:g} socket head cap screw, "
+                "ISO 4762", n_joints, "pcs",
                 f"needs >= {hw.needed:g} mm: stack {hw.grip:g} + {WASHERS_PER_JOINT} "
-                f"washers {M3_WASHER_THICKNESS:g} + nut {M3_NUT_HEIGHT:g}"),
-        BomLine("nut", "M3 nylon-insert lock nut, ISO 10511", n_joints, "pcs",
-                "tighten until the joint turns freely"),
-        BomLine("washer", "M3 flat washer 3.2 x 7 x 0.5, ISO 7089", n_washers, "pcs",
+                f"washers {thick:g} + nut {screws.nut[1]:g}"),
+        BomLine("nut", f"{screws.name} {screws.nut_name}", n_joints, "pcs", screws.nut_note),
+        BomLine("washer", f"{screws.name} flat washer {inner:g} x {outer:g} x {thick:g}, "
+                f"{screws.washer_standard}", n_washers, "pcs",
                 f"{WASHERS_PER_JOINT} per joint"),
     ], (0, n_joints, n_joints, n_washers)
 

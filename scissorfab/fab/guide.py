@@ -130,7 +130,8 @@ def _hardware(plan, k: int, params: FabricationParams) -> str:
             return "printed pin + cap"
         return f"{params.pin_diameter:g} mm pin, held on both sides"
     if params.layers == 2:
-        return f"M3x{plan.screw_length:g} socket screw, 2 washers, lock nut"
+        nut = "lock nut" if plan.nuts[k] == "lock" else "nut"
+        return f"{params.pin_kind.upper()}x{plan.screw_length:g} socket screw, 2 washers, {nut}"
     length = float(plan.screw_lengths[k])
     stock = stock_length(length)
     if plan.heads[k] == "socket":
@@ -250,6 +251,11 @@ def _hardware_lines(plan: AssemblyPlan) -> list:
         lines.append("Each joint: the screw goes in from the top through a washer, the top "
                      "arm and the bottom arm, then a washer and the lock nut underneath. "
                      "Tighten until the joint turns freely without play.")
+    elif params.pin_kind == "m2":
+        lines.append("Each joint: the screw goes in from the top through a washer, the top "
+                     "arm and the bottom arm, then a washer and the nut underneath, with a "
+                     "drop of medium threadlocker on the thread. Turn the nut on until the "
+                     "joint turns freely without play, and let the threadlocker set.")
     elif params.pin_kind == "m3":
         lines.append("Screws go in from above. A socket head sits on a washer and a lock nut "
                      "under one on the stack's outer faces; inside the stack a countersunk "

@@ -10,7 +10,7 @@ import math
 from dataclasses import asdict, dataclass, fields
 
 from ..errors import Code, FabricationError, Problem, summary
-from .hardware import COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET
+from .hardware import COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET, SCREWS
 from .printers import CUSTOM, DEFAULT_PLATE, PRINTERS
 from .sizes import FIT, MM, WALL
 from .snap import snap_problems
@@ -18,7 +18,7 @@ from .snap import snap_problems
 __all__ = ["MM", "WALL", "FIT", "FabricationParams", "PROCESSES", "PIN_KINDS"]
 
 PROCESSES = ("print", "wood")
-PIN_KINDS = ("printed", "snap", "m3")
+PIN_KINDS = ("printed", "snap", "m3", "m2")
 #: Arm layers: the paper's two (A1 over A2), or four for wood, where neighbouring units
 #: take turns on the lower and the upper pair (:mod:`scissorfab.fab.layers`).
 LAYER_COUNTS = (2, 4)
@@ -47,7 +47,9 @@ class FabricationParams:
         Gap between the top (A1) and bottom (A2) layers (mm).
     pin_kind : str
         ``"printed"`` pins with a head on each side, ``"snap"`` one-piece printed snap-fit
-        pins (no caps), or ``"m3"`` screws with nuts and washers.
+        pins (no caps), or ``"m3"`` or ``"m2"`` screws with nuts and washers
+        (:data:`~scissorfab.fab.hardware.SCREWS`); ``pin_diameter`` is then the screw's
+        3 or 2 mm.
     printer : str
         The printer the plates are laid out for, a name of
         :data:`scissorfab.fab.printers.PRINTERS` (``"prusa-mk4"``...), or ``"custom"``
@@ -197,8 +199,10 @@ class FabricationParams:
             p.append(Problem("head_diameter", f"a pin head of {self.head_diameter:g} mm does "
                      f"not cover the {self.hole_diameter:g} mm hole with a {LIP:g} mm rim; "
                      f"use at least {self.hole_diameter + 2 * LIP:g}"))
-        if self.pin_kind == "m3" and abs(self.pin_diameter - 3.0 * MM) > 1e-9:
-            p.append(Problem("pin_diameter", f"must be 3 mm for pin_kind \"m3\", "
+        screws = SCREWS.get(self.pin_kind)
+        if screws is not None and abs(self.pin_diameter - screws.diameter) > FIT:
+            p.append(Problem("pin_diameter", f"must be {screws.diameter:g} mm for pin_kind "
+                                             f"\"{self.pin_kind}\" ({screws.name} screws), "
                                              f"got {self.pin_diameter:g}"))
         if self.thickness < MIN_THICKNESS:
             p.append(Problem("thickness", f"must be at least {MIN_THICKNESS:g} mm (two printed "
@@ -299,6 +303,11 @@ class FabricationParams:
         for name in ("plate", "sheet"):
             if isinstance(values.get(name), list):
                 values[name] = tuple(values[name])
+        kind = values.get("pin_kind")
+        screws = SCREWS.get(kind) if isinstance(kind, str) else None
+        if screws is not None:
+            # a screw's shank is its size: the default 3 mm pin would refuse M2 screws
+            values.setdefault("pin_diameter", screws.diameter)
         if values.get("process") == "wood":
             # The print defaults (PLA at 1.24 g/cm^3) would mislabel a cut list.
             values.setdefault("material", WOOD_MATERIAL)

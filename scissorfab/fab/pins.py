@@ -1,15 +1,15 @@
-"""Joints of the two-layer build (paper §7, Fig. 11): printed pins, snap pins or M3 hardware.
+"""Joints of the two-layer build (paper §7, Fig. 11): printed pins, snap pins, M3 or M2 hardware.
 
 Every connection becomes one joint, through the whole stack: bottom layer (z in [0, T]),
 the layer gap, top layer (z in [T + g, 2T + g]). A printed joint is a pin (a head under
 the bottom layer and a shaft) and a cap pressed onto the shaft above the top layer, so
 the joint has a head on each side. A snap joint is one printed piece: the same head, a
 shank, and a slotted tip whose barb springs out above the top layer
-(:mod:`scissorfab.fab.snap`), so a joint is one push and has no cap. An M3 joint is a
-socket head screw from the top, a washer on each side and a lock nut underneath; its
-length comes from the stack height (:func:`scissorfab.fab.hardware.select_hardware`,
-shared with the bill of materials); every size of the hardware is in
-:mod:`scissorfab.fab.hardware`.
+(:mod:`scissorfab.fab.snap`), so a joint is one push and has no cap. An M3 or M2 joint is
+a socket head screw from the top, a washer on each side and a nut underneath (a lock nut
+for M3; for M2, a hex nut held by threadlocker); its length comes from the stack height
+(:func:`scissorfab.fab.hardware.select_hardware`, shared with the bill of materials);
+every size of the hardware is in :mod:`scissorfab.fab.hardware`.
 
 Each joint must join one top (A1) arm to one bottom (A2) arm (docs/paper-notes.md §1); the plan
 reports every joint that does not, and every arm pin used by more than one joint.
@@ -34,9 +34,9 @@ import numpy as np
 
 from ..core.structure import PIN_NAMES, Structure
 from ..core.tolerance import TOL
-from .hardware import (COUNTERSINK, M3_HEAD, M3_LENGTHS, M3_NUT_FLATS, M3_NUT_HEIGHT,
-                       M3_THIN_NUT, M3_WASHER_ID, M3_WASHER_OD, M3_WASHER_THICKNESS,
-                       NUT_POCKET, NUT_SEAT, SPACER_OD, select_hardware, stock_length)
+from .hardware import (COUNTERSINK, M3_HEAD, M3_LENGTHS, M3_NUT_HEIGHT, M3_THIN_NUT,
+                       M3_WASHER_OD, M3_WASHER_THICKNESS, NUT_POCKET, NUT_SEAT, SCREWS,
+                       SPACER_OD, select_hardware, stock_length)
 from .layers import arm_layers, layer_bottoms
 from .params import MM, FabricationParams
 from .snap import SnapGeometry, snap_geometry, snap_print_frame
@@ -69,21 +69,21 @@ class PinPlan:
     problems : tuple of str
         Joints that a two-layer build cannot make.
     kind : str
-        ``"printed"``, ``"snap"`` or ``"m3"``.
+        ``"printed"``, ``"snap"``, ``"m3"`` or ``"m2"``.
     zones : ndarray, shape (Z, 3)
         The z-range and radius ``(z0, z1, radius)`` of every piece of one joint in the
         two-layer assembly (shaft, heads, washers, nut), the same for every joint (mm).
     screw_length : float or None
-        Standard M3 screw length (mm), for ``"m3"`` with two layers.
+        Standard screw length (mm), for ``"m3"`` and ``"m2"`` with two layers.
     layers : ndarray of int, shape (C, 2)
         Lower and upper layer of each joint's two arms.
     joint_zones : ndarray, shape (C, Z', 3)
         Every joint's own pieces, as ``zones`` (unused rows have zero height and radius).
     heads, nuts : tuple of str, length C
-        ``"socket"`` or ``"countersunk"``, and ``"lock"`` or ``"thin"`` (M3); both
-        ``"printed"`` for printed pins and ``"snap"`` for snap pins.
+        ``"socket"`` or ``"countersunk"``, and ``"lock"``, ``"thin"`` (M3) or ``"hex"``
+        (M2); both ``"printed"`` for printed pins and ``"snap"`` for snap pins.
     screw_lengths : ndarray, shape (C,)
-        Each joint's M3 screw (mm; NaN for printed pins); a flush one is cut to length.
+        Each joint's screw (mm; NaN for printed pins); a flush one is cut to length.
     spacers : ndarray, shape (C,)
         Length of each joint's spacer sleeve between its two arms (mm; 0 for none).
     """
@@ -136,14 +136,15 @@ def _zones(params: FabricationParams):
         return np.array([[-h, 0.0, head], [0.0, stack, shaft],
                          [stack, g.tip, g.barb_radius]]), None
     hw = select_hardware(params)
-    w = M3_WASHER_THICKNESS
+    screws = SCREWS[params.pin_kind]
+    w = screws.washer[2]
     nut_top = -w
-    nut_bottom = nut_top - M3_NUT_HEIGHT
-    assert hw.screw_length is not None      # an M3 joint has a stocked screw
+    nut_bottom = nut_top - screws.nut[1]
+    assert hw.screw_length is not None      # a screwed joint has a stocked screw
     tip = stack + w - hw.screw_length
-    zones = [[nut_bottom, 0.0, M3_WASHER_OD / 2],   # washer and nut (inside the washer)
+    zones = [[nut_bottom, 0.0, screws.nut_radius],      # washer and nut
              [0.0, stack, shaft],
-             [stack, stack + w + M3_HEAD[1], max(M3_WASHER_OD, M3_HEAD[0]) / 2]]
+             [stack, stack + w + screws.head[1], screws.outer_radius]]
     if tip < nut_bottom:
         zones.insert(0, [tip, nut_bottom, shaft])
     return np.array(zones), float(hw.screw_length)
@@ -183,7 +184,8 @@ def plan_pins(structure: Structure, params: FabricationParams) -> PinPlan:
     if params.layers == 2:
         c = len(conn)
         kind = params.pin_kind if params.pin_kind in ("printed", "snap") else None
-        hw = ((kind,) * c, (kind,) * c) if kind else (("socket",) * c, ("lock",) * c)
+        nut = "hex" if params.pin_kind == "m2" else "lock"
+        hw = ((kind,) * c, (kind,) * c) if kind else (("socket",) * c, (nut,) * c)
         lengths = np.full(c, np.nan if screw is None else screw)
         joint = (np.broadcast_to(zones, (c,) + zones.shape), *hw, lengths, np.zeros(c))
     else:
@@ -301,9 +303,9 @@ def pin_solids(params: FabricationParams) -> dict:
 
     Printed: ``"pin"`` (head down, shaft up through the stack and the cap) and ``"cap"``
     (a ring whose bore is the nominal pin diameter: printed bores come out small, so it
-    grips; a drop of glue makes it permanent). M3: ``"screw"`` (shank up, head on top as
-    installed), ``"washer"`` and ``"nut"``. Snap: ``"snap"``, the one-piece pin lying on
-    its side (:func:`snap_print_frame`).
+    grips; a drop of glue makes it permanent). M3 and M2: ``"screw"`` (shank up, head on
+    top as installed), ``"washer"`` and ``"nut"``. Snap: ``"snap"``, the one-piece pin lying
+    on its side (:func:`snap_print_frame`).
     """
     stack = params.stack_height
     r = params.pin_diameter / 2
@@ -319,18 +321,20 @@ def pin_solids(params: FabricationParams) -> dict:
         cap = _revolve([(r, 0), (big, 0), (big, h), (r, h)], big, "pin cap")
         return {"pin": pin, "cap": cap}
     hw = select_hardware(params)
-    head_r, head_h = M3_HEAD[0] / 2, M3_HEAD[1]
+    screws = SCREWS[params.pin_kind]
+    head_r, head_h = screws.head[0] / 2, screws.head[1]
+    inner, outer, thick = screws.washer
     length = hw.screw_length
-    assert length is not None               # an M3 joint has a stocked screw
+    assert length is not None               # a screwed joint has a stocked screw
     screw = _revolve([(0, 0), (r, 0), (r, length), (head_r, length), (head_r, length + head_h),
-                      (0, length + head_h)], head_r, "M3 screw")
-    washer = _revolve([(M3_WASHER_ID / 2, 0), (M3_WASHER_OD / 2, 0),
-                       (M3_WASHER_OD / 2, M3_WASHER_THICKNESS),
-                       (M3_WASHER_ID / 2, M3_WASHER_THICKNESS)], M3_WASHER_OD / 2, "washer")
-    corner = M3_NUT_FLATS / math.sqrt(3)
+                      (0, length + head_h)], head_r, f"{screws.name} screw")
+    washer = _revolve([(inner / 2, 0), (outer / 2, 0), (outer / 2, thick), (inner / 2, thick)],
+                      outer / 2, "washer")
+    corner = screws.nut[0] / math.sqrt(3)
     hexagon = circle_points((0, 0), corner, n=6, start=math.pi / 6)
     bore = m3d.CrossSection([circle_points((0, 0), r, outside=True)])
-    nut = checked((m3d.CrossSection([hexagon]) - bore).extrude(M3_NUT_HEIGHT), "M3 nut")
+    nut = checked((m3d.CrossSection([hexagon]) - bore).extrude(screws.nut[1]),
+                  f"{screws.name} nut")
     return {"screw": screw, "washer": washer, "nut": nut}
 
 
@@ -352,7 +356,8 @@ def joint_parts(plan: PinPlan, params: FabricationParams) -> tuple:
                               translation(x, y, -params.head_height)))
             parts.append(Part(ident + "C", "cap", solids["cap"], translation(x, y, stack)))
             continue
-        w = M3_WASHER_THICKNESS
+        screws = SCREWS[plan.kind]
+        w, nut_height = screws.washer[2], screws.nut[1]
         assert plan.screw_length is not None
         parts.append(Part(ident + "S", "screw", solids["screw"],
                           translation(x, y, stack + w - plan.screw_length), printed=False))
@@ -361,5 +366,5 @@ def joint_parts(plan: PinPlan, params: FabricationParams) -> tuple:
         parts.append(Part(ident + "W2", "washer", solids["washer"], translation(x, y, -w),
                           printed=False))
         parts.append(Part(ident + "N", "nut", solids["nut"],
-                          translation(x, y, -w - M3_NUT_HEIGHT), printed=False))
+                          translation(x, y, -w - nut_height), printed=False))
     return tuple(parts)

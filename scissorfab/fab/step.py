@@ -19,8 +19,7 @@ import numpy as np
 from ..atomic import atomic_path
 from ..core.structure import Structure
 from ..errors import GeometryError
-from .hardware import (M3_HEAD, M3_NUT_FLATS, M3_NUT_HEIGHT, M3_WASHER_ID, M3_WASHER_OD,
-                       M3_WASHER_THICKNESS)
+from .hardware import SCREWS
 from .params import FabricationParams
 from .pins import PinPlan
 from .snap import snap_geometry
@@ -117,15 +116,16 @@ def _joint_solids(bd, params: FabricationParams, plan: PinPlan) -> dict:
         return {"": pin, "C": cap}
     if plan.kind == "snap":
         return {"": _snap_solid(bd, params)}
-    w = M3_WASHER_THICKNESS
-    assert plan.screw_length is not None    # two M3 layers: one stocked screw length
+    screws = SCREWS[plan.kind]
+    (inner, outer, w), (flats, nut_h) = screws.washer, screws.nut
+    assert plan.screw_length is not None    # two layers: one stocked screw length
     low = stack + w - plan.screw_length
-    screw = cyl(r, low, stack + w).fuse(cyl(M3_HEAD[0] / 2, stack + w,
-                                            stack + w + M3_HEAD[1])).clean()
-    washer = cyl(M3_WASHER_OD / 2, 0.0, w).cut(cyl(M3_WASHER_ID / 2, 0.0, w))
-    hexagon = bd.RegularPolygon(M3_NUT_FLATS / math.sqrt(3), 6)
-    nut = (bd.Solid.extrude(hexagon.faces()[0], (0, 0, M3_NUT_HEIGHT))
-           .cut(cyl(r, 0.0, M3_NUT_HEIGHT)).moved(bd.Location((0, 0, -w - M3_NUT_HEIGHT))))
+    screw = cyl(r, low, stack + w).fuse(cyl(screws.head[0] / 2, stack + w,
+                                            stack + w + screws.head[1])).clean()
+    washer = cyl(outer / 2, 0.0, w).cut(cyl(inner / 2, 0.0, w))
+    hexagon = bd.RegularPolygon(flats / math.sqrt(3), 6)
+    nut = (bd.Solid.extrude(hexagon.faces()[0], (0, 0, nut_h))
+           .cut(cyl(r, 0.0, nut_h)).moved(bd.Location((0, 0, -w - nut_h))))
     return {"S": screw, "W1": washer.moved(bd.Location((0, 0, stack))),
             "W2": washer.moved(bd.Location((0, 0, -w))), "N": nut}
 
