@@ -165,3 +165,33 @@ def test_m2_hardware_is_in_the_assembly_but_not_on_the_plate(tmp_path):
     assert len(scene.geometry) == tong.n_arms
     solids = build123d.import_step(str(tmp_path / "assembly.step")).solids()
     assert len(solids) == tong.n_arms + 4 * result.plan.n_joints
+
+
+def _points(p) -> str:
+    return "[" + ", ".join(f"[{x:.3f}, {y:.3f}]" for x, y in p) + "]"
+
+
+def test_a_desk_pair_on_m2_screws_is_refused_with_its_scale_and_builds_there(tmp_path):
+    from scissorfab.errors import SizeError
+    from scissorfab.io.design_file import read_design
+    from scissorfab.pipeline import build
+
+    a = math.pi / 4 + 2 * math.pi * np.arange(4) / 4
+    square = np.stack([70 * np.cos(a), 70 * np.sin(a)], axis=1)
+    path = tmp_path / "square-circle.toml"
+    path.write_text(f"[source]\nclosed = true\npoints = {_points(square)}\n\n[target]\n"
+                    'shape = "circle"\nradius = 130\nvertices = 12\n\n[fabrication]\n'
+                    'pin_kind = "m2"\narm_width = 4.1\n')
+    design = read_design(path)
+    with pytest.raises(SizeError, match=r"too small for the 4\.1 mm arms on 2 mm pins .* it "
+                       r"builds at 1\.\dx this size"):
+        build(design, out=tmp_path / "drawn", optimize=False, pictures=False,
+              slice_plates=False)
+    result = build(design, out=tmp_path / "fit", optimize=False, pictures=False,
+                   slice_plates=False, fit=True)
+    assert result.metrics["collisions"] == 0
+    assert any(w.startswith("--fit: built at 1.") for w in result.warnings)
+    n = len(result.structure.topology.connections)
+    assert (result.bom.n_screws, result.bom.n_nuts, result.bom.n_washers) == (n, n, 2 * n)
+    rows = {r["item"]: r for r in _rows(tmp_path / "fit" / "bom.csv")}
+    assert rows["screw"]["size"].startswith("M2 x ") and rows["nut"]["qty"] == str(n)
