@@ -43,7 +43,7 @@ ROOT = Path(__file__).resolve().parent.parent
 DUCK_BIRD_GOAL_S = 5.0
 DESIGN_GOAL_S = 10.0
 SPEEDUP_GOAL = 100.0
-SHARING_KEYS = ("part_tolerance", "part_slack", "part_play")
+SHARING_KEYS = ("part_tolerance", "part_slack", "part_play", "part_fit")
 
 
 def bent_ring(n: int, *, amplitude: float = 0.5, beam: float = 30.0):

@@ -60,7 +60,7 @@ def test_minimal_file_reads_with_every_default(tmp_path):
     assert dict(d.optimize) == {"samples": 100, "weight": 0.001, "straight_arms": False,
                                 "optimizer": "fast", "max_iterations": 200,
                                 "time_limit": 300.0, "part_tolerance": 1.0,
-                                "part_slack": 0.1, "part_play": None}
+                                "part_slack": 0.1, "part_play": None, "part_fit": None}
     assert d.fabrication == FabricationParams()
 
 
@@ -102,6 +102,7 @@ time_limit = 12
 part_tolerance = 0.5
 part_slack = 0
 part_play = 0.02
+part_fit = 1.5
 
 [fabrication]
 process = "wood"
@@ -116,7 +117,7 @@ plate = [200, 180]
     assert dict(d.optimize) == {"samples": 20, "weight": 0.0, "straight_arms": True,
                                 "optimizer": "paper", "max_iterations": 7, "time_limit": 12.0,
                                 "part_tolerance": 0.5, "part_slack": 0.0,
-                                "part_play": 0.02}
+                                "part_play": 0.02, "part_fit": 1.5}
     assert d.fabrication.process == "wood" and d.fabrication.arm_width == 20.0
     assert d.fabrication.plate == (200, 180)
 
