@@ -8,7 +8,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from scissorfab import pipeline
+from scissorfab import making
 from scissorfab.cli import fabricate
 from scissorfab.construction import construct_design
 from scissorfab.core.examples import hoberman_ring
@@ -122,11 +122,11 @@ def test_the_pipeline_places_a_fabrication_error_in_its_design_once():
     design = SimpleNamespace(path=Path("d.toml"), name="d")
     exc = FabricationError(Problem("fabrication.plate", "part A (9 x 9 mm) does not fit",
                                    Code.PART_FIT))
-    named = pipeline._named(design, exc)
+    named = making.named(design, exc)
     assert type(named) is FabricationError and named.code is Code.PART_FIT
     assert (named.where, named.problems[0].key) == ("d.toml", "fabrication.plate")
     assert str(named) == "d.toml: fabrication.plate: part A (9 x 9 mm) does not fit"
-    assert pipeline._named(design, named) is named
+    assert making.named(design, named) is named
 
 
 def test_a_located_error_keeps_its_class_and_attributes():
