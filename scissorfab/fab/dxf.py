@@ -151,6 +151,98 @@ def _arrow_entities(msp, to_model, shaft: np.ndarray, size: float, layer: str) -
                        dxfattribs={"layer": layer})
 
 
+def _new_document(*, has_seats: bool):
+    """An empty R2010 drawing in millimetres with the :data:`LAYERS` (and the
+    :data:`SEAT_LAYERS` when ``has_seats``)."""
+    import ezdxf
+
+    from .hardware import NUT_POCKET
+
+    doc = ezdxf.new("R2010", setup=True)
+    doc.units = ezdxf.units.MM
+    doc.header["$MEASUREMENT"] = 1
+    for name, (colour, description) in {**LAYERS, **(SEAT_LAYERS if has_seats else {})}.items():
+        layer = doc.layers.add(name, color=colour)
+        layer.description = description.format(*NUT_POCKET)
+    return doc
+
+
+def _seat_entities(msp, centre: np.ndarray, seat: int, angle_deg: float) -> None:
+    """The outer circle of a flush-hardware seat at one pin (nothing for a plain pin)."""
+    from .hardware import (COUNTERSINK, COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET,
+                           NUT_SEAT)
+    from .solids import circle_points
+
+    if seat == COUNTERSINK:
+        radius = (M3_COUNTERSUNK_HEAD[0] + COUNTERSINK_CLEARANCE) / 2
+        msp.add_circle((float(centre[0]), float(centre[1])), radius,
+                       dxfattribs={"layer": "COUNTERSINK"})
+    elif seat == NUT_SEAT:
+        # corners along the bar and flats across it, so the pocket is only its
+        # across-flats size wide and leaves the most wood beside it
+        hexagon = circle_points(centre, NUT_POCKET[0] / 2, outside=True, n=6,
+                                start=float(np.radians(angle_deg)))
+        msp.add_lwpolyline([tuple(map(float, q)) for q in hexagon], close=True,
+                           dxfattribs={"layer": "NUT_POCKET"})
+
+
+def _arm_entities(msp, k: int, *, frames: BarFrames, layout, params: FabricationParams,
+                  label: str, seats: np.ndarray | None) -> None:
+    """Arm ``k``: its outline (CUT), holes (DRILL), seats, label and grain arrow (ENGRAVE).
+
+    ``seats`` is the arm's row of seat codes, shape (3,), or None without flush hardware.
+    """
+    from ezdxf.enums import TextEntityAlignment
+
+    def to_model(p):
+        return layout.to_model(k, p)
+
+    g = params.arm_width + params.kerf
+    deg = float(np.degrees(layout.angle[k]))
+    pts, bulges = bar_outline(float(frames.span[k]), params)
+    world = to_model(pts)
+    msp.add_lwpolyline([(float(x), float(y), float(b)) for (x, y), b in zip(world, bulges)],
+                       format="xyb", close=True, dxfattribs={"layer": "CUT"})
+    centres = to_model(np.column_stack([frames.x[k] + g / 2, np.full(3, g / 2)]))
+    r_hole = hole_radius(params)
+    for i, c in enumerate(centres):
+        msp.add_circle((float(c[0]), float(c[1])), r_hole, dxfattribs={"layer": "DRILL"})
+        if seats is not None:
+            _seat_entities(msp, c, int(seats[i]), deg)
+    at, height, arrow = _label_and_arrow(frames.x[k], params, label)
+    text = msp.add_text(label, height=height, dxfattribs={"layer": "ENGRAVE", "rotation": deg})
+    text.set_placement(tuple(to_model(at)), align=TextEntityAlignment.MIDDLE_CENTER)
+    if params.grain and arrow is not None:
+        _arrow_entities(msp, to_model, arrow, 0.35 * params.arm_width, "ENGRAVE")
+
+
+def _sheet_entities(msp, s: int, *, layout, params: FabricationParams, title: str) -> None:
+    """Sheet ``s``'s border, two-line title and grain arrow (ANNOTATION)."""
+    from ezdxf.enums import TextEntityAlignment
+
+    w, h = layout.sheet_size
+    off = layout.sheet_offset(s)
+    corners = off + np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]])
+    msp.add_lwpolyline([tuple(c) for c in corners], close=True,
+                       dxfattribs={"layer": "ANNOTATION"})
+    lines = [f"{title} - sheet {s + 1} of {layout.n_sheets}",
+             f"{params.stock}, sheet {w:g} x {h:g} mm, "
+             f"kerf {params.kerf:g} mm (outlines +kerf/2, holes -kerf/2), units mm"]
+    for i, line in enumerate(lines):
+        y = h + TITLE_HEIGHT * (0.8 + 1.6 * (len(lines) - 1 - i))
+        msp.add_text(line, height=TITLE_HEIGHT * (1.0 if i == 0 else 0.6),
+                     dxfattribs={"layer": "ANNOTATION"}).set_placement(
+                         (float(off[0] + TITLE_INSET), float(off[1] + y)))
+    if params.grain:
+        y0 = off[1] - 1.2 * TITLE_HEIGHT
+        shaft = np.array([[off[0], y0], [off[0] + 50 * MM, y0]])
+        _arrow_entities(msp, np.asarray, shaft, 0.8 * TITLE_HEIGHT, "ANNOTATION")
+        msp.add_text("grain", height=TITLE_HEIGHT * 0.6,
+                     dxfattribs={"layer": "ANNOTATION"}).set_placement(
+                         (float(off[0] + 55 * MM), float(y0)),
+                         align=TextEntityAlignment.MIDDLE_LEFT)
+
+
 def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: FabricationParams,
               title: str, seats: np.ndarray | None = None) -> Path:
     """Write the laid-out arms to ``path`` (R2010, millimetres), audited, atomically.
@@ -169,77 +261,16 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
         Seats for flush hardware at every pin (:func:`scissorfab.fab.pins.flush_features`),
         drawn as their outer circles on the :data:`SEAT_LAYERS`.
     """
-    import ezdxf
-
-    from .hardware import (COUNTERSINK, COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET,
-                           NUT_SEAT)
-    from .solids import circle_points
-    from ezdxf.enums import TextEntityAlignment
-
     frames = bar_frames(pins)
-    doc = ezdxf.new("R2010", setup=True)
-    doc.units = ezdxf.units.MM
-    doc.header["$MEASUREMENT"] = 1
     has_seats = seats is not None and bool(np.any(seats))
-    for name, (colour, description) in {**LAYERS, **(SEAT_LAYERS if has_seats else {})}.items():
-        description = description.format(*NUT_POCKET)
-        layer = doc.layers.add(name, color=colour)
-        layer.description = description
+    doc = _new_document(has_seats=has_seats)
     msp = doc.modelspace()
-    g = params.arm_width + params.kerf
-    r_hole = hole_radius(params)
-    deg = np.degrees(layout.angle)
     for k in range(len(ids)):
-        def to_model(p, k=k):
-            return layout.to_model(k, p)
-        pts, bulges = bar_outline(float(frames.span[k]), params)
-        world = to_model(pts)
-        msp.add_lwpolyline([(float(x), float(y), float(b)) for (x, y), b in zip(world, bulges)],
-                           format="xyb", close=True, dxfattribs={"layer": "CUT"})
-        centres = to_model(np.column_stack([frames.x[k] + g / 2, np.full(3, g / 2)]))
-        for i, c in enumerate(centres):
-            msp.add_circle((float(c[0]), float(c[1])), r_hole, dxfattribs={"layer": "DRILL"})
-            seat = int(seats[k, i]) if has_seats and seats is not None else 0
-            if seat == COUNTERSINK:
-                radius = (M3_COUNTERSUNK_HEAD[0] + COUNTERSINK_CLEARANCE) / 2
-                msp.add_circle((float(c[0]), float(c[1])), radius,
-                               dxfattribs={"layer": "COUNTERSINK"})
-            elif seat == NUT_SEAT:
-                # corners along the bar and flats across it, so the pocket is only its
-                # across-flats size wide and leaves the most wood beside it
-                hexagon = circle_points(c, NUT_POCKET[0] / 2, outside=True, n=6,
-                                        start=float(np.radians(deg[k])))
-                msp.add_lwpolyline([tuple(map(float, q)) for q in hexagon], close=True,
-                                   dxfattribs={"layer": "NUT_POCKET"})
-        label = f"{ids[k]} {parts[k]}"
-        at, height, arrow = _label_and_arrow(frames.x[k], params, label)
-        text = msp.add_text(label, height=height,
-                            dxfattribs={"layer": "ENGRAVE", "rotation": float(deg[k])})
-        text.set_placement(tuple(to_model(at)), align=TextEntityAlignment.MIDDLE_CENTER)
-        if params.grain and arrow is not None:
-            _arrow_entities(msp, to_model, arrow, 0.35 * params.arm_width, "ENGRAVE")
-    w, h = layout.sheet_size
+        _arm_entities(msp, k, frames=frames, layout=layout, params=params,
+                      label=f"{ids[k]} {parts[k]}",
+                      seats=seats[k] if has_seats and seats is not None else None)
     for s in range(layout.n_sheets):
-        off = layout.sheet_offset(s)
-        corners = off + np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]])
-        msp.add_lwpolyline([tuple(c) for c in corners], close=True,
-                           dxfattribs={"layer": "ANNOTATION"})
-        lines = [f"{title} - sheet {s + 1} of {layout.n_sheets}",
-                 f"{params.stock}, sheet {w:g} x {h:g} mm, "
-                 f"kerf {params.kerf:g} mm (outlines +kerf/2, holes -kerf/2), units mm"]
-        for i, line in enumerate(lines):
-            y = h + TITLE_HEIGHT * (0.8 + 1.6 * (len(lines) - 1 - i))
-            msp.add_text(line, height=TITLE_HEIGHT * (1.0 if i == 0 else 0.6),
-                         dxfattribs={"layer": "ANNOTATION"}).set_placement(
-                             (float(off[0] + TITLE_INSET), float(off[1] + y)))
-        if params.grain:
-            y0 = off[1] - 1.2 * TITLE_HEIGHT
-            shaft = np.array([[off[0], y0], [off[0] + 50 * MM, y0]])
-            _arrow_entities(msp, np.asarray, shaft, 0.8 * TITLE_HEIGHT, "ANNOTATION")
-            msp.add_text("grain", height=TITLE_HEIGHT * 0.6,
-                         dxfattribs={"layer": "ANNOTATION"}).set_placement(
-                             (float(off[0] + 55 * MM), float(y0)),
-                             align=TextEntityAlignment.MIDDLE_LEFT)
+        _sheet_entities(msp, s, layout=layout, params=params, title=title)
     auditor = doc.audit()
     if auditor.has_errors:
         raise GeometryError(f"ezdxf audit found {len(auditor.errors)} error(s) in the cut "
