@@ -335,16 +335,42 @@ def read_svg_curve(path, *, tolerance: float = 0.1, element_id: str | None = Non
     """
     se = _svgelements()
     path = Path(path)
-    name = name or str(path)
-    if not name.isprintable():
-        name = repr(name)
+    name = _printable(name or str(path))
+    data = _svg_bytes(path, name)
+    tol_px = tolerance / MM_PER_PX
+    label, pieces = _element_pieces(data, name=name, element_id=element_id, tol_px=tol_px,
+                                    se=se)
+    points, closed = _one_subpath(pieces, label=label, name=name, element_id=element_id,
+                                  subpath=subpath)
+    if len(points) > 2 and np.linalg.norm(points[-1] - points[0]) <= tol_px:
+        points, closed = points[:-1], True
+    points = simplify_polyline(points, closed, tol_px / 2)
+    mm = points * np.array([MM_PER_PX, -MM_PER_PX])
+    # Rounded to 1 nm, far below any tolerance, so that unit conversions leave no
+    # 19.999999999999375 in the files we write; + 0.0 turns -0.0 into 0.0.
+    return Curve(np.round(mm, 6) + 0.0, closed)
+
+
+def _printable(name: str) -> str:
+    """``name`` as messages show it: quoted when it holds unprintable characters."""
+    return name if name.isprintable() else repr(name)
+
+
+def _svg_bytes(path: Path, name: str) -> bytes:
+    """The file's bytes, within the input limits; SVGError when there is no such file."""
     try:
         path.stat()
     except (OSError, ValueError):  # missing, a name too long, or with a NUL in it
         raise SVGError(f"no such file {name} (svg paths are relative to the design "
                        "file)") from None
-    data = read_input_bytes(path, what="SVG file", error=SVGError)
-    tol_px = tolerance / MM_PER_PX
+    return read_input_bytes(path, what="SVG file", error=SVGError)
+
+
+def _element_pieces(data: bytes, *, name: str, element_id: str | None, tol_px: float,
+                    se) -> tuple:
+    """The chosen element's label (``<path> 'id'``) and its flattened subpaths in page
+    pixels, as ``(points of shape (n, 2), closed)`` pairs; every parser failure becomes
+    one SVGError naming the file."""
     try:
         check_expansion(data, name)
         # Not reified: svgelements evaluates an arc under a shear or an unequal scale from
@@ -372,6 +398,14 @@ def read_svg_curve(path, *, tolerance: float = 0.1, element_id: str | None = Non
     except _LIBRARY_ERRORS as exc:
         raise SVGError(f"{name} is not a readable SVG file "
                        f"({exc.__class__.__name__}: {exc})") from None
+    return label, pieces
+
+
+def _one_subpath(pieces: list, *, label: str, name: str, element_id: str | None,
+                 subpath: int | None) -> tuple:
+    """The subpath ``subpath`` of ``pieces`` (the only one when None) as ``(points,
+    closed)``; SVGError when a coordinate is not finite, nothing is drawn, or the choice
+    is missing or out of range."""
     if any(not np.all(np.isfinite(p)) for p, _ in pieces):
         raise SVGError(f"{label} in {name} has coordinates that are not finite numbers",
                        key="svg_id" if element_id else "svg")
@@ -388,11 +422,4 @@ def read_svg_curve(path, *, tolerance: float = 0.1, element_id: str | None = Non
         raise SVGError(f"{label} in {name} has {len(pieces)} subpath"
                        f"{'s' * (len(pieces) > 1)} (0 to {len(pieces) - 1}), got {subpath}",
                        key="svg_subpath")
-    points, closed = pieces[subpath]
-    if len(points) > 2 and np.linalg.norm(points[-1] - points[0]) <= tol_px:
-        points, closed = points[:-1], True
-    points = simplify_polyline(points, closed, tol_px / 2)
-    mm = points * np.array([MM_PER_PX, -MM_PER_PX])
-    # Rounded to 1 nm, far below any tolerance, so that unit conversions leave no
-    # 19.999999999999375 in the files we write; + 0.0 turns -0.0 into 0.0.
-    return Curve(np.round(mm, 6) + 0.0, closed)
+    return pieces[subpath]
