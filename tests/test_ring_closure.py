@@ -18,7 +18,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scissorfab.core import topology
+from scissorfab.core import construct_once
 from scissorfab.core.geometry import Curve, cross2
 from scissorfab.core.segments import edge_frames, pin_offsets, solve_axes
 from scissorfab.core.simulate import simulate
@@ -96,7 +96,7 @@ def test_segment_axes_meet_their_joint_units_or_are_refused(polygon, fraction):
 
 def test_constructed_pins_that_do_not_meet_are_refused(monkeypatch):
     """A construction that leaves two connections apart says so rather than deploying."""
-    original = topology._segment_pins
+    original = construct_once.segment_pins
 
     def shifted(*args, **kwargs):
         out = original(*args, **kwargs)
@@ -105,7 +105,7 @@ def test_constructed_pins_that_do_not_meet_are_refused(monkeypatch):
             out[1][2] += np.array([1e-3, 0.0])    # one unit of edge 1 moved by 1 um
         return out
 
-    monkeypatch.setattr(topology, "_segment_pins", shifted)
+    monkeypatch.setattr(construct_once, "segment_pins", shifted)
     with pytest.raises(TopologyError, match=r"edge 1 .*apart at t = 0"):
         _quad()
 

@@ -47,37 +47,21 @@ import numpy as np
 
 from ..errors import Code, Problem, TopologyError
 from .anchoring import choose_anchor
-from .assembly import assemble
+from .construct_once import E0_CHOICES, MAX_UNITS, Built, build_once
 from .correspondence import Correspondence, correspond
 from .correspondence import simplify as simplify_curve
 from .geometry import Curve
-from .joint_units import joint_health, joint_unit_pins, solve_joint_units
-from .layout import MAX_SCALE, MatchedPair, layout
-from .metrics import coverage, shape_error
-from .parallel_units import parallel_pins, solve_parallel
-from .segments import SegmentAxes
+from .layout import MAX_SCALE, MatchedPair
 from .structure import Structure
-from .tolerance import TOL
 
 __all__ = ["Construction", "construct", "DEFAULT_FRACTION", "E0_CHOICES", "MAX_UNITS",
            "MAX_SCALE"]
 
 #: u0 = e0 = DEFAULT_FRACTION x the shortest matched source edge (paper §5.2: mu = 0.2).
 DEFAULT_FRACTION = 0.2
-#: Top sides a joint unit may take, as multiples of u0, when e0 is not given.
-E0_CHOICES = (1.0, 0.75, 0.5, 1.5, 0.25)
-#: A joint unit this far from locking keeps e0 = u0 (|sin| of its beams' angle).
-HEALTHY = 0.35
 #: Default Douglas-Peucker tolerance for automatic correspondences (x the diagonal).
 SIMPLIFY = 0.005
-#: A construction needing more units than this is refused (raise u0 to get fewer).
-MAX_UNITS = 5000
 _MAX_HALVINGS = 8
-#: Constructed connections may differ by round-off: this fraction of the largest
-#: coordinate, and never less than ``TOL.length``. Designs meet to about 1e-16 of it; joint
-#: units at the edge of fitting leave about 1e-11 (the tilt solve is flat there); the
-#: defects this guards against left micrometres, 1e-5 and more.
-_CLOSURE_RELATIVE = 1e-9
 
 
 @dataclass(frozen=True, slots=True)
@@ -136,162 +120,8 @@ def _positive(name: str, value) -> float:
     return v
 
 
-# -- one construction ---------------------------------------------------------------------
-def _joint_solutions(u0, u1, e_f, e_l, axes0: SegmentAxes, axes1: SegmentAxes):
-    first = solve_joint_units(u0, u1, e_f, axes0.theta_first, axes1.theta_first)
-    last = solve_joint_units(u0, u1, e_l, axes0.theta_last, axes1.theta_last)
-    return first, last
-
-
-def _choose_top_sides(match, u0, u1, *, scale_target: bool):
-    """Per joint unit, the e0 of ``E0_CHOICES`` x u0 that keeps it farthest from locking."""
-    m = match.n_segments
-    e_f = np.full(m, u0)
-    e_l = np.full(m, u0)
-    lay = layout(match, u0, u1, e_f, e_l, scale_target=scale_target)
-    a0, a1 = lay.axes
-    best_f = np.full(m, -1.0)
-    best_l = np.full(m, -1.0)
-    for mult in E0_CHOICES:
-        e = u0 * mult
-        hf = joint_health(solve_joint_units(u0, u1, e, a0.theta_first, a1.theta_first),
-                          u0, u1, a0.theta_first, a1.theta_first)
-        hl = joint_health(solve_joint_units(u0, u1, e, a0.theta_last, a1.theta_last),
-                          u0, u1, a0.theta_last, a1.theta_last)
-        # e0 = u0 (the first choice) stays when healthy; otherwise the healthiest wins.
-        take_f = (hf > best_f) & ((best_f < HEALTHY) | (mult == E0_CHOICES[0]))
-        take_l = (hl > best_l) & ((best_l < HEALTHY) | (mult == E0_CHOICES[0]))
-        e_f, best_f = np.where(take_f, e, e_f), np.where(take_f, hf, best_f)
-        e_l, best_l = np.where(take_l, e, e_l), np.where(take_l, hl, best_l)
-    return e_f, e_l
-
-
-@dataclass(frozen=True, slots=True)
-class _Built:
-    structure: Structure
-    pins_t1: np.ndarray
-    scale: float
-    counts: np.ndarray
-    e0: np.ndarray
-    quality: dict
-    source: Curve          # the user's shapes (target scaled): what the structure follows
-    target: Curve
-    matched: tuple         # the matched curves as used (target scaled)
-    segments: tuple        # per-segment unit pins at t = 0 and at t = 1
-
-    def starting_at(self, k: int) -> "_Built":
-        """The same closed structure numbered from segment k (its anchor moves there)."""
-        seg0, seg1 = (list(s[k:]) + list(s[:k]) for s in self.segments)
-        p1 = np.concatenate(seg1).reshape(-1, 3, 2)
-        structure = assemble(seg0, closed=True, anchor_t1=p1[[0, 1], 0],
-                             source=self.source, target=self.target)
-        return _Built(structure, p1, self.scale, np.roll(self.counts, -k),
-                      np.roll(self.e0, -k, axis=0), dict(self.quality), self.source,
-                      self.target, self.matched, (tuple(seg0), tuple(seg1)))
-
-
-def _build(match: MatchedPair, shapes: tuple, u0: float, u1: float, e0, *,
-           scale_target: bool) -> _Built:
-    m = match.n_segments
-    if e0 is None:
-        e_f, e_l = _choose_top_sides(match, u0, u1, scale_target=scale_target)
-    else:
-        e_f, e_l = np.full(m, e0), np.full(m, e0)
-    lay = layout(match, u0, u1, e_f, e_l, scale_target=scale_target)
-    a0, a1 = lay.axes
-    joints = _joint_solutions(u0, u1, e_f, e_l, a0, a1)
-    for which, sol, th0, th1 in (("first", joints[0], a0.theta_first, a1.theta_first),
-                                 ("last", joints[1], a0.theta_last, a1.theta_last)):
-        bad = np.flatnonzero(~sol.ok)
-        if bad.size:
-            j = int(bad[0])
-            v = j if which == "first" else int(match.next_vertex(j))
-            raise TopologyError(Problem(
-                f"matched vertex {v}",
-                f"no symmetric joint unit turns its unit lines from "
-                f"{math.degrees(th0[j]):.1f} to {math.degrees(th1[j]):.1f} degrees with "
-                f"u0 = {u0:.4g} mm, e0 = {sol.e0[j]:.4g} mm: {sol.why(j)}", Code.JOINT_UNIT))
-    par = solve_parallel(a0.span, a1.span, u0, u1)
-    counts = par.count + 2
-    if counts.sum() > MAX_UNITS:
-        raise TopologyError(Problem("u0", f"{u0:.4g} mm would need {int(counts.sum())} "
-                                    f"units (more than {MAX_UNITS}); raise u0",
-                                    Code.TOO_MANY_UNITS))
-    seg0 = _segment_pins(a0, lay.pins[0], joints, par, u0, state=0, closed=match.closed)
-    seg1 = _segment_pins(a1, lay.pins[1], joints, par, u1, state=1, closed=match.closed)
-    src = shapes[0]
-    tgt = Curve(match.scale_about_centre(shapes[1].points, lay.scale), shapes[1].closed)
-    matched = (match.curve(match.source, match.source_loop),
-               match.curve(match.scaled_target(lay.scale), match.target_loop))
-    p1 = np.concatenate(seg1).reshape(-1, 3, 2)
-    structure = assemble(seg0, closed=match.closed, anchor_t1=p1[[0, 1], 0], source=src,
-                         target=tgt)
-    _check_closure(structure, p1, match)
-    quality = _quality(structure, p1, src, tgt)
-    health = min(float(joint_health(joints[0], u0, u1, a0.theta_first, a1.theta_first).min()),
-                 float(joint_health(joints[1], u0, u1, a0.theta_last, a1.theta_last).min()))
-    quality["joint_health"] = health
-    return _Built(structure, p1, lay.scale, counts, np.stack([e_f, e_l], axis=1), quality,
-                  src, tgt, matched, (tuple(seg0), tuple(seg1)))
-
-
-def _check_closure(structure: Structure, pins_t1: np.ndarray, match: MatchedPair) -> None:
-    """Refuse constructed pins whose connections do not meet in either state.
-
-    Every connection (revolute joints and pin pairs, including the ring's closing line)
-    must coincide at t = 0 and at t = 1, or the simulator cannot reproduce the constructed
-    states (the end-deflection bar). A gap here is a construction defect, not the user's shapes.
-    """
-    conn = structure.topology.connections
-    extent = max(float(np.abs(structure.pins).max()), float(np.abs(pins_t1).max()))
-    limit = max(TOL.length, _CLOSURE_RELATIVE * extent)
-    for t, pins in ((0, structure.pins), (1, pins_t1)):
-        flat = pins.reshape(-1, 2)
-        gap = np.linalg.norm(flat[conn[:, 0]] - flat[conn[:, 1]], axis=1)
-        k = int(np.argmax(gap))
-        if gap[k] > limit:
-            j = int(structure.topology.arm_segment[conn[k, 0] // 3])
-            raise TopologyError(Problem(
-                match.edge_name(j),
-                f"its constructed units leave a connection {gap[k]:.3g} mm apart at "
-                f"t = {t} (more than {limit:.1g} mm): a topology construction defect, "
-                "please report it with the design", Code.DEFECT))
-
-
-def _segment_pins(axes: SegmentAxes, pins: np.ndarray, joints, par, u: float, *, state: int,
-                  closed: bool) -> list:
-    """Per-segment unit pins, each (n_j, 2, 3, 2), in one state."""
-    m = len(axes.d)
-    first, last = joints
-    uu = np.full(m, u)
-    starts = pins[:m] if closed else pins[:-1]
-    jf = joint_unit_pins(starts, *axes.frame_first, axes.e_first, uu, axes.theta_first,
-                         first.z0 if state == 0 else first.z1)
-    jl = joint_unit_pins(axes.q_b, *axes.frame_last, axes.e_last, uu, axes.theta_last,
-                         last.z0 if state == 0 else last.z1)
-    phi = par.phi0 if state == 0 else par.phi1
-    out = []
-    for j in range(m):
-        mid = parallel_pins(axes.q_a[j], axes.d[j], axes.n[j], a=par.a[j], b=par.b[j],
-                            phi=phi[j], count=int(par.count[j]))
-        out.append(np.concatenate([jf[j:j + 1], mid, jl[j:j + 1]]))
-    return out
-
-
-def _quality(structure: Structure, pins_t1: np.ndarray, source: Curve, target: Curve) -> dict:
-    d0, d1 = source.diagonal, target.diagonal
-    e0 = shape_error(structure, structure.pins, source)
-    e1 = shape_error(structure, pins_t1, target)
-    c0 = coverage(structure, structure.pins, source)
-    c1 = coverage(structure, pins_t1, target)
-    return {"E_shape_t0": e0, "E_shape_t1": e1, "coverage_t0": c0, "coverage_t1": c1,
-            "diagonal_t0": d0, "diagonal_t1": d1,
-            "shape_ratio": max(e0 / d0, e1 / d1), "coverage_ratio": max(c0 / d0, c1 / d1)}
-
-
 # -- public entry --------------------------------------------------------------------------
-# Over the complexity bar until the planned split of construction from its checks.
-def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e0=None,  # noqa: C901
+def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e0=None,
               ratio=2.0, scale_target: bool = True, side: str = "auto", anchor="auto",
               simplify: float = SIMPLIFY, shape_tolerance: float = 0.01,
               coverage_tolerance: float = 0.025) -> Construction:
@@ -340,6 +170,62 @@ def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e
     TopologyError
         The shapes cannot be joined as asked; the message names the edge or vertex.
     """
+    lam, user_u0, user_e0, tol = _checked_options(
+        source, target, ratio=ratio, u0=u0, e0=e0, side=side, anchor=anchor,
+        simplify=simplify, shape_tolerance=shape_tolerance,
+        coverage_tolerance=coverage_tolerance)
+    messages: list = []
+    corr, base = _matched_pair(source, target, correspondence=correspondence,
+                               simplify=simplify, messages=messages)
+    candidates = _candidates(base, side=side, shapes=(source, target), lam=lam,
+                             user_u0=user_u0, user_e0=user_e0, tol=tol,
+                             scale_target=scale_target)
+    name, built, u0_used = _chosen(candidates, closed=corr.closed, anchor=anchor,
+                                   messages=messages)
+    messages.extend(_summary(built, name))
+    return Construction(structure=built.structure, pins_t1=built.pins_t1,
+                        target_scale=built.scale, source=built.matched[0],
+                        target=built.matched[1],
+                        correspondence=corr, u0=u0_used, u1=u0_used / lam, e0=built.e0,
+                        counts=built.counts, quality=built.quality, messages=tuple(messages))
+
+
+def _candidates(base: MatchedPair, *, side: str, shapes: tuple, lam: float, user_u0,
+                user_e0, tol: tuple, scale_target: bool) -> list:
+    """``(side name, Built, u0, notes)`` for each side tried, best first: within the
+    tolerances, then the least scaling of the target, then the fewest units; the first
+    side's TopologyError when no side can be built."""
+    options = {"right": [("right", base)], "left": [("left", base.reversed())]}
+    options["auto"] = options["right"] + options["left"]
+    candidates, errors = [], []
+    for name, match in options[side]:
+        try:
+            built, u0_used, notes = _adapt(match, shapes, lam, user_u0, user_e0, tol,
+                                           scale_target)
+        except TopologyError as exc:
+            errors.append(exc)
+            continue
+        candidates.append((name, built, u0_used, notes))
+    if not candidates:
+        raise errors[0]
+    candidates.sort(key=lambda c: (not c[1].quality["within"], round(c[1].scale, 6),
+                                   int(c[1].counts.sum()), c[1].quality["score"]))
+    return candidates
+
+
+def _checked_options(source, target, *, ratio, u0, e0, side, anchor, simplify,
+                     shape_tolerance, coverage_tolerance) -> tuple:
+    """:func:`construct`'s arguments checked in order, the first bad one raising.
+
+    Returns
+    -------
+    lam : float
+        u0 / u1.
+    user_u0, user_e0 : float or None
+        The given unit sizes.
+    tol : tuple of float
+        (shape_tolerance, coverage_tolerance).
+    """
     if not isinstance(source, Curve) or not isinstance(target, Curve):
         raise TopologyError(Problem("source/target", "must be Curve objects"))
     lam = _positive("ratio", ratio)
@@ -363,7 +249,15 @@ def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e
         problems = curve.problems()
         if problems:
             raise TopologyError(Problem(name, problems[0], Code.SHAPE))
-    used, messages = [], []
+    return lam, user_u0, user_e0, tol
+
+
+def _matched_pair(source: Curve, target: Curve, *, correspondence, simplify: float,
+                  messages: list) -> tuple:
+    """The correspondence of the (simplified) curves and its :class:`.MatchedPair`, the
+    target's bounding-box centre the pair's scaling centre; notes on simplification are
+    appended to ``messages``."""
+    used = []
     for name, curve in (("source", source), ("target", target)):
         if isinstance(correspondence, str) and simplify > 0:
             tol_mm = simplify * curve.diagonal
@@ -377,32 +271,29 @@ def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e
     lo, hi = target.points.min(0), target.points.max(0)
     base = MatchedPair(np.array(corr.source_points), np.array(corr.target_points), corr.closed,
                        corr.source_loop, corr.target_loop, (lo + hi) / 2)
-    options = {"right": [("right", base)], "left": [("left", base.reversed())]}
-    options["auto"] = options["right"] + options["left"]
-    candidates, errors = [], []
-    for name, match in options[side]:
-        try:
-            built, u0_used, notes = _adapt(match, (source, target), lam, user_u0, user_e0,
-                                           tol, scale_target)
-        except TopologyError as exc:
-            errors.append(exc)
-            continue
-        candidates.append((name, built, u0_used, notes))
-    if not candidates:
-        raise errors[0]
-    # Within the tolerances first, then the target as given (least scaling), then fewer units.
-    candidates.sort(key=lambda c: (not c[1].quality["within"], round(c[1].scale, 6),
-                                   int(c[1].counts.sum()), c[1].quality["score"]))
-    if corr.closed:
+    return corr, base
+
+
+def _chosen(candidates: list, *, closed: bool, anchor, messages: list) -> tuple:
+    """The side's name, the built structure and its u0 from the sorted ``candidates``:
+    for a closed structure the first with an anchor that deploys (:func:`_anchored`), for
+    an open one the first; their notes are appended to ``messages``."""
+    if closed:
         name, built, u0_used, notes, anchor_notes = _anchored(candidates, anchor)
         messages.extend(notes)
         messages.extend(anchor_notes)
-    else:
-        if anchor not in ("auto", 0):
-            raise TopologyError(Problem("anchor", "an open structure is driven from its "
-                                                  "first matched vertex (anchor 0)"))
-        name, built, u0_used, notes = candidates[0]
-        messages.extend(notes)
+        return name, built, u0_used
+    if anchor not in ("auto", 0):
+        raise TopologyError(Problem("anchor", "an open structure is driven from its "
+                                              "first matched vertex (anchor 0)"))
+    name, built, u0_used, notes = candidates[0]
+    messages.extend(notes)
+    return name, built, u0_used
+
+
+def _summary(built: Built, name: str) -> list:
+    """Closing messages: the target's scaling, the side and size, a missed tolerance."""
+    messages = []
     if built.scale > 1.0:
         messages.append(f"target scaled by {built.scale:.6g} about its bounding-box centre "
                         "so that every segment can deploy")
@@ -413,11 +304,7 @@ def construct(source: Curve, target: Curve, *, correspondence="auto", u0=None, e
         messages.append(f"the envelope misses the tolerance: E_shape up to "
                         f"{q['shape_ratio']:.2%} and coverage up to {q['coverage_ratio']:.2%} "
                         "of the diagonal")
-    return Construction(structure=built.structure, pins_t1=built.pins_t1,
-                        target_scale=built.scale, source=built.matched[0],
-                        target=built.matched[1],
-                        correspondence=corr, u0=u0_used, u1=u0_used / lam, e0=built.e0,
-                        counts=built.counts, quality=q, messages=tuple(messages))
+    return messages
 
 
 def _adapt(match: MatchedPair, shapes: tuple, lam, user_u0, user_e0, tol, scale_target):
@@ -429,7 +316,7 @@ def _adapt(match: MatchedPair, shapes: tuple, lam, user_u0, user_e0, tol, scale_
     best, first_error = None, None
     for _ in range(tries):
         try:
-            built = _build(match, shapes, u0, u0 / lam, user_e0, scale_target=scale_target)
+            built = build_once(match, shapes, u0, u0 / lam, user_e0, scale_target=scale_target)
         except TopologyError as exc:
             first_error = first_error or exc
             if exc.code is Code.TOO_MANY_UNITS:
