@@ -387,6 +387,17 @@ def construct_line_chain(source: Curve, target: Curve, *, u0: float, u1: float,
     ValueError
         When an input is impossible; the message names the parameter.
     """
+    src = _checked_source(source, target, u0=u0, u1=u1, per_edge=per_edge,
+                          min_line=min_line, min_pitch=min_pitch)
+    prob, x = _solved(src, np.asarray(target.points, float), per_edge=int(per_edge),
+                      u0=float(u0), u1=float(u1), min_line=float(min_line),
+                      min_pitch=float(min_pitch))
+    return _chain(prob, x, source, target)
+
+
+def _checked_source(source, target, *, u0, u1, per_edge, min_line, min_pitch) -> np.ndarray:
+    """:func:`construct_line_chain`'s inputs checked in order (ValueError naming the first
+    bad one); returns the source polyline the pins slide along, shape (n, 2)."""
     if not isinstance(source, Curve) or source.closed or len(source.points) < 2:
         raise ValueError("source: must be an open polyline of at least two vertices")
     src = source_polyline(source)
@@ -405,6 +416,16 @@ def construct_line_chain(source: Curve, target: Curve, *, u0: float, u1: float,
         if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value)
                 and value >= 0):
             raise ValueError(f"{name}: must be a length of at least 0, got {value!r}")
+    return src
+
+
+def _solved(src: np.ndarray, target: np.ndarray, *, per_edge: int, u0: float, u1: float,
+            min_line: float, min_pitch: float) -> tuple:
+    """The last stage's :class:`_Problem` and its polished unknowns.
+
+    ``src`` of shape (n, 2) is the source polyline, ``target`` of shape (k, 2) the
+    target's vertices.
+    """
     # A curved source is reached from its unrolled line in steps, each solve starting
     # from the last: the slides are arc-length fractions, the same unknowns throughout.
     stages = [src]
@@ -414,12 +435,16 @@ def construct_line_chain(source: Curve, target: Curve, *, u0: float, u1: float,
                   for lam in np.linspace(0.0, 1.0, CONTINUATION_STEPS + 1)]
     x: np.ndarray | None = None
     for stage in stages:
-        prob = _Problem(stage, np.asarray(target.points, float), int(per_edge), float(u0),
-                        float(u1), float(min_line), float(min_pitch))
+        prob = _Problem(stage, target, per_edge, u0, u1, min_line, min_pitch)
         x = prob.start() if x is None else x
         x = _pulled(prob, x)
     assert x is not None      # stages is never empty
-    x = _polish(prob, x)
+    return prob, _polish(prob, x)
+
+
+def _chain(prob: _Problem, x: np.ndarray, source: Curve, target: Curve) -> LineChain:
+    """The assembled chain of unknowns ``x``, its status from the hinge rules and the
+    rigidity rows."""
     rigid = float(np.abs(prob.rigidity(x)).max())
     h = prob.hinges(x)
     # as fractions of each rule: the pivot rows are fractions of an arm already
@@ -427,7 +452,7 @@ def construct_line_chain(source: Curve, target: Curve, *, u0: float, u1: float,
     scale = [max(float(prob.min_pitch), TOL.length)] + ([1.0] * 4 + [least_line]) * 2
     broken = float(-min((r / q).min() for r, q in zip(h, scale)))
     p0, p1 = prob.pins(x)
-    per = int(per_edge)
+    per = prob.per
     segments = [p0[j * per:(j + 1) * per] for j in range(len(target.points) - 1)]
     structure = assemble(segments, closed=False, anchor_t1=p1[0, :, 0], source=source,
                          target=target)
