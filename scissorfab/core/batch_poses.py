@@ -95,6 +95,41 @@ class PoseBatch:
         return float(np.sqrt((self.residual ** 2).sum(axis=2)).max())
 
 
+@dataclass(frozen=True, slots=True)
+class _Iterates:
+    """Working state of :meth:`BatchedPoses.solve` for S samples; its arrays are updated
+    in place by every iteration.
+
+    Attributes
+    ----------
+    x : ndarray, shape (S, n_vars)
+        Current poses.
+    res, wi, wj : ndarray, shape (S, C, 2)
+        Residuals and both rotated pins of every connection at ``x``.
+    cost : ndarray, shape (S,)
+        D^T D at ``x``.
+    mu : ndarray, shape (S,)
+        Levenberg-Marquardt damping.
+    newton : ndarray of bool, shape (S,)
+        Whether the next step uses the exact Hessian.
+    done, stuck : ndarray of bool, shape (S,)
+        Stopped samples, and those stopped because the damping ran away.
+    last : ndarray, shape (S,)
+        Each sample's last accepted step (inf before the first).
+    """
+
+    x: np.ndarray
+    res: np.ndarray
+    wi: np.ndarray
+    wj: np.ndarray
+    cost: np.ndarray
+    mu: np.ndarray
+    newton: np.ndarray
+    done: np.ndarray
+    stuck: np.ndarray
+    last: np.ndarray
+
+
 class BatchedPoses:
     """Pose solver for every sample time of one structure's topology and anchor motion.
 
@@ -332,7 +367,7 @@ class BatchedPoses:
         """
         idx = np.arange(self.n_samples) if idx is None else np.asarray(idx)
         x = np.array(x0, dtype=float, copy=True)
-        s_count, band, n = len(x), self.problem.bandwidth, self.n_vars
+        s_count = len(x)
         res, wi, wj = self._residual(v, x, idx)
         cost = (res ** 2).sum(axis=(1, 2))
         scale = max(self.problem.length_scale, 1.0)
@@ -340,73 +375,83 @@ class BatchedPoses:
         exact = self.n_conn * step_tol ** 2
         if loose is not None:
             step_tol = np.where(loose, LOOSE * step_tol, step_tol)
-        mu = np.zeros(s_count)
-        newton = np.zeros(s_count, dtype=bool)
-        done = cost <= exact * 1e-6
-        stuck = np.zeros(s_count, dtype=bool)
-        last = np.full(s_count, np.inf)
+        state = _Iterates(x, res, wi, wj, cost, mu=np.zeros(s_count),
+                          newton=np.zeros(s_count, dtype=bool), done=cost <= exact * 1e-6,
+                          stuck=np.zeros(s_count, dtype=bool), last=np.full(s_count, np.inf))
         it = 0
-        while it < max_iterations and not done.all():
+        while it < max_iterations and not state.done.all():
             it += 1
-            # Only the unconverged samples are stacked: the blocks are independent, and
-            # after the first steps most samples have stopped (a trial solve of 101
-            # samples often ends with a handful still iterating).
-            act = np.flatnonzero(~done)
-            m = len(act)
-            xa, ra, wia, wja = x[act], res[act], wi[act], wj[act]
-            mua, was_newton, la = mu[act], newton[act], last[act]
-            gi, gj = self._slopes(wia, wja)
-            second = self._exact_hessian_diag(ra, wia, wja) * was_newton[:, None]
-            ab, grad = self._normal(gi, gj, ra, second)
-            dmax = np.abs(ab[band]).reshape(m, n).max(axis=1)
-            ab[band] += np.repeat(np.maximum(mua, 1e-14 * dmax), n)
-            factor, bad = self._factor(ab)
-            if factor is None:
-                k = act[bad]
-                if newton[k]:
-                    newton[k] = False
-                else:
-                    mu[k] = max(10 * mu[k], 1e-10 * dmax[bad])
-                continue
-            dx = -self._solve(factor, grad)
-            # A step whose predicted decrease is below the rounding of D^T D cannot be
-            # judged by the cost (soft near-mechanism modes give such steps of 1e-7 mm):
-            # the Newton step itself is accurate there, so it is taken.
-            pred = -0.5 * (grad * dx).sum(axis=1)
-            noise = 2 * np.abs(ra).sum(axis=(1, 2)) * self._coord_eps + self._coord_eps ** 2
-            x_new = xa + dx
-            res_new, wi_new, wj_new = self._residual(v, x_new, idx[act])
-            cost_new = (res_new ** 2).sum(axis=(1, 2))
-            ok = (cost_new <= cost[act] * (1 + 1e-12) + 1e-300) | (pred <= noise)
-            step = np.abs(dx).max(axis=1)
-            # Gauss-Newton while far (it is safe); exact Newton once the steps are small,
-            # where Gauss-Newton would only converge linearly; back to Gauss-Newton on a
-            # rejected Newton step.
-            newton[act] = np.where(ok, was_newton | (step <= 1e-2 * scale), False)
-            moved = act[ok]
-            x[moved], res[moved] = x_new[ok], res_new[ok]
-            wi[moved], wj[moved], cost[moved] = wi_new[ok], wj_new[ok], cost_new[ok]
-            mua = np.where(ok, np.where(mua > 1e-14 * dmax, mua / 10, 0.0),
-                           np.maximum(10 * mua, 1e-8 * dmax))
-            mu[act] = mua
-            rate = np.where(np.isfinite(la) & (la > 0), step / np.where(la > 0, la, 1), 1.0)
-            ahead = np.where(rate < 0.5, step * rate / np.maximum(1 - rate, 0.5), np.inf)
-            tol_a = step_tol[act] if np.ndim(step_tol) else step_tol
-            da = ok & ((step <= tol_a) | (cost[act] <= exact) | (ahead <= tol_a))
-            # A Newton step whose predicted decrease is below the rounding of D^T D: the
-            # cost is at its minimum to working precision. Along a soft mode (pose Hessian
-            # eigenvalues 1e-9 on rings of 200 units) rounding alone keeps such steps far
-            # above the step tolerance, and they would never stop.
-            da |= ok & was_newton & (pred <= noise)
-            # A rejected step already below the tolerance: the cost is at rounding level.
-            da |= ~ok & (step <= tol_a)
-            last[act] = np.where(ok, step, la)
-            st = ~da & (mua > 1e12 * dmax)
-            stuck[act] = st
-            done[act] = da | st
-        theta, piv = self._split(x, idx)
+            self._iteration(v, idx, state, step_tol=step_tol, exact=exact, scale=scale)
+        theta, piv = self._split(state.x, idx)
         pins = rotate(theta[:, :, None], v[None]) + piv[:, :, None]
-        return PoseBatch(x, res, pins, done & ~stuck, it)
+        return PoseBatch(state.x, state.res, pins, state.done & ~state.stuck, it)
+
+    def _iteration(self, v: np.ndarray, idx: np.ndarray, state: "_Iterates", *, step_tol,
+                   exact: float, scale: float) -> None:
+        """One damped Newton step of every unconverged sample, ``state`` updated in place.
+
+        ``step_tol`` is the step tolerance, one for all samples or one per sample (S,);
+        ``exact`` the D^T D below which a sample has closed; ``scale`` the length scale.
+        """
+        x, res, wi, wj, cost = state.x, state.res, state.wi, state.wj, state.cost
+        mu, newton, last = state.mu, state.newton, state.last
+        band, n = self.problem.bandwidth, self.n_vars
+        # Only the unconverged samples are stacked: the blocks are independent, and
+        # after the first steps most samples have stopped (a trial solve of 101
+        # samples often ends with a handful still iterating).
+        act = np.flatnonzero(~state.done)
+        m = len(act)
+        xa, ra, wia, wja = x[act], res[act], wi[act], wj[act]
+        mua, was_newton, la = mu[act], newton[act], last[act]
+        gi, gj = self._slopes(wia, wja)
+        second = self._exact_hessian_diag(ra, wia, wja) * was_newton[:, None]
+        ab, grad = self._normal(gi, gj, ra, second)
+        dmax = np.abs(ab[band]).reshape(m, n).max(axis=1)
+        ab[band] += np.repeat(np.maximum(mua, 1e-14 * dmax), n)
+        factor, bad = self._factor(ab)
+        if factor is None:
+            k = act[bad]
+            if newton[k]:
+                newton[k] = False
+            else:
+                mu[k] = max(10 * mu[k], 1e-10 * dmax[bad])
+            return
+        dx = -self._solve(factor, grad)
+        # A step whose predicted decrease is below the rounding of D^T D cannot be
+        # judged by the cost (soft near-mechanism modes give such steps of 1e-7 mm):
+        # the Newton step itself is accurate there, so it is taken.
+        pred = -0.5 * (grad * dx).sum(axis=1)
+        noise = 2 * np.abs(ra).sum(axis=(1, 2)) * self._coord_eps + self._coord_eps ** 2
+        x_new = xa + dx
+        res_new, wi_new, wj_new = self._residual(v, x_new, idx[act])
+        cost_new = (res_new ** 2).sum(axis=(1, 2))
+        ok = (cost_new <= cost[act] * (1 + 1e-12) + 1e-300) | (pred <= noise)
+        step = np.abs(dx).max(axis=1)
+        # Gauss-Newton while far (it is safe); exact Newton once the steps are small,
+        # where Gauss-Newton would only converge linearly; back to Gauss-Newton on a
+        # rejected Newton step.
+        newton[act] = np.where(ok, was_newton | (step <= 1e-2 * scale), False)
+        moved = act[ok]
+        x[moved], res[moved] = x_new[ok], res_new[ok]
+        wi[moved], wj[moved], cost[moved] = wi_new[ok], wj_new[ok], cost_new[ok]
+        mua = np.where(ok, np.where(mua > 1e-14 * dmax, mua / 10, 0.0),
+                       np.maximum(10 * mua, 1e-8 * dmax))
+        mu[act] = mua
+        rate = np.where(np.isfinite(la) & (la > 0), step / np.where(la > 0, la, 1), 1.0)
+        ahead = np.where(rate < 0.5, step * rate / np.maximum(1 - rate, 0.5), np.inf)
+        tol_a = step_tol[act] if np.ndim(step_tol) else step_tol
+        da = ok & ((step <= tol_a) | (cost[act] <= exact) | (ahead <= tol_a))
+        # A Newton step whose predicted decrease is below the rounding of D^T D: the
+        # cost is at its minimum to working precision. Along a soft mode (pose Hessian
+        # eigenvalues 1e-9 on rings of 200 units) rounding alone keeps such steps far
+        # above the step tolerance, and they would never stop.
+        da |= ok & was_newton & (pred <= noise)
+        # A rejected step already below the tolerance: the cost is at rounding level.
+        da |= ~ok & (step <= tol_a)
+        last[act] = np.where(ok, step, la)
+        st = ~da & (mua > 1e12 * dmax)
+        state.stuck[act] = st
+        state.done[act] = da | st
 
     def crossings(self, pins: np.ndarray) -> np.ndarray:
         """Signs of every unit's beam crossings (S, U, 2), as in ``unit_crossings``."""

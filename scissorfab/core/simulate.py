@@ -335,11 +335,7 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
     turns by more than ``tol.max_rotation_step`` or when the solve fails; at the smallest
     step a crossing is reported as a lock and a turn as a jump, and the march stops.
     """
-    if times is None:
-        if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
-            raise StructureError(f"samples: must be an integer of at least 2, got {samples!r}")
-        times = np.linspace(0.0, 1.0, int(samples))
-    times = _check_times(times)
+    times = _requested_times(samples, times)
     problem = problem or PoseProblem(structure)
     tol = options.tol
     sol = _lm(problem, np.zeros(problem.n_vars), 0.0, options)
@@ -361,10 +357,7 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
                         and failed_at[-1] - failed_at[0] < STALL_WINDOW):
                     stalled = t_cur
                     break
-            sign = np.sign(problem.crossings(cand.x))
-            flipped = (sign * ref < 0).any(axis=1)
-            turn = np.abs(cand.x[: problem.n_arms] - sol.x[: problem.n_arms]) / problem.rho
-            jumped = turn.max() > tol.max_rotation_step
+            sign, flipped, jumped = _branch_change(problem, cand.x, sol.x, ref, tol)
             # A pose that only fails to converge is retried on a few shorter steps, not down
             # to the smallest one: far from a branch change, shorter steps rarely help.
             only_slow = not cand.success and not (flipped.any() or jumped)
@@ -374,17 +367,8 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
                 if t_try - t_cur > tol.min_time_step:
                     dt = (t_try - t_cur) / 2
                     continue
-                if flipped.any():
-                    # Beams that met were nearly aligned just before; a sign change from
-                    # far away means the least-squares pose left its branch (a jam).
-                    before = np.abs(problem.crossings(sol.x))
-                    met = (before <= 0.05 * start_crossing).any(axis=1) & flipped
-                    kind = np.where(met, "lock", "jump")
-                    locks = [Lock(int(u), float(t_try), str(kind[u]))
-                             for u in np.flatnonzero(flipped)]
-                    break
-                if jumped:
-                    locks = [Lock(-1, float(t_try), "jump")]
+                if flipped.any() or jumped:
+                    locks = _locks(problem, sol.x, flipped, start_crossing, float(t_try))
                     break
             all_ok &= cand.success
             ref = np.where(sign == 0, ref, sign)
@@ -399,6 +383,48 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
             break
         reached.append((t_cur, sol))
     return _deployment(problem, reached, tuple(locks), all_ok, stalled=stalled)
+
+
+def _requested_times(samples, times) -> np.ndarray:
+    """The checked ``times``, or ``samples`` evenly spaced times in [0, 1] without them."""
+    if times is None:
+        if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
+            raise StructureError(f"samples: must be an integer of at least 2, got {samples!r}")
+        times = np.linspace(0.0, 1.0, int(samples))
+    return _check_times(times)
+
+
+def _branch_change(problem: PoseProblem, x_new: np.ndarray, x: np.ndarray, ref: np.ndarray,
+                   tol: Tolerance) -> tuple:
+    """How the pose ``x_new`` left the branch of ``x``.
+
+    Returns
+    -------
+    sign : ndarray, shape (U, 2)
+        Signs of every unit's beam crossings at ``x_new``.
+    flipped : ndarray of bool, shape (U,)
+        Units whose crossings changed sign from ``ref``.
+    jumped : bool
+        Whether an arm turned by more than ``tol.max_rotation_step``.
+    """
+    sign = np.sign(problem.crossings(x_new))
+    flipped = (sign * ref < 0).any(axis=1)
+    turn = np.abs(x_new[: problem.n_arms] - x[: problem.n_arms]) / problem.rho
+    return sign, flipped, bool(turn.max() > tol.max_rotation_step)
+
+
+def _locks(problem: PoseProblem, x: np.ndarray, flipped: np.ndarray,
+           start_crossing: np.ndarray, t: float) -> list:
+    """The locks at ``t`` after the last pose ``x``: every flipped unit, or a jump of the
+    whole pose when none flipped."""
+    if not flipped.any():
+        return [Lock(-1, t, "jump")]
+    # Beams that met were nearly aligned just before; a sign change from far away means
+    # the least-squares pose left its branch (a jam).
+    before = np.abs(problem.crossings(x))
+    met = (before <= 0.05 * start_crossing).any(axis=1) & flipped
+    kind = np.where(met, "lock", "jump")
+    return [Lock(int(u), t, str(kind[u])) for u in np.flatnonzero(flipped)]
 
 
 def _predict(history: list, t: float) -> np.ndarray:
