@@ -2,8 +2,9 @@
 
 Each part is turned about z so that its smallest bounding rectangle is axis-aligned and
 lies long side along x, then the rectangles go in rows (shelves), tallest first, each
-``spacing`` from its neighbours and ``EDGE`` from the plate's edges; a new plate starts
-when a plate is full. Rectangles that do not overlap hold parts that do not overlap.
+``spacing`` from its neighbours and ``EDGE`` from the plate's edges; a new row starts when
+the row is full and a new plate when the plate is (:func:`.shelves.pack_shelves`,
+next-fit). Rectangles that do not overlap hold parts that do not overlap.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from scipy.spatial import ConvexHull
 
 from ..errors import Code, FabricationError, Problem
 from .params import FIT, MM
+from .shelves import pack_shelves
 
 __all__ = ["EDGE", "PlateLayout", "min_area_rotation", "lay_out", "check_plate"]
 
@@ -127,26 +129,15 @@ def lay_out(outlines, names, *, plate, spacing: float, headings=None) -> PlateLa
         c, s = math.cos(angle), math.sin(angle)
         p = np.asarray(pts, dtype=float) @ np.array([[c, s], [-s, c]])
         turns[k], sizes[k], lows[k] = angle, (w, h), p.min(axis=0)
-    order = np.lexsort((-sizes[:, 0], -sizes[:, 1]))
-    plate_of = np.zeros(n, dtype=np.int64)
-    boxes = np.zeros((n, 4))
+    packed = pack_shelves(sizes[:, 0], sizes[:, 1], limit=(width - EDGE, depth - EDGE),
+                          start=(EDGE, EDGE), gap=spacing, policy="next-fit")
+    x, y = packed.along, packed.across
+    boxes = np.column_stack([x, y, x + sizes[:, 0], y + sizes[:, 1]])
     transforms = np.zeros((n, 4, 4))
-    p, x, y, row_h = 0, EDGE, EDGE, 0.0
-    for k in order:
-        w, h = sizes[k]
-        if x + w > width - EDGE + 1e-9:          # next shelf
-            x, y, row_h = EDGE, y + row_h + spacing, 0.0
-        if y + h > depth - EDGE + 1e-9:          # next plate
-            p, x, y, row_h = p + 1, EDGE, EDGE, 0.0
-        plate_of[k] = p
-        boxes[k] = (x, y, x + w, y + h)
-        t = _turn(turns[k])
-        t[:2, 3] = (x - lows[k, 0], y - lows[k, 1])
-        transforms[k] = t
-        x += w + spacing
-        row_h = max(row_h, h)
-    return PlateLayout(plate_of, transforms, boxes, (width, depth),
-                       int(plate_of.max()) + 1 if n else 0)
+    for k in range(n):
+        transforms[k] = _turn(turns[k])
+        transforms[k, :2, 3] = (x[k] - lows[k, 0], y[k] - lows[k, 1])
+    return PlateLayout(packed.bin, transforms, boxes, (width, depth), packed.n_bins)
 
 
 def check_plate(pins: np.ndarray, ids, params) -> None:

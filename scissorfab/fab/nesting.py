@@ -1,4 +1,5 @@
-"""Lay rectangular parts out on stock sheets: shelves filled first-fit decreasing.
+"""Lay rectangular parts out on stock sheets: shelves filled first-fit decreasing
+(:func:`.shelves.pack_shelves`).
 
 Straight arms are bars, so their bounding rectangles are the parts to place. Each part's
 long side runs along a shelf; with ``grain`` the shelves run along the sheet's x axis
@@ -13,9 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.geometry import rotation
-from ..core.tolerance import TOL
 from ..errors import Code, FabricationError, Problem
 from .params import MM
+from .shelves import pack_shelves
 
 __all__ = ["SHEET_GAP", "SheetLayout", "nest_rectangles"]
 
@@ -106,38 +107,10 @@ def nest_rectangles(sizes, *, sheet, spacing: float, grain: bool, names=None) ->
             f"a {w:g} x {h:g} mm sheet leaves {room_l:g} x {room_w:g} mm inside the "
             f"{spacing:g} mm spacing{hint} ({too_big.size} part(s) too big)", Code.PART_FIT))
     # First-fit decreasing: widest first (shelf height), then longest.
-    order = np.lexsort((-sizes[:, 0], -sizes[:, 1]))
-    shelf_used: list = []
-    shelf_height: list = []
-    shelf_of = np.empty(len(sizes), dtype=np.int64)
-    u = np.empty(len(sizes))
-    for k in order:
-        L, W = sizes[k]
-        used = np.asarray(shelf_used)
-        fits: list | np.ndarray = (
-            np.flatnonzero((used + (used > 0) * spacing + L <= room_l + TOL.length)
-                           & (np.asarray(shelf_height) >= W)) if used.size else [])
-        if len(fits):
-            s = int(fits[0])
-            u[k] = shelf_used[s] + spacing
-            shelf_used[s] += spacing + L
-        else:
-            s = len(shelf_used)
-            shelf_used.append(L)
-            shelf_height.append(W)
-            u[k] = 0.0
-        shelf_of[k] = s
-    # Shelves onto sheets in order, each sheet holding what its height allows.
-    shelf_sheet, shelf_v = np.empty(len(shelf_height), np.int64), np.empty(len(shelf_height))
-    sheet_no, v = 0, 0.0
-    for s, H in enumerate(shelf_height):
-        if v > 0 and v + spacing + H > room_w + TOL.length:
-            sheet_no, v = sheet_no + 1, 0.0
-        start = v + (spacing if v > 0 else 0.0)
-        shelf_sheet[s], shelf_v[s] = sheet_no, start
-        v = start + H
-    uu = u + spacing
-    vv = shelf_v[shelf_of] + spacing
+    packed = pack_shelves(sizes[:, 0], sizes[:, 1], limit=(room_l, room_w), start=(0.0, 0.0),
+                          gap=spacing, policy="first-fit")
+    uu = packed.along + spacing
+    vv = packed.across + spacing
     if along == w:
         origin = np.column_stack([uu, vv])
         angle = np.zeros(len(sizes))
@@ -145,5 +118,5 @@ def nest_rectangles(sizes, *, sheet, spacing: float, grain: bool, names=None) ->
         # Shelves run up the sheet: turn each part by +90 degrees, (x, y) -> (-y, x).
         origin = np.column_stack([w - vv, uu])
         angle = np.full(len(sizes), np.pi / 2)
-    return SheetLayout(sheet_size=np.array([w, h]), sizes=sizes, sheet=shelf_sheet[shelf_of],
-                  origin=origin, angle=angle, n_sheets=int(sheet_no + 1) if len(sizes) else 0)
+    return SheetLayout(sheet_size=np.array([w, h]), sizes=sizes, sheet=packed.bin,
+                       origin=origin, angle=angle, n_sheets=packed.n_bins)
