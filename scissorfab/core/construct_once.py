@@ -119,7 +119,7 @@ class Built:
 
 
 def build_once(match: MatchedPair, shapes: tuple, u0: float, u1: float, e0, *,
-           scale_target: bool) -> Built:
+               scale_target: bool) -> Built:
     """Lay out, solve and assemble one structure with unit lines u0, u1 (mm).
 
     Parameters
@@ -208,15 +208,16 @@ def check_closure(structure: Structure, pins_t1: np.ndarray, match: MatchedPair)
 
 
 def segment_pins(axes: SegmentAxes, pins: np.ndarray, joints, par, u: float, *, state: int,
-                  closed: bool) -> list:
+                 closed: bool) -> list:
     """Per-segment unit pins, each (n_j, 2, 3, 2), in one state."""
     m = len(axes.d)
     first, last = joints
     uu = np.full(m, u)
     starts = pins[:m] if closed else pins[:-1]
-    jf = joint_unit_pins(starts, *axes.frame_first, axes.e_first, uu, axes.theta_first,
+    (t_first, m_first), (t_last, m_last) = axes.frame_first, axes.frame_last
+    jf = joint_unit_pins(starts, t_first, m_first, axes.e_first, uu, axes.theta_first,
                          first.z0 if state == 0 else first.z1)
-    jl = joint_unit_pins(axes.q_b, *axes.frame_last, axes.e_last, uu, axes.theta_last,
+    jl = joint_unit_pins(axes.q_b, t_last, m_last, axes.e_last, uu, axes.theta_last,
                          last.z0 if state == 0 else last.z1)
     phi = par.phi0 if state == 0 else par.phi1
     out = []
