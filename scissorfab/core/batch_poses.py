@@ -1,13 +1,12 @@
-"""Least-squares poses (Eq. 7) of many sampled times at once, for given arm shapes.
+"""Least-squares poses (Eq. 7) of many sampled times at once, for given arm shapes: the
+batched driver of the pose model (:mod:`.pose_model`).
 
 The samples of a deployment are independent once the arm shapes are fixed, so the normal
 matrix of all of them is block diagonal: stacked, it is one band matrix with the bandwidth
-of a single pose (reverse Cuthill-McKee order of :class:`PoseProblem`), and one LAPACK
-band Cholesky solves every sample together. The unknowns of a sample are those of
-:class:`PoseProblem` (rotations scaled to length units, docs/paper-notes.md §9, then translations of
-the non-anchor arms); a pin with arm-frame position v moves to R(theta) v + P + tau, P
-being the arm's pivot: its anchor pin for the two anchor arms (placed by Eq. 3), its
-joint o otherwise.
+of a single pose (the model's reverse Cuthill-McKee order), and one LAPACK band Cholesky
+solves every sample together. Every free arm pivots on its joint o (the anchor arms on
+their anchor pin), the frame in which the optimiser describes an arm's shape; a pin with
+arm-frame position v moves to R(theta) v + P + tau, P being the arm's pivot.
 """
 
 from __future__ import annotations
@@ -17,49 +16,18 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
-from .kinematics import PoseProblem, anchor_placement
+from .pose_model import PoseModel, anchor_placement, beam_crossings, perp, rotate
 from .structure import Structure
 from .tolerance import TOL
 
-__all__ = ["PoseBatch", "BatchedPoses"]
+__all__ = ["PoseBatch", "BatchedPoses", "LOOSE", "perp", "rotate"]
 
 _PBTRF = lapack.get_lapack_funcs("pbtrf", (np.zeros(1),))
 _PBTRS = lapack.get_lapack_funcs("pbtrs", (np.zeros(1),))
-# Entries of B^T B for a block row B = [g_i, I, -g_j, -I]: the 11 that vary (in the order
-# of the values built in ``_normal``) and the constant translation ones.
-_VARYING = [(0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (0, 5), (1, 3), (2, 3), (3, 3), (3, 4),
-            (3, 5)]
-_CONSTANT = [((1, 1), 1.0), ((2, 2), 1.0), ((4, 4), 1.0), ((5, 5), 1.0), ((1, 4), -1.0),
-             ((2, 5), -1.0)]
-# Band layouts (one per number of stacked samples) kept at once.
-_LAYOUTS_KEPT = 8
 #: Step tolerance of :meth:`BatchedPoses.solve`'s ``loose`` samples, relative to the
 #: solver's: their poses end within about 1e-5 of the length scale, where D^T D is
 #: within 1e-10 of its minimum (the deflections are stationary in the poses).
 LOOSE = 1e5
-
-
-def rotate(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """R(theta) v with theta broadcasting against v[..., 0]."""
-    c, s = np.cos(theta), np.sin(theta)
-    out = np.empty(np.broadcast_shapes(np.shape(theta) + (2,), v.shape))
-    out[..., 0] = c * v[..., 0] - s * v[..., 1]
-    out[..., 1] = s * v[..., 0] + c * v[..., 1]
-    return out
-
-
-def _rotate_cs(c: np.ndarray, s: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """:func:`rotate` with cos and sin of the angles given."""
-    out = np.empty(np.broadcast_shapes(np.shape(c) + (2,), v.shape))
-    out[..., 0] = c * v[..., 0] - s * v[..., 1]
-    out[..., 1] = s * v[..., 0] + c * v[..., 1]
-    return out
-
-
-def perp(v: np.ndarray) -> np.ndarray:
-    out = np.empty_like(v)
-    out[..., 0], out[..., 1] = -v[..., 1], v[..., 0]
-    return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,7 +98,7 @@ class _Iterates:
     last: np.ndarray
 
 
-class BatchedPoses:
+class BatchedPoses(PoseModel):
     """Pose solver for every sample time of one structure's topology and anchor motion.
 
     Parameters
@@ -142,163 +110,53 @@ class BatchedPoses:
     """
 
     def __init__(self, structure: Structure, times):
-        top = structure.topology
-        self.structure = structure
-        self.problem = problem = PoseProblem(structure)
-        n_arms = top.n_arms
-        self.n_arms = n_arms
+        super().__init__(structure, pivot="joint")
         self.times = np.asarray(times, dtype=float)
         self.n_samples = len(self.times)
-        pins = structure.pins
-        pivot = np.ones(n_arms, dtype=np.int64)
-        for p in top.anchor:
-            pivot[int(p) // 3] = int(p) % 3
-        self.pivot_pin = pivot
-        self.pivot0 = pins[np.arange(n_arms), pivot].copy()
+        self.pivot0 = self.pivots
         self.anchors = np.stack([anchor_placement(structure, float(t)) for t in self.times])
-        self.rho = problem.rho
-        self.free = problem.free
-        self.ka, self.kb = problem.anchor_arms
-        self.n_vars = problem.n_vars
-        conn = top.connections
-        self.arm_i, self.arm_j = conn[:, 0] // 3, conn[:, 1] // 3
-        self.pin_i, self.pin_j = conn[:, 0] % 3, conn[:, 1] % 3
-        self.n_conn = len(conn)
-        self.cols = problem.cols
-        self.units = top.units
-        tcol = -np.ones(n_arms, dtype=np.int64)
-        tcol[self.free] = n_arms + 2 * np.arange(int(self.free.sum()))
-        self._tcol = tcol
-        self._layouts = {}
-        self._slot = None
-        # Rounding of a world coordinate: a few ulps of the structure's extent.
-        self._coord_eps = 8 * np.finfo(float).eps * (np.abs(pins).max() + problem.length_scale)
+        self.ka, self.kb = self.anchor_arms
+
+    @property
+    def problem(self) -> PoseModel:
+        """The pose model (this solver is one): bandwidth, length scale, band ordering."""
+        return self
 
     def _split(self, x: np.ndarray, idx: np.ndarray):
         """Angles (S, A) and pivot positions (S, A, 2) of poses x (S, n_vars)."""
-        theta = x[:, : self.n_arms] / self.rho
-        piv = np.broadcast_to(self.pivot0, (len(x), self.n_arms, 2)).copy()
-        piv[:, self.free] += x[:, self.n_arms:].reshape(len(x), -1, 2)
-        piv[:, self.ka] = self.anchors[idx, 0]
-        piv[:, self.kb] = self.anchors[idx, 1]
-        return theta, piv
+        return self.split_poses(x, self.anchors[idx])
 
     def world_pins(self, v: np.ndarray, x: np.ndarray, idx: np.ndarray) -> np.ndarray:
         """World pins (S, A, 3, 2) of local pins ``v`` at poses ``x`` of samples ``idx``."""
-        theta, piv = self._split(x, idx)
-        return rotate(theta[:, :, None], v[None]) + piv[:, :, None]
+        return self.posed_pins(v, x, self.anchors[idx])
 
     def _residual(self, v, x, idx):
-        """Residuals (S, C, 2) of Eq. 4, Eq. 5 and Eq. 6 at every connection (as in
-        :meth:`.kinematics.PoseProblem.residual`), and both rotated pins."""
-        theta, piv = self._split(x, idx)
-        # cos and sin once per arm, not once per connection end
-        c, s = np.cos(theta), np.sin(theta)
-        wi = _rotate_cs(c[:, self.arm_i], s[:, self.arm_i], v[self.arm_i, self.pin_i][None])
-        wj = _rotate_cs(c[:, self.arm_j], s[:, self.arm_j], v[self.arm_j, self.pin_j][None])
-        res = wi + piv[:, self.arm_i] - wj - piv[:, self.arm_j]
-        return res, wi, wj
+        """Residuals (S, C, 2) of Eq. 4, Eq. 5 and Eq. 6 at every connection
+        (:meth:`.PoseModel.connection_residuals` of arm-frame pins ``v``), and both
+        rotated pins."""
+        return self.connection_residuals(x, self.anchors[idx], self.end_points(v))
 
     def _blocks(self, wi, wj):
         """Pose Jacobian blocks (S, C, 2, 6), columns s_i, tau_i, s_j, tau_j."""
+        gi, gj = self.rotation_slopes(wi, wj)
         blocks = np.zeros(wi.shape[:2] + (2, 6))
-        blocks[..., 0] = perp(wi) / self.rho[self.arm_i, None]
+        blocks[..., 0] = gi
         blocks[..., 0, 1] = blocks[..., 1, 2] = 1.0
-        blocks[..., 3] = -perp(wj) / self.rho[self.arm_j, None]
+        blocks[..., 3] = -gj
         blocks[..., 0, 4] = blocks[..., 1, 5] = -1.0
         return blocks
 
     def _slopes(self, wi, wj):
         """Rotation columns of every block: g_i, g_j (S, C, 2)."""
-        return (perp(wi) / self.rho[self.arm_i, None],
-                perp(wj) / self.rho[self.arm_j, None])
-
-    def _layout(self, n_slots: int):
-        """Band-storage scatter targets for ``n_slots`` stacked samples (a few cached).
-
-        The constant translation part of B^T B is assembled once; only the 11 varying
-        values are scattered per call. The targets of any number of slots follow from
-        those of one (:meth:`solve` stacks only its unconverged samples, a different
-        number each iteration).
-        """
-        if n_slots in self._layouts:
-            return self._layouts[n_slots]
-        if self._slot is None:
-            p = self.problem
-            band = p.bandwidth
-
-            def targets_of(pairs):
-                a = self.cols[:, [q[0] for q in pairs]]
-                b = self.cols[:, [q[1] for q in pairs]]
-                ok = ((a >= 0) & (b >= 0)).reshape(-1)
-                na = p.inv[np.maximum(a, 0)].reshape(-1)[ok]
-                nb = p.inv[np.maximum(b, 0)].reshape(-1)[ok]
-                lo_, hi_ = np.minimum(na, nb), np.maximum(na, nb)
-                return np.flatnonzero(ok), band + lo_ - hi_, hi_
-
-            vsel, vrow, vcol = targets_of(_VARYING)
-            csel, crow, ccol = targets_of([q for q, _ in _CONSTANT])
-            cval = np.tile([v for _, v in _CONSTANT], len(self.cols))[csel]
-            const = np.bincount(crow * self.n_vars + ccol, weights=cval,
-                                minlength=(band + 1) * self.n_vars).reshape(band + 1, -1)
-            gsel = np.flatnonzero(self.cols.reshape(-1) >= 0)
-            # One slot's entries in (n, band + 1) order, so that the stacked matrix is
-            # the transpose of a C-ordered buffer (Fortran order for LAPACK, no copy);
-            # sorted by target, every entry of the band is one segment of a reduceat.
-            target = vcol * (band + 1) + vrow
-            order = np.argsort(target, kind="stable")
-            ts = target[order]
-            head = np.r_[True, ts[1:] != ts[:-1]]
-            self._slot = (vsel[order], np.flatnonzero(head), ts[head], const.T.copy(), gsel,
-                          self.cols.reshape(-1)[gsel])
-        src1, starts1, tgt1, const1, gsel, gcol = self._slot
-        n, n_vary = self.n_vars, 11 * len(self.cols)
-        total = n * n_slots
-        slot = np.arange(n_slots)[:, None]
-        src = (slot * n_vary + src1[None]).reshape(-1)
-        starts = (slot * len(src1) + starts1[None]).reshape(-1)
-        tgt = (slot * (n * const1.shape[1]) + tgt1[None]).reshape(-1)
-        gtarget = (gcol[None] + n * slot).reshape(-1)
-        out = (src, starts, tgt, np.tile(const1, (n_slots, 1)), gsel, gtarget, total)
-        if len(self._layouts) >= _LAYOUTS_KEPT:
-            self._layouts.pop(next(iter(self._layouts)))
-        self._layouts[n_slots] = out
-        return out
+        return self.rotation_slopes(wi, wj)
 
     def _normal(self, gi, gj, res, diag_extra=None):
         """Upper band J^T J (+ diag_extra on the rotations) and gradient J^T r (S, n)."""
-        n_slots, n_conn = gi.shape[:2]
-        src, starts, tgt, const, gsel, gtarget, total = self._layout(n_slots)
-        band = self.problem.bandwidth
-        gix, giy, gjx, gjy = gi[..., 0], gi[..., 1], gj[..., 0], gj[..., 1]
-        vary = np.empty((n_slots, n_conn, 11))
-        vary[..., 0] = gix * gix + giy * giy
-        vary[..., 1:3] = gi
-        vary[..., 3] = -(gix * gjx + giy * gjy)
-        vary[..., 4:6] = -gi
-        vary[..., 6:8] = -gj
-        vary[..., 8] = gjx * gjx + gjy * gjy
-        vary[..., 9:11] = gj
-        buf = const.copy()
-        buf.reshape(-1)[tgt] += np.add.reduceat(vary.reshape(-1)[src], starts)
-        ab = buf.T
-        if diag_extra is not None:
-            rows = (self.problem.inv[np.arange(self.n_arms)][None]
-                    + self.n_vars * np.arange(n_slots)[:, None])
-            ab[band, rows.reshape(-1)] += diag_extra.reshape(-1)
-        return ab, self._gradient(gi, gj, res)
+        return self.normal_band(gi, gj, res, diag_extra)
 
     def _gradient(self, gi, gj, res):
         """J^T r (S, n) for rotation columns gi, gj (S, C, 2) and residuals r (S, C, 2)."""
-        n_slots, n_conn = gi.shape[:2]
-        *_, gsel, gtarget, total = self._layout(n_slots)
-        g = np.empty((n_slots, n_conn, 6))
-        g[..., 0] = (gi * res).sum(-1)
-        g[..., 1:3] = res
-        g[..., 3] = -(gj * res).sum(-1)
-        g[..., 4:6] = -res
-        return np.bincount(gtarget, weights=g.reshape(n_slots, -1)[:, gsel].reshape(-1),
-                           minlength=total).reshape(n_slots, self.n_vars)
+        return self.gradients(gi, gj, res)
 
     def _exact_hessian_diag(self, res, wi, wj):
         """Second-order part of the pose Hessian: only the rotations, (S, A)."""
@@ -319,7 +177,7 @@ class BatchedPoses:
 
     def _solve(self, factor, rhs):
         """Solve with the stacked factor; ``rhs`` (S, n) or (S, n, m) unpermuted."""
-        perm = self.problem.perm
+        perm = self.perm
         shape = rhs.shape
         b = rhs[:, perm].reshape(shape[0] * self.n_vars, -1)
         x, info = _PBTRS(factor, b, lower=0)
@@ -336,15 +194,7 @@ class BatchedPoses:
 
     def _apply_jpt(self, blocks, y):
         """J_p^T y per sample: y (S, C, 2, m) -> (S, n, m)."""
-        s_count, m = len(y), y.shape[-1]
-        g = (blocks.swapaxes(-1, -2) @ y).reshape(s_count, -1, m)
-        *_, gsel, gtarget, total = self._layout(s_count)
-        vals = g[:, gsel]  # (S, nsel, m)
-        out = np.empty((s_count, self.n_vars, m))
-        for c in range(m):
-            out[:, :, c] = np.bincount(gtarget, weights=vals[:, :, c].reshape(-1),
-                                       minlength=total).reshape(s_count, self.n_vars)
-        return out
+        return self.scatter_columns(blocks.swapaxes(-1, -2) @ y)
 
     def solve(self, v: np.ndarray, x0: np.ndarray, idx=None, *,
               max_iterations: int = 40, loose=None) -> PoseBatch:
@@ -370,7 +220,7 @@ class BatchedPoses:
         s_count = len(x)
         res, wi, wj = self._residual(v, x, idx)
         cost = (res ** 2).sum(axis=(1, 2))
-        scale = max(self.problem.length_scale, 1.0)
+        scale = max(self.length_scale, 1.0)
         step_tol = TOL.solver_step * scale
         exact = self.n_conn * step_tol ** 2
         if loose is not None:
@@ -395,7 +245,7 @@ class BatchedPoses:
         """
         x, res, wi, wj, cost = state.x, state.res, state.wi, state.wj, state.cost
         mu, newton, last = state.mu, state.newton, state.last
-        band, n = self.problem.bandwidth, self.n_vars
+        band, n = self.bandwidth, self.n_vars
         # Only the unconverged samples are stacked: the blocks are independent, and
         # after the first steps most samples have stopped (a trial solve of 101
         # samples often ends with a handful still iterating).
@@ -454,14 +304,8 @@ class BatchedPoses:
         state.done[act] = da | st
 
     def crossings(self, pins: np.ndarray) -> np.ndarray:
-        """Signs of every unit's beam crossings (S, U, 2), as in ``unit_crossings``."""
-        u = self.units
-        a1, a2 = pins[:, u[:, 0]], pins[:, u[:, 1]]
-        def cr(a, b):
-            return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-        left = cr(a1[..., 0, :] - a1[..., 1, :], a2[..., 0, :] - a2[..., 1, :])
-        right = cr(a1[..., 2, :] - a1[..., 1, :], a2[..., 2, :] - a2[..., 1, :])
-        return np.sign(np.stack([left, right], axis=-1))
+        """Signs of every unit's beam crossings (S, U, 2) of posed pins (S, A, 3, 2)."""
+        return np.sign(beam_crossings(self.units, pins))
 
     def pose_from_deployment(self, angles: np.ndarray, offsets: np.ndarray) -> np.ndarray:
         """Pose unknowns (S, n_vars) of simulator poses (pin p -> R p + offset)."""

@@ -15,8 +15,9 @@ import numpy as np
 from scipy.linalg import lapack
 
 from ..errors import StructureError
-from .geometry import cross2, rotation
+from .geometry import rotation
 from .kinematics import PoseProblem, anchor_placement
+from .pose_model import beam_crossings
 from .structure import Structure
 from .tolerance import TOL, Tolerance
 
@@ -173,11 +174,7 @@ def unit_crossings(structure: Structure, arm_pins: np.ndarray) -> np.ndarray:
     cross(l1 - o1, l2 - o2) and cross(r1 - o1, r2 - o2). A sign change means the two arms
     of the unit passed through each other: the beams met (paper §3.1).
     """
-    u = structure.topology.units
-    a1, a2 = arm_pins[u[:, 0]], arm_pins[u[:, 1]]
-    left = cross2(a1[:, 0] - a1[:, 1], a2[:, 0] - a2[:, 1])
-    right = cross2(a1[:, 2] - a1[:, 1], a2[:, 2] - a2[:, 1])
-    return np.stack([left, right], axis=1)
+    return beam_crossings(structure.topology.units, arm_pins)
 
 
 def _sum_sq(res: np.ndarray) -> float:
