@@ -16,7 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
-from .pose_model import PoseModel, anchor_placement, beam_crossings, perp, rotate
+from .geometry import perp
+from .geometry import rotate as _rotate
+from .pose_model import PoseModel, anchor_placement, beam_crossings
 from .structure import Structure
 from .tolerance import TOL
 
@@ -28,6 +30,11 @@ _PBTRS = lapack.get_lapack_funcs("pbtrs", (np.zeros(1),))
 #: solver's: their poses end within about 1e-5 of the length scale, where D^T D is
 #: within 1e-10 of its minimum (the deflections are stationary in the poses).
 LOOSE = 1e5
+
+
+def rotate(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """:func:`.geometry.rotate` with the angle first, R(theta) v (the objective's order)."""
+    return _rotate(v, theta)
 
 
 @dataclass(frozen=True, slots=True)
@@ -232,8 +239,7 @@ class BatchedPoses(PoseModel):
         while it < max_iterations and not state.done.all():
             it += 1
             self._iteration(v, idx, state, step_tol=step_tol, exact=exact, scale=scale)
-        theta, piv = self._split(state.x, idx)
-        pins = rotate(theta[:, :, None], v[None]) + piv[:, :, None]
+        pins = self.world_pins(v, state.x, idx)
         return PoseBatch(state.x, state.res, pins, state.done & ~state.stuck, it)
 
     def _iteration(self, v: np.ndarray, idx: np.ndarray, state: "_Iterates", *, step_tol,
@@ -313,7 +319,7 @@ class BatchedPoses(PoseModel):
         x = np.empty((s_count, self.n_vars))
         x[:, : self.n_arms] = angles * self.rho
         # R (p - c) + P + tau = R p + offset  =>  tau = offset + R c - P
-        rc = rotate(angles, self.pivot0[None])
+        rc = _rotate(self.pivot0[None], angles)
         tau = offsets + rc - self.pivot0[None]
         x[:, self.n_arms:] = tau[:, self.free].reshape(s_count, -1)
         return x

@@ -37,10 +37,10 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components, reverse_cuthill_mckee
 
 from ..errors import StructureError
-from .geometry import cross2
+from .geometry import cross2, rotate
 from .structure import Structure
 
-__all__ = ["PIVOTS", "PoseModel", "anchor_placement", "beam_crossings", "perp", "rotate"]
+__all__ = ["PIVOTS", "PoseModel", "anchor_placement", "beam_crossings"]
 
 #: Where a free arm pivots: the centroid of its pins, or its joint o.
 PIVOTS = ("centroid", "joint")
@@ -71,22 +71,6 @@ def anchor_placement(structure: Structure, t: float) -> np.ndarray:
     my = (1.0 - t) * (ay0 + by0) / 2 + t * (ay1 + by1) / 2
     ex, ey = math.cos(al0 + t * turn) * u / 2, math.sin(al0 + t * turn) * u / 2
     return np.array([[mx - ex, my - ey], [mx + ex, my + ey]])
-
-
-def rotate(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """R(theta) v with theta broadcasting against v[..., 0]."""
-    c, s = np.cos(theta), np.sin(theta)
-    out = np.empty(np.broadcast_shapes(np.shape(theta) + (2,), v.shape))
-    out[..., 0] = c * v[..., 0] - s * v[..., 1]
-    out[..., 1] = s * v[..., 0] + c * v[..., 1]
-    return out
-
-
-def perp(v: np.ndarray) -> np.ndarray:
-    """v turned by +90 degrees, (x, y) -> (-y, x), over (..., 2)."""
-    out = np.empty_like(v)
-    out[..., 0], out[..., 1] = -v[..., 1], v[..., 0]
-    return out
 
 
 def beam_crossings(units: np.ndarray, pins: np.ndarray) -> np.ndarray:
@@ -255,7 +239,7 @@ class PoseModel:
     def posed_pins(self, v: np.ndarray, x: np.ndarray, anchors: np.ndarray) -> np.ndarray:
         """World pins (S, A, 3, 2) of arm-frame pins ``v`` (A, 3, 2) at poses ``x``."""
         theta, offs = self.split_poses(x, anchors)
-        return rotate(theta[..., None], v) + offs[..., None, :]
+        return rotate(v, theta[..., None]) + offs[..., None, :]
 
     def end_points(self, v: np.ndarray) -> np.ndarray:
         """Arm-frame pins ``v`` (A, 3, 2) at both ends of every connection, i ends first, as
