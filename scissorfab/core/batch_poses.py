@@ -228,7 +228,7 @@ class BatchedPoses(PoseModel):
         res, wi, wj = self._residual(v, x, idx)
         cost = (res ** 2).sum(axis=(1, 2))
         scale = max(self.length_scale, 1.0)
-        step_tol = TOL.solver_step * scale
+        step_tol: float | np.ndarray = TOL.solver_step * scale
         exact = self.n_conn * step_tol ** 2
         if loose is not None:
             step_tol = np.where(loose, LOOSE * step_tol, step_tol)

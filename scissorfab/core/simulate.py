@@ -342,7 +342,7 @@ def simulate(structure: Structure, *, samples: int = 101, times=None,
     t_cur, history, locks = 0.0, [(0.0, sol.x)], []
     reached = [(0.0, sol)] if times[0] == 0.0 else []
     all_ok, stalled, unconverged = sol.success, None, 0
-    failed_at = deque(maxlen=2 * MAX_UNCONVERGED)
+    failed_at: deque = deque(maxlen=2 * MAX_UNCONVERGED)
     for t_goal in times[times > 0.0]:
         dt = t_goal - t_cur
         while t_cur < t_goal:

@@ -332,6 +332,7 @@ def _adapt(match: MatchedPair, shapes: tuple, lam, user_u0, user_e0, tol, scale_
             break
         u0 /= 2
     if best is None:
+        assert first_error is not None       # every try failed, so one raised
         raise first_error
     built, u0 = best
     notes = []
@@ -356,7 +357,10 @@ def _anchored(candidates: list, anchor):
                 raise TopologyError(Problem("anchor", f"matched vertex {anchor} is out of "
                                                       f"range (0 to {k_all - 1})"))
             return name, built.starting_at(int(anchor)), u0_used, notes, []
-        k, checks = choose_anchor(lambda j, b=built: b.starting_at(j).structure, k_all)
+        def numbered_from(j: int, b: Built = built) -> Structure:
+            return b.starting_at(j).structure
+
+        k, checks = choose_anchor(numbered_from, k_all)
         chosen = built.starting_at(k) if k else built
         chosen.quality["lsq_reach"] = next(c.reach for c in checks if c.vertex == k)
         chosen.quality["lsq_D_max"] = next(c.D_max for c in checks if c.vertex == k)
