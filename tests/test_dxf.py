@@ -292,3 +292,36 @@ def test_librecad_renders_the_dxf_to_a_pdf_that_is_not_blank(tmp_path):
     border = int(np.argmax(ink[: ink.shape[0] // 2].sum(axis=1)))
     assert ink[:border].sum(axis=1).max() > 20   # the title is there
     assert not ink[: border - 1, : max(2, int(0.012 * ink.shape[1]))].any()
+
+
+_WRITE_CUT_LIST = """
+import sys
+from scissorfab.core.examples import lazy_tong
+from scissorfab.fab.params import FabricationParams
+from scissorfab.fab.wood import write_wood_outputs
+params = FabricationParams(process="wood", material="birch plywood", density=0.68)
+write_wood_outputs(lazy_tong(6), params, sys.argv[1], name="test")
+"""
+
+
+def test_a_cut_list_written_twice_with_source_date_epoch_is_the_same_bytes(tmp_path):
+    """Two processes with different string hashing write the same DXF when
+    SOURCE_DATE_EPOCH is set: no time of writing, no random GUID, the CLASSES in one
+    order. Without it the header keeps the time of writing."""
+    import sys
+
+    def write(out, seed, epoch):
+        env = {k: v for k, v in os.environ.items() if k != "SOURCE_DATE_EPOCH"}
+        env["PYTHONHASHSEED"] = seed
+        if epoch:
+            env["SOURCE_DATE_EPOCH"] = "1700000000"
+        subprocess.run([sys.executable, "-c", _WRITE_CUT_LIST, str(out)], check=True, env=env)
+        return (out / "cutlist.dxf").read_bytes()
+
+    a = write(tmp_path / "a", "1", True)
+    b = write(tmp_path / "b", "2", True)
+    assert a == b
+    now = write(tmp_path / "c", "3", False)
+    assert now != a
+    # the fixed metadata are ezdxf's (2000-01-01), only while this file is written
+    assert not ezdxf.options.write_fixed_meta_data_for_testing

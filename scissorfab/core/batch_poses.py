@@ -16,13 +16,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
-from .geometry import perp
 from .geometry import rotate as _rotate
 from .pose_model import PoseModel, anchor_placement, beam_crossings
 from .structure import Structure
 from .tolerance import TOL
 
-__all__ = ["PoseBatch", "BatchedPoses", "LOOSE", "perp", "rotate"]
+__all__ = ["PoseBatch", "BatchedPoses", "LOOSE"]
 
 _PBTRF = lapack.get_lapack_funcs("pbtrf", (np.zeros(1),))
 _PBTRS = lapack.get_lapack_funcs("pbtrs", (np.zeros(1),))
@@ -30,11 +29,6 @@ _PBTRS = lapack.get_lapack_funcs("pbtrs", (np.zeros(1),))
 #: solver's: their poses end within about 1e-5 of the length scale, where D^T D is
 #: within 1e-10 of its minimum (the deflections are stationary in the poses).
 LOOSE = 1e5
-
-
-def rotate(theta: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """:func:`.geometry.rotate` with the angle first, R(theta) v (the objective's order)."""
-    return _rotate(v, theta)
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,18 +147,6 @@ class BatchedPoses(PoseModel):
         blocks[..., 0, 4] = blocks[..., 1, 5] = -1.0
         return blocks
 
-    def _slopes(self, wi, wj):
-        """Rotation columns of every block: g_i, g_j (S, C, 2)."""
-        return self.rotation_slopes(wi, wj)
-
-    def _normal(self, gi, gj, res, diag_extra=None):
-        """Upper band J^T J (+ diag_extra on the rotations) and gradient J^T r (S, n)."""
-        return self.normal_band(gi, gj, res, diag_extra)
-
-    def _gradient(self, gi, gj, res):
-        """J^T r (S, n) for rotation columns gi, gj (S, C, 2) and residuals r (S, C, 2)."""
-        return self.gradients(gi, gj, res)
-
     def _exact_hessian_diag(self, res, wi, wj):
         """Second-order part of the pose Hessian: only the rotations, (S, A)."""
         s_count, n = len(res), self.n_arms
@@ -259,9 +241,9 @@ class BatchedPoses(PoseModel):
         m = len(act)
         xa, ra, wia, wja = x[act], res[act], wi[act], wj[act]
         mua, was_newton, la = mu[act], newton[act], last[act]
-        gi, gj = self._slopes(wia, wja)
+        gi, gj = self.rotation_slopes(wia, wja)
         second = self._exact_hessian_diag(ra, wia, wja) * was_newton[:, None]
-        ab, grad = self._normal(gi, gj, ra, second)
+        ab, grad = self.normal_band(gi, gj, ra, second)
         dmax = np.abs(ab[band]).reshape(m, n).max(axis=1)
         ab[band] += np.repeat(np.maximum(mua, 1e-14 * dmax), n)
         factor, bad = self._factor(ab)

@@ -30,9 +30,7 @@ import scipy.sparse as sp
 
 from ..errors import StructureError
 from .batch_poses import BatchedPoses, PoseBatch
-from .batch_poses import perp as _perp
-from .batch_poses import rotate as _rot
-from .geometry import nearest_on_polyline
+from .geometry import nearest_on_polyline, perp, rotate
 from .simulate import simulate
 from .structure import Structure
 
@@ -103,7 +101,7 @@ class DeploymentObjective(BatchedPoses):
         self._geo_cols = (self.n_per_arm * np.arange(n_arms)[:, None]
                           + np.arange(self.n_per_arm)[None])
         # predict_poses' factor of the pose Hessian at the latest (batch, g)
-        self._prediction = None
+        self._prediction: tuple | None = None
 
     # -- geometry ------------------------------------------------------------------------
     def initial_geometry(self, pins: np.ndarray | None = None) -> np.ndarray:
@@ -150,12 +148,12 @@ class DeploymentObjective(BatchedPoses):
         dq[:, 0, 0, 0] = 1.0
         dq[:, 2, 1] = e
         if not self.straight:
-            dq[:, 2, 2] = b_r[:, None] * _perp(e) / self.ell[:, None]
+            dq[:, 2, 2] = b_r[:, None] * perp(e) / self.ell[:, None]
         ar = np.arange(n)
         q = q - q[ar, self.pivot_pin][:, None]
         dq = dq - dq[ar, self.pivot_pin][:, None]
-        v = _rot(self.alpha[:, None], q)
-        dv = _rot(self.alpha[:, None, None], dq)
+        v = rotate(q, self.alpha[:, None])
+        dv = rotate(dq, self.alpha[:, None, None])
         return v, dv
 
     # -- poses ---------------------------------------------------------------------------
@@ -188,9 +186,9 @@ class DeploymentObjective(BatchedPoses):
             idx = np.arange(self.n_samples)
             res, wi, wj = self._residual(v, batch.x, idx)
             gi, gj = self._geometry_blocks(dv, batch.x, idx)  # (S, C, P, 2)
-            slopes = self._slopes(wi, wj)
-            ab, _ = self._normal(*slopes, np.zeros(wi.shape),
-                                 self._exact_hessian_diag(res, wi, wj))
+            slopes = self.rotation_slopes(wi, wj)
+            ab, _ = self.normal_band(*slopes, np.zeros(wi.shape),
+                                     self._exact_hessian_diag(res, wi, wj))
             band = self.problem.bandwidth
             dmax = np.abs(ab[band]).reshape(self.n_samples, -1).max(axis=1)
             ab[band] += np.repeat(1e-10 * dmax, self.n_vars)
@@ -203,11 +201,11 @@ class DeploymentObjective(BatchedPoses):
         per_arm = step.reshape(self.n_arms, self.n_per_arm)
         du_i = np.einsum("scpk,cp->sck", gi, per_arm[self.arm_i])
         du_j = np.einsum("scpk,cp->sck", gj, per_arm[self.arm_j])
-        rhs = self._gradient(*slopes, du_i + du_j)
+        rhs = self.gradients(slopes[0], slopes[1], du_i + du_j)
         # Mixed second derivatives of r . r / 2 act on the rotations only.
         off = self.n_arms * np.arange(self.n_samples)[:, None]
-        mi = (res * _perp(du_i)).sum(-1)
-        mj = (res * _perp(du_j)).sum(-1)
+        mi = (res * perp(du_i)).sum(-1)
+        mj = (res * perp(du_j)).sum(-1)
         mixed = np.bincount(
             np.concatenate([self.arm_i[None] + off, self.arm_j[None] + off], 1).reshape(-1),
             weights=np.concatenate([mi / self.rho[self.arm_i], mj / self.rho[self.arm_j]],
@@ -248,8 +246,8 @@ class DeploymentObjective(BatchedPoses):
     def _geometry_blocks(self, dv, x, idx):
         """dD/dg of every connection, (S, C, P, 2), for arm i and for arm j."""
         theta = x[:, : self.n_arms] / self.rho
-        gi = _rot(theta[:, self.arm_i, None], dv[self.arm_i, self.pin_i][None])
-        gj = -_rot(theta[:, self.arm_j, None], dv[self.arm_j, self.pin_j][None])
+        gi = rotate(dv[self.arm_i, self.pin_i][None], theta[:, self.arm_i, None])
+        gj = -rotate(dv[self.arm_j, self.pin_j][None], theta[:, self.arm_j, None])
         return gi, gj
 
     def _scatter_geo(self, wi, wj, lead: int) -> np.ndarray:
@@ -274,7 +272,7 @@ class DeploymentObjective(BatchedPoses):
         idx = np.arange(self.n_samples) if idx is None else np.asarray(idx)
         _, wi, wj = self._residual(v, batch.x, idx)
         blocks = self._blocks(wi, wj)
-        ab, _ = self._normal(*self._slopes(wi, wj), np.zeros(wi.shape))
+        ab, _ = self.normal_band(*self.rotation_slopes(wi, wj), np.zeros(wi.shape))
         factor, _ = self._factor(ab)
         if factor is None:
             raise StructureError("structure: the pose Jacobian is singular (a locked pose)")
@@ -397,8 +395,8 @@ class DeploymentObjective(BatchedPoses):
         idx = np.array([k])
         x = batch.x[k: k + 1]
         res, wi, wj = self._residual(v, x, idx)
-        slopes, second = self._slopes(wi, wj), self._exact_hessian_diag(res, wi, wj)
-        ab, _ = self._normal(*slopes, res, second)
+        slopes, second = self.rotation_slopes(wi, wj), self._exact_hessian_diag(res, wi, wj)
+        ab, _ = self.normal_band(*slopes, res, second)
         band = self.problem.bandwidth
         dmax = float(np.abs(ab[band]).max())
         factor, _ = self._factor(ab.copy())
@@ -417,18 +415,18 @@ class DeploymentObjective(BatchedPoses):
         theta = x[0, : self.n_arms] / self.rho
         h_xg = self._mixed_hessian(res[0], wi[0], wj[0], dv, theta)
         n_rows = len(ea)
-        w_rot = _rot(theta[ea], v[ea, ep])
+        w_rot = rotate(v[ea, ep], theta[ea])
         # b_r = (dw/dx)^T u_r: the rotation entry and, for free arms, the translation.
         rhs = np.zeros((1, self.n_vars, n_rows))
         rows = np.arange(n_rows)
-        rhs[0, ea, rows] = (_perp(w_rot) * direction).sum(axis=1) / self.rho[ea]
+        rhs[0, ea, rows] = (perp(w_rot) * direction).sum(axis=1) / self.rho[ea]
         tcol = self._tcol[ea]
         fr = np.flatnonzero(tcol >= 0)
         rhs[0, tcol[fr], fr] = direction[fr, 0]
         rhs[0, tcol[fr] + 1, fr] = direction[fr, 1]
         z = self._solve(factor, rhs)[0]  # (n, R)
         out = -(h_xg.T @ z).T
-        dw = _rot(theta[ea, None], dv[ea, ep])  # (R, P, 2)
+        dw = rotate(dv[ea, ep], theta[ea, None])  # (R, P, 2)
         out[rows[:, None], self._geo_cols[ea]] += (dw * direction[:, None]).sum(axis=2)
         return out
 
@@ -436,15 +434,15 @@ class DeploymentObjective(BatchedPoses):
         """Sparse H_xg = J_x^T J_g + sum r . d^2 r / dx dg of one sample, (n_vars, n_geo)."""
         c = self.n_conn
         npa = self.n_per_arm
-        gi = _rot(theta[self.arm_i, None], dv[self.arm_i, self.pin_i])  # (C, P, 2)
-        gj = -_rot(theta[self.arm_j, None], dv[self.arm_j, self.pin_j])
+        gi = rotate(dv[self.arm_i, self.pin_i], theta[self.arm_i, None])  # (C, P, 2)
+        gj = -rotate(dv[self.arm_j, self.pin_j], theta[self.arm_j, None])
         blocks = self._blocks(wi[None], wj[None])[0]  # (C, 2, 6)
         # J_x^T J_g per connection: (6 pose columns) x (P geometry columns of arm i, of j).
         vi = np.einsum("ckq,cpk->cqp", blocks, gi)
         vj = np.einsum("ckq,cpk->cqp", blocks, gj)
         # Second order: only the rotations carry it, r . perp(dD/dg) / rho.
-        vi[:, 0] += np.einsum("ck,cpk->cp", res, _perp(gi)) / self.rho[self.arm_i, None]
-        vj[:, 3] += np.einsum("ck,cpk->cp", res, _perp(gj)) / self.rho[self.arm_j, None]
+        vi[:, 0] += np.einsum("ck,cpk->cp", res, perp(gi)) / self.rho[self.arm_i, None]
+        vj[:, 3] += np.einsum("ck,cpk->cp", res, perp(gj)) / self.rho[self.arm_j, None]
         rows = np.broadcast_to(self.cols[:, :, None], (c, 6, npa))
         ci = np.broadcast_to(self._geo_cols[self.arm_i][:, None, :], (c, 6, npa))
         cj = np.broadcast_to(self._geo_cols[self.arm_j][:, None, :], (c, 6, npa))

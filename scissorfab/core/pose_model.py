@@ -276,7 +276,7 @@ class PoseModel:
         at = w + self._offsets_c(x, anchors)[..., self._ends]
         return _pairs(at[..., :c] - at[..., c:]), w
 
-    def rotation_slopes(self, wi: np.ndarray, wj: np.ndarray) -> tuple:
+    def rotation_slopes(self, wi: np.ndarray, wj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Rotation columns g_i, g_j (S, C, 2) of every block: dw / ds = perp(w) / rho."""
         # the same products as :meth:`residuals_and_slopes`' w * (i / rho), digit for digit
         c = self.n_conn

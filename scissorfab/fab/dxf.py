@@ -8,6 +8,8 @@ are offset outward and holes inward by kerf / 2 so the finished part has its nom
 
 from __future__ import annotations
 
+import os
+
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -277,5 +279,30 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
                             f"list DXF: {auditor.errors[0].message}")
     path = Path(path)
     with atomic_path(path) as tmp:
-        doc.saveas(tmp)
+        _save_reproducibly(doc, tmp)
     return path
+
+
+def _save_reproducibly(doc, path) -> None:
+    """Save ``doc``; the same drawing gives the same bytes when ``SOURCE_DATE_EPOCH`` is set.
+
+    The CLASSES section is written in a fixed order (ezdxf's follows string hashing). With
+    ``SOURCE_DATE_EPOCH`` (reproducible-builds.org), ezdxf's fixed metadata replace the
+    times of creation and writing and the random version GUIDs: the dates read
+    2000-01-01, as ezdxf writes them for reproducible output.
+    """
+    import ezdxf
+    from ezdxf.document import CONST_MARKER_STRING, CREATED_BY_EZDXF
+
+    doc.classes.add_required_classes(doc.dxfversion)
+    doc.classes.classes = dict(sorted(doc.classes.classes.items()))
+    fixed = os.environ.get("SOURCE_DATE_EPOCH", "").strip().isdigit()
+    if fixed:
+        # the time of ezdxf.new() is kept as metadata too
+        doc.ezdxf_metadata()[CREATED_BY_EZDXF] = CONST_MARKER_STRING
+    before = ezdxf.options.write_fixed_meta_data_for_testing
+    ezdxf.options.write_fixed_meta_data_for_testing = fixed or before
+    try:
+        doc.saveas(path)
+    finally:
+        ezdxf.options.write_fixed_meta_data_for_testing = before
