@@ -80,7 +80,7 @@ def _across(points) -> float:
 
 
 def _resimulate(folder: Path) -> dict:
-    from scissorfab.core.simulate import simulate
+    from scissorfab.core.kinematics.simulate import simulate
     from scissorfab.io.structure_file import read_structure
 
     s = read_structure(folder / "structure.json")

@@ -13,8 +13,8 @@ import argparse
 import tempfile
 import time
 
-from scissorfab.core.examples import hoberman_ring
-from scissorfab.core.simulate import simulate
+from scissorfab.core.model.examples import hoberman_ring
+from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.fab.clearance import check_clearance, sample_times
 from scissorfab.fab.params import FabricationParams
 from scissorfab.fab.print_job import fabricate_print

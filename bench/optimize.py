@@ -33,9 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from scissorfab.core.examples import hoberman_pins, hoberman_ring
-from scissorfab.core.geometry import Curve
-from scissorfab.core.optimize import default_min_beam, optimize
+from scissorfab.core.model.examples import hoberman_pins, hoberman_ring
+from scissorfab.core.model.geometry import Curve
+from scissorfab.core.optimisation.optimize import default_min_beam, optimize
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Issue #19's goals: duck -> bird optimised in 5 s, every closed design in 10 s, and the

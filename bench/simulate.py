@@ -29,7 +29,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from scissorfab.core import PoseProblem, simulate
-from scissorfab.core.examples import hoberman_ring, lazy_tong
+from scissorfab.core.model.examples import hoberman_ring, lazy_tong
 
 #: Issue #19's goals.
 STATES_GOAL = 2000.0

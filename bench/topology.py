@@ -27,9 +27,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from scissorfab.core.metrics import coverage, shape_error  # noqa: E402
-from scissorfab.core.simulate import simulate  # noqa: E402
-from scissorfab.core.topology import construct  # noqa: E402
+from scissorfab.core.model.metrics import coverage, shape_error  # noqa: E402
+from scissorfab.core.kinematics.simulate import simulate  # noqa: E402
+from scissorfab.core.construction.topology import construct  # noqa: E402
 from scissorfab.io.design_file import read_design  # noqa: E402
 
 #: The hand-made topology examples (issue 3): three open, three closed.

@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 import numpy as np  # noqa: E402
 from hypothesis import HealthCheck, Phase, given, seed, settings  # noqa: E402
 
-from scissorfab.core.topology import construct  # noqa: E402
+from scissorfab.core.construction.topology import construct  # noqa: E402
 from scissorfab.errors import TopologyError  # noqa: E402
 from strategies import shape_pairs  # noqa: E402
 from test_topology_bar import GENUINE, assert_bar  # noqa: E402

@@ -1,6 +1,6 @@
 """Regenerate the example pictures in docs/: ``python docs/make_pictures.py``.
 
-Two reference structures of ``scissorfab.core.examples``: a Hoberman ring of 12
+Two reference structures of ``scissorfab.core.model.examples``: a Hoberman ring of 12
 angulated units (closed, an exact mechanism) and a lazy tong of 8 units (open). Neither
 comes from a design, so their envelope polylines at t = 0 and t = 1 stand in for the
 source and target curves. The deflection plot compares the ring with the same ring of
@@ -15,8 +15,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from scissorfab.core.examples import hoberman_ring, lazy_tong
-from scissorfab.core.simulate import simulate
+from scissorfab.core.model.examples import hoberman_ring, lazy_tong
+from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.atomic import atomic_path, write_bytes, write_text
 from scissorfab.viz import (deflection_svg, deployment_gif, deployment_svg, viewer_html,
                             with_envelope_curves)
@@ -86,7 +86,7 @@ def main() -> int:
                    deployment_svg(tong, tong_dep, title="Lazy tong, 8 units")),
         write_bytes(DOCS / "lazy-tong-deployment.gif", deployment_gif(tong, tong_dep)),
     ]
-    from scissorfab.core.drawing import interpolated_pins
+    from scissorfab.viz.drawing import interpolated_pins
 
     pose = interpolated_pins(ring_dep, ring.pins, 0.5)
     shot = DOCS / "hoberman-viewer.png"

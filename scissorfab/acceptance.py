@@ -8,7 +8,7 @@ structure file's ``metrics``.
 
 from __future__ import annotations
 
-from .core.optimize import DENSE_SAMPLES
+from .core.optimisation.optimize import DENSE_SAMPLES
 from .errors import BuildError
 
 __all__ = ["SHAPE_BAR", "COVER_BAR", "STRAIGHT_SHAPE_BAR", "STRAIGHT_COVER_BAR", "COARSE_GRIDS",
@@ -35,7 +35,7 @@ def check_coarse_grids(design, structure) -> None:
     take the other branch when its steps are coarser: such a structure deploys one way or
     another depending on the time step, and so, when built, depending on how it is pushed.
     """
-    from .core.simulate import simulate
+    from .core.kinematics.simulate import simulate
 
     for n in COARSE_GRIDS:
         dep = simulate(structure, samples=n)
@@ -108,7 +108,7 @@ def check_envelope(design, structure, metrics, quality, *, straight: bool) -> No
 
 def structure_metrics(structure, row, dep, con) -> dict:
     """The structure file's ``metrics``: Table 2 figures plus both ends of the deployment."""
-    from .core.metrics import coverage, shape_error
+    from .core.model.metrics import coverage, shape_error
 
     last = len(dep.times) - 1
     reached = bool(dep.times[last] == 1.0)

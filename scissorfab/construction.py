@@ -28,8 +28,8 @@ def construct_design(design):
     Raises
     ------
     TopologyError
-        As :func:`scissorfab.core.topology.construct`, its message led by the design file
-        and the design key (``topology.u0``, ...), like every other design error.
+        As :func:`scissorfab.core.construction.topology.construct`, its message led by
+        the design file and the design key (``topology.u0``, ...), like every other design error.
     """
     return construct_and_fit(design)[0]
 
@@ -62,7 +62,7 @@ def construct_and_fit(design, *, measure: bool = False):
     Returns ``(construction, fit)``: ``fit`` a :class:`.fitting.UnitFit`, or None for
     wood, line chains, and (unless ``measure``) a printed design with its own ``u0``.
     """
-    from .core.topology import construct
+    from .core.construction.topology import construct
 
     design = load_design(design)
     top = dict(design.topology)

@@ -12,7 +12,7 @@ from typing import Callable, Mapping
 
 from .acceptance import check_coarse_grids, check_ends, check_envelope, structure_metrics
 from .construction import construct_and_fit
-from .core.table2 import DENSE_SAMPLES
+from .core.optimisation.table2 import DENSE_SAMPLES
 from .errors import BuildError
 from .io.design_file import load_design
 from .line_chains import falls_back_to_line_chain
@@ -157,7 +157,7 @@ def _measured_construction(design, *, samples: int, weight: float, require_parts
                            constructed, say):
     """``(construction, structure, (Table 2 row, dense deployment), seconds measuring)``
     of the design's construction, with its fabrication record."""
-    from .core.table2 import measure
+    from .core.optimisation.table2 import measure
 
     say("topology", {"name": design.name})
     t0 = time.perf_counter()
@@ -194,7 +194,7 @@ def _optimise(design, structure0, measured, *, run: bool, straight: bool, option
         When the optimiser finds no valid structure, or (not optimised) the constructed
         one does not deploy.
     """
-    from .core.optimize import optimize as run_optimizer
+    from .core.optimisation.optimize import optimize as run_optimizer
 
     before, dep0 = measured
     if not run:
@@ -218,7 +218,7 @@ def _optimise(design, structure0, measured, *, run: bool, straight: bool, option
 def _report(design, before, after, result, parts, messages) -> dict:
     """The ``report.json`` object of the design step: Table 2 columns for both results,
     the optimiser's verdict, the part sharing and every message."""
-    from .core.table2 import table2_report
+    from .core.optimisation.table2 import table2_report
 
     report = dict(table2_report(before, after))
     report["name"] = design.name

@@ -96,9 +96,8 @@ class Problem(str):
 
     @classmethod
     def from_line(cls, line: str, code: Code = Code.VALUE) -> "Problem":
-        """A problem from a ``key: rule`` sentence, for the checks that still report their
-        problems as text (the core's shape builders and structure audits); a Problem is
-        returned as it is."""
+        """A problem from a ``key: rule`` sentence, for the checks of the core that still
+        report their problems as text; a Problem is returned as it is."""
         if isinstance(line, Problem):
             return line
         key, sep, rule = str(line).partition(": ")

@@ -23,7 +23,7 @@ from .acceptance import COVER_BAR, SHAPE_BAR
 from .errors import TopologyError
 
 if TYPE_CHECKING:
-    from .core.topology import Construction
+    from .core.construction.topology import Construction
     from .fab.sizing import SizeNeed
 
 __all__ = ["UNIT_STEPS", "RATIOS", "FIT_SAFETY", "LINE_CHAIN_TRIES", "PART_KEYS", "UnitFit",
@@ -63,7 +63,7 @@ class UnitFit:
 
 
 def _construct(design, u0, ratio):
-    from .core.topology import construct
+    from .core.construction.topology import construct
 
     top = design.topology
     return construct(design.source, design.target,
@@ -233,7 +233,7 @@ def size_advice(design, fit: UnitFit) -> str:
 def scale_design(design, factor: float):
     """``design`` with both shapes (and any given u0, e0) ``factor`` times larger, about
     the origin, as if ``scale`` had been multiplied by ``factor`` in both."""
-    from .core.geometry import Curve
+    from .core.model.geometry import Curve
 
     top = dict(design.topology)
     for key in ("u0", "e0"):

@@ -1,9 +1,10 @@
 """``[topology] method = "line-chain"``: a design's straight chain, as a Construction.
 
-The solve is :func:`scissorfab.core.line_chain.construct_line_chain`; this module turns a
-design's keys into its options, refuses what it cannot solve in the design's own words,
-and reports the result as :func:`scissorfab.pipeline.construct_design` reports the paper's
-construction, so that the rest of the build needs no second path.
+The solve is :func:`scissorfab.core.construction.line_chain.construct_line_chain`; this
+module turns a design's keys into its options, refuses what it cannot solve in the
+design's own words, and reports the result as
+:func:`scissorfab.pipeline.construct_design` reports the paper's construction, so that the
+rest of the build needs no second path.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ def construct_line_chain_design(design):
 
     The envelope pins slide along the source by arc length: a straight line (only its two
     ends matter) or any open polyline (an arc, a wave). Returns a
-    :class:`~scissorfab.core.topology.Construction` (no correspondence, no joint units).
+    :class:`~scissorfab.core.construction.topology.Construction` (no correspondence, no joint
+    units).
 
     Raises
     ------
@@ -34,9 +36,9 @@ def construct_line_chain_design(design):
         When the source cannot hold the units at their pitch, or the chain is not solved;
         the message names the design file and the key to change.
     """
-    from .core.line_chain import construct_line_chain, source_polyline
-    from .core.metrics import coverage, shape_error
-    from .core.topology import Construction
+    from .core.construction.line_chain import construct_line_chain, source_polyline
+    from .core.model.metrics import coverage, shape_error
+    from .core.construction.topology import Construction
     from .errors import TopologyError
 
     top = design.topology

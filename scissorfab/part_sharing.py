@@ -17,8 +17,8 @@ import time
 from dataclasses import dataclass, replace
 from typing import Any
 
-from .core.sharing import share_shapes
-from .core.tolerance import TOL
+from .core.optimisation.sharing import share_shapes
+from .core.model.tolerance import TOL
 
 __all__ = ["SharingOutcome", "share_parts", "run_constructed", "keep_constructed",
            "count_parts", "PLAY_SHARE", "TOLERANCE_STEPS", "FEW_PARTS", "FIT_FLOOR"]
@@ -139,6 +139,30 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
     optimize_options = _try_options(optimize_options)
     rule = _untied_rule(structure, deployment, optimize_options)
     tried = []
+    tries = _tries(structure, before, tol=tol, constructed=constructed,
+                   constructed_run=constructed_run)
+    runs = _tied_runs(structure, tries, optimize_options,
+                      deadline=time.monotonic() + time_left, workers=workers, say=say)
+    with contextlib.closing(runs):      # closing stops the tries no longer needed
+        for one, result, seconds in runs:
+            if result is None:
+                tried.append("the time limit was reached")
+                break
+            kept, why = _judged(one, result, seconds, structure=structure, after=after,
+                                before=before, bars=(d_bar, e_bar), rule=rule)
+            if kept is not None:
+                return kept
+            tried.append(f"{one.name}: {why}")
+    if not tried:
+        return keep
+    return SharingOutcome(structure, after, deployment, before, before, 0.0,
+                          f"parts: {before} distinct arms; sharing shapes did not keep the "
+                          f"fit ({'; '.join(tried)})")
+
+
+def _tries(structure, before: int, *, tol: float, constructed, constructed_run) -> list:
+    """The :class:`_Try` of every grouping, in the order tried: the construction's shapes
+    when fewest, then the tolerance steps, largest first, while they share anything."""
     tries = []
     for step in TOLERANCE_STEPS:
         shared = share_shapes(structure.pins, tol=tol * step)
@@ -153,39 +177,35 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
             tries.insert(0, _Try(CONSTRUCTION_TOL, shared,
                                  f"the construction's {shared.n_shapes} shapes", True,
                                  constructed_run))
-    runs = _tied_runs(structure, tries, optimize_options,
-                      deadline=time.monotonic() + time_left, workers=workers, say=say)
-    with contextlib.closing(runs):      # closing stops the tries no longer needed
-        for one, result, seconds in runs:
-            if result is None:
-                tried.append("the time limit was reached")
-                break
-            row = result.after
-            n = count_parts(result.structure)
-            closer = _closer_pairs(rule, result)
-            if (result.valid and result.structure is not structure and row.D_max <= d_bar
-                    and row.E_shape <= e_bar and n < before and not closer):
-                how = one.name if one.constructed else f"shapes shared within {one.name}"
-                return SharingOutcome(
-                    result.structure, row, result.deployment, before, n, one.tolerance,
-                    f"parts: {before} distinct arms -> {n} ({how}, optimised again in "
-                    f"{seconds:.1f} s; E_shape "
-                    f"{after.E_shape:.4g} -> {row.E_shape:.4g} mm, D_max {after.D_max:.3g} -> "
-                    f"{row.D_max:.3g} mm)")
-            why = closer or _why(result, structure, n, before, d_bar, e_bar)
-            # only the fit keeps them out: say how much more slack would keep them
-            if (one.constructed and not closer and result.valid and row.D_max <= d_bar
-                    and row.E_shape > e_bar and after.E_shape > 0):
-                from .fab.sizing import round_scale_up
+    return tries
 
-                slack_needed = round_scale_up((row.E_shape / after.E_shape - 1.0) * 1.01)
-                why += f" (part_slack = {slack_needed:g} would keep them)"
-            tried.append(f"{one.name}: {why}")
-    if not tried:
-        return keep
-    return SharingOutcome(structure, after, deployment, before, before, 0.0,
-                          f"parts: {before} distinct arms; sharing shapes did not keep the "
-                          f"fit ({'; '.join(tried)})")
+
+def _judged(one: "_Try", result, seconds: float, *, structure, after, before: int,
+            bars: tuple, rule):
+    """``(outcome, "")`` when the tied ``result`` of ``one`` is kept (it closes within
+    ``bars[0]``, fits within ``bars[1]``, has fewer than ``before`` distinct arms and
+    brings no pair closer than ``rule`` allows), else ``(None, why not)``."""
+    d_bar, e_bar = bars
+    row = result.after
+    n = count_parts(result.structure)
+    closer = _closer_pairs(rule, result)
+    if (result.valid and result.structure is not structure and row.D_max <= d_bar
+            and row.E_shape <= e_bar and n < before and not closer):
+        how = one.name if one.constructed else f"shapes shared within {one.name}"
+        return SharingOutcome(
+            result.structure, row, result.deployment, before, n, one.tolerance,
+            f"parts: {before} distinct arms -> {n} ({how}, optimised again in "
+            f"{seconds:.1f} s; E_shape {after.E_shape:.4g} -> {row.E_shape:.4g} mm, "
+            f"D_max {after.D_max:.3g} -> {row.D_max:.3g} mm)"), ""
+    why = closer or _why(result, structure, n, before, d_bar, e_bar)
+    # only the fit keeps them out: say how much more slack would keep them
+    if (one.constructed and not closer and result.valid and row.D_max <= d_bar
+            and row.E_shape > e_bar and after.E_shape > 0):
+        from .fab.sizing import round_scale_up
+
+        slack_needed = round_scale_up((row.E_shape / after.E_shape - 1.0) * 1.01)
+        why += f" (part_slack = {slack_needed:g} would keep them)"
+    return None, why
 
 
 def _part_fit(design) -> float:
@@ -367,7 +387,7 @@ def _tied_run(structure, shared, options, *, time_left: float):
     of three where the snap fails, so it is not tried: it would only double the time of a
     design whose arms cannot share.
     """
-    from .core.optimize import measure, optimize
+    from .core.optimisation.optimize import measure, optimize
 
     snapped = structure.with_pins(shared.pins)
     measured = measure(snapped, samples=options.get("samples", 100),
@@ -385,7 +405,7 @@ def _untied_rule(structure, deployment, options):
     neighbours closer (circle-star: two arms 4.2 mm into each other), and would leave
     those pairs to the fabrication check.
     """
-    from .core.separation import SeparationRule, deployed_pins
+    from .core.optimisation.separation import SeparationRule, deployed_pins
 
     # Beams may come closer than the optimiser's margin (an arm width plus the play) but
     # never touch: a near miss of 0.07 mm still clears, and the fabrication check, which
@@ -400,7 +420,7 @@ def _untied_rule(structure, deployment, options):
 def _closer_pairs(rule, result) -> str:
     """Why the shared ``result`` makes same-layer arms touch that the untied structure
     keeps apart ("" when it does not)."""
-    from .core.separation import deployed_pins
+    from .core.optimisation.separation import deployed_pins
 
     dep = result.deployment
     if rule is None or dep is None or not len(dep.times):

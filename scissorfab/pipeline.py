@@ -21,7 +21,7 @@ from typing import Callable, Mapping
 # The bars live in .acceptance; the names stay importable from here for tools and tests.
 from .acceptance import (COARSE_GRIDS, COVER_BAR, END_DEFLECTION, SHAPE_BAR,  # noqa: F401
                          STRAIGHT_COVER_BAR, STRAIGHT_SHAPE_BAR)
-from .core.optimize import DENSE_SAMPLES
+from .core.optimisation.optimize import DENSE_SAMPLES
 from .errors import BuildError, FabricationError
 from .io.staging import move_in, staging_folder
 from .construction import (construct_and_fit, construct_design,  # noqa: F401

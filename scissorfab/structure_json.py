@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import write_text
-from .core.geometry import Curve
-from .core.structure import PIN_NAMES, Structure
+from .core.model.geometry import Curve
+from .core.model.structure import PIN_NAMES, Structure
 
 __all__ = ["FORMAT", "structure_to_dict", "dumps_structure", "write_structure"]
 

@@ -41,9 +41,9 @@ import numpy as np
 from hypothesis import assume
 from hypothesis import strategies as st
 
-from scissorfab.core.geometry import curve_problems
-from scissorfab.core.metrics import coverage, shape_error
-from scissorfab.core.simulate import simulate
+from scissorfab.core.model.geometry import curve_problems
+from scissorfab.core.model.metrics import coverage, shape_error
+from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.errors import ScissorfabError
 from scissorfab.io.design_file import read_design
 from scissorfab.io.structure_file import read_structure, write_structure

@@ -23,7 +23,7 @@ import numpy as np
 from hypothesis import assume
 from hypothesis import strategies as st
 
-from scissorfab.core.geometry import Curve
+from scissorfab.core.model.geometry import Curve
 
 __all__ = ["place_curve", "simple_polygons", "simple_polylines", "simple_curves", "shape_pairs",
            "MIN_EDGE", "MIN_CORNER"]

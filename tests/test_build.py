@@ -12,7 +12,7 @@ import pytest
 import scissorfab
 from scissorfab.cli import main
 from scissorfab.io.output_paths import MANIFEST, read_manifest
-from scissorfab.core.simulate import simulate
+from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.io.structure_file import read_structure
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -92,7 +92,9 @@ def test_python_api_returns_the_structure_metrics_and_paths(tmp_path):
     assert result.structure.n_units == result.metrics["units"]
     assert all(Path(p).exists() for p in result.paths)
     assert result.metrics["collisions"] is not None
-    svg = result.structure._repr_svg_()
+    from scissorfab.viz.drawing import structure_svg
+
+    svg = structure_svg(result.structure)
     assert ET.fromstring(svg).tag.endswith("svg")
 
 
@@ -143,7 +145,7 @@ def _ring_star(**topology) -> str:
 
 
 def test_default_unit_size_grows_until_the_printed_arms_clear():
-    from scissorfab.core.topology import construct
+    from scissorfab.core.construction.topology import construct
     from scissorfab.fab.clearance import check_clearance
     from scissorfab.io.design_file import parse_design
     from scissorfab.pipeline import COVER_BAR, SHAPE_BAR, construct_design

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from scissorfab.core.examples import hoberman_ring, lazy_tong
-from scissorfab.core.simulate import simulate
+from scissorfab.core.model.examples import hoberman_ring, lazy_tong
+from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.fab.clearance import check_clearance, sample_times, segment_distances
 from scissorfab.fab.params import FabricationParams
 from scissorfab.fab.pins import plan_pins

@@ -11,7 +11,7 @@ import pytest
 from scissorfab.cli import EXIT_INTERNAL_ERROR, main
 
 # The module, not the function that scissorfab.core re-exports under the same name.
-core_simulate = importlib.import_module("scissorfab.core.simulate")
+core_simulate = importlib.import_module("scissorfab.core.kinematics.simulate")
 
 RING = Path(__file__).resolve().parents[1] / "designs" / "hoberman-ring.structure.json"
 

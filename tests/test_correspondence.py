@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from scissorfab.core import shapes
-from scissorfab.core.correspondence import correspond, turning_angles
-from scissorfab.core.geometry import Curve, point_polyline_distance
+from scissorfab.core.model import shapes
+from scissorfab.core.construction.correspondence import correspond, turning_angles
+from scissorfab.core.model.geometry import Curve, point_polyline_distance
 from scissorfab.errors import TopologyError
 
 from strategies import shape_pairs
@@ -180,8 +180,8 @@ def test_random_pairs_match_every_vertex_of_both_curves(pair):
 def test_one_douglas_peucker_serves_the_construction_and_the_svg_reader():
     """Ends kept, a vertex nearer the chord than the tolerance dropped, a corner kept; the
     SVG reader's simplification and the construction's give the same open polyline."""
-    from scissorfab.core.correspondence import simplify
-    from scissorfab.core.geometry import Curve, douglas_peucker
+    from scissorfab.core.construction.correspondence import simplify
+    from scissorfab.core.model.geometry import Curve, douglas_peucker
     from scissorfab.io.svg import simplify_polyline
 
     pts = np.array([[0, 0], [5, 0.05], [10, 0], [10, 10], [10.04, 15], [10, 20.0]])

@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scissorfab.core.assembly import assemble
-from scissorfab.core.examples import hoberman_ring, lazy_tong
+from scissorfab.core.construction.assembly import assemble
+from scissorfab.core.model.examples import hoberman_ring, lazy_tong
 from scissorfab.errors import FabricationError
 from scissorfab.fab.bom import arm_areas, write_bom
 from scissorfab.fab.cutlist import arm_signatures, group_parts, write_cutlist
@@ -265,7 +265,7 @@ def test_user_text_in_csv_and_markdown_cannot_run_or_break_the_table(tmp_path):
     """A material named like a formula is text in every CSV; a '|' stays inside its cell."""
     import csv as csv_module
 
-    from scissorfab.core.examples import lazy_tong
+    from scissorfab.core.model.examples import lazy_tong
     from scissorfab.fab.bom import write_bom
     from scissorfab.fab.cutlist import group_parts, write_cutlist
     from scissorfab.fab.params import FabricationParams
@@ -300,7 +300,7 @@ def test_the_thickness_is_said_once_and_a_cut_list_of_distinct_arms_says_so(tmp_
 
     import ezdxf
 
-    from scissorfab.core.examples import lazy_tong
+    from scissorfab.core.model.examples import lazy_tong
     from scissorfab.fab.cutlist import group_parts
     from scissorfab.fab.params import FabricationParams
     from scissorfab.fab.wood import write_wood_outputs

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from scissorfab.cli import main
-from scissorfab.core.simulate import simulate
+from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.fab.cutlist import group_parts
 from scissorfab.io.structure_file import read_structure
 
@@ -115,7 +115,7 @@ def test_straight_arms_may_miss_the_shapes_a_little_but_not_deploy_into_another_
     from types import SimpleNamespace
 
 
-    from scissorfab.core.geometry import Curve
+    from scissorfab.core.model.geometry import Curve
     from scissorfab.acceptance import check_envelope as _check_envelope
     from scissorfab.pipeline import BuildError
 

@@ -18,8 +18,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scissorfab.core import shapes
-from scissorfab.core.geometry import Curve, point_polyline_distance
+from scissorfab.core.model import shapes
+from scissorfab.core.model.geometry import Curve, point_polyline_distance
 from scissorfab.errors import DesignError
 from scissorfab.fab.params import FabricationParams
 from scissorfab.io.design_file import (MAX_VERTICES, OPTIMIZE_KEYS, PRIMITIVES, TOPOLOGY_KEYS,
@@ -436,7 +436,7 @@ def test_manual_correspondence_is_checked_against_both_curves():
 
 
 def test_correspondence_feeds_the_core_matcher():
-    from scissorfab.core.correspondence import correspond
+    from scissorfab.core.construction.correspondence import correspond
 
     d = parse_design(design(target='shape = "polygon"\nvertices = 8\nradius = 90')
                      + "\n[topology]\ncorrespondence = [[0, 1]]\n")

@@ -11,9 +11,9 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from scissorfab.core.drawing import interpolated_pins, structure_svg
-from scissorfab.core.examples import hoberman_ring, lazy_tong
-from scissorfab.core.simulate import simulate
+from scissorfab.viz.drawing import interpolated_pins, structure_svg
+from scissorfab.core.model.examples import hoberman_ring, lazy_tong
+from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.errors import StructureError
 from scissorfab.viz import PICTURES, write_pictures
 from scissorfab.viz.deployment import deployment_gif, deployment_svg, gif_times, \
@@ -111,11 +111,35 @@ def test_structure_svg_marks_the_anchor_unit_and_shows_curves_only_when_given(ri
     assert not {"source", "target"} & {e.get("class") for e in bare.iter(f"{SVG}path")}
 
 
-def test_repr_svg_shows_the_t0_pose(tong):
+def test_an_ipython_session_shows_a_structure_as_its_t0_pose(tong, monkeypatch):
+    """Importing scissorfab in IPython registers the drawing of a Structure (by name, so
+    that the core never imports the pictures); outside IPython nothing is registered."""
+    import importlib
+    import sys
+    import types
+
+    import scissorfab
+
+    registered = {}
+
+    class Formatter:
+        def for_type_by_name(self, module, name, func):
+            registered[(module, name)] = func
+
+    shell = types.SimpleNamespace(display_formatter=types.SimpleNamespace(
+        formatters={"image/svg+xml": Formatter()}))
+    monkeypatch.setitem(sys.modules, "IPython",
+                        types.SimpleNamespace(get_ipython=lambda: shell))
+    importlib.reload(scissorfab)
     s, _ = tong
-    text = s._repr_svg_()
+    draw = registered[(type(s).__module__, type(s).__name__)]
+    text = draw(s)
     assert text == structure_svg(s)
     assert ET.fromstring(text).tag == f"{SVG}svg"
+    registered.clear()
+    monkeypatch.setitem(sys.modules, "IPython", types.SimpleNamespace(get_ipython=lambda: None))
+    importlib.reload(scissorfab)
+    assert registered == {}
 
 
 def test_structure_svg_refuses_pins_of_another_structure(ring):

@@ -14,7 +14,7 @@ from ezdxf.math import bulge_to_arc
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scissorfab.core.examples import hoberman_ring, lazy_tong
+from scissorfab.core.model.examples import hoberman_ring, lazy_tong
 from scissorfab.errors import FabricationError
 from scissorfab.fab.nesting import nest_rectangles
 from scissorfab.fab.params import FabricationParams
@@ -296,7 +296,7 @@ def test_librecad_renders_the_dxf_to_a_pdf_that_is_not_blank(tmp_path):
 
 _WRITE_CUT_LIST = """
 import sys
-from scissorfab.core.examples import lazy_tong
+from scissorfab.core.model.examples import lazy_tong
 from scissorfab.fab.params import FabricationParams
 from scissorfab.fab.wood import write_wood_outputs
 params = FabricationParams(process="wood", material="birch plywood", density=0.68)

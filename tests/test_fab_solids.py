@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from scissorfab.core.examples import hoberman_ring, lazy_tong
-from scissorfab.core.structure import Arm, Topology
+from scissorfab.core.model.examples import hoberman_ring, lazy_tong
+from scissorfab.core.model.structure import Arm, Topology
 from scissorfab.errors import FabricationError
 from scissorfab.fab.clearance import segment_distances
 from scissorfab.fab.coupon import coupon_parts

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from scissorfab.cli import main
-from scissorfab.core.examples import lazy_tong
+from scissorfab.core.model.examples import lazy_tong
 from scissorfab.errors import FabricationError
 from scissorfab.fab.clearance import check_clearance
 from scissorfab.fab.hardware import COUNTERSINK, NUT_POCKET, NUT_SEAT

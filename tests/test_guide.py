@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scissorfab.core.examples import hoberman_ring, lazy_tong
+from scissorfab.core.model.examples import hoberman_ring, lazy_tong
 from scissorfab.fab.guide import GUIDE_NAME, guide_pages, plan_assembly, write_assembly_guide
 from scissorfab.fab.params import FabricationParams
 from scissorfab.fab.pdf import (Circle, Clip, Line, Page, Polygon, Polyline, Style, Text,

@@ -26,7 +26,7 @@ def _run(code: str) -> subprocess.CompletedProcess:
 def test_core_imports_and_simulates_with_cad_packages_blocked():
     proc = _run("""
 import scissorfab.core as core
-from scissorfab.core.examples import hoberman_ring
+from scissorfab.core.model.examples import hoberman_ring
 dep = core.simulate(hoberman_ring(6, radii=(35.0, 50.0)), samples=5)
 assert dep.success
 print("ok", sorted(m for m in sys.modules if m.split(".")[0] in BLOCKED))

@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import scissorfab.core.topology as topology
-from scissorfab.core.optimize import optimize
-from scissorfab.core.parallel_units import ideal_count
-from scissorfab.core.simulate import simulate
-from scissorfab.core.structure import Topology
+import scissorfab.core.construction.topology as topology
+from scissorfab.core.optimisation.optimize import optimize
+from scissorfab.core.construction.parallel_units import ideal_count
+from scissorfab.core.kinematics.simulate import simulate
+from scissorfab.core.model.structure import Topology
 from scissorfab.errors import TopologyError
 from scissorfab.io.design_file import parse_design
 from scissorfab.pipeline import construct_design, design_structure
@@ -128,7 +128,7 @@ def test_a_target_far_too_small_is_refused_not_built_beside_it():
 def test_a_non_finite_metric_is_written_as_null_not_as_a_crash(tmp_path):
     # json.dumps(allow_nan=False) raised ValueError with a traceback for E_conn = inf (a
     # deployment that stopped early); JSON has no inf, so the file says null.
-    from scissorfab.core.examples import lazy_tong
+    from scissorfab.core.model.examples import lazy_tong
     from scissorfab.io.structure_file import read_structure, write_structure
 
     structure = lazy_tong(2).with_records(metrics={"E_conn": float("inf"), "D_max": 0.5,
@@ -144,7 +144,7 @@ def test_the_time_limit_bounds_the_whole_design_step_not_only_the_optimiser(monk
     [optimize] time_limit, less one more dense check for its own result."""
     import importlib
 
-    optimize_module = importlib.import_module("scissorfab.core.optimize")
+    optimize_module = importlib.import_module("scissorfab.core.optimisation.optimize")
     given = {}
 
     class Stop(Exception):

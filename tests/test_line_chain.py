@@ -1,5 +1,5 @@
 """Straight-arm chains from an open polyline (a line, an arc, a wave) to another
-(core/line_chain.py)."""
+(core/construction/line_chain.py)."""
 
 from __future__ import annotations
 
@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 from scipy.optimize._numdiff import approx_derivative
 
-from scissorfab.core import line_chain as lc
-from scissorfab.core.geometry import Curve, point_polyline_distance
-from scissorfab.core.line_chain import construct_line_chain, is_straight_line
-from scissorfab.core.optimize import measure
-from scissorfab.core.separation import deployed_pins
-from scissorfab.core.simulate import simulate
+from scissorfab.core.construction import line_chain as lc
+from scissorfab.core.model.geometry import Curve, point_polyline_distance
+from scissorfab.core.construction.line_chain import construct_line_chain, is_straight_line
+from scissorfab.core.optimisation.optimize import measure
+from scissorfab.core.optimisation.separation import deployed_pins
+from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.io.design_file import read_design
 
 DESIGNS = Path(__file__).resolve().parent.parent / "designs"

@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from scissorfab.core.examples import lazy_tong
-from scissorfab.core.geometry import Curve
-from scissorfab.core.topology import construct
+from scissorfab.core.model.examples import lazy_tong
+from scissorfab.core.model.geometry import Curve
+from scissorfab.core.construction.topology import construct
 from scissorfab.errors import FabricationError
 from scissorfab.fab.bom import write_bom
 from scissorfab.fab.clearance import check_clearance

@@ -9,8 +9,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from scissorfab.core.examples import lazy_tong
-from scissorfab.core.structure import Arm
+from scissorfab.core.model.examples import lazy_tong
+from scissorfab.core.model.structure import Arm
 from scissorfab.fab.bom import write_bom
 from scissorfab.fab.cells import compact_ids
 from scissorfab.fab.clearance import segment_distances

@@ -8,13 +8,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import scissorfab.core.optimize as optimize_module
-from scissorfab.core.examples import hoberman_pins, hoberman_ring, lazy_tong, lazy_tong_pins
-from scissorfab.core.geometry import Curve
-from scissorfab.core.objective import DeploymentObjective
-from scissorfab.core.optimize import (deflection_rounding, measure, never_worse_problems,
+import scissorfab.core.optimisation.optimize as optimize_module
+from scissorfab.core.model.examples import hoberman_pins, hoberman_ring, lazy_tong, lazy_tong_pins
+from scissorfab.core.model.geometry import Curve
+from scissorfab.core.optimisation.objective import DeploymentObjective
+from scissorfab.core.optimisation.optimize import (deflection_rounding, measure, never_worse_problems,
                                       optimize, table2_report)
-from scissorfab.core.simulate import simulate
+from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.errors import DesignError
 
 
@@ -315,7 +315,7 @@ def test_paper_baseline_decreases_the_same_objective():
 def test_the_paper_baseline_stops_inside_an_iteration_when_time_is_up(monkeypatch):
     # A finite-difference gradient is one simulation per parameter (48 here): the deadline
     # is checked before each, not only when BFGS ends an iteration.
-    import scissorfab.core.paper_baseline as paper
+    import scissorfab.core.optimisation.paper_baseline as paper
 
     ring = perturbed_ring(8, amplitude=0.3, radii=(40.0, 45.0))
     obj = DeploymentObjective(ring, samples=10, weight=1e-3, straight_arms=False,
@@ -395,7 +395,7 @@ def test_steps_that_leave_the_shape_are_refused():
     # uncovered; the envelope guard now holds on every iterate, not only on the result
     from pathlib import Path
 
-    from scissorfab.core.metrics import coverage
+    from scissorfab.core.model.metrics import coverage
     from scissorfab.io.design_file import read_design
     from scissorfab.pipeline import construct_design
 
@@ -418,7 +418,7 @@ def test_steps_that_leave_the_shape_are_refused():
 
 
 def _closest_same_layer(structure, samples=1001):
-    from scissorfab.core.separation import SameLayerPairs, deployed_pins
+    from scissorfab.core.optimisation.separation import SameLayerPairs, deployed_pins
 
     dep = simulate(structure, samples=samples)
     assert dep.success and len(dep.times) == samples
@@ -445,7 +445,7 @@ def test_separation_keeps_same_layer_arms_apart_where_the_free_optimum_would_not
 
 
 def test_segment_distance_matches_dense_sampling():
-    from scissorfab.core.separation import segment_distance
+    from scissorfab.core.optimisation.separation import segment_distance
 
     rng = np.random.default_rng(11)
     p1, q1, p2, q2 = rng.uniform(-5, 5, (4, 200, 2))
@@ -465,7 +465,7 @@ def test_segment_distance_matches_dense_sampling():
 
 
 def test_separation_distance_rows_match_finite_differences():
-    from scissorfab.core.separation import SeparationRule, segment_distance
+    from scissorfab.core.optimisation.separation import SeparationRule, segment_distance
 
     ring = perturbed_ring(8, amplitude=0.3, radii=(40.0, 45.0))
     obj = DeploymentObjective(ring, samples=6, weight=1e-3, straight_arms=False,
@@ -523,7 +523,7 @@ def test_pairs_the_input_has_too_close_do_not_freeze_the_optimiser():
 
 
 def test_separation_search_among_candidates_matches_the_full_search():
-    from scissorfab.core.separation import SeparationRule
+    from scissorfab.core.optimisation.separation import SeparationRule
 
     ring = perturbed_ring(12)
     dep = simulate(ring, samples=21)
@@ -543,15 +543,15 @@ def test_separation_search_among_candidates_matches_the_full_search():
 
 
 def deployed_pins_of(structure, dep):
-    from scissorfab.core.separation import deployed_pins
+    from scissorfab.core.optimisation.separation import deployed_pins
 
     return deployed_pins(structure.pins, dep.angles, dep.offsets)
 
 
 def test_a_measured_input_is_not_simulated_again_and_the_result_carries_its_deployment(
         monkeypatch):
-    import scissorfab.core.optimize as opt
-    import scissorfab.core.table2 as table2
+    import scissorfab.core.optimisation.optimize as opt
+    import scissorfab.core.optimisation.table2 as table2
 
     ring = perturbed_ring(12)
     plain = opt.optimize(ring, samples=10, max_iterations=3)
@@ -576,7 +576,7 @@ def test_a_measured_input_is_not_simulated_again_and_the_result_carries_its_depl
 
 
 def test_a_worse_result_is_never_said_to_be_worse_than_the_same_number():
-    from scissorfab.core.validity import distinct_digits
+    from scissorfab.core.optimisation.validity import distinct_digits
 
     assert distinct_digits(1.607351, 1.6073501) == ("1.607351", "1.60735")
     assert distinct_digits(2.5, 1.25) == ("2.5", "1.25")

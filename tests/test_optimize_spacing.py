@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from scissorfab.core.fast_method import _Model
-from scissorfab.core.objective import LeastSquaresModel
-from scissorfab.core.optimize import optimize
+from scissorfab.core.optimisation.fast_method import _Model
+from scissorfab.core.optimisation.objective import LeastSquaresModel
+from scissorfab.core.optimisation.optimize import optimize
 from test_optimize import _closest_same_layer, perturbed_ring
 
 
@@ -52,8 +52,8 @@ def test_a_binding_separation_costs_little_of_the_free_optimum():
 
 
 def test_a_dense_grid_finds_the_same_close_pairs_as_one_search_per_sample():
-    from scissorfab.core.separation import SameLayerPairs, deployed_pins
-    from scissorfab.core.simulate import simulate
+    from scissorfab.core.optimisation.separation import SameLayerPairs, deployed_pins
+    from scissorfab.core.kinematics.simulate import simulate
 
     ring = perturbed_ring(12)
     dep = simulate(ring, samples=1001)

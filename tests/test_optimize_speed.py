@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from scissorfab.core.batch_poses import LOOSE
-from scissorfab.core.fast_method import _Model
-from scissorfab.core.objective import DeploymentObjective, LeastSquaresModel, initial_poses
-from scissorfab.core.simulate import simulate
+from scissorfab.core.kinematics.batch_poses import LOOSE
+from scissorfab.core.optimisation.fast_method import _Model
+from scissorfab.core.optimisation.objective import DeploymentObjective, LeastSquaresModel, initial_poses
+from scissorfab.core.kinematics.simulate import simulate
 from test_optimize import perturbed_ring
 
 
@@ -56,8 +56,8 @@ def test_loose_samples_stop_sooner_with_the_same_deflections_to_rounding():
 
 
 def test_the_envelope_guard_decides_as_the_full_check_does(monkeypatch):
-    import scissorfab.core.validity as validity
-    from scissorfab.core.validity import EnvelopeGuard, envelope, envelope_exceeds
+    import scissorfab.core.optimisation.validity as validity
+    from scissorfab.core.optimisation.validity import EnvelopeGuard, envelope, envelope_exceeds
 
     ring = perturbed_ring(12)
     dep = simulate(ring, samples=11)

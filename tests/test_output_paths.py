@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from scissorfab.cli import main
-from scissorfab.core.examples import lazy_tong
+from scissorfab.core.model.examples import lazy_tong
 from scissorfab.io.structure_file import write_structure
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scissorfab.core.correspondence import correspond
-from scissorfab.core.geometry import curve_problems
-from scissorfab.core.metrics import coverage, shape_error
-from scissorfab.core.simulate import simulate
-from scissorfab.core.topology import construct
+from scissorfab.core.construction.correspondence import correspond
+from scissorfab.core.model.geometry import curve_problems
+from scissorfab.core.model.metrics import coverage, shape_error
+from scissorfab.core.kinematics.simulate import simulate
+from scissorfab.core.construction.topology import construct
 from scissorfab.io.design_file import read_design
 from scissorfab.pipeline import construct_design
 

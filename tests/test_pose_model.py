@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from scissorfab.core import PoseProblem, simulate
-from scissorfab.core.batch_poses import BatchedPoses
-from scissorfab.core.examples import hoberman_ring, lazy_tong
-from scissorfab.core.pose_model import PoseModel, anchor_placement
+from scissorfab.core.kinematics.batch_poses import BatchedPoses
+from scissorfab.core.model.examples import hoberman_ring, lazy_tong
+from scissorfab.core.kinematics.pose_model import PoseModel, anchor_placement
 from scissorfab.errors import StructureError
 
 

@@ -15,7 +15,7 @@ import pytest
 import trimesh
 
 from scissorfab.cli import main
-from scissorfab.core.examples import hoberman_ring, lazy_tong
+from scissorfab.core.model.examples import hoberman_ring, lazy_tong
 from scissorfab.fab.params import FabricationParams
 from scissorfab.fab.print_job import fabricate_print
 from scissorfab.io.structure_file import read_structure, write_structure
@@ -244,8 +244,8 @@ def test_coupon_command_writes_a_named_printable_coupon(tmp_path, capsys):
 
 def test_step_arms_have_the_volume_of_the_printed_arms(tmp_path):
     import build123d
-    from scissorfab.core.examples import unit_structure
-    from scissorfab.core.structure import Arm, ScissorUnit
+    from scissorfab.core.model.examples import unit_structure
+    from scissorfab.core.model.structure import Arm, ScissorUnit
     from scissorfab.fab.pins import plan_pins
     from scissorfab.fab.solids import arm_solid
     from scissorfab.fab.step import arm_outline_edges, write_step

@@ -14,7 +14,7 @@ import pytest
 import trimesh
 
 from scissorfab.cli import main
-from scissorfab.core.examples import lazy_tong
+from scissorfab.core.model.examples import lazy_tong
 from scissorfab.errors import DesignError, FabricationError
 from scissorfab.fab.bom import write_bom
 from scissorfab.fab.mesh_export import PRUSASLICER_CONFIG

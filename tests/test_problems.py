@@ -11,9 +11,9 @@ import pytest
 from scissorfab import making
 from scissorfab.cli import fabricate
 from scissorfab.construction import construct_design
-from scissorfab.core.examples import hoberman_ring
-from scissorfab.core.geometry import Curve
-from scissorfab.core.topology import construct
+from scissorfab.core.model.examples import hoberman_ring
+from scissorfab.core.model.geometry import Curve
+from scissorfab.core.construction.topology import construct
 from scissorfab.errors import Code, DesignError, FabricationError, Problem, TopologyError
 from scissorfab.fab.layout import check_plate
 from scissorfab.fab.params import FabricationParams

@@ -18,11 +18,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scissorfab.core import construct_once
-from scissorfab.core.geometry import Curve, cross2
-from scissorfab.core.segments import edge_frames, pin_offsets, solve_axes
-from scissorfab.core.simulate import simulate
-from scissorfab.core.topology import construct
+from scissorfab.core.construction import construct_once
+from scissorfab.core.model.geometry import Curve, cross2
+from scissorfab.core.construction.segments import edge_frames, pin_offsets, solve_axes
+from scissorfab.core.kinematics.simulate import simulate
+from scissorfab.core.construction.topology import construct
 from scissorfab.errors import TopologyError
 from scissorfab.io.design_file import read_design
 from scissorfab.pipeline import construct_design

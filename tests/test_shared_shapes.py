@@ -7,11 +7,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from scissorfab.core.objective import DeploymentObjective
-from scissorfab.core.optimize import measure, optimize
-from scissorfab.core.sharing import shape_coordinates, share_shapes
-from scissorfab.core.simulate import simulate
-from scissorfab.core.tied import ShapeTie, TiedObjective
+from scissorfab.core.optimisation.objective import DeploymentObjective
+from scissorfab.core.optimisation.optimize import measure, optimize
+from scissorfab.core.optimisation.sharing import shape_coordinates, share_shapes
+from scissorfab.core.kinematics.simulate import simulate
+from scissorfab.core.optimisation.tied import ShapeTie, TiedObjective
 from scissorfab.errors import DesignError, StructureError
 from test_optimize import _edge_midpoint_polygon, _polished, perturbed_ring
 

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from scissorfab.core import PoseProblem, simulate
-from scissorfab.core.examples import (hoberman_pins, hoberman_ring, lazy_tong, lazy_tong_pins,
+from scissorfab.core.model.examples import (hoberman_pins, hoberman_ring, lazy_tong, lazy_tong_pins,
                                       unit_structure)
-from scissorfab.core.geometry import cross2
-from scissorfab.core.kinematics import anchor_placement
-from scissorfab.core.units import isogonal_unit, parallel_unit, symmetric_unit, unit_kinds
+from scissorfab.core.model.geometry import cross2
+from scissorfab.core.kinematics.kinematics import anchor_placement
+from scissorfab.core.model.units import isogonal_unit, parallel_unit, symmetric_unit, unit_kinds
 from scissorfab.errors import StructureError
 
 
@@ -48,7 +48,7 @@ def test_straight_ring_jam_is_reported_not_passed_through():
 
 
 def test_unit_whose_right_beams_meet_locks_at_the_predicted_time():
-    from scissorfab.core.units import generalised_unit
+    from scissorfab.core.model.units import generalised_unit
 
     # Right-side beam angle = opening + phi1 - phi2 = opening - 0.5: it closes at 0.5.
     unit = generalised_unit(30.0, np.pi - 0.5, 30.0, 30.0, np.pi, 30.0, opening=1.0)
@@ -83,7 +83,7 @@ def test_anchor_motion_is_as_formats_states():
 
 
 def test_anchor_direction_turns_the_shorter_way():
-    from scissorfab.core.assembly import assemble
+    from scissorfab.core.construction.assembly import assemble
 
     tong = lazy_tong(2)
     # Rotate the t = 1 anchor by 350 degrees: the shorter way is -10 degrees.
@@ -240,7 +240,7 @@ def test_the_residual_change_keeps_the_digits_the_difference_of_residuals_loses(
 
 
 def test_crossings_from_the_angles_are_those_of_the_posed_arms():
-    from scissorfab.core.simulate import unit_crossings
+    from scissorfab.core.kinematics.simulate import unit_crossings
 
     for structure in (hoberman_ring(12, radii=(40.0, 60.0), straight=True),
                       hoberman_ring(9, radii=(40.0, 70.0)), lazy_tong(6)):
@@ -255,7 +255,7 @@ def test_a_pose_at_the_least_squares_minimum_is_not_solved_again():
     """At the minimum of an over-constrained ring the Gauss-Newton step lowers D^T D by less
     than the sum of squares can show: judged by that difference, such steps were refused and
     damped trial after trial (13 residual evaluations here, ~5 a state in a deployment)."""
-    from scissorfab.core.simulate import solve_pose
+    from scissorfab.core.kinematics.simulate import solve_pose
 
     ring = _straight_ring()
     prob = PoseProblem(ring)

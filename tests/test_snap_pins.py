@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from scissorfab.core.examples import hoberman_ring, lazy_tong
+from scissorfab.core.model.examples import hoberman_ring, lazy_tong
 from scissorfab.errors import FabricationError
 from scissorfab.fab.bom import write_bom
 from scissorfab.fab.clearance import check_clearance

@@ -1,4 +1,4 @@
-"""Straight arms fitted to a constructed open chain (core/straighten.py) and the
+"""Straight arms fitted to a constructed open chain (core/optimisation/straighten.py) and the
 optimiser's choice between the two straight starts."""
 
 from __future__ import annotations
@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scissorfab.core.examples import hoberman_ring, lazy_tong
-from scissorfab.core.objective import DeploymentObjective, layout_of
-from scissorfab.core.optimize import measure, optimize
-from scissorfab.core.simulate import simulate
-from scissorfab.core.straighten import fit_straight_arms
-from scissorfab.core.validity import ends
+from scissorfab.core.model.examples import hoberman_ring, lazy_tong
+from scissorfab.core.optimisation.objective import DeploymentObjective, layout_of
+from scissorfab.core.optimisation.optimize import measure, optimize
+from scissorfab.core.kinematics.simulate import simulate
+from scissorfab.core.optimisation.straighten import fit_straight_arms
+from scissorfab.core.optimisation.validity import ends
 from scissorfab.errors import DesignError
 from scissorfab.pipeline import construct_design, design_structure
 
@@ -103,7 +103,7 @@ def test_the_two_straight_starts_report_progress_as_one_count():
 def test_the_star_shelf_has_an_exact_straight_chain_whose_slats_still_collide():
     # designs/README, session 6: pins on both shapes, rigid to 2e-4 mm, deploying to the
     # solved star; what refuses the shelf is its same-layer neighbours, not the fit.
-    from scissorfab.core.separation import SameLayerPairs, deployed_pins
+    from scissorfab.core.optimisation.separation import SameLayerPairs, deployed_pins
     from scissorfab.io.design_file import read_design
 
     study = load_tool("straight_chain_study")

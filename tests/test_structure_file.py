@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from scissorfab.cli import main
-from scissorfab.core.examples import hoberman_ring, lazy_tong
-from scissorfab.core.geometry import Curve
+from scissorfab.core.model.examples import hoberman_ring, lazy_tong
+from scissorfab.core.model.geometry import Curve
 from scissorfab.errors import Code, Problem, StructureError
 from scissorfab.io.structure_file import (FORMAT, dumps_structure, read_structure,
                                           structure_from_dict, structure_to_dict,

@@ -9,14 +9,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scissorfab.core import shapes
-from scissorfab.core.geometry import Curve, cross2
-from scissorfab.core.joint_units import joint_unit_pins, solve_joint_units
-from scissorfab.core.metrics import coverage, e_shape, shape_error
-from scissorfab.core.parallel_units import parallel_pins, solve_parallel
-from scissorfab.core.simulate import simulate
-from scissorfab.core.topology import construct
-from scissorfab.core.units import unit_kinds
+from scissorfab.core.model import shapes
+from scissorfab.core.model.geometry import Curve, cross2
+from scissorfab.core.construction.joint_units import joint_unit_pins, solve_joint_units
+from scissorfab.core.model.metrics import coverage, e_shape, shape_error
+from scissorfab.core.construction.parallel_units import parallel_pins, solve_parallel
+from scissorfab.core.kinematics.simulate import simulate
+from scissorfab.core.construction.topology import construct
+from scissorfab.core.model.units import unit_kinds
 from scissorfab.errors import TopologyError
 
 EXACT = 1e-6   # mm
@@ -106,7 +106,7 @@ def test_transition_units_solve_eq10_and_deploy_as_parallel_units(n_ideal):
                                 rel_tol=1e-12)
     p0, p1 = pins
     assert np.allclose(_dims(p0), _dims(p1), atol=1e-9)          # rigid arms
-    from scissorfab.core.structure import Arm, ScissorUnit
+    from scissorfab.core.model.structure import Arm, ScissorUnit
     for unit in p0:
         kinds = unit_kinds(ScissorUnit(Arm(*unit[0]), Arm(*unit[1])))
         assert "parallel" in kinds
@@ -248,7 +248,7 @@ def test_metrics_shape_error_is_the_mean_and_coverage_sees_a_missing_part():
                     Curve(np.array([[0.0, 0.0], [100.0, 80.0], [200.0, 0.0]]), False))
     s = con.structure
     env = s.pins.reshape(-1, 2)[s.topology.envelope]
-    from scissorfab.core.geometry import point_polyline_distance
+    from scissorfab.core.model.geometry import point_polyline_distance
     assert math.isclose(shape_error(s, s.pins, s.source),
                         point_polyline_distance(env, s.source).mean(), rel_tol=1e-12)
     total, d0, d1 = e_shape(s, s.pins, con.pins_t1)

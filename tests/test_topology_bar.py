@@ -23,9 +23,9 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from scissorfab.core.metrics import coverage, shape_error
-from scissorfab.core.simulate import simulate
-from scissorfab.core.topology import construct
+from scissorfab.core.model.metrics import coverage, shape_error
+from scissorfab.core.kinematics.simulate import simulate
+from scissorfab.core.construction.topology import construct
 from scissorfab.errors import Code, TopologyError
 from scissorfab.io.design_file import read_design
 

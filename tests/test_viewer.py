@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from scissorfab.atomic import write_text
-from scissorfab.core.drawing import interpolated_pins
-from scissorfab.core.examples import hoberman_ring
-from scissorfab.core.simulate import simulate
+from scissorfab.viz.drawing import interpolated_pins
+from scissorfab.core.model.examples import hoberman_ring
+from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.viz.deployment import with_envelope_curves
 from scissorfab.viz.viewer import viewer_html
 

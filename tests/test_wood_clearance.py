@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from scissorfab.core.examples import hoberman_ring
-from scissorfab.core.simulate import simulate
+from scissorfab.core.model.examples import hoberman_ring
+from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.fab.clearance import check_clearance, segment_distances
 from scissorfab.fab.params import FabricationParams
 

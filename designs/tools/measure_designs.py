@@ -32,8 +32,8 @@ def _num(v, fmt="{:.3g}"):
 
 
 def measure_design(path: Path, *, optimise: bool) -> dict:
-    from scissorfab.core.optimize import measure
-    from scissorfab.core.topology import construct
+    from scissorfab.core.optimisation.optimize import measure
+    from scissorfab.core.construction.topology import construct
     from scissorfab.io.design_file import read_design
     from scissorfab.pipeline import DENSE_SAMPLES, BuildError, construct_design, design_structure
 

@@ -48,10 +48,10 @@ def evaluate(text: str) -> dict:
     A wood design is built from the optimiser's straight arms, so that structure's slats
     must clear instead (:func:`_evaluate_wood`).
     """
-    from scissorfab.core.geometry import Curve
-    from scissorfab.core.metrics import coverage, shape_error
-    from scissorfab.core.simulate import simulate
-    from scissorfab.core.topology import construct
+    from scissorfab.core.model.geometry import Curve
+    from scissorfab.core.model.metrics import coverage, shape_error
+    from scissorfab.core.kinematics.simulate import simulate
+    from scissorfab.core.construction.topology import construct
     from scissorfab.errors import ScissorfabError
     from scissorfab.fab.clearance import check_clearance, sample_times
     from scissorfab.io.design_file import parse_design

@@ -19,7 +19,7 @@ bottom pin in both states. One least-squares problem holds:
 The second takes a few minutes (finite-difference Jacobians).
 
 Session 7 made the exact chain part of the package (``[topology] method = "line-chain"``,
-:mod:`scissorfab.core.line_chain`, whose pivots and normals this script uses) and built
+:mod:`scissorfab.core.construction.line_chain`, whose pivots and normals this script uses) and built
 the star shelf on four layers; this script stays for the separation study.
 """
 
@@ -31,11 +31,11 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from scissorfab.core.assembly import assemble
-from scissorfab.core.geometry import cross2
-from scissorfab.core.line_chain import normals, pivots
-from scissorfab.core.separation import SameLayerPairs, deployed_pins, segment_distance
-from scissorfab.core.simulate import simulate
+from scissorfab.core.construction.assembly import assemble
+from scissorfab.core.model.geometry import cross2
+from scissorfab.core.construction.line_chain import normals, pivots
+from scissorfab.core.optimisation.separation import SameLayerPairs, deployed_pins, segment_distance
+from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.io.design_file import read_design
 
 DESIGN = Path(__file__).resolve().parents[1] / "line-star-shelf.toml"

@@ -16,8 +16,8 @@ import time
 from typing import TYPE_CHECKING, cast
 
 if TYPE_CHECKING:
-    from ..core.structure import Structure
-    from ..core.topology import Construction
+    from ..core.model.structure import Structure
+    from ..core.construction.topology import Construction
 
 EXAMPLES = """examples:
   scissorfab design designs/circle-star.toml -o output/circle-star/structure.json

@@ -24,7 +24,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..core.simulate import simulate
+    from ..core.kinematics.simulate import simulate
     from ..errors import StructureError
     from ..io.structure_file import read_structure
     from .limits import check_samples

@@ -1,15 +1,17 @@
-"""The solver core: geometry, units, structure, simulation. numpy and scipy only.
+"""The solver core, by the paper's sections: :mod:`.model` (§3.1), :mod:`.kinematics`
+(§3.2), :mod:`.construction` (§5) and :mod:`.optimisation` (§6-7). numpy and scipy only.
 
-Nothing here does file I/O, prints, or imports a CAD package.
+Nothing here does file I/O, prints, imports a CAD package or anything of scissorfab but
+the core and :mod:`scissorfab.errors`.
 """
 
-from .assembly import arm_id, assemble, chain_topology
-from .geometry import Curve, point_polyline_distance
-from .kinematics import PoseProblem, anchor_placement
-from .simulate import Deployment, Lock, PoseSolution, SolverOptions, simulate, solve_pose
-from .structure import PIN_NAMES, Arm, ScissorUnit, Structure, Topology, pin_index, pin_label
-from .tolerance import TOL, Tolerance
-from .units import generalised_unit, isogonal_unit, parallel_unit, symmetric_unit, unit_kinds
+from .construction.assembly import arm_id, assemble, chain_topology
+from .model.geometry import Curve, point_polyline_distance
+from .kinematics.kinematics import PoseProblem, anchor_placement
+from .kinematics.simulate import Deployment, Lock, PoseSolution, SolverOptions, simulate, solve_pose
+from .model.structure import PIN_NAMES, Arm, ScissorUnit, Structure, Topology, pin_index, pin_label
+from .model.tolerance import TOL, Tolerance
+from .model.units import generalised_unit, isogonal_unit, parallel_unit, symmetric_unit, unit_kinds
 
 __all__ = [
     "PIN_NAMES", "TOL", "Arm", "Curve", "Deployment", "Lock", "PoseProblem", "PoseSolution",

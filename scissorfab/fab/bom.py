@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import write_text
-from ..core.geometry import cross2
-from ..core.structure import Structure
+from ..core.model.geometry import cross2
+from ..core.model.structure import Structure
 from .cells import compact_ids, csv_cell, md_cell
 from .cutlist import GROUP_TOL, group_parts
 from .hardware import (M3_THIN_NUT, NUT_POCKET, SCREWS, SPACER_OD, WASHERS_PER_JOINT,

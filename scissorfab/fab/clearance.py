@@ -42,11 +42,11 @@ import manifold3d as m3d
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..core.geometry import rotation
-from ..core.separation import segment_distance
-from ..core.simulate import Deployment, simulate
-from ..core.structure import Structure
-from ..core.tolerance import TOL
+from ..core.model.geometry import rotation
+from ..core.optimisation.separation import segment_distance
+from ..core.kinematics.simulate import Deployment, simulate
+from ..core.model.structure import Structure
+from ..core.model.tolerance import TOL
 from ..errors import FabricationError
 from .params import MM, FabricationParams
 from .layers import arm_layers, layer_bottoms

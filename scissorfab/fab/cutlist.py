@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import write_text
-from ..core.structure import Structure
+from ..core.model.structure import Structure
 from ..errors import FabricationError
 from .cells import compact_ids, csv_cell, md_cell
 from .params import MM, FabricationParams

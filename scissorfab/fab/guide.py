@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.structure import PIN_NAMES, Structure
+from ..core.model.structure import PIN_NAMES, Structure
 from .cutlist import PartGroups, group_parts
 from .guide_drawing import (BOTTOM_COLOR, TOP_COLOR, chunk_extent, draw_chunk, draw_overview,
                             flow_text)

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from ..core.tolerance import TOL
+from ..core.model.tolerance import TOL
 from ..errors import FabricationError
 from .sizes import MM
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.structure import Structure
+from ..core.model.structure import Structure
 from .params import FabricationParams
 
 __all__ = ["arm_layers", "layer_bottoms"]

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.geometry import rotation
+from ..core.model.geometry import rotation
 from ..errors import Code, FabricationError, Problem
 from .params import MM
 from .shelves import pack_shelves

@@ -32,8 +32,8 @@ from dataclasses import dataclass
 import manifold3d as m3d
 import numpy as np
 
-from ..core.structure import PIN_NAMES, Structure
-from ..core.tolerance import TOL
+from ..core.model.structure import PIN_NAMES, Structure
+from ..core.model.tolerance import TOL
 from .hardware import (COUNTERSINK, M3_HEAD, M3_LENGTHS, M3_NUT_HEIGHT, M3_THIN_NUT,
                        M3_WASHER_OD, M3_WASHER_THICKNESS, NUT_POCKET, NUT_SEAT, SCREWS,
                        SPACER_OD, select_hardware, stock_length)

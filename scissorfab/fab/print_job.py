@@ -22,8 +22,8 @@ from typing import Callable, Mapping
 import numpy as np
 
 from ..atomic import write_text
-from ..core.simulate import simulate
-from ..core.structure import Structure
+from ..core.kinematics.simulate import simulate
+from ..core.model.structure import Structure
 from ..structure_json import write_structure
 from .clearance import (RATIO_WARNING, ClearanceResult, check_clearance, clearance_report,
                         deflection_ratio, sample_times)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.tolerance import TOL
+from ..core.model.tolerance import TOL
 
 __all__ = ["POLICIES", "ShelfPacking", "pack_shelves"]
 

@@ -25,8 +25,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..core.simulate import simulate
-from ..core.structure import Structure
+from ..core.kinematics.simulate import simulate
+from ..core.model.structure import Structure
 from ..errors import FabricationError
 from .clearance import _near_pieces, _pieces, sample_times
 from .params import FIT, LIP, MM, WALL, FabricationParams

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import manifold3d as m3d
 import numpy as np
 
-from ..core.structure import Structure
+from ..core.model.structure import Structure
 from ..errors import FabricationError, GeometryError, summary
 from .cutlist import group_parts
 from .marks import MIN_TEXT_HEIGHT, TEXT_STROKE, Mark, choose_mark, label_frame, mark_polygons

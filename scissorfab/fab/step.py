@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path
-from ..core.structure import Structure
+from ..core.model.structure import Structure
 from ..errors import GeometryError
 from .hardware import SCREWS
 from .params import FabricationParams

@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..core.geometry import cross2
-from ..core.structure import Structure
+from ..core.model.geometry import cross2
+from ..core.model.structure import Structure
 from ..errors import Code, FabricationError, Problem
 from .cutlist import GROUP_TOL, PartGroups, group_parts, write_cutlist
 from .dxf import BarFrames, bar_frames, part_size, write_dxf
@@ -129,7 +129,7 @@ def check_wood_clearance(structure: Structure, params: FabricationParams, out_di
     """
     import json
 
-    from ..core.simulate import simulate
+    from ..core.kinematics.simulate import simulate
     from ..atomic import write_text
     from .clearance import RATIO_WARNING, check_clearance, clearance_report, sample_times
     from .pins import plan_pins
@@ -187,7 +187,7 @@ def write_wood_outputs(structure: Structure, params: FabricationParams, out_dir,
 def _layer_notes(structure: Structure, params: FabricationParams, parts: list):
     """Seats of every arm (:func:`.pins.flush_features`) and the cut list's section on
     layers and seats, one row per arm (arms of one part may differ in their seats)."""
-    from ..core.structure import PIN_NAMES
+    from ..core.model.structure import PIN_NAMES
     from .layers import arm_layers
     from .hardware import COUNTERSINK, NUT_POCKET, NUT_SEAT
     from .pins import flush_features, plan_pins

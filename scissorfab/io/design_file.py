@@ -18,7 +18,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Mapping
 
-from ..core.geometry import Curve
+from ..core.model.geometry import Curve
 from ..errors import DesignError, FabricationError
 from ..fab.params import FabricationParams
 from .design_rules import (OPTIMIZERS, WRONG, Audit, check_value, finite, show, table_of,
@@ -152,7 +152,7 @@ def _correspondence(audit: Audit, v, source, target):
             return None
         pairs.append((p[0], p[1]))
     if not pairs:
-        # One pair is enough: scissorfab.core.correspondence fills in the rest.
+        # One pair is enough: scissorfab.core.construction.correspondence fills in the rest.
         audit.add(key, 'needs at least one [source_vertex, target_vertex] pair, got none '
                        '(or say "auto")')
         return None

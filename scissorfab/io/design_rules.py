@@ -9,7 +9,7 @@ from __future__ import annotations
 import difflib
 import math
 
-from ..core.optimize import OPTIMIZERS
+from ..core.optimisation.optimize import OPTIMIZERS
 from ..errors import Code
 from .audit import Audit
 
@@ -18,7 +18,7 @@ __all__ = ["Audit", "check_value", "unknown_keys", "table_of", "show", "type_nam
            "MAX_COUNT"]
 
 #: ``[topology] method``: the paper's construction (§5), or straight units solved onto a
-#: line and an open polyline (:mod:`scissorfab.core.line_chain`).
+#: line and an open polyline (:mod:`scissorfab.core.construction.line_chain`).
 METHODS = ("scissor", "line-chain")
 MAX_SAMPLES = 10_000
 MAX_COUNT = 10**9  # any whole-number key

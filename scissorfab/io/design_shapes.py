@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import shapes
-from ..core.geometry import Curve, cross2, curve_problems
-from ..core.tolerance import TOL
+from ..core.model import shapes
+from ..core.model.geometry import Curve, cross2, curve_problems
+from ..core.model.tolerance import TOL
 from ..errors import Code, DesignError, Problem
 from .design_rules import (REQUIRED, WRONG, Audit, check_value, finite, is_number, show,
                            type_name, unknown_keys)

@@ -16,10 +16,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.geometry import Curve
-from ..core.structure import PIN_INDEX, PIN_NAMES, Structure, Topology
-from ..core.tolerance import TOL
-from ..core.topology import MAX_UNITS
+from ..core.model.geometry import Curve
+from ..core.model.structure import PIN_INDEX, PIN_NAMES, Structure, Topology
+from ..core.model.tolerance import TOL
+from ..core.construction.topology import MAX_UNITS
 from ..errors import Code, Problem, ScissorfabError, StructureError
 from ..structure_json import FORMAT, dumps_structure, structure_to_dict, write_structure
 from .audit import Audit
@@ -166,7 +166,7 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
                          fabrication=data.get("fabrication") or {},
                          metrics=data.get("metrics") or {})
     except ScissorfabError as exc:
-        # The model's own audit (core.structure) still reports ``key: rule`` lines.
+        # The model's audits give Problems; other checks of the core still give lines.
         problems = [Problem.from_line(p).located(name) for p in exc.problems]
         raise StructureError(f"{name}: {exc}", problems) from None
 

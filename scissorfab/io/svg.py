@@ -39,7 +39,7 @@ from xml.etree.ElementTree import ParseError
 
 import numpy as np
 
-from ..core.geometry import Curve, douglas_peucker, segment_distances
+from ..core.model.geometry import Curve, douglas_peucker, segment_distances
 from ..errors import DesignError
 from .input_files import read_input_bytes
 

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, cast
 
 if TYPE_CHECKING:
-    from ..core.structure import Structure
+    from ..core.model.structure import Structure
     from ..fab.bom import BomResult
 
 __all__ = ["RECORD_FIELDS", "evaluate_candidate"]

@@ -1,6 +1,6 @@
 """Pictures of a deployment: frames (SVG), motion (GIF), deflection plot, browser viewer.
 
-Drawing itself is string generation in :mod:`scissorfab.core.drawing`; this package adds
+Drawing itself is string generation in :mod:`scissorfab.viz.drawing`; this package adds
 the raster GIF (Pillow), the plots and the viewer page, and writes files atomically.
 """
 
@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..core.simulate import Deployment
-from ..core.structure import Structure
+from ..core.kinematics.simulate import Deployment
+from ..core.model.structure import Structure
 from ..errors import StructureError
 from ..atomic import write_bytes, write_text
 from .deployment import deployment_gif, deployment_svg, with_envelope_curves
@@ -30,7 +30,7 @@ def write_pictures(structure: Structure, deployment: Deployment, out_dir, *,
     ----------
     structure : Structure
     deployment : Deployment
-        :func:`scissorfab.core.simulate.simulate` of ``structure``.
+        :func:`scissorfab.core.kinematics.simulate.simulate` of ``structure``.
     out_dir : path-like
         Created when missing.
     before : (Structure, Deployment), optional

@@ -6,12 +6,12 @@ import io
 
 import numpy as np
 
-from ..core.drawing import (STYLE, Style, View, arm_entries, interpolated_pins, legend_group,
+from .drawing import (STYLE, Style, View, arm_entries, interpolated_pins, legend_group,
                             structure_bounds, structure_group, svg_document)
-from ..core.geometry import rotation
-from ..core.simulate import Deployment
-from ..core.structure import Structure
-from ..core.tolerance import TOL
+from ..core.model.geometry import rotation
+from ..core.kinematics.simulate import Deployment
+from ..core.model.structure import Structure
+from ..core.model.tolerance import TOL
 from ..errors import StructureError
 
 __all__ = ["FIG13_TIMES", "all_poses", "with_envelope_curves", "deployment_svg", "gif_times",
@@ -35,7 +35,7 @@ def with_envelope_curves(structure: Structure, deployment: Deployment) -> Struct
     source and target, where it has none (for structures made without a design)."""
     from dataclasses import replace
 
-    from ..core.geometry import Curve
+    from ..core.model.geometry import Curve
 
     env = structure.topology.envelope
     first = all_poses(structure, deployment)[[0, -1]].reshape(2, -1, 2)[:, env]
@@ -73,7 +73,7 @@ def deployment_svg(structure: Structure, deployment: Deployment, *, times=FIG13_
     ----------
     structure : Structure
     deployment : Deployment
-        From :func:`scissorfab.core.simulate.simulate` on ``structure``.
+        From :func:`scissorfab.core.kinematics.simulate.simulate` on ``structure``.
     times : sequence of float
         Times to draw, in [0, 1].
     frame_size : float

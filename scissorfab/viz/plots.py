@@ -6,8 +6,8 @@ from html import escape
 
 import numpy as np
 
-from ..core.drawing import STYLE, path_data, svg_document
-from ..core.simulate import Deployment
+from .drawing import STYLE, path_data, svg_document
+from ..core.kinematics.simulate import Deployment
 from ..errors import StructureError
 
 __all__ = ["nice_ticks", "deflection_series", "deflection_svg"]

@@ -1,7 +1,7 @@
 """``viewer.html``: one self-contained page to play a deployment in a browser.
 
 The simulated poses (angle and offset of every arm at every sample) are embedded as JSON;
-the page interpolates them linearly, as :func:`scissorfab.core.drawing.interpolated_pins`
+the page interpolates them linearly, as :func:`scissorfab.viz.drawing.interpolated_pins`
 does, so it needs no server, no network and no library.
 """
 
@@ -14,9 +14,9 @@ from importlib import resources
 
 import numpy as np
 
-from ..core.drawing import arm_entries, structure_bounds
-from ..core.simulate import Deployment
-from ..core.structure import Structure
+from .drawing import arm_entries, structure_bounds
+from ..core.kinematics.simulate import Deployment
+from ..core.model.structure import Structure
 from ..errors import StructureError
 from .deployment import all_poses
 

@@ -1,0 +1,2 @@
+"""Geometry optimisation (paper §6-7): the objective (Eqs. 11-15), the optimiser and its
+methods, the checks a result must pass, Table 2, straight arms and shared shapes."""
