@@ -56,7 +56,10 @@ class SharingOutcome:
     tolerance : float
         Tolerance of the kept sharing (mm); 0 when none was kept.
     message : str
-        One line for the build's notes.
+        One line for the build's notes (no time in it, so that a build repeats word for
+        word).
+    seconds : float
+        Time of the kept tied optimisation (0 when none was kept).
     """
 
     structure: object
@@ -66,6 +69,7 @@ class SharingOutcome:
     parts_after: int
     tolerance: float
     message: str
+    seconds: float = 0.0
 
     def refused(self, reason: str) -> "SharingOutcome":
         """Nothing shared after all: a later check of the build refused the shared
@@ -76,6 +80,7 @@ class SharingOutcome:
 
     def to_dict(self) -> dict:
         return {"before": self.parts_before, "after": self.parts_after,
+                "time_ms": round(1e3 * self.seconds, 3),
                 "tolerance_mm": self.tolerance, "message": self.message}
 
 
@@ -194,9 +199,9 @@ def _judged(one: "_Try", result, seconds: float, *, structure, after, before: in
         how = one.name if one.constructed else f"shapes shared within {one.name}"
         return SharingOutcome(
             result.structure, row, result.deployment, before, n, one.tolerance,
-            f"parts: {before} distinct arms -> {n} ({how}, optimised again in "
-            f"{seconds:.1f} s; E_shape {after.E_shape:.4g} -> {row.E_shape:.4g} mm, "
-            f"D_max {after.D_max:.3g} -> {row.D_max:.3g} mm)"), ""
+            f"parts: {before} distinct arms -> {n} ({how}, optimised again tied; E_shape "
+            f"{after.E_shape:.4g} -> {row.E_shape:.4g} mm, "
+            f"D_max {after.D_max:.3g} -> {row.D_max:.3g} mm)", seconds), ""
     why = closer or _why(result, structure, n, before, d_bar, e_bar)
     # only the fit keeps them out: say how much more slack would keep them
     if (one.constructed and not closer and result.valid and row.D_max <= d_bar
@@ -275,10 +280,10 @@ def keep_constructed(design, structure, before, deployment, run: tuple | None, *
     before_parts = count_parts(structure)
     return SharingOutcome(
         result.structure, row, result.deployment, before_parts, n, CONSTRUCTION_TOL,
-        f"parts: the construction's {n} shapes, optimised tied in {seconds:.1f} s, fit "
+        f"parts: the construction's {n} shapes, optimised tied, fit "
         f"within part_fit = {fit:g} mm (E_shape {before.E_shape:.4g} -> {row.E_shape:.4g} mm, "
         f"D_max {before.D_max:.3g} -> {row.D_max:.3g} mm): kept without optimising every "
-        "arm on its own")
+        "arm on its own", seconds)
 
 
 @dataclass(frozen=True, slots=True)
