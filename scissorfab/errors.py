@@ -12,6 +12,7 @@ built-in one (the ezdxf convention)::
 from __future__ import annotations
 
 import copy
+import re
 from enum import Enum
 
 __all__ = [
@@ -49,6 +50,10 @@ class Code(str, Enum):
     BEAM = "beam"                       # a beam too short to carry its holes
     PART_FIT = "part-fit"               # a part larger than the plate or sheet it is laid on
     BENT_ARM = "bent-arm"               # an arm that must be straight is bent
+
+
+#: A key as problems name it: a design key, a table entry or an indexed part.
+_KEY = re.compile(r"[A-Za-z_][\w.]*(\[\d+\])?(\.[\w]+)*")
 
 
 class Problem(str):
@@ -96,12 +101,15 @@ class Problem(str):
 
     @classmethod
     def from_line(cls, line: str, code: Code = Code.VALUE) -> "Problem":
-        """A problem from a ``key: rule`` sentence, for the checks of the core that still
-        report their problems as text; a Problem is returned as it is."""
+        """The problem a ``key: rule`` line states, the key a name such as
+        ``optimize.samples`` or ``arms[3]``; a line that does not start with one is a rule
+        of the whole input (key ""). A Problem is returned as it is."""
         if isinstance(line, Problem):
             return line
         key, sep, rule = str(line).partition(": ")
-        return cls(key, rule, code) if sep else cls("", str(line), code)
+        if sep and _KEY.fullmatch(key):
+            return cls(key, rule, code)
+        return cls("", str(line), code)
 
 
 def located(problem, where: str):
@@ -140,7 +148,8 @@ class ScissorfabError(Exception):
 
     def __init__(self, message: str, problems=()):
         super().__init__(message)
-        self.problems = tuple(problems) or (message,)
+        # a message alone is one problem, read from its ``key: rule`` form
+        self.problems = tuple(problems) or (Problem.from_line(message),)
 
     @property
     def code(self) -> Code | None:

@@ -142,3 +142,21 @@ def test_design_file_codes_for_unknown_and_missing_keys():
     assert codes["colour"] is Code.UNKNOWN_KEY
     assert codes["target"] is Code.MISSING
     assert codes["source.inner"] is Code.VALUE
+
+
+def test_an_error_raised_with_a_line_holds_its_key_rule_and_code():
+    """Errors raised with one ``key: rule`` line (most checks of the core) carry it as a
+    Problem, so that callers read its key and code instead of its text; a line that does
+    not start with a key is a rule of the whole input."""
+    from scissorfab.errors import DesignError, StructureError
+
+    keyed = DesignError("optimize.samples: must be an integer of at least 2, got 1")
+    (problem,) = keyed.problems
+    assert (problem.key, problem.rule, problem.code) == (
+        "optimize.samples", "must be an integer of at least 2, got 1", Code.VALUE)
+    assert str(keyed) == problem
+    indexed = StructureError("arms[3]: pin coordinates must be finite numbers")
+    assert indexed.problems[0].key == "arms[3]"
+    sentence = StructureError("the structure jams at t = 0.15: unit 138 would flip")
+    assert (sentence.problems[0].key, sentence.problems[0].rule) == (
+        "", "the structure jams at t = 0.15: unit 138 would flip")
