@@ -16,7 +16,8 @@ from .core.optimisation.table2 import DENSE_SAMPLES
 from .errors import BuildError
 from .io.design_file import load_design
 from .line_chains import falls_back_to_line_chain
-from .part_sharing import keep_constructed, run_constructed, share_parts
+from .part_sharing import (keep_constructed, run_constructed, share_parts,
+                           tries_constructed_first)
 
 __all__ = ["DesignOutcome", "design_structure", "optimizer_separation"]
 
@@ -104,17 +105,17 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
         "optimizer", "fast"), max_iterations=opts.get("max_iterations"))
     share_options = dict(samples=samples, weight=weight, straight_arms=straight,
                          **optimizer_separation(design, structure0))
-    early = None
+    early, kept = None, None  # early: the construction's tied run (False: refused)
     if (optimize or straight) and optimiser["optimizer"] == "fast":
         early, kept = _constructed_first(design, con, structure0, (before, dep0),
-                                         options=share_options, time_left=left, say=say)
-        if kept is not None:
-            messages += [early[0].message, kept.message]
-            return _checked_outcome(design, con, (structure0, before, dep0),
-                                    (kept.structure, kept.after, kept.deployment),
-                                    result=early[0], parts=kept, straight=straight,
-                                    messages=messages)
-    left -= early[1] if early is not None else 0.0
+                                         options=share_options, time_left=0.5 * left, say=say)
+    if kept is not None and isinstance(early, tuple):
+        messages += [early[0].message, kept.message]
+        return _checked_outcome(design, con, (structure0, before, dep0),
+                                (kept.structure, kept.after, kept.deployment),
+                                result=early[0], parts=kept, straight=straight,
+                                messages=messages)
+    left = float(opts.get("time_limit") or 300.0) - (time.perf_counter() - t0) - measuring
     result, structure, after, dep = _optimise(
         design, structure0, (before, dep0), run=optimize or straight, straight=straight,
         options=dict(optimiser, time_limit=max(left, 1e-6)), say=say)
@@ -126,8 +127,8 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
     if result is not None and result.optimizer == "fast":
         left = float(opts.get("time_limit") or 300.0) - (time.perf_counter() - t0)
         parts, structure, after, dep = _share(
-            design, con, structure, after, dep, say=say, time_left=left,
-            options=share_options, constructed_run=early)
+            design, con, structure, after, dep, say=say, time_left=left, options=share_options,
+            constructed_run=early or None, try_constructed=early is not False)
         messages.append(parts.message)
     return _checked_outcome(design, con, (structure0, before, dep0), (structure, after, dep),
                             result=result, parts=parts, straight=straight, messages=messages)
@@ -238,12 +239,15 @@ design_structure = falls_back_to_line_chain(design_structure)
 
 
 def _share(design, con, structure, after, dep, *, options, time_left, say,
-           constructed_run=None):
+           constructed_run=None, try_constructed: bool = True):
     """Few distinct parts (:mod:`.part_sharing`), kept only when the build's own checks
-    pass on the shared structure. Returns ``(outcome, structure, after, deployment)``."""
+    pass on the shared structure. Returns ``(outcome, structure, after, deployment)``.
+    ``try_constructed`` False: the construction's shapes are not tried (the build's bars
+    refused them already)."""
     say("share", {"arms": structure.n_arms})
     parts = share_parts(design, structure, after, dep, say=say, time_left=time_left,
-                        optimize_options=options, constructed=con.structure,
+                        optimize_options=options,
+                        constructed=con.structure if try_constructed else None,
                         constructed_run=constructed_run)
     if not parts.tolerance:
         return parts, structure, after, dep
@@ -266,7 +270,10 @@ def _constructed_first(design, con, structure0, measured, *, options, time_left,
     """``(run, kept)``: the construction's own shapes tied (:func:`.part_sharing.run_constructed`,
     None when the design sets no ``part_fit``) and, when they meet the design's budgets and
     the build's bars, the sharing outcome that keeps them without an untied optimisation
-    (else None)."""
+    (else None). A run the build's bars refuse is ``(False, None)``: sharing after the
+    untied optimisation then tries its tolerances, not these shapes again."""
+    if not tries_constructed_first(design, structure0):
+        return None, None
     say("share", {"arms": structure0.n_arms, "stage": "the construction's shapes first"})
     run = run_constructed(design, structure0, optimize_options=options, time_left=time_left)
     kept = keep_constructed(design, structure0, *measured, run, optimize_options=options)
@@ -274,7 +281,7 @@ def _constructed_first(design, con, structure0, measured, *, options, time_left,
         try:
             _check_shared(design, con, kept, straight=bool(options.get("straight_arms")))
         except BuildError:
-            kept = None
+            return False, None
     return run, kept
 
 

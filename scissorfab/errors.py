@@ -84,6 +84,11 @@ class Problem(str):
         obj.key, obj.rule, obj.code, obj.where = key, rule, code, where
         return obj
 
+    def __reduce__(self):
+        # a str subclass whose constructor takes its parts: pickled (to and from the
+        # build's worker processes) and copied by them
+        return (_problem, (self.key, self.rule, self.code, self.where))
+
     @property
     def name(self) -> str:
         """The key without an index: ``correspondence`` for ``correspondence[3]``."""
@@ -110,6 +115,11 @@ class Problem(str):
         if sep and _KEY.fullmatch(key):
             return cls(key, rule, code)
         return cls("", str(line), code)
+
+
+def _problem(key: str, rule: str, code: Code, where: str) -> Problem:
+    """A :class:`Problem` from its parts (its pickled form)."""
+    return Problem(key, rule, code, where=where)
 
 
 def located(problem, where: str):

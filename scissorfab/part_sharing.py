@@ -1,8 +1,9 @@
 """Few distinct parts: the build's policy for sharing arm shapes after the optimiser.
 
 The optimiser gives every arm its own dimensions. Here arms whose shapes lie within
-``[optimize] part_tolerance`` of each other (:func:`.core.sharing.share_shapes`) are made
-one shape and optimised again with those shapes tied (:mod:`.core.tied`). The shared
+``[optimize] part_tolerance`` of each other (:func:`.core.optimisation.sharing.share_shapes`)
+are made one shape and optimised again with those shapes tied
+(:mod:`.core.optimisation.tied`). The shared
 structure is kept when it still closes within ``part_play`` (by default a fifth of the hole
 clearance), fits its shapes within ``part_slack`` of the untied result (or within
 :data:`FIT_FLOOR` of the target's diagonal) and makes no same-layer arms touch that did
@@ -20,8 +21,9 @@ from typing import Any
 from .core.optimisation.sharing import share_shapes
 from .core.model.tolerance import TOL
 
-__all__ = ["SharingOutcome", "share_parts", "run_constructed", "keep_constructed",
-           "count_parts", "PLAY_SHARE", "TOLERANCE_STEPS", "FEW_PARTS", "FIT_FLOOR"]
+__all__ = ["SharingOutcome", "share_parts", "tries_constructed_first", "run_constructed",
+           "keep_constructed", "count_parts", "PLAY_SHARE", "TOLERANCE_STEPS", "FEW_PARTS",
+           "FIT_FLOOR"]
 
 #: Default ``[optimize] part_play``: shared shapes may add deflection up to this fraction of
 #: the hole clearance, well inside the play that print_job warns about (half the clearance).
@@ -102,8 +104,8 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
     structure : Structure
         The optimiser's result, with its Table 2 ``after`` row and dense ``deployment``.
     optimize_options : dict
-        Keyword arguments for :func:`.core.optimize.optimize` (samples, weight, separation,
-        contact).
+        Keyword arguments for :func:`.core.optimisation.optimize.optimize` (samples, weight,
+        separation, contact).
     time_left : float
         Seconds left of ``[optimize] time_limit``; every try runs at most
         :data:`TRY_ITERATIONS` iterations within them.
@@ -226,15 +228,23 @@ def _try_options(optimize_options: dict) -> dict:
     return optimize_options
 
 
+def tries_constructed_first(design, structure) -> bool:
+    """Whether the build tries the construction's own shapes before any untied
+    optimisation: the design sets ``[optimize] part_fit``, shares parts, and ``structure``
+    (as constructed) has more than :data:`FEW_PARTS` arms."""
+    return (bool(_part_fit(design)) and float(design.optimize.get("part_tolerance", 1.0)) > 0
+            and structure.n_arms > FEW_PARTS)
+
+
 def run_constructed(design, structure, *, optimize_options: dict,
                     time_left: float = math.inf) -> tuple | None:
     """The tied run of the construction's own shapes, before any untied optimisation.
 
-    For a design that sets ``[optimize] part_fit``, and shares parts: the fewest parts
-    the construction offers, optimised tied from the constructed geometry, as
-    :func:`share_parts` would try them first. Returns ``(result, seconds)``, or None
-    when the design does not ask for it or the construction's shapes are not fewer than
-    its arms.
+    For a design that tries them first (:func:`tries_constructed_first`): the fewest
+    parts the construction offers, optimised tied from the constructed geometry, as
+    :func:`share_parts` would try them first. Returns ``(result, seconds)``, or None when
+    the design does not ask for it or the construction's shapes are not fewer than its
+    arms.
 
     Parameters
     ----------
@@ -244,9 +254,9 @@ def run_constructed(design, structure, *, optimize_options: dict,
     optimize_options : dict
         As for :func:`share_parts`.
     time_left : float
-        Seconds of ``[optimize] time_limit`` left.
+        Seconds this run may take.
     """
-    if (not _part_fit(design) or float(design.optimize.get("part_tolerance", 1.0)) <= 0):
+    if not tries_constructed_first(design, structure):
         return None
     shared = share_shapes(structure.pins, tol=CONSTRUCTION_TOL)
     if shared.n_shapes >= structure.n_arms:

@@ -160,3 +160,22 @@ def test_an_error_raised_with_a_line_holds_its_key_rule_and_code():
     sentence = StructureError("the structure jams at t = 0.15: unit 138 would flip")
     assert (sentence.problems[0].key, sentence.problems[0].rule) == (
         "", "the structure jams at t = 0.15: unit 138 would flip")
+
+
+def test_problems_and_errors_survive_pickling_and_copying():
+    """The build's worker processes send errors back pickled: a Problem, a str built
+    from its parts, comes back with every part, and so does an error holding them."""
+    import copy
+    import pickle
+
+    from scissorfab.errors import BuildError, DesignError
+
+    problem = Problem("topology.u0", "must be positive", Code.VALUE, where="d.toml")
+    back = pickle.loads(pickle.dumps(problem))
+    assert (back, back.key, back.rule, back.code, back.where) == (
+        problem, "topology.u0", "must be positive", Code.VALUE, "d.toml")
+    for exc in (DesignError("optimize.weight: must be >= 0"), BuildError("it jams: unit 3")):
+        again = pickle.loads(pickle.dumps(exc))
+        assert type(again) is type(exc) and str(again) == str(exc)
+        assert again.problems == exc.problems and again.code == exc.code
+        assert copy.deepcopy(exc).problems == exc.problems

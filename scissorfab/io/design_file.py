@@ -45,7 +45,7 @@ OPTIMIZE_KEYS = {"samples": ("samples", 100), "weight": ("nonnegative", 0.001),
                  "straight_arms": ("bool", False), "optimizer": ("optimizer", "fast"),
                  "max_iterations": ("count1", 200), "time_limit": ("length", 300.0),
                  "part_tolerance": ("nonnegative", 1.0), "part_slack": ("nonnegative", 0.1),
-                 "part_play": ("nonnegative", None), "part_fit": ("nonnegative", None)}
+                 "part_play": ("nonnegative", None), "part_fit": ("length", None)}
 
 
 @dataclass(frozen=True, slots=True)

@@ -3,8 +3,8 @@
 The paper's wooden pieces (Fig. 15) deploy from a short line into an open polyline with
 straight arms; Table 2 gives the star shelf 12 units and E_shape 0. The regular
 construction (§5) cannot produce that: its straight arms are fitted after the fact
-(:mod:`.straighten`), so the envelope leaves the shapes, and it needs several units per
-edge. Here the straight units are the unknowns instead:
+(:mod:`..optimisation.straighten`), so the envelope leaves the shapes, and it needs
+several units per edge. Here the straight units are the unknowns instead:
 
 * the chain has ``per_edge`` units on every target edge; the top pin of every unit line
   (the envelope) lies on the target at t = 1, on its vertices and, for extra units, along

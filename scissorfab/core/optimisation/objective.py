@@ -7,7 +7,7 @@ scaled by a length ell_a so that every parameter is in mm. A rigid motion of an 
 is absorbed by its poses, so three numbers per arm are the whole shape (two with
 ``straight_arms``, where psi = pi is not a parameter and arms cannot bend).
 
-Poses. Every sample time holds the pose unknowns of :class:`.batch_poses.BatchedPoses`,
+Poses. Every sample time holds the pose unknowns of :class:`..kinematics.batch_poses.BatchedPoses`,
 solved for all samples in one band system.
 
 Objective. E = mean_k |D_k|^2 + weight * (mean_e h(d_e(0)) + mean_e h(d_e(1))), with D_k the
