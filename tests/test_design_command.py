@@ -34,6 +34,23 @@ def test_design_writes_a_structure_that_deploys_and_prints_the_summary(tmp_path,
     assert dep.success and dep.D_max <= 1e-6
 
 
+def test_design_makes_the_structure_the_build_makes_of_a_desk_size_print(tmp_path, capsys):
+    """A print drawn too small for the paper's construction's parts: ``scissorfab design``
+    writes what ``scissorfab build`` would make of it (here the 6-unit line chain with
+    the default parts), and its first note says why."""
+    from scissorfab.pipeline import fit_as_drawn
+
+    path = ROOT / "designs" / "desk-line-arc.toml"
+    out = tmp_path / "s.json"
+    assert main(["design", str(path), "-o", str(out), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    built, note, _ = fit_as_drawn(path)
+    s = read_structure(out)
+    assert s.n_units == report["units"] == 6 and built.topology["method"] == "line-chain"
+    assert report["messages"][0] == note
+    assert "printed parts overlap at the drawn size" in note and "line chain" in note
+
+
 @pytest.mark.slow
 def test_design_optimises_a_closed_design_and_writes_table_2(tmp_path, capsys):
     out = tmp_path / "s.json"

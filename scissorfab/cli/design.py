@@ -78,19 +78,25 @@ def run(args) -> int:
     from ..io.staging import move_in, staging_folder
     from ..atomic import write_text
     from ..io.structure_file import write_structure
-    from ..pipeline import design_structure
+    from ..pipeline import design_structure, fit_as_drawn
     from .limits import check_samples
 
     check_samples(args.samples, least=2, error=DesignError)
     design = read_design(args.design)
     out, report_path = _check_outputs(args, design)
     start = time.perf_counter()
+    fitted, constructed = "", None
+    if design.fabrication.process == "print":
+        # the structure ``scissorfab build`` would make: parts that overlap at the drawn
+        # size are made as a line chain or with smaller printed parts when those fit
+        design, fitted, constructed = fit_as_drawn(design)
     outcome = design_structure(design, optimize=not args.no_optimize,
                                optimizer=args.optimizer, samples=args.samples,
+                               constructed=constructed,
                                progress=None if args.json else _progress)
     seconds = time.perf_counter() - start
     structure = cast("Structure", outcome.structure)
-    messages = list(outcome.messages)
+    messages = ([fitted] if fitted else []) + list(outcome.messages)
     if args.no_optimize:
         messages.append("geometry optimisation skipped (--no-optimize)")
     # Both files are made in a staging folder and moved in together: never one without
