@@ -110,7 +110,7 @@ def design_structure(design, *, optimize: bool = True, optimizer: str | None = N
         early, kept = _constructed_first(design, con, structure0, (before, dep0),
                                          options=share_options, time_left=0.5 * left, say=say)
     if kept is not None and isinstance(early, tuple):
-        messages += [early[0].message, kept.message]
+        messages += [f"optimised with the shapes tied: {early[0].message}", kept.message]
         return _checked_outcome(design, con, (structure0, before, dep0),
                                 (kept.structure, kept.after, kept.deployment),
                                 result=early[0], parts=kept, straight=straight,
