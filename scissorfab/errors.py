@@ -158,8 +158,9 @@ class ScissorfabError(Exception):
 
     def __init__(self, message: str, problems=()):
         super().__init__(message)
-        # a message alone is one problem, read from its ``key: rule`` form
-        self.problems = tuple(problems) or (Problem.from_line(message),)
+        # every problem a Problem, a line read from its ``key: rule`` form; a message
+        # alone is one problem
+        self.problems = tuple(map(Problem.from_line, problems or (message,)))
 
     @property
     def code(self) -> Code | None:

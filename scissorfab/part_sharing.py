@@ -136,10 +136,7 @@ def share_parts(design, structure, after, deployment, *, optimize_options: dict,
     if before <= FEW_PARTS:
         return replace(keep, message=f"parts: {before} distinct arms, few already (at most "
                                      f"{FEW_PARTS}): shapes not shared")
-    play = design.optimize.get("part_play")
-    if play is None:
-        play = PLAY_SHARE * design.fabrication.hole_clearance
-    d_bar = max(after.D_max, play)
+    d_bar = max(after.D_max, _part_play(design))
     diagonal = structure.target.diagonal if structure.target is not None else 0.0
     e_bar = max(after.E_shape * (1.0 + slack), after.E_shape + FIT_FLOOR * diagonal,
                 _part_fit(design)) + TOL.length
@@ -215,6 +212,12 @@ def _judged(one: "_Try", result, seconds: float, *, structure, after, before: in
     return None, why
 
 
+def _part_play(design) -> float:
+    """``[optimize] part_play`` (mm): by default :data:`PLAY_SHARE` of the hole clearance."""
+    play = design.optimize.get("part_play")
+    return PLAY_SHARE * design.fabrication.hole_clearance if play is None else float(play)
+
+
 def _part_fit(design) -> float:
     """``[optimize] part_fit`` (mm), 0 when not set."""
     return float(design.optimize.get("part_fit") or 0.0)
@@ -280,9 +283,7 @@ def keep_constructed(design, structure, before, deployment, run: tuple | None, *
     result, seconds = run
     row = result.after
     n = count_parts(result.structure)
-    play = design.optimize.get("part_play")
-    if play is None:
-        play = PLAY_SHARE * design.fabrication.hole_clearance
+    play = _part_play(design)
     fit = _part_fit(design)
     if (not result.valid or row.D_max > play + TOL.length or row.E_shape > fit + TOL.length
             or _closer_pairs(_untied_rule(structure, deployment, optimize_options), result)):

@@ -9,7 +9,7 @@ from __future__ import annotations
 import difflib
 import math
 
-from ..core.optimisation.optimize import OPTIMIZERS
+from ..core.optimisation import OPTIMIZERS
 from ..errors import Code
 from .audit import Audit
 

@@ -27,7 +27,7 @@ import numpy as np
 from ..core.model import shapes
 from ..core.model.geometry import Curve, cross2, curve_problems
 from ..core.model.tolerance import TOL
-from ..errors import Code, DesignError, Problem
+from ..errors import Code, DesignError
 from .design_rules import (REQUIRED, WRONG, Audit, check_value, finite, is_number, show,
                            type_name, unknown_keys)
 from .svg import SVGError, read_svg_curve
@@ -278,7 +278,7 @@ def _from_primitive(audit: Audit, pre: str, table: dict, base):
     try:
         curve = _BUILD[name](params)
     except DesignError as exc:  # rules between parameters, e.g. a star's inner < outer
-        problem = Problem.from_line(exc.problems[0])
+        problem = exc.problems[0]
         audit.add(pre + problem.key, problem.rule, problem.code)
         return None
     return curve.points, curve.closed, pre + "shape", "", count_key

@@ -20,7 +20,7 @@ from ..core.model.geometry import Curve
 from ..core.model.structure import PIN_INDEX, PIN_NAMES, Structure, Topology
 from ..core.model.tolerance import TOL
 from ..core.construction.topology import MAX_UNITS
-from ..errors import Code, Problem, ScissorfabError, StructureError
+from ..errors import Code, ScissorfabError, StructureError
 from ..structure_json import FORMAT, dumps_structure, structure_to_dict, write_structure
 from .audit import Audit
 from .input_files import read_input_bytes
@@ -166,8 +166,7 @@ def structure_from_dict(data, *, name: str = "structure") -> Structure:
                          fabrication=data.get("fabrication") or {},
                          metrics=data.get("metrics") or {})
     except ScissorfabError as exc:
-        # The model's audits give Problems; other checks of the core still give lines.
-        problems = [Problem.from_line(p).located(name) for p in exc.problems]
+        problems = [p.located(name) for p in exc.problems]
         raise StructureError(f"{name}: {exc}", problems) from None
 
 

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from ...errors import DesignError
+from . import OPTIMIZERS
 from .fast_method import _fast
 from .objective import TIME_DIGITS, DeploymentObjective, initial_poses, layout_of
 from .outcome import History, OptimizeResult, Prepared, Run, select_result
@@ -245,9 +246,8 @@ class _Recorder:
             self._progress(int(it), float(e), float(d))
 
     def history(self) -> History:
-        e, d, t = (np.array(c, dtype=float) for c in zip(*self._rows)) if self._rows \
-            else (np.zeros(0),) * 3
-        return History(e, d, t)
+        rows = np.array(self._rows, dtype=float).reshape(-1, 3)
+        return History(rows[:, 0], rows[:, 1], rows[:, 2])
 
 
 def _both_starts(structure: Structure, *, time_limit, progress, measured, samples, weight,
@@ -373,5 +373,4 @@ def _run_paper(p: Prepared, *, max_iterations: int, deadline: float, record) -> 
 
 #: The methods of :func:`optimize` (``optimizer=``): each runs from a :class:`Prepared`
 #: start and returns the :class:`.outcome.Run` it ends on.
-METHODS = {"fast": _run_fast, "paper": _run_paper}
-OPTIMIZERS = tuple(METHODS)
+METHODS = dict(zip(OPTIMIZERS, (_run_fast, _run_paper)))
