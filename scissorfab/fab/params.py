@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, fields
 from ..errors import Code, FabricationError, Problem, summary
 from .hardware import COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET, SCREWS
 from .printers import CUSTOM, DEFAULT_PLATE, PRINTERS
-from .sizes import FIT, MM, WALL
+from .sizes import FIT, MM, WALL, hole_diameter, least_beam
 from .snap import snap_problems
 
 __all__ = ["MM", "WALL", "FIT", "FabricationParams", "PROCESSES", "PIN_KINDS"]
@@ -117,7 +117,7 @@ class FabricationParams:
     @property
     def hole_diameter(self) -> float:
         """Pin hole diameter: pin_diameter + 2 * hole_clearance (mm)."""
-        return self.pin_diameter + 2.0 * self.hole_clearance
+        return hole_diameter(self.pin_diameter, self.hole_clearance)
 
     @property
     def stack_height(self) -> float:
@@ -264,7 +264,7 @@ class FabricationParams:
             b_l and b_r of every arm (mm).
         ids : sequence of str, length A
         """
-        need = self.hole_diameter + WALL
+        need = least_beam(self.hole_diameter)
         out = []
         for k, (b_l, b_r) in enumerate(beam_lengths):
             for name, b in (("o-l", b_l), ("o-r", b_r)):

@@ -30,6 +30,7 @@ from ..core.model.structure import Structure
 from ..errors import FabricationError
 from .clearance import _near_pieces, _pieces, sample_times
 from .params import FIT, LIP, MM, WALL, FabricationParams
+from .sizes import least_beam
 from .pins import plan_pins
 
 __all__ = ["CLEAR_MARGIN", "SMALLEST_PIN", "SizeNeed", "measure_size_need", "round_scale_up",
@@ -131,7 +132,7 @@ def measure_size_need(structure: Structure, params: FabricationParams, *,
     if not 0 < least <= 1:
         raise FabricationError(f"least: must be in (0, 1], got {least!r}")
     beams = np.asarray(structure.beam_lengths, dtype=float)
-    need_beam = params.hole_diameter + WALL
+    need_beam = least_beam(params.hole_diameter)
     at = np.unravel_index(int(np.argmin(beams)), beams.shape)
     shortest = float(beams[at])
     beam_scale = need_beam / shortest if shortest > 0 else math.inf

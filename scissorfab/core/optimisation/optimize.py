@@ -36,6 +36,7 @@ from .paper_baseline import run_paper
 from .separation import SameLayerPairs, SeparationRule, deployed_pins
 from ..kinematics.simulate import Deployment
 from .straighten import fit_straight_arms
+from ..model.parts import hole_diameter, least_beam
 from ..model.structure import Structure
 from .table2 import (DENSE_SAMPLES, Table2Row, measure, measure_times, never_worse_problems,
                      table2_report)
@@ -48,8 +49,6 @@ __all__ = ["OptimizeResult", "History", "Table2Row", "optimize", "measure", "tab
            "default_min_beam", "never_worse_problems", "deflection_rounding", "OPTIMIZERS",
            "METHODS", "DENSE_SAMPLES", "STARTS"]
 
-# Wall left around a pin hole in a beam (mm), as the fabrication checks use.
-_WALL = 0.8
 # delta of the smooth distance, relative to the median beam (docs/paper-notes.md §6). Near 0 the
 # IRLS weights 1 / sqrt(d^2 + delta^2) of pins on the curve grow to 1 / delta: at 1e-5
 # they held those pins like constraints and the closure crept (duck-bird stopped at
@@ -61,7 +60,8 @@ STARTS = ("auto", "kept", "fitted")
 
 
 def default_min_beam(structure: Structure) -> float:
-    """2 x (hole radius + wall): the shortest beam that keeps a wall around both holes.
+    """The shortest beam that carries its two holes, a wall between them
+    (:func:`..model.parts.least_beam`, the fabrication check's rule).
 
     The hole comes from the structure's ``fabrication`` record (``pin_diameter``,
     ``hole_clearance``), else the fabrication defaults (3 mm pin, 0.25 mm clearance).
@@ -69,7 +69,7 @@ def default_min_beam(structure: Structure) -> float:
     fab = structure.fabrication
     pin = float(fab.get("pin_diameter", 3.0))
     clearance = float(fab.get("hole_clearance", 0.25))
-    return 2.0 * ((pin + 2.0 * clearance) / 2.0 + _WALL)
+    return least_beam(hole_diameter(pin, clearance))
 
 
 
