@@ -50,6 +50,7 @@ class Code(str, Enum):
     BEAM = "beam"                       # a beam too short to carry its holes
     PART_FIT = "part-fit"               # a part larger than the plate or sheet it is laid on
     BENT_ARM = "bent-arm"               # an arm that must be straight is bent
+    LOCKED = "locked"                   # a pose the solver cannot move from (singular, no minimum)
 
 
 #: A key as problems name it: a design key, a table entry or an indexed part.

@@ -12,7 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ...errors import StructureError
+from ...errors import Code, Problem, StructureError
 from ..model.geometry import Curve
 from ..model.structure import Structure, Topology
 
@@ -33,10 +33,12 @@ def chain_topology(counts: Sequence[int], *, closed: bool) -> Topology:
     """
     counts = [int(c) for c in counts]
     if not counts or min(counts) < 1:
-        raise StructureError("segments: every segment needs at least one unit")
+        raise StructureError(Problem(
+            "segments", "every segment needs at least one unit", Code.VALUE))
     n = sum(counts)
     if closed and n < 2:
-        raise StructureError("segments: a closed structure needs at least two units")
+        raise StructureError(Problem(
+            "segments", "a closed structure needs at least two units", Code.VALUE))
     seg = np.repeat(np.arange(len(counts)), counts)
     pos = np.concatenate([np.arange(c) for c in counts])
     k = np.arange(n)
@@ -77,7 +79,8 @@ def assemble(segments: Sequence[np.ndarray], *, closed: bool, anchor_t1,
     arrays = [np.asarray(s, dtype=float) for s in segments]
     for j, s in enumerate(arrays):
         if s.ndim != 4 or s.shape[1:] != (2, 3, 2):
-            raise StructureError(f"segments[{j}]: expected shape (n, 2, 3, 2), got {s.shape}")
+            raise StructureError(Problem(
+                f"segments[{j}]", f"expected shape (n, 2, 3, 2), got {s.shape}", Code.VALUE))
     topology = chain_topology([len(s) for s in arrays], closed=closed)
     pins = np.concatenate(arrays).reshape(-1, 3, 2)
     flat = pins.reshape(-1, 2)

@@ -31,6 +31,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.sparse import lil_matrix
 
+from ...errors import Code, Problem, TopologyError
 from .assembly import assemble
 from ..model.geometry import Curve, cross2
 from ..model.structure import Structure
@@ -384,8 +385,8 @@ def construct_line_chain(source: Curve, target: Curve, *, u0: float, u1: float,
 
     Raises
     ------
-    ValueError
-        When an input is impossible; the message names the parameter.
+    TopologyError
+        When an input is impossible (a ValueError); the message names the parameter.
     """
     src = _checked_source(source, target, u0=u0, u1=u1, per_edge=per_edge,
                           min_line=min_line, min_pitch=min_pitch)
@@ -396,26 +397,32 @@ def construct_line_chain(source: Curve, target: Curve, *, u0: float, u1: float,
 
 
 def _checked_source(source, target, *, u0, u1, per_edge, min_line, min_pitch) -> np.ndarray:
-    """:func:`construct_line_chain`'s inputs checked in order (ValueError naming the first
-    bad one); returns the source polyline the pins slide along, shape (n, 2)."""
+    """:func:`construct_line_chain`'s inputs checked in order (TopologyError naming the
+    first bad one); returns the source polyline the pins slide along, shape (n, 2)."""
     if not isinstance(source, Curve) or source.closed or len(source.points) < 2:
-        raise ValueError("source: must be an open polyline of at least two vertices")
+        raise TopologyError(Problem(
+            "source", "must be an open polyline of at least two vertices", Code.SHAPE))
     src = source_polyline(source)
     if len(src) < 2:
-        raise ValueError("source: must have a positive length (its vertices all coincide)")
+        raise TopologyError(Problem(
+            "source", "must have a positive length (its vertices all coincide)", Code.SHAPE))
     if not isinstance(target, Curve) or target.closed or len(target.points) < 2:
-        raise ValueError("target: must be an open polyline of at least two vertices")
+        raise TopologyError(Problem(
+            "target", "must be an open polyline of at least two vertices", Code.SHAPE))
     for name, value in (("u0", u0), ("u1", u1)):
         if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value)
                 and value > 0):
-            raise ValueError(f"{name}: must be a positive length, got {value!r}")
+            raise TopologyError(Problem(
+                name, f"must be a positive length, got {value!r}", Code.VALUE))
     if isinstance(per_edge, bool) or not isinstance(per_edge, (int, np.integer)) or per_edge < 1:
-        raise ValueError(f"per_edge: must be a whole number of units, at least 1, got "
-                         f"{per_edge!r}")
+        raise TopologyError(Problem(
+            "per_edge", f"must be a whole number of units, at least 1, got {per_edge!r}",
+            Code.VALUE))
     for name, value in (("min_line", min_line), ("min_pitch", min_pitch)):
         if not (isinstance(value, (int, float, np.floating)) and np.isfinite(value)
                 and value >= 0):
-            raise ValueError(f"{name}: must be a length of at least 0, got {value!r}")
+            raise TopologyError(Problem(
+                name, f"must be a length of at least 0, got {value!r}", Code.VALUE))
     return src
 
 

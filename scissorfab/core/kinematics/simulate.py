@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import lapack
 
-from ...errors import StructureError
+from ...errors import Code, Problem, StructureError
 from ..model.geometry import rotation
 from .kinematics import PoseProblem, anchor_placement
 from .pose_model import beam_crossings
@@ -285,22 +285,23 @@ def solve_pose(structure: Structure, t: float, *, initial: np.ndarray | None = N
     :func:`simulate`, whose continuation keeps the physical branch.
     """
     if not np.isfinite(t) or not 0.0 <= t <= 1.0:
-        raise StructureError(f"t: must lie in [0, 1], got {t!r}")
+        raise StructureError(Problem("t", f"must lie in [0, 1], got {t!r}", Code.VALUE))
     problem = problem or PoseProblem(structure)
     x0 = np.zeros(problem.n_vars) if initial is None else np.asarray(initial, dtype=float)
     if x0.shape != (problem.n_vars,):
-        raise StructureError(f"initial: must have shape ({problem.n_vars},), got {x0.shape}")
+        raise StructureError(Problem(
+            "initial", f"must have shape ({problem.n_vars},), got {x0.shape}", Code.VALUE))
     return _lm(problem, x0, float(t), options)
 
 
 def _check_times(times) -> np.ndarray:
     t = np.asarray(times, dtype=float).reshape(-1)
     if t.size == 0:
-        raise StructureError("times: need at least one time")
+        raise StructureError(Problem("times", "need at least one time", Code.VALUE))
     if not np.all(np.isfinite(t)) or t.min() < 0.0 or t.max() > 1.0:
-        raise StructureError("times: every time must lie in [0, 1]")
+        raise StructureError(Problem("times", "every time must lie in [0, 1]", Code.VALUE))
     if np.any(np.diff(t) <= 0):
-        raise StructureError("times: must be strictly increasing")
+        raise StructureError(Problem("times", "must be strictly increasing", Code.VALUE))
     return t
 
 
@@ -386,7 +387,8 @@ def _requested_times(samples, times) -> np.ndarray:
     """The checked ``times``, or ``samples`` evenly spaced times in [0, 1] without them."""
     if times is None:
         if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
-            raise StructureError(f"samples: must be an integer of at least 2, got {samples!r}")
+            raise StructureError(Problem(
+                "samples", f"must be an integer of at least 2, got {samples!r}", Code.VALUE))
         times = np.linspace(0.0, 1.0, int(samples))
     return _check_times(times)
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...errors import StructureError
+from ...errors import Code, Problem, StructureError
 from ..construction.assembly import assemble
 from .geometry import cross2
 from .structure import ScissorUnit, Structure
@@ -32,7 +32,8 @@ def hoberman_pins(n: int, beam: float, joint_radius: float) -> np.ndarray:
     disc = beam ** 2 - (joint_radius * np.sin(h)) ** 2
     r_in = joint_radius * np.cos(h) - np.sqrt(max(disc, 0.0))
     if disc <= 0 or r_in <= 0:
-        raise StructureError("joint_radius: no ring of these arms has its joint there")
+        raise StructureError(Problem(
+            "joint_radius", "no ring of these arms has its joint there", Code.VALUE))
     r_out = joint_radius * np.cos(h) + np.sqrt(disc)
     th = 2 * h * np.arange(n)
     th1 = th + 2 * h
@@ -68,7 +69,8 @@ def lazy_tong_pins(n: int, half: float, u: float) -> np.ndarray:
     Returns shape (n, 2, 3, 2).
     """
     if not 0 < u < 2 * half:
-        raise StructureError("u: a lazy tong's unit line must lie between 0 and 2 * half")
+        raise StructureError(Problem(
+            "u", "a lazy tong's unit line must lie between 0 and 2 * half", Code.VALUE))
     h = np.sqrt(half ** 2 - u ** 2 / 4)
     x0 = 2 * h * np.arange(n)
     y = np.full(n, u / 2)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...errors import DesignError
+from ...errors import Code, DesignError, Problem
 from .tolerance import TOL
 
 __all__ = [
@@ -95,7 +95,8 @@ class Curve:
     def __post_init__(self):
         pts = np.array(self.points, dtype=float, copy=True)
         if pts.ndim != 2 or pts.shape[1] != 2:
-            raise DesignError(f"points: must be a list of [x, y] pairs, got shape {pts.shape}")
+            raise DesignError(Problem(
+                "points", f"must be a list of [x, y] pairs, got shape {pts.shape}", Code.VALUE))
         pts.setflags(write=False)
         object.__setattr__(self, "points", pts)
         object.__setattr__(self, "closed", bool(self.closed))

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ...errors import StructureError
+from ...errors import Code, Problem, StructureError
 from .geometry import Curve, point_polyline_distance
 from .structure import Structure
 
@@ -29,8 +29,8 @@ COVERAGE_SLACK = 1e-4
 def _check_pins(structure: Structure, arm_pins) -> np.ndarray:
     pins = np.asarray(arm_pins, dtype=float)
     if pins.shape != (structure.n_arms, 3, 2):
-        raise StructureError(f"arm_pins: expected shape ({structure.n_arms}, 3, 2), "
-                             f"got {pins.shape}")
+        raise StructureError(Problem("arm_pins", f"expected shape ({structure.n_arms}, 3, 2), "
+                                                 f"got {pins.shape}", Code.VALUE))
     return pins
 
 
@@ -69,7 +69,8 @@ def e_shape(structure: Structure, pins_t0, pins_t1, *, source: Curve | None = No
     source = structure.source if source is None else source
     target = structure.target if target is None else target
     if source is None or target is None:
-        raise StructureError("source/target: the structure carries no shapes to compare with")
+        raise StructureError(Problem(
+            "source/target", "the structure carries no shapes to compare with", Code.MISSING))
     d0 = shape_error(structure, pins_t0, source)
     d1 = shape_error(structure, pins_t1, target)
     return d0 + d1, d0, d1

@@ -44,7 +44,8 @@ def pin_label(index: int) -> tuple[int, str]:
 def _frozen_array(values, *, dtype=float, shape_tail=()) -> np.ndarray:
     arr = np.array(values, dtype=dtype, copy=True)
     if shape_tail and arr.shape[-len(shape_tail):] != shape_tail:
-        raise StructureError(f"expected an array of shape (..., {shape_tail}), got {arr.shape}")
+        raise StructureError(Problem(
+            "", f"expected an array of shape (..., {shape_tail}), got {arr.shape}", Code.VALUE))
     arr.setflags(write=False)
     return arr
 
@@ -67,7 +68,8 @@ class Arm:
         for name in PIN_NAMES:
             arr = _frozen_array(getattr(self, name))
             if arr.shape != (2,) or not np.all(np.isfinite(arr)):
-                raise StructureError(f"arm pin {name!r} must be two finite numbers, got {arr!r}")
+                raise StructureError(Problem(
+                    "", f"arm pin {name!r} must be two finite numbers, got {arr!r}", Code.VALUE))
             object.__setattr__(self, name, arr)
 
     @classmethod
@@ -130,7 +132,8 @@ class ScissorUnit:
 
     def __post_init__(self):
         if np.hypot(*(self.a1.o - self.a2.o)) > 1e-6 * max(1.0, self.a1.length):
-            raise StructureError("the two arms of a scissor unit must share the revolute joint o")
+            raise StructureError(Problem(
+                "", "the two arms of a scissor unit must share the revolute joint o", Code.LINKAGE))
 
     @property
     def left_line(self) -> float:

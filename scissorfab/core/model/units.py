@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...errors import StructureError
+from ...errors import Code, Problem, StructureError
 from .structure import Arm, ScissorUnit
 from .tolerance import TOL
 
@@ -20,7 +20,7 @@ __all__ = ["generalised_unit", "parallel_unit", "isogonal_unit", "symmetric_unit
 def _positive(name: str, value: float) -> float:
     v = float(value)
     if not np.isfinite(v) or v <= 0:
-        raise StructureError(f"{name}: must be a positive length, got {value!r}")
+        raise StructureError(Problem(name, f"must be a positive length, got {value!r}", Code.VALUE))
     return v
 
 
@@ -31,9 +31,10 @@ def generalised_unit(b1l, phi1, b1r, b2l, phi2, b2r, *, opening: float,
                           (("b1l", b1l), ("b1r", b1r), ("b2l", b2l), ("b2r", b2r)))
     for name, phi in (("phi1", phi1), ("phi2", phi2)):
         if not np.isfinite(phi) or not 0.0 < abs(phi) < 2 * np.pi:
-            raise StructureError(f"{name}: bend angle must lie strictly between 0 and 2 pi")
+            raise StructureError(Problem(
+                name, "bend angle must lie strictly between 0 and 2 pi", Code.VALUE))
     if not np.isfinite(opening) or not 0.0 < abs(opening) < np.pi:
-        raise StructureError("opening: must lie strictly between 0 and pi")
+        raise StructureError(Problem("opening", "must lie strictly between 0 and pi", Code.VALUE))
     a1 = Arm.from_beams(b1l, phi1, b1r, o=o, heading=heading + opening / 2)
     a2 = Arm.from_beams(b2l, phi2, b2r, o=o, heading=heading - opening / 2)
     return ScissorUnit(a1, a2)
@@ -43,8 +44,9 @@ def parallel_unit(b1l, b1r, b2l, b2r, *, opening: float, o=(0.0, 0.0),
                   heading: float = 0.0, tol: float = TOL.constraint) -> ScissorUnit:
     """Straight arms with b1l * b2r = b1r * b2l: the unit lines stay parallel."""
     if abs(b1l * b2r - b1r * b2l) > tol * max(b1l * b2r, b1r * b2l):
-        raise StructureError(f"parallel unit needs b1l*b2r = b1r*b2l, got {b1l * b2r:.9g} "
-                             f"and {b1r * b2l:.9g}")
+        raise StructureError(Problem(
+            "", f"parallel unit needs b1l*b2r = b1r*b2l, got {b1l * b2r:.9g} "
+                f"and {b1r * b2l:.9g}", Code.VALUE))
     return generalised_unit(b1l, np.pi, b1r, b2l, np.pi, b2r, opening=opening, o=o,
                             heading=heading)
 

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ...errors import StructureError
+from ...errors import Code, Problem, StructureError
 from ..kinematics.batch_poses import BatchedPoses, PoseBatch
 from ..model.geometry import nearest_on_polyline, perp, rotate
 from ..kinematics.simulate import simulate
@@ -275,7 +275,8 @@ class DeploymentObjective(BatchedPoses):
         ab, _ = self.normal_band(*self.rotation_slopes(wi, wj), np.zeros(wi.shape))
         factor, _ = self._factor(ab)
         if factor is None:
-            raise StructureError("structure: the pose Jacobian is singular (a locked pose)")
+            raise StructureError(Problem(
+                "structure", "the pose Jacobian is singular (a locked pose)", Code.LOCKED))
         y = np.broadcast_to(self._probes, (len(idx),) + self._probes.shape).copy()
         z = self._solve(factor, self._apply_jpt(blocks, y))
         y = y - self._apply_jp(blocks, z)
@@ -410,8 +411,9 @@ class DeploymentObjective(BatchedPoses):
             factor, _ = self._factor(trial)
             shift *= 100
         if factor is None:
-            raise StructureError("structure: the pose Hessian is not positive definite "
-                                 "(the pose is not a minimum of D^T D)")
+            raise StructureError(Problem(
+                "structure", "the pose Hessian is not positive definite "
+                             "(the pose is not a minimum of D^T D)", Code.LOCKED))
         theta = x[0, : self.n_arms] / self.rho
         h_xg = self._mixed_hessian(res[0], wi[0], wj[0], dv, theta)
         n_rows = len(ea)

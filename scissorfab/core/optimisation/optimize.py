@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from ...errors import DesignError
+from ...errors import Code, DesignError, Problem
 from . import OPTIMIZERS
 from .fast_method import _fast
 from .objective import TIME_DIGITS, DeploymentObjective, initial_poses, layout_of
@@ -76,38 +76,44 @@ def default_min_beam(structure: Structure) -> float:
 def _check_options(samples, weight, optimizer, max_iterations, time_limit, min_beam,
                    progress, separation, contact):
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 2:
-        raise DesignError(f"optimize.samples: must be an integer of at least 2, got {samples!r}")
+        raise DesignError(Problem(
+            "optimize.samples", f"must be an integer of at least 2, got {samples!r}", Code.VALUE))
     if (isinstance(weight, bool) or not isinstance(weight, (int, float, np.floating))
             or not math.isfinite(weight) or weight < 0):
-        raise DesignError(f"optimize.weight: must be a finite number >= 0, got {weight!r}")
+        raise DesignError(Problem(
+            "optimize.weight", f"must be a finite number >= 0, got {weight!r}", Code.VALUE))
     if optimizer not in OPTIMIZERS:
-        raise DesignError(f"optimize.optimizer: must be one of "
-                          f"{', '.join(map(repr, OPTIMIZERS))}, got {optimizer!r}")
+        raise DesignError(Problem(
+            "optimize.optimizer",
+            f"must be one of {', '.join(map(repr, OPTIMIZERS))}, got {optimizer!r}", Code.VALUE))
     if max_iterations is not None and (isinstance(max_iterations, bool)
                                        or not isinstance(max_iterations, (int, np.integer))
                                        or max_iterations < 0):
-        raise DesignError(f"optimize.max_iterations: must be an integer >= 0, "
-                          f"got {max_iterations!r}")
+        raise DesignError(Problem("optimize.max_iterations", "must be an integer >= 0, "
+                                                             f"got {max_iterations!r}", Code.VALUE))
     if time_limit is not None and (isinstance(time_limit, bool)
                                    or not isinstance(time_limit, (int, float))
                                    or not time_limit > 0):
-        raise DesignError(f"optimize.time_limit: must be a positive number of seconds, "
-                          f"got {time_limit!r}")
+        raise DesignError(Problem("optimize.time_limit", "must be a positive number of seconds, "
+                                                         f"got {time_limit!r}", Code.VALUE))
     if min_beam is not None and (isinstance(min_beam, bool)
                                  or not isinstance(min_beam, (int, float))
                                  or not math.isfinite(min_beam) or min_beam < 0):
-        raise DesignError(f"optimize.min_beam: must be a number of mm >= 0, got {min_beam!r}")
+        raise DesignError(Problem(
+            "optimize.min_beam", f"must be a number of mm >= 0, got {min_beam!r}", Code.VALUE))
     if separation is not None and (isinstance(separation, bool)
                                    or not isinstance(separation, (int, float, np.floating))
                                    or not math.isfinite(separation) or separation < 0):
-        raise DesignError(f"optimize.separation: must be a number of mm >= 0, "
-                          f"got {separation!r}")
+        raise DesignError(Problem("optimize.separation", "must be a number of mm >= 0, "
+                                                         f"got {separation!r}", Code.VALUE))
     if contact is not None and (isinstance(contact, bool)
                                 or not isinstance(contact, (int, float, np.floating))
                                 or not math.isfinite(contact) or contact < 0):
-        raise DesignError(f"optimize.contact: must be a number of mm >= 0, got {contact!r}")
+        raise DesignError(Problem(
+            "optimize.contact", f"must be a number of mm >= 0, got {contact!r}", Code.VALUE))
     if progress is not None and not callable(progress):
-        raise DesignError("optimize.progress: must be callable as progress(iteration, E, D_max)")
+        raise DesignError(Problem(
+            "optimize.progress", "must be callable as progress(iteration, E, D_max)", Code.VALUE))
 
 
 
@@ -223,13 +229,15 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
 
 def _check_start(start, *, straight: bool, closed: bool, shapes, optimizer: str) -> None:
     if start not in STARTS:
-        raise DesignError(f"optimize.start: must be one of {', '.join(map(repr, STARTS))}, "
-                          f"got {start!r}")
+        raise DesignError(Problem(
+            "optimize.start", f"must be one of {', '.join(map(repr, STARTS))}, "
+                              f"got {start!r}", Code.VALUE))
     if start == "fitted" and (not straight or closed):
-        raise DesignError("optimize.start: 'fitted' needs straight_arms and an open "
-                          "structure")
+        raise DesignError(Problem("optimize.start", "'fitted' needs straight_arms and an open "
+                                                    "structure", Code.VALUE))
     if shapes is not None and optimizer != "fast":
-        raise DesignError("optimize.shapes: shared shapes need the 'fast' optimizer")
+        raise DesignError(Problem(
+            "optimize.shapes", "shared shapes need the 'fast' optimizer", Code.VALUE))
 
 
 class _Recorder:
@@ -284,13 +292,15 @@ def _checked_measured(structure: Structure, measured, *, samples: int, weight: f
         return measure(structure, samples=samples, weight=weight)
     if not (isinstance(measured, tuple) and len(measured) == 2
             and isinstance(measured[0], Table2Row) and isinstance(measured[1], Deployment)):
-        raise DesignError("optimize.measured: must be the (Table2Row, Deployment) pair "
-                          "measure(structure, samples=, weight=) returns")
+        raise DesignError(Problem(
+            "optimize.measured", "must be the (Table2Row, Deployment) pair "
+                                 "measure(structure, samples=, weight=) returns", Code.VALUE))
     expected = measure_times(samples)
     got = np.round(measured[1].times, TIME_DIGITS)
     if len(got) > len(expected) or not np.array_equal(got, expected[:len(got)]):
-        raise DesignError("optimize.measured: its deployment is not over the times "
-                          f"measure() uses for samples={samples}")
+        raise DesignError(Problem(
+            "optimize.measured", "its deployment is not over the times "
+                                 f"measure() uses for samples={samples}", Code.VALUE))
     return measured
 
 
@@ -307,8 +317,9 @@ def _prepare(structure: Structure, measured, *, samples: int, weight: float, str
     g_in = obj.initial_geometry()
     if start == "fitted":
         if dep0.times[-1] != 1.0:
-            raise DesignError(f"optimize.start: 'fitted' fits the chain at t = 1, but the "
-                              f"input stops at t = {dep0.times[-1]:.4g}: use 'kept'")
+            raise DesignError(Problem(
+                "optimize.start", "'fitted' fits the chain at t = 1, but the input stops at "
+                                  f"t = {dep0.times[-1]:.4g}: use 'kept'", Code.VALUE))
         g_in = fit_straight_arms(structure, _ends(structure, dep0), floor=floor).beams.reshape(-1)
     g0 = np.clip(g_in, lo, hi)
     fast_obj: DeploymentObjective | TiedObjective = obj

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...errors import StructureError
+from ...errors import Code, Problem, StructureError
 from ..model.tolerance import TOL
 
 __all__ = ["SharedShapes", "shape_coordinates", "share_shapes"]
@@ -150,10 +150,12 @@ def share_shapes(pins: np.ndarray, *, tol: float) -> SharedShapes:
     SharedShapes
     """
     if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol >= 0):
-        raise StructureError(f"tol: must be zero or a positive number of mm, got {tol!r}")
+        raise StructureError(Problem(
+            "tol", f"must be zero or a positive number of mm, got {tol!r}", Code.VALUE))
     pins = np.asarray(pins, dtype=float)
     if pins.ndim != 3 or pins.shape[1:] != (3, 2):
-        raise StructureError(f"pins: must have shape (A, 3, 2), got {pins.shape}")
+        raise StructureError(Problem(
+            "pins", f"must have shape (A, 3, 2), got {pins.shape}", Code.VALUE))
     labels, shapes = _cluster(shape_coordinates(pins), float(tol))
     new = _snapped_pins(pins, shapes[labels])
     for arr in (labels, shapes, new):

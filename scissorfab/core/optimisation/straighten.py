@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from ...errors import Code, Problem, StructureError
 from ..model.geometry import cross2, perp
 from ..model.structure import Structure
 
@@ -98,7 +99,7 @@ def fit_straight_arms(structure: Structure, end_pins: tuple, *, floor) -> Straig
     """
     topo = structure.topology
     if topo.closed:
-        raise ValueError("fit_straight_arms: the structure must be open")
+        raise StructureError(Problem("fit_straight_arms", "the structure must be open", Code.VALUE))
     units = topo.units
     partner = {}
     for a, b in topo.connections:
@@ -109,7 +110,8 @@ def fit_straight_arms(structure: Structure, end_pins: tuple, *, floor) -> Straig
     beams = np.zeros((structure.n_arms, 2))
     miss = np.zeros(len(units))
     if sorted(int(p) for p in topo.anchor) != sorted((3 * units[0, 0], 3 * units[0, 1])):
-        raise ValueError("fit_straight_arms: the anchor must be the first unit's left line")
+        raise StructureError(Problem(
+            "fit_straight_arms", "the anchor must be the first unit's left line", Code.LINKAGE))
     left = [(w[t][units[0, 0], 0], w[t][units[0, 1], 0]) for t in (0, 1)]
     reached: dict = {}
     for i, (a1, a2) in enumerate(units):
@@ -117,8 +119,9 @@ def fit_straight_arms(structure: Structure, end_pins: tuple, *, floor) -> Straig
             try:
                 left = [tuple(reached[partner[3 * a]][t] for a in (a1, a2)) for t in (0, 1)]
             except KeyError:
-                raise ValueError(f"fit_straight_arms: unit {i}'s left line is not joined to "
-                                 "the right pins of the units before it") from None
+                raise StructureError(Problem(
+                    "fit_straight_arms", f"unit {i}'s left line is not joined to the right "
+                                         "pins of the units before it", Code.LINKAGE)) from None
         goal = [(w[t][a1, 2], w[t][a2, 2]) for t in (0, 1)]
         # the pivot stays on the side of the left line the construction has it on, and
         # at least _FLAT_FRACTION of the construction's distance off it

@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ...errors import StructureError
+from ...errors import Code, Problem, StructureError
 
 __all__ = ["ShapeTie", "TiedObjective"]
 
@@ -43,10 +43,12 @@ class ShapeTie:
         labels = np.asarray(labels, dtype=np.int64)
         n_arms, per = obj.n_arms, obj.n_per_arm
         if labels.shape != (n_arms,) or labels.min() < 0:
-            raise StructureError(f"shapes: needs one group number >= 0 per arm ({n_arms})")
+            raise StructureError(Problem(
+                "shapes", f"needs one group number >= 0 per arm ({n_arms})", Code.VALUE))
         groups = int(labels.max()) + 1
         if np.setdiff1d(np.arange(groups), labels).size:
-            raise StructureError("shapes: group numbers must run 0, 1, ... without a gap")
+            raise StructureError(Problem(
+                "shapes", "group numbers must run 0, 1, ... without a gap", Code.VALUE))
         gg = np.asarray(g, dtype=float).reshape(n_arms, per)
         matrix = np.zeros((n_arms * per, groups * per))
         offset = np.zeros(n_arms * per)
