@@ -32,9 +32,9 @@ import numpy as np  # noqa: E402
 from hypothesis import HealthCheck, Phase, given, seed, settings  # noqa: E402
 
 from scissorfab.core.construction.topology import construct  # noqa: E402
-from scissorfab.errors import TopologyError  # noqa: E402
+from scissorfab.errors import Code, TopologyError  # noqa: E402
 from strategies import shape_pairs  # noqa: E402
-from test_topology_bar import GENUINE, assert_bar  # noqa: E402
+from test_topology_bar import assert_bar  # noqa: E402
 
 KINDS = {"open-open": (False, False), "closed-closed": (True, True),
          "open-closed": (False, True), "closed-open": (True, False)}
@@ -62,7 +62,8 @@ def run_kind(kind: str, examples: int, shape: dict, seed_value: int) -> dict:
         try:
             con = construct(source, target)
         except TopologyError as exc:
-            tally["infeasible" if GENUINE.match(str(exc)) else "refused"] += 1
+            # a real limit of the method: a corner no symmetric joint unit can turn
+            tally["infeasible" if exc.code is Code.JOINT_UNIT else "refused"] += 1
             notes.append(f"refused: {exc}\n{_pair_text(source, target)}")
             return
         except Exception:       # a crash is a bug: count it, show it, go on
