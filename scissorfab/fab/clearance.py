@@ -47,7 +47,7 @@ from ..core.optimisation.separation import segment_distance
 from ..core.kinematics.simulate import Deployment, simulate
 from ..core.model.structure import Structure
 from ..core.model.tolerance import TOL
-from ..errors import FabricationError
+from ..errors import Code, FabricationError, Problem
 from .params import MM, FabricationParams
 from .layers import arm_layers, layer_bottoms
 from .pins import PinPlan, plan_pins
@@ -158,8 +158,8 @@ class ClearanceResult:
 def sample_times(samples: int) -> np.ndarray:
     """``samples`` evenly spaced interior times plus t = 0 and t = 1; shape (samples + 2,)."""
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 0:
-        raise FabricationError(f"samples: must be a whole number of interior times, "
-                               f"got {samples!r}")
+        raise FabricationError(Problem("samples", "must be a whole number of interior times, "
+                                                  f"got {samples!r}", Code.VALUE))
     return np.linspace(0.0, 1.0, int(samples) + 2)
 
 
@@ -327,7 +327,8 @@ def check_clearance(structure: Structure, params: FabricationParams, *, samples:
     """
     check_structure(structure, params)
     if not search_length > 0:
-        raise FabricationError(f"search_length: must be positive, got {search_length!r}")
+        raise FabricationError(Problem(
+            "search_length", f"must be positive, got {search_length!r}", Code.VALUE))
     plan = plan if plan is not None else plan_pins(structure, params)
     if deployment is None:
         times = sample_times(samples) if times is None else np.asarray(times, dtype=float)

@@ -24,7 +24,7 @@ from pathlib import Path
 import manifold3d as m3d
 import numpy as np
 
-from ..errors import FabricationError
+from ..errors import Code, FabricationError, Problem
 from .font import CELL_HEIGHT, text_polygons, text_width
 from .layout import lay_out
 from .mesh_export import threemf_bytes, to_trimesh
@@ -69,9 +69,11 @@ def coupon_clearances(clearance: float, *, steps: int = 5,
                       step: float = COUPON_STEP) -> np.ndarray:
     """``steps`` clearances ``step`` apart centred on ``clearance``, none below zero."""
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or not 2 <= steps <= 12:
-        raise FabricationError(f"steps: must be a whole number from 2 to 12, got {steps!r}")
+        raise FabricationError(Problem(
+            "steps", f"must be a whole number from 2 to 12, got {steps!r}", Code.VALUE))
     if not step > 0:
-        raise FabricationError(f"step: must be a positive number of mm, got {step!r}")
+        raise FabricationError(Problem(
+            "step", f"must be a positive number of mm, got {step!r}", Code.VALUE))
     values = clearance + step * (np.arange(steps) - steps // 2)
     return np.round(values - min(values[0], 0.0), 9)
 
@@ -87,8 +89,9 @@ def coupon_parts(params: FabricationParams, *, steps: int = 5,
     half = params.arm_width / 2
     height = min(TEXT_HEIGHT, params.arm_width - 2 * WALL - TEXT_STROKE)
     if height <= 0:
-        raise FabricationError(f"fabrication.arm_width: {params.arm_width:g} mm leaves no room "
-                               f"for the coupon's engraved clearances")
+        raise FabricationError(Problem(
+            "fabrication.arm_width", f"{params.arm_width:g} mm leaves no room "
+                                     f"for the coupon's engraved clearances", Code.VALUE))
     labels = [f"{c:.2f}" for c in clear]
     text_len = text_width(4) * height / CELL_HEIGHT + TEXT_STROKE
     r_max = float(radii.max())
@@ -97,8 +100,9 @@ def coupon_parts(params: FabricationParams, *, steps: int = 5,
     pitch = 2 * r_max + 2 * WALL + text_len
     xs = pitch * np.arange(steps)
     if half < r_max + WALL:
-        raise FabricationError(f"fabrication.arm_width: {params.arm_width:g} mm is too narrow "
-                               f"for the coupon's largest hole ({2 * r_max:g} mm) and its walls")
+        raise FabricationError(Problem(
+            "fabrication.arm_width", f"{params.arm_width:g} mm is too narrow for the coupon's "
+                                     f"largest hole ({2 * r_max:g} mm) and its walls", Code.VALUE))
     length = float(xs[-1] + r_max + 2 * WALL + text_len)
     bar = m3d.CrossSection([capsule_points((0.0, 0.0), (length, 0.0), half)])
     holes = m3d.CrossSection([circle_points((x, 0.0), r, outside=True)
@@ -109,7 +113,8 @@ def coupon_parts(params: FabricationParams, *, steps: int = 5,
     text = m3d.CrossSection(list(rects)).simplify(SIMPLIFY)
     footprint = (bar - holes).simplify(SIMPLIFY)
     if not (text - footprint).is_empty():
-        raise FabricationError("fabrication.arm_width: the coupon's labels do not fit on it")
+        raise FabricationError(Problem(
+            "fabrication.arm_width", "the coupon's labels do not fit on it", Code.VALUE))
     solid = checked(pocketed_prism(footprint, text, params.thickness,
                                    max(params.engrave_depth, 0.2 * MM)), "coupon")
     bar = Part("coupon", "arm", solid, translation(), True, " ".join(labels))
@@ -135,9 +140,10 @@ def snap_coupon_pins(params: FabricationParams, clearances) -> tuple:
     depth = min(depth, h / 3)
     room = int((params.head_diameter - 2 * width) // pitch) + 1
     if len(clearances) > room:
-        raise FabricationError(f"steps: a snap-pin coupon notches each pin's head with its "
-                               f"hole's number; a {params.head_diameter:g} mm head holds "
-                               f"{room}, got {len(clearances)} holes")
+        raise FabricationError(Problem(
+            "steps", "a snap-pin coupon notches each pin's head with its "
+                     f"hole's number; a {params.head_diameter:g} mm head holds "
+                     f"{room}, got {len(clearances)} holes", Code.VALUE))
     parts = []
     for k, c in enumerate(clearances):
         sized = replace(params, hole_clearance=float(c))
@@ -164,7 +170,8 @@ def write_coupon(params: FabricationParams, out_dir, *, steps: int = 5,
     layout = lay_out([np.asarray(p.solid.to_mesh64().vert_properties)[:, :2] for p in parts],
                      [p.id for p in parts], plate=params.plate, spacing=params.spacing)
     if layout.n_plates != 1:
-        raise FabricationError("fabrication.plate: the coupon does not fit on one plate")
+        raise FabricationError(Problem(
+            "fabrication.plate", "the coupon does not fit on one plate", Code.PART_FIT))
     scene = trimesh.Scene()
     meshes = []
     for k, p in enumerate(parts):

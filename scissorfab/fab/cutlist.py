@@ -16,7 +16,7 @@ import numpy as np
 
 from ..atomic import write_text
 from ..core.model.structure import Structure
-from ..errors import FabricationError
+from ..errors import Code, FabricationError, Problem
 from .cells import compact_ids, csv_cell, md_cell
 from .params import MM, FabricationParams
 
@@ -122,7 +122,8 @@ def group_parts(structure: Structure, *, tol: float = GROUP_TOL) -> PartGroups:
     prints, and the result does not depend on the order of the arms in the file.
     """
     if not (isinstance(tol, (int, float)) and np.isfinite(tol) and tol >= 0):
-        raise FabricationError(f"tolerance: must be zero or a positive number of mm, got {tol!r}")
+        raise FabricationError(Problem(
+            "tolerance", f"must be zero or a positive number of mm, got {tol!r}", Code.VALUE))
     sig = arm_signatures(structure.pins)
     n = sig.shape[0]
     order = np.lexsort(sig.T[::-1])
@@ -161,7 +162,8 @@ def cutlist_rows(groups: PartGroups, params: FabricationParams) -> list:
     rows = []
     for part in groups.parts:
         if not part.straight:
-            raise FabricationError(f"{part.ids[0]}: a cut list needs straight arms")
+            raise FabricationError(Problem(
+                f"{part.ids[0]}", "a cut list needs straight arms", Code.BENT_ARM))
         rows.append({
             "part": part.name,
             "qty": part.qty,

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path
-from ..errors import GeometryError
+from ..errors import Code, GeometryError, Problem
 from .params import MM, FabricationParams
 
 __all__ = ["LAYERS", "BarFrames", "bar_frames", "part_size", "bar_outline", "hole_radius",
@@ -73,7 +73,7 @@ def bar_frames(pins: np.ndarray) -> BarFrames:
     d = np.where((n == 0)[:, None], pins[:, 1] - pins[:, 0], d)
     n = np.linalg.norm(d, axis=1)
     if np.any(n == 0):
-        raise GeometryError("an arm has all three pins at one point")
+        raise GeometryError(Problem("", "an arm has all three pins at one point", Code.VALUE))
     axis = d / n[:, None]
     s = np.einsum("akj,aj->ak", pins - pins[:, :1], axis)
     x = s - s.min(axis=1, keepdims=True)
@@ -275,8 +275,9 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
         _sheet_entities(msp, s, layout=layout, params=params, title=title)
     auditor = doc.audit()
     if auditor.has_errors:
-        raise GeometryError(f"ezdxf audit found {len(auditor.errors)} error(s) in the cut "
-                            f"list DXF: {auditor.errors[0].message}")
+        raise GeometryError(Problem(
+            "", f"ezdxf audit found {len(auditor.errors)} error(s) in the cut "
+                f"list DXF: {auditor.errors[0].message}", Code.KERNEL))
     path = Path(path)
     with atomic_path(path) as tmp:
         _save_reproducibly(doc, tmp)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import FabricationError
+from ..errors import Code, FabricationError, Problem
 
 __all__ = ["CELL_WIDTH", "CELL_HEIGHT", "ADVANCE", "GLYPHS", "text_segments", "text_width",
            "stroke_polygons", "text_polygons"]
@@ -76,8 +76,9 @@ def _glyph_segments(char: str) -> np.ndarray:
     try:
         lines = GLYPHS[char.upper()]
     except KeyError:
-        raise FabricationError(f"text: the engraving font has no glyph for {char!r} "
-                               f"(it has {''.join(sorted(GLYPHS)).strip()})") from None
+        raise FabricationError(Problem(
+            "text", f"the engraving font has no glyph for {char!r} "
+                    f"(it has {''.join(sorted(GLYPHS)).strip()})", Code.VALUE)) from None
     segs = [np.stack([line[:-1], line[1:]], axis=1) for line in map(np.asarray, lines)]
     return np.concatenate(segs).astype(float) if segs else np.empty((0, 2, 2))
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from ..core.model.tolerance import TOL
-from ..errors import FabricationError
+from ..errors import Code, FabricationError, Problem
 from .sizes import MM
 
 if TYPE_CHECKING:
@@ -151,9 +151,10 @@ def stock_length(needed: float, *, lengths: tuple = M3_LENGTHS, name: str = "M3"
     """
     fits = [x for x in lengths if x >= needed - TOL.length]
     if not fits:
-        raise FabricationError(f"fabrication.thickness: joints need {name} screws of at "
-                               f"least {needed:g} mm, longer than the longest stocked "
-                               f"{lengths[-1]} mm")
+        raise FabricationError(Problem(
+            "fabrication.thickness", f"joints need {name} screws of at "
+                                     f"least {needed:g} mm, longer than the longest stocked "
+                                     f"{lengths[-1]} mm", Code.VALUE))
     return float(fits[0])
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.model.structure import Structure
+from ..errors import Code, FabricationError, Problem
 from .params import FabricationParams
 
 __all__ = ["arm_layers", "layer_bottoms"]
@@ -39,7 +40,7 @@ def arm_layers(structure: Structure, layers: int) -> np.ndarray:
     if layers == 2:
         return upper
     if layers != 4:
-        raise ValueError(f"layers: must be 2 or 4, got {layers!r}")
+        raise FabricationError(Problem("layers", f"must be 2 or 4, got {layers!r}", Code.VALUE))
     position = np.empty(structure.n_arms, dtype=int)
     position[topo.units] = np.arange(len(topo.units))[:, None]
     return 2 * (position % 2) + upper

@@ -21,7 +21,7 @@ import numpy as np
 import trimesh
 
 from ..atomic import write_bytes
-from ..errors import GeometryError
+from ..errors import Code, GeometryError, Problem
 from .layout import PlateLayout
 
 __all__ = ["PRUSASLICER_CONFIG", "to_trimesh", "plate_names", "write_plates",
@@ -41,7 +41,7 @@ def to_trimesh(solid, transform: np.ndarray | None = None, *, what: str = "part"
     verts = np.asarray(mesh.vert_properties, dtype=float)[:, :3]
     faces = np.asarray(mesh.tri_verts, dtype=np.int64)
     if not len(faces):
-        raise GeometryError(f"{what}: the solid is empty")
+        raise GeometryError(Problem(what, "the solid is empty", Code.KERNEL))
     if transform is not None:
         verts = verts @ transform[:3, :3].T + transform[:3, 3]
     return trimesh.Trimesh(verts, faces, process=False)

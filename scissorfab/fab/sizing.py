@@ -27,7 +27,7 @@ import numpy as np
 
 from ..core.kinematics.simulate import simulate
 from ..core.model.structure import Structure
-from ..errors import FabricationError
+from ..errors import Code, FabricationError, Problem
 from .clearance import _near_pieces, _pieces, sample_times
 from .params import FIT, LIP, MM, WALL, FabricationParams
 from .pins import plan_pins
@@ -129,7 +129,7 @@ def measure_size_need(structure: Structure, params: FabricationParams, *,
     """
     params.check()
     if not 0 < least <= 1:
-        raise FabricationError(f"least: must be in (0, 1], got {least!r}")
+        raise FabricationError(Problem("least", f"must be in (0, 1], got {least!r}", Code.VALUE))
     beams = np.asarray(structure.beam_lengths, dtype=float)
     need_beam = params.hole_diameter + WALL
     at = np.unravel_index(int(np.argmin(beams)), beams.shape)

@@ -26,7 +26,7 @@ import manifold3d as m3d
 import numpy as np
 
 from ..core.model.structure import Structure
-from ..errors import FabricationError, GeometryError, summary
+from ..errors import Code, FabricationError, GeometryError, Problem, summary
 from .cutlist import group_parts
 from .marks import MIN_TEXT_HEIGHT, TEXT_STROKE, Mark, choose_mark, label_frame, mark_polygons
 from .params import MM, WALL, FabricationParams
@@ -81,7 +81,8 @@ class Part:
     def __post_init__(self):
         place = np.array(self.place, dtype=float)
         if place.shape != (4, 4):
-            raise GeometryError(f"part {self.id}: place must be a 4 x 4 transform")
+            raise GeometryError(Problem(
+                f"part {self.id}", "place must be a 4 x 4 transform", Code.VALUE))
         place.setflags(write=False)
         object.__setattr__(self, "place", place)
 
@@ -99,7 +100,7 @@ def checked(solid, what: str):
     """``solid`` if manifold3d reports no error, else raise :class:`GeometryError`."""
     status = solid.status() if isinstance(solid, m3d.Manifold) else m3d.Error.NoError
     if status != m3d.Error.NoError:
-        raise GeometryError(f"{what}: manifold3d failed ({status.name})")
+        raise GeometryError(Problem(what, f"manifold3d failed ({status.name})", Code.KERNEL))
     return solid
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..atomic import atomic_path
 from ..core.model.structure import Structure
-from ..errors import GeometryError
+from ..errors import Code, GeometryError, Problem
 from .hardware import SCREWS
 from .params import FabricationParams
 from .pins import PinPlan
@@ -95,7 +95,8 @@ def _arm_face(bd, pins, params: FabricationParams):
                     * bd.SlotCenterToCenter(float(np.hypot(*d)), 2 * h))
             outline = slot if outline is None else outline + slot
         if len(outline.faces()) != 1:
-            raise GeometryError("step: the two beams of a sharply bent arm did not unite")
+            raise GeometryError(Problem(
+                "step", "the two beams of a sharply bent arm did not unite", Code.KERNEL))
         outline = outline.faces()[0].outer_wire()
     r = params.hole_diameter / 2
     holes = [bd.Wire([bd.Edge.make_circle(r, bd.Plane.XY.move(bd.Location((float(p[0]),
@@ -155,7 +156,8 @@ def _snap_solid(bd, params: FabricationParams):
     out = body.cut(slot).cut(bottom).intersect(flats)
     out = list(out) if isinstance(out, list) else [out]      # a ShapeList in build123d 0.13
     if len(out) != 1:
-        raise GeometryError(f"step: the snap pin came out as {len(out)} solids")
+        raise GeometryError(Problem(
+            "step", f"the snap pin came out as {len(out)} solids", Code.KERNEL))
     return out[0].clean()
 
 
@@ -181,7 +183,8 @@ def write_step(structure: Structure, params: FabricationParams, plan: PinPlan, p
     bad = [s.label for s in solids if not s.is_valid]
     bad += [f"joint part {k or 'pin'}" for k, s in kinds.items() if not s.is_valid]
     if bad:
-        raise GeometryError(f"step: OpenCASCADE built invalid solids for {', '.join(bad[:5])}")
+        raise GeometryError(Problem(
+            "step", f"OpenCASCADE built invalid solids for {', '.join(bad[:5])}", Code.KERNEL))
     for ident, (x, y) in zip(plan.ids, plan.positions):
         for suffix, shape in kinds.items():
             # a copy of its own: instances of one shape would share one name in the file
@@ -191,7 +194,7 @@ def write_step(structure: Structure, params: FabricationParams, plan: PinPlan, p
     with atomic_path(path) as tmp:
         if not bd.export_step(bd.Compound(children=solids), str(tmp), unit=bd.Unit.MM,
                               write_pcurves=False, timestamp=_timestamp()):
-            raise GeometryError(f"step: OpenCASCADE could not write {path}")
+            raise GeometryError(Problem("step", f"OpenCASCADE could not write {path}", Code.KERNEL))
     return Path(path)
 
 
