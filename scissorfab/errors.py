@@ -51,7 +51,7 @@ class Code(str, Enum):
     PART_FIT = "part-fit"               # a part larger than the plate or sheet it is laid on
     BENT_ARM = "bent-arm"               # an arm that must be straight is bent
     LOCKED = "locked"                   # a pose the solver cannot move from (singular, no minimum)
-    FILE = "file"                       # a file missing, unreadable, too large, or not its format
+    FILE = "file"                       # a file or folder missing, unreadable, not to be written
     KERNEL = "kernel"                   # a geometric kernel failed on a valid input
 
 

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Mapping
 
 from ..core.model.geometry import Curve
-from ..errors import DesignError, FabricationError
+from ..errors import Code, DesignError, FabricationError, Problem
 from ..fab.params import FabricationParams
 from .design_rules import (OPTIMIZERS, WRONG, Audit, check_value, finite, show, table_of,
                            unknown_keys)
@@ -346,8 +346,8 @@ def read_design(path) -> Design:
     try:
         text = data.decode("utf-8-sig")  # -sig: Notepad's byte-order mark
     except UnicodeDecodeError as exc:
-        raise DesignError(f"{path}: not UTF-8 text (byte {exc.start}); save the design "
-                          "file as UTF-8") from None
+        raise DesignError(Problem("", f"not UTF-8 text (byte {exc.start}); save the design "
+                                      "file as UTF-8", Code.FILE, where=str(path))) from None
     return parse_design(text, path=path)
 
 

@@ -11,6 +11,8 @@ import os
 import stat
 from pathlib import Path
 
+from ..errors import Code, Problem
+
 __all__ = ["MAX_INPUT_BYTES", "read_input_bytes", "describe_size"]
 
 #: Design, SVG and structure files: far above any real one (a 5,000-unit structure file
@@ -49,25 +51,28 @@ def read_input_bytes(path, *, what: str, error, limit: int = MAX_INPUT_BYTES,
         The message for a file that does not exist (default ``"<path>: file not found"``).
     """
     path = Path(path)
+
+    def refused(rule: str):
+        return error(Problem("", rule, Code.FILE, where=str(path)))
+
     try:
         st = os.stat(path)
     except FileNotFoundError:
-        raise error(missing or f"{path}: file not found") from None
+        raise (error(missing) if missing else refused("file not found")) from None
     except (OSError, ValueError) as exc:
-        raise error(f"{path}: cannot be read ({getattr(exc, 'strerror', None) or exc})") \
-            from None
+        raise refused(f"cannot be read ({getattr(exc, 'strerror', None) or exc})") from None
     if stat.S_ISDIR(st.st_mode):
-        raise error(f"{path}: is a folder, not a {what}")
+        raise refused(f"is a folder, not a {what}")
     if not stat.S_ISREG(st.st_mode):
-        raise error(f"{path}: is a {_kind(st.st_mode)}, not a {what}: give a regular file")
+        raise refused(f"is a {_kind(st.st_mode)}, not a {what}: give a regular file")
     if st.st_size > limit:
-        raise error(f"{path}: {describe_size(st.st_size)}, larger than the "
-                    f"{describe_size(limit)} a {what} may be")
+        raise refused(f"{describe_size(st.st_size)}, larger than the {describe_size(limit)} "
+                      f"a {what} may be")
     try:
         with open(path, "rb") as fh:
             data = fh.read(limit + 1)
     except OSError as exc:
-        raise error(f"{path}: cannot be read ({exc.strerror or exc})") from None
+        raise refused(f"cannot be read ({exc.strerror or exc})") from None
     if len(data) > limit:                      # it grew while we looked
-        raise error(f"{path}: larger than the {describe_size(limit)} a {what} may be")
+        raise refused(f"larger than the {describe_size(limit)} a {what} may be")
     return data

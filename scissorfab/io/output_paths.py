@@ -20,7 +20,7 @@ import re
 import stat
 from pathlib import Path
 
-from ..errors import ScissorfabError
+from ..errors import Code, Problem, ScissorfabError
 
 __all__ = ["OutputPathError", "MANIFEST", "BUILD_OUTPUTS", "SWEEP_OUTPUTS", "special_kind",
            "check_output_file", "check_output_folder", "check_default_folder",
@@ -71,16 +71,19 @@ def check_output_file(path, *, flag: str, inputs=()) -> Path:
     path = Path(path)
     kind = special_kind(path)
     if kind:
-        raise OutputPathError(f"{flag} {path}: is a {kind}, not a file: name a file to write")
+        raise OutputPathError(Problem(
+            f"{flag} {path}", f"is a {kind}, not a file: name a file to write", Code.FILE))
     if path.is_dir():
-        raise OutputPathError(f"{flag} {path}: is a folder: name the file to write")
+        raise OutputPathError(Problem(
+            f"{flag} {path}", "is a folder: name the file to write", Code.FILE))
     for source in _inputs(inputs):
         if _same(path, source) or path.resolve() == source.resolve():
-            raise OutputPathError(f"{flag} {path}: is an input of this run: name another "
-                                  "file, so that it is not overwritten")
+            raise OutputPathError(Problem(
+                f"{flag} {path}", "is an input of this run: name another "
+                                  "file, so that it is not overwritten", Code.FILE))
     parent = path.parent
     if parent.exists() and not parent.is_dir():
-        raise OutputPathError(f"{flag} {path}: {parent} is not a folder")
+        raise OutputPathError(Problem(f"{flag} {path}", f"{parent} is not a folder", Code.FILE))
     return path
 
 
@@ -114,20 +117,20 @@ def check_output_folder(folder, *, flag: str, outputs: re.Pattern, inputs=()) ->
     shown = f"{flag} {folder}" if flag else str(folder)
     kind = special_kind(folder)
     if kind:
-        raise OutputPathError(f"{shown}: is a {kind}, not a folder")
+        raise OutputPathError(Problem(shown, f"is a {kind}, not a folder", Code.FILE))
     if folder.exists() and not folder.is_dir():
-        raise OutputPathError(f"{shown}: is a file, not a folder")
+        raise OutputPathError(Problem(shown, "is a file, not a folder", Code.FILE))
     resolved = folder.resolve()
     if resolved == Path(resolved.anchor):
-        raise OutputPathError(f"{shown}: is the filesystem's root: name a folder for the "
-                              "outputs")
+        raise OutputPathError(Problem(shown, "is the filesystem's root: name a folder for the "
+                                             "outputs", Code.FILE))
     for source in _inputs(inputs):
         try:
             source.resolve().relative_to(resolved)
         except ValueError:
             continue
-        raise OutputPathError(f"{shown}: holds {source.name}, an input of this run: write "
-                              "the outputs to another folder")
+        raise OutputPathError(Problem(shown, f"holds {source.name}, an input of this run: write "
+                                             "the outputs to another folder", Code.FILE))
     if folder.is_dir():
         ours = set(read_manifest(folder))
         # Hidden files (.DS_Store, our manifest) are never written over: no output is hidden.
@@ -136,9 +139,10 @@ def check_output_folder(folder, *, flag: str, outputs: re.Pattern, inputs=()) ->
                          and not outputs.fullmatch(e.name))
         if foreign:
             more = f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
-            raise OutputPathError(f"{shown}: holds files that are not scissorfab's outputs "
-                                  f"({', '.join(foreign[:3])}{more}): write to a new or "
-                                  "empty folder")
+            raise OutputPathError(Problem(
+                shown, "holds files that are not scissorfab's outputs "
+                       f"({', '.join(foreign[:3])}{more}): write to a new or "
+                       "empty folder", Code.FILE))
     return folder
 
 
@@ -147,6 +151,7 @@ def check_default_folder(name: str, *, base="output") -> Path:
     base = Path(base)
     folder = base / name
     if folder.resolve().parent != base.resolve() or name in ("", ".", ".."):
-        raise OutputPathError(f"name {name!r}: the default output folder {folder} would "
-                              f"not lie inside {base}/: give --out or another name")
+        raise OutputPathError(Problem(
+            f"name {name!r}", f"the default output folder {folder} would "
+                              f"not lie inside {base}/: give --out or another name", Code.VALUE))
     return folder

@@ -20,7 +20,7 @@ from ..core.model.geometry import Curve
 from ..core.model.structure import PIN_INDEX, PIN_NAMES, Structure, Topology
 from ..core.model.tolerance import TOL
 from ..core.construction.topology import MAX_UNITS
-from ..errors import Code, ScissorfabError, StructureError
+from ..errors import Code, Problem, ScissorfabError, StructureError
 from ..structure_json import FORMAT, dumps_structure, structure_to_dict, write_structure
 from .audit import Audit
 from .input_files import read_input_bytes
@@ -407,13 +407,14 @@ def read_structure(path) -> Structure:
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise StructureError(f"{path}: cannot be read (not UTF-8 text at byte "
-                             f"{exc.start})") from None
+        raise StructureError(Problem("", "cannot be read (not UTF-8 text at byte "
+                                         f"{exc.start})", Code.FILE, where=str(path))) from None
     try:
         data = json.loads(text, parse_constant=_nonfinite)
     except ValueError as exc:
-        raise StructureError(f"{path}: not valid JSON: {exc}") from None
+        raise StructureError(Problem(
+            "", f"not valid JSON: {exc}", Code.FILE, where=str(path))) from None
     except RecursionError:
-        raise StructureError(f"{path}: not a structure file: arrays or objects nested too "
-                             "deep to read") from None
+        raise StructureError(Problem("", "not a structure file: arrays or objects nested too "
+                                         "deep to read", Code.FILE, where=str(path))) from None
     return structure_from_dict(data, name=str(path))
