@@ -53,6 +53,7 @@ class Code(str, Enum):
     LOCKED = "locked"                   # a pose the solver cannot move from (singular, no minimum)
     FILE = "file"                       # a file or folder missing, unreadable, not to be written
     KERNEL = "kernel"                   # a geometric kernel failed on a valid input
+    SERVICE = "service"                 # a program or server the run needs is missing or mute
 
 
 #: A key as problems name it: a design key, a table entry or an indexed part.

@@ -61,13 +61,15 @@ def _progress(stage, info=None):
 
 def _check_outputs(args, design) -> tuple:
     """The structure file and the report beside it, both checked before any work."""
+    from ..errors import Code, Problem
     from ..io.output_paths import OutputPathError, check_output_file
 
     out = check_output_file(args.output, flag="-o", inputs=design.inputs)
     report = out.with_name("report.json")
     if out.name == "report.json":
-        raise OutputPathError(f"-o {out}: report.json is written beside the structure file: "
-                              "give the structure file another name")
+        raise OutputPathError(Problem(
+            f"-o {out}", "report.json is written beside the structure file: "
+                         "give the structure file another name", Code.FILE))
     check_output_file(report, flag=f"-o {out}: report.json beside it,", inputs=design.inputs)
     return out, report
 

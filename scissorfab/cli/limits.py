@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..errors import Code, Problem
 from ..io.design_rules import MAX_SAMPLES
 
 __all__ = ["MAX_SAMPLES", "check_samples", "LIMITS_HELP"]
@@ -15,7 +16,8 @@ def check_samples(value: int | None, *, least: int, error) -> None:
     if value is None:
         return
     if value < least:
-        raise error(f"--samples: must be at least {least}, got {value}")
+        raise error(Problem("--samples", f"must be at least {least}, got {value}", Code.VALUE))
     if value > MAX_SAMPLES:
-        raise error(f"--samples: must be at most {MAX_SAMPLES:,} (as [optimize] samples), "
-                    f"got {value:,}")
+        raise error(Problem(
+            "--samples", f"must be at most {MAX_SAMPLES:,} (as [optimize] samples), "
+                         f"got {value:,}", Code.VALUE))

@@ -71,7 +71,7 @@ class _Bar:
 def run(args) -> int:
     from pathlib import Path
 
-    from ..errors import DesignError, Problem, summary
+    from ..errors import Code, DesignError, Problem, summary
     from ..io.design_file import parse_design
     from ..io.output_paths import SWEEP_OUTPUTS, check_default_folder, check_output_folder
     from ..io.staging import move_in, staging_folder
@@ -79,7 +79,7 @@ def run(args) -> int:
                          run_sweep, write_sweep)
 
     if args.best < 0:
-        raise DesignError(f"--best: must be zero or more, got {args.best}")
+        raise DesignError(Problem("--best", f"must be zero or more, got {args.best}", Code.VALUE))
     data = design_data(args.design)
     varies = [parse_vary(v) for v in args.vary]
     candidates = (random_candidates(data, varies, args.samples, seed=args.seed)
@@ -98,8 +98,9 @@ def run(args) -> int:
         # A candidate is text, not a file: its problems without their place.
         unplaced = [p.restated(where="") if isinstance(p, Problem) else p
                     for p in first.problems]
-        raise DesignError(f"{args.design}: no candidate is a valid design; candidate "
-                          f"{c.index} ({values}): {summary(unplaced, noun='problem')}")
+        raise DesignError(Problem(
+            "", f"no candidate is a valid design; candidate {c.index} ({values}): "
+                f"{summary(unplaced, noun='problem')}", Code.VALUE, where=str(args.design)))
     name = str(data.get("name", Path(args.design).stem))
     inputs = [Path(args.design)] + [Path(data[t]["svg"]) for t in ("source", "target")
                                     if isinstance(data.get(t), dict) and "svg" in data[t]]

@@ -40,7 +40,7 @@ from xml.etree.ElementTree import ParseError
 import numpy as np
 
 from ..core.model.geometry import Curve, douglas_peucker, segment_distances
-from ..errors import DesignError
+from ..errors import Code, DesignError, Problem
 from .input_files import read_input_bytes
 
 __all__ = ["SVGError", "PX_PER_INCH", "MM_PER_PX", "read_svg_curve", "flatten_subpaths",
@@ -100,7 +100,8 @@ def check_expansion(data: bytes, name: str) -> None:
         if key in sizes:
             return sizes[key]
         if key in active:
-            raise SVGError(f"{name}: a <use> refers, directly or through others, to itself")
+            raise SVGError(Problem(
+                "", "a <use> refers, directly or through others, to itself", Code.FILE, where=name))
         active.add(key)
         total = 1 + sum(size(child, active) for child in e)
         ref = (e.get(_XLINK_HREF) or e.get("href") or "") if e.tag.endswith("use") else ""
@@ -109,14 +110,14 @@ def check_expansion(data: bytes, name: str) -> None:
         active.discard(key)
         sizes[key] = total
         if total - 1 > MAX_ELEMENTS + MAX_USE_CLONES:
-            raise SVGError(f"{name}: its <use> clones expand to more than "
-                           f"{MAX_USE_CLONES:,} elements")
+            raise SVGError(Problem("", "its <use> clones expand to more than "
+                                       f"{MAX_USE_CLONES:,} elements", Code.FILE, where=name))
         return total
 
     clones = size(root, set()) - len(elements)
     if clones > MAX_USE_CLONES:
-        raise SVGError(f"{name}: its <use> clones expand to {clones:,} elements, more than "
-                       f"{MAX_USE_CLONES:,}")
+        raise SVGError(Problem("", f"its <use> clones expand to {clones:,} elements, more than "
+                                   f"{MAX_USE_CLONES:,}", Code.FILE, where=name))
 
 
 _TRANSFORM_WORDS = re.compile(r"matrix|translate|scale|rotate|skewX|skewY")

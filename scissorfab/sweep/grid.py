@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DesignError
+from ..errors import Code, DesignError, Problem
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -104,13 +104,14 @@ def _check_key(key: str, flag: str) -> None:
         near = difflib.get_close_matches(key, [f"{t}.{k}" for t, ks in tables.items()
                                                for k in ks] + ["scale"], n=1)
         hint = f" (did you mean {near[0]}?)" if near else ""
-        raise DesignError(f"{flag}: {key!r} is not a design key: name it table.key, with "
-                          f"table one of {', '.join(tables)}, or 'scale'{hint}")
+        raise DesignError(Problem(
+            flag, f"{key!r} is not a design key: name it table.key, with "
+                  f"table one of {', '.join(tables)}, or 'scale'{hint}", Code.UNKNOWN_KEY))
     if name not in tables[table]:
         near = difflib.get_close_matches(name, tables[table], n=1, cutoff=0.5)
         hint = (f" (did you mean {table}.{near[0]}?)" if near
                 else f" (known: {', '.join(sorted(tables[table]))})")
-        raise DesignError(f"{flag}: [{table}] has no key {name!r}{hint}")
+        raise DesignError(Problem(flag, f"[{table}] has no key {name!r}{hint}", Code.UNKNOWN_KEY))
 
 
 def _toml_value(text: str, flag: str):
@@ -119,8 +120,8 @@ def _toml_value(text: str, flag: str):
     except tomllib.TOMLDecodeError:
         if text and all(c.isalnum() or c in "-_" for c in text):
             return text                     # a bare word: a string such as print or wood
-        raise DesignError(f"{flag}: {text!r} is not a TOML value (quote strings, write "
-                          "numbers as 2.5, arrays as [1, 2])") from None
+        raise DesignError(Problem(flag, f"{text!r} is not a TOML value (quote strings, write "
+                                        "numbers as 2.5, arrays as [1, 2])", Code.VALUE)) from None
 
 
 def parse_vary(spec: str) -> Vary:
@@ -134,7 +135,8 @@ def parse_vary(spec: str) -> Vary:
     flag = f"--vary {spec}"
     key, eq, values = (part.strip() for part in spec.partition("="))
     if not eq or not key or not values:
-        raise DesignError(f"{flag}: must be KEY=START:STOP:COUNT or KEY=V1,V2,...")
+        raise DesignError(Problem(
+            flag, "must be KEY=START:STOP:COUNT or KEY=V1,V2,...", Code.VALUE))
     _check_key(key, flag)
     if values.count(":") == 2 and not values.startswith(("[", '"', "'")):
         start, stop, count = (v.strip() for v in values.split(":"))
@@ -142,12 +144,13 @@ def parse_vary(spec: str) -> Vary:
             a, b = float(start), float(stop)
             n = int(count)
         except ValueError:
-            raise DesignError(f"{flag}: START and STOP must be numbers and COUNT a whole "
-                              "number") from None
+            raise DesignError(Problem(flag, "START and STOP must be numbers and COUNT a whole "
+                                            "number", Code.VALUE)) from None
         if not (math.isfinite(a) and math.isfinite(b)):
-            raise DesignError(f"{flag}: START and STOP must be finite numbers")
+            raise DesignError(Problem(flag, "START and STOP must be finite numbers", Code.VALUE))
         if n < 1 or n > MAX_CANDIDATES:
-            raise DesignError(f"{flag}: COUNT must be 1 to {MAX_CANDIDATES}, got {n}")
+            raise DesignError(Problem(
+                flag, f"COUNT must be 1 to {MAX_CANDIDATES}, got {n}", Code.VALUE))
         grid = np.linspace(a, b, n) if n > 1 else np.array([a])
         whole = all(s.lstrip("+-").isdigit() for s in (start, stop))
         integer = whole and bool(np.all(grid == np.round(grid)))
@@ -159,7 +162,7 @@ def parse_vary(spec: str) -> Vary:
     else:
         items = tuple(_toml_value(v.strip(), flag) for v in values.split(","))
     if not items or len(items) > MAX_CANDIDATES:
-        raise DesignError(f"{flag}: give 1 to {MAX_CANDIDATES} values")
+        raise DesignError(Problem(flag, f"give 1 to {MAX_CANDIDATES} values", Code.VALUE))
     return Vary(key, items)
 
 
@@ -222,12 +225,13 @@ def grid_candidates(data: dict, varies) -> list:
     """Every combination of the ``varies``' values (the last key varies fastest)."""
     varies = list(varies)
     if not varies:
-        raise DesignError("--vary: give at least one key to vary")
+        raise DesignError(Problem("--vary", "give at least one key to vary", Code.VALUE))
     if len({v.key for v in varies}) < len(varies):
-        raise DesignError("--vary: a key is varied twice")
+        raise DesignError(Problem("--vary", "a key is varied twice", Code.VALUE))
     if _count(varies) > MAX_CANDIDATES:
-        raise DesignError(f"--vary: {_count(varies):,} candidates, more than "
-                          f"{MAX_CANDIDATES:,}: use fewer values or --samples")
+        raise DesignError(Problem(
+            "--vary", f"{_count(varies):,} candidates, more than "
+                      f"{MAX_CANDIDATES:,}: use fewer values or --samples", Code.VALUE))
     return _candidates(data, _product(varies))
 
 
@@ -235,9 +239,10 @@ def random_candidates(data: dict, varies, n: int, *, seed: int = 0) -> list:
     """``n`` random points: uniform within each range, a random choice from each list."""
     varies = list(varies)
     if not varies:
-        raise DesignError("--vary: give at least one key to vary")
+        raise DesignError(Problem("--vary", "give at least one key to vary", Code.VALUE))
     if not 1 <= n <= MAX_CANDIDATES:
-        raise DesignError(f"--samples: must be 1 to {MAX_CANDIDATES}, got {n}")
+        raise DesignError(Problem(
+            "--samples", f"must be 1 to {MAX_CANDIDATES}, got {n}", Code.VALUE))
     rng = np.random.default_rng(seed)
     combos = []
     for _ in range(n):

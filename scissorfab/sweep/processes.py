@@ -16,6 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from ..errors import Code, Problem
 from .run import SweepError
 
 __all__ = ["free_port", "local_processes"]
@@ -35,8 +36,9 @@ def _wait_for_port(host: str, port: int, proc, deadline: float, log: Path) -> No
             return
         except OSError:
             if time.monotonic() > deadline or proc.poll() is not None:
-                raise SweepError(f"the Dask scheduler did not start on {host}:{port}: "
-                                 f"{log.read_text()[-500:]}") from None
+                raise SweepError(Problem(
+                    "", f"the Dask scheduler did not start on {host}:{port}: "
+                        f"{log.read_text()[-500:]}", Code.SERVICE)) from None
             time.sleep(0.2)
 
 
@@ -48,7 +50,8 @@ def local_processes(workers: int = 2, *, host: str = "127.0.0.1", start_timeout:
     Their output goes to a log file in a temporary folder, removed at the end.
     """
     if host not in ("127.0.0.1", "localhost", "::1"):
-        raise SweepError(f"host: local processes listen on loopback only, got {host!r}")
+        raise SweepError(Problem(
+            "host", f"local processes listen on loopback only, got {host!r}", Code.VALUE))
     port = free_port(host)
     address = f"tcp://{host}:{port}"
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}

@@ -10,7 +10,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-from ..errors import ScissorfabError
+from ..errors import Code, Problem, ScissorfabError
 from .evaluate import evaluate_candidate
 
 __all__ = ["SweepRun", "SweepError", "run_sweep"]
@@ -50,13 +50,14 @@ def _client(workers: int | None, scheduler: str | None, connect_timeout: float):
     try:
         from distributed import Client, LocalCluster
     except ImportError:
-        raise SweepError("sweeps run on Dask: pip install 'scissorfab[sweep]' (or "
-                         "dask[distributed])") from None
+        raise SweepError(Problem("", "sweeps run on Dask: pip install 'scissorfab[sweep]' (or "
+                                     "dask[distributed])", Code.SERVICE)) from None
     if scheduler is not None:
         try:
             return Client(scheduler, timeout=f"{connect_timeout}s"), None
         except (OSError, TimeoutError) as exc:
-            raise SweepError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+            raise SweepError(Problem(
+                f"--scheduler {scheduler}", f"cannot connect ({exc})", Code.SERVICE)) from None
     n = workers or os.cpu_count() or 1
     # One single-threaded worker process per core: each candidate's solver is serial, and
     # processes keep one candidate's memory from another's.
@@ -99,7 +100,7 @@ def run_sweep(candidates, *, workers: int | None = None, scheduler: str | None =
         When Dask is not installed, or the scheduler cannot be reached or has no worker.
     """
     if workers is not None and workers < 1:
-        raise SweepError(f"--workers: must be at least 1, got {workers}")
+        raise SweepError(Problem("--workers", f"must be at least 1, got {workers}", Code.VALUE))
     candidates = list(candidates)
     say = progress or (lambda *a: None)
     client, cluster = _client(workers, scheduler, connect_timeout)
@@ -109,8 +110,9 @@ def run_sweep(candidates, *, workers: int | None = None, scheduler: str | None =
         try:
             client.wait_for_workers(1, timeout=wait_for_workers)
         except TimeoutError:
-            raise SweepError(f"--scheduler {scheduler}: no worker joined within "
-                             f"{wait_for_workers:g} s") from None
+            raise SweepError(Problem(
+                f"--scheduler {scheduler}", "no worker joined within "
+                                            f"{wait_for_workers:g} s", Code.SERVICE)) from None
         threads = max(_threads(client), 1)
         from distributed import as_completed
 
