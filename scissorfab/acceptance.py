@@ -9,7 +9,7 @@ structure file's ``metrics``.
 from __future__ import annotations
 
 from .core.optimisation.optimize import DENSE_SAMPLES
-from .errors import BuildError
+from .errors import BuildError, Code, Problem
 
 __all__ = ["SHAPE_BAR", "COVER_BAR", "STRAIGHT_SHAPE_BAR", "STRAIGHT_COVER_BAR", "COARSE_GRIDS",
            "END_DEFLECTION", "check_coarse_grids", "check_ends", "check_envelope",
@@ -40,10 +40,10 @@ def check_coarse_grids(design, structure) -> None:
     for n in COARSE_GRIDS:
         dep = simulate(structure, samples=n)
         if not dep.success:
-            raise BuildError(
-                f"{design.name}: the deployment depends on the time step: with {n} samples "
-                f"{dep.message}, with {DENSE_SAMPLES} it does not; it passes close to a "
-                "bifurcation: change the shapes or [topology] u0")
+            raise BuildError(Problem(
+                "", f"the deployment depends on the time step: with {n} samples {dep.message}, "
+                    f"with {DENSE_SAMPLES} it does not; it passes close to a bifurcation: "
+                    "change the shapes or [topology] u0", Code.DEPLOYMENT, where=design.name))
 
 
 #: The end-deflection bar: the constructed structure, driven only by its anchor, reproduces its
@@ -66,10 +66,11 @@ def check_ends(design, dep, *, optimised: bool) -> None:
         if gap > END_DEFLECTION:
             fix = ("the optimiser did not find a valid structure either" if optimised
                    else "optimise it (leave out --no-optimize)")
-            raise BuildError(
-                f"{design.name}: the constructed structure does not reach its {shape}: driven "
-                f"by its anchor it is {gap:.3g} mm open at t = {end} (it deploys on another "
-                f"branch); {fix}, or change the shapes or [topology] u0")
+            raise BuildError(Problem(
+                "", f"the constructed structure does not reach its {shape}: driven by its "
+                    f"anchor it is {gap:.3g} mm open at t = {end} (it deploys on another "
+                    f"branch); {fix}, or change the shapes or [topology] u0", Code.DEPLOYMENT,
+                where=design.name))
 
 
 def check_envelope(design, structure, metrics, quality, *, straight: bool) -> None:
@@ -92,18 +93,19 @@ def check_envelope(design, structure, metrics, quality, *, straight: bool) -> No
             value = metrics[f"{what}_t{end}"]
             allowed = max(bar * curve.diagonal, quality.get(f"{what}_t{end}", 0.0))
             if value > allowed * (1 + 1e-6):
-                raise BuildError(
-                    f"{design.name}: the structure does not reach its {shape}: at t = {end} "
-                    f"its {what} is {value / curve.diagonal:.1%} of the shape's diagonal (at "
-                    f"most {allowed / curve.diagonal:.1%}"
-                    + ("; with straight arms it deploys into another shape): set "
+                why = ("; with straight arms it deploys into another shape): set "
                        f"{chain}[optimize] straight_arms = false or change the shapes"
                        if straight else
                        "): driven by its anchor the line chain deploys on another branch; "
                        "change [topology] u0, ratio or units_per_edge"
                        if design.topology.get("method") == "line-chain" else
                        "): driven by its anchor it does not reach that shape; change the "
-                       "shapes or [topology] u0"))
+                       "shapes or [topology] u0")
+                raise BuildError(Problem(
+                    "", f"the structure does not reach its {shape}: at t = {end} its {what} "
+                        f"is {value / curve.diagonal:.1%} of the shape's diagonal (at most "
+                        f"{allowed / curve.diagonal:.1%}{why}", Code.DEPLOYMENT,
+                    where=design.name))
 
 
 def structure_metrics(structure, row, dep, con) -> dict:

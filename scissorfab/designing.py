@@ -13,7 +13,7 @@ from typing import Callable, Mapping
 from .acceptance import check_coarse_grids, check_ends, check_envelope, structure_metrics
 from .construction import construct_and_fit
 from .core.optimisation.table2 import DENSE_SAMPLES
-from .errors import BuildError
+from .errors import BuildError, Code, Problem
 from .io.design_file import load_design
 from .line_chains import falls_back_to_line_chain
 from .part_sharing import (keep_constructed, run_constructed, share_parts,
@@ -202,8 +202,9 @@ def _optimise(design, structure0, measured, *, run: bool, straight: bool, option
         if not dep0.success:
             # Locks, jumps, or poses the solver could not settle: either way no deployment
             # to stand behind (a ring near a bifurcation locks on one grid, not another).
-            raise BuildError(f"{design.name}: the constructed structure does not deploy: "
-                             f"{dep0.message}")
+            raise BuildError(Problem(
+                "", "the constructed structure does not deploy: "
+                    f"{dep0.message}", Code.DEPLOYMENT, where=design.name))
         return None, structure0, before, dep0
     say("optimize", {"units": structure0.n_units})
     result = run_optimizer(
@@ -211,8 +212,9 @@ def _optimise(design, structure0, measured, *, run: bool, straight: bool, option
         progress=lambda it, e, d: say("iteration", {"iteration": it, "E": e, "D_max": d}),
         **options, **optimizer_separation(design, structure0))
     if not result.valid:
-        raise BuildError(f"{design.name}: the optimiser could not produce a valid "
-                         f"structure: {result.message}")
+        raise BuildError(Problem(
+            "", "the optimiser could not produce a valid "
+                f"structure: {result.message}", Code.DEPLOYMENT, where=design.name))
     return result, result.structure, result.after, result.deployment
 
 

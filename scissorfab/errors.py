@@ -54,6 +54,8 @@ class Code(str, Enum):
     FILE = "file"                       # a file or folder missing, unreadable, not to be written
     KERNEL = "kernel"                   # a geometric kernel failed on a valid input
     SERVICE = "service"                 # a program or server the run needs is missing or mute
+    DEPLOYMENT = "deployment"           # a structure that does not deploy onto its shapes
+    COLLISION = "collision"             # parts that collide while the structure deploys
 
 
 #: A key as problems name it: a design key, a table entry or an indexed part.

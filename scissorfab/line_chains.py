@@ -39,7 +39,7 @@ def construct_line_chain_design(design):
     from .core.construction.line_chain import construct_line_chain, source_polyline
     from .core.model.metrics import coverage, shape_error
     from .core.construction.topology import Construction
-    from .errors import TopologyError
+    from .errors import Code, Problem, TopologyError
 
     top = design.topology
     edges = np.linalg.norm(np.diff(design.target.points, axis=0), axis=1)
@@ -53,18 +53,19 @@ def construct_line_chain_design(design):
     line = float(np.linalg.norm(np.diff(src, axis=0), axis=1).sum())
     if units * spacing > line:
         # refused up front: the solve would only find it out (its Jacobian grows as units^2)
-        raise TopologyError(
-            f"{where}: topology.units_per_edge: {units} units whose envelope pins stand at "
-            f"least {spacing:g} mm apart ({LINE_CHAIN_SPACING:g} x fabrication.arm_width) "
-            + (f"need a source line of {units * spacing:g} mm, it is {line:.4g} mm"
-               if len(src) == 2 else f"need a source polyline {units * spacing:g} mm long "
-               f"(along the curve), it is {line:.4g} mm"))
+        need = (f"need a source line of {units * spacing:g} mm, it is {line:.4g} mm"
+                if len(src) == 2 else f"need a source polyline {units * spacing:g} mm long "
+                f"(along the curve), it is {line:.4g} mm")
+        raise TopologyError(Problem(
+            "topology.units_per_edge", f"{units} units whose envelope pins stand at least "
+            f"{spacing:g} mm apart ({LINE_CHAIN_SPACING:g} x fabrication.arm_width) {need}",
+            Code.SOURCE_EDGE, where=str(where)))
     chain = construct_line_chain(design.source, design.target, u0=u0, u1=u1, per_edge=per,
                                  min_line=spacing, min_pitch=spacing)
     if not chain.success:
-        raise TopologyError(f"{where}: topology.method: the line chain is not solved: "
-                            f"{chain.message}: change [topology] u0, ratio or "
-                            "units_per_edge")
+        raise TopologyError(Problem(
+            "topology.method", f"the line chain is not solved: {chain.message}: change "
+            "[topology] u0, ratio or units_per_edge", Code.DEPLOYMENT, where=str(where)))
     s = chain.structure
     counts = np.bincount(s.topology.arm_segment[::2])
     quality = {"E_shape_t0": shape_error(s, s.pins, s.source),

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import BuildError
+from .errors import BuildError, Code, Problem
 
 __all__ = ["make_outputs", "named"]
 
@@ -94,9 +94,10 @@ def _make_wood(design, outcome, out_dir: Path, *, samples, allow_collisions, say
     checked = check_wood_clearance(structure, params, out_dir, samples=samples,
                                    allow_collisions=allow_collisions)
     if not checked.success:
-        raise BuildError(f"{design.name}: {checked.message}"
-                         f"{_describe_packing(design, structure)} (pass --allow-collisions "
-                         "to build anyway)")
+        raise BuildError(Problem(
+            "", f"{checked.message}"
+                f"{_describe_packing(design, structure)} (pass --allow-collisions "
+                "to build anyway)", Code.COLLISION, where=design.name))
     files = write_wood_outputs(structure, params, out_dir, name=design.name)
     return _Made(structure, outcome.deployment, _built(outcome), files,
                  [checked.path] + list(files), list(checked.warnings),
@@ -132,9 +133,10 @@ def _make_print(design, outcome, out_dir: Path, *, samples, allow_collisions, sa
                 f"{structure.metrics['D_max'] / max(params.hole_clearance, 1e-12):.2g} of "
                 "the hole clearance")
     if not fab_result.success:
-        raise BuildError(f"{design.name}: {fab_result.message}"
-                         f"{_describe_packing(design, structure)} (pass --allow-collisions "
-                         "to build anyway)")
+        raise BuildError(Problem(
+            "", f"{fab_result.message}"
+                f"{_describe_packing(design, structure)} (pass --allow-collisions "
+                "to build anyway)", Code.COLLISION, where=design.name))
     return _Made(fab_result.structure.with_records(metrics=structure.metrics), deployment,
                  built, fab_result, list(fab_result.files),
                  warnings + list(fab_result.warnings), len(fab_result.clearance.collisions),

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ..core.kinematics.simulate import Deployment
 from ..core.model.structure import Structure
-from ..errors import StructureError
+from ..errors import Code, Problem, StructureError
 from ..atomic import write_bytes, write_text
 from .deployment import deployment_gif, deployment_svg, with_envelope_curves
 from .plots import deflection_svg
@@ -44,14 +44,16 @@ def write_pictures(structure: Structure, deployment: Deployment, out_dir, *,
         The files written, in the order of :data:`PICTURES`.
     """
     if not isinstance(structure, Structure):
-        raise StructureError("structure: must be a Structure")
+        raise StructureError(Problem("structure", "must be a Structure", Code.VALUE))
     if not isinstance(deployment, Deployment):
-        raise StructureError("deployment: must be a Deployment from simulate()")
+        raise StructureError(Problem(
+            "deployment", "must be a Deployment from simulate()", Code.VALUE))
     before_dep = None
     if before is not None:
         if (not isinstance(before, (tuple, list)) or len(before) != 2
                 or not isinstance(before[1], Deployment)):
-            raise StructureError("before: must be a (structure, deployment) pair")
+            raise StructureError(Problem(
+                "before", "must be a (structure, deployment) pair", Code.VALUE))
         before_dep = before[1]
     out = Path(out_dir)
     name = title or out.resolve().name

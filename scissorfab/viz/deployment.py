@@ -12,7 +12,7 @@ from ..core.model.geometry import rotation
 from ..core.kinematics.simulate import Deployment
 from ..core.model.structure import Structure
 from ..core.model.tolerance import TOL
-from ..errors import StructureError
+from ..errors import Code, Problem, StructureError
 
 __all__ = ["FIG13_TIMES", "all_poses", "with_envelope_curves", "deployment_svg", "gif_times",
            "deployment_gif"]
@@ -46,10 +46,11 @@ def with_envelope_curves(structure: Structure, deployment: Deployment) -> Struct
 
 def _check(structure: Structure, deployment: Deployment) -> None:
     if deployment.angles.shape[1:] != (structure.n_arms,):
-        raise StructureError(f"deployment: simulated {deployment.angles.shape[1]} arms, "
-                             f"the structure has {structure.n_arms}")
+        raise StructureError(Problem(
+            "deployment", f"simulated {deployment.angles.shape[1]} arms, "
+                          f"the structure has {structure.n_arms}", Code.VALUE))
     if deployment.times.size == 0:
-        raise StructureError("deployment: holds no simulated time")
+        raise StructureError(Problem("deployment", "holds no simulated time", Code.VALUE))
 
 
 def _not_reached(deployment: Deployment) -> str:
@@ -88,7 +89,7 @@ def deployment_svg(structure: Structure, deployment: Deployment, *, times=FIG13_
     _check(structure, deployment)
     times = [float(t) for t in times]
     if not times or any(not 0.0 <= t <= 1.0 for t in times):
-        raise StructureError("times: need at least one time, each in [0, 1]")
+        raise StructureError(Problem("times", "need at least one time, each in [0, 1]", Code.VALUE))
     poses = [interpolated_pins(deployment, structure.pins, t) for t in times]
     lo, hi = structure_bounds(structure, poses)
     size = np.maximum(hi - lo, TOL.length)
@@ -214,11 +215,14 @@ def deployment_gif(structure: Structure, deployment: Deployment, *, frames: int 
 
     _check(structure, deployment)
     if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)) or frames < 2:
-        raise StructureError(f"frames: must be an integer of at least 2, got {frames!r}")
+        raise StructureError(Problem(
+            "frames", f"must be an integer of at least 2, got {frames!r}", Code.VALUE))
     if not isinstance(size, (int, np.integer)) or size < 64:
-        raise StructureError(f"size: must be an integer of at least 64 pixels, got {size!r}")
+        raise StructureError(Problem(
+            "size", f"must be an integer of at least 64 pixels, got {size!r}", Code.VALUE))
     if isinstance(supersample, bool) or supersample not in (1, 2, 3, 4):
-        raise StructureError(f"supersample: must be 1, 2, 3 or 4, got {supersample!r}")
+        raise StructureError(Problem(
+            "supersample", f"must be 1, 2, 3 or 4, got {supersample!r}", Code.VALUE))
     ss, label_h, margin = int(supersample), 20, 8
     lo, hi = structure_bounds(structure, all_poses(structure, deployment))
     ext = np.maximum(hi - lo, TOL.length)

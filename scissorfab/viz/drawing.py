@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import StructureError
+from ..errors import Code, Problem, StructureError
 from ..core.model.geometry import Curve, rotation
 from ..core.model.tolerance import TOL
 
@@ -307,7 +307,8 @@ def structure_svg(structure: Structure, arm_pins: np.ndarray | None = None, *,
     """
     pose = structure.pins if arm_pins is None else np.asarray(arm_pins, float)
     if pose.shape != structure.pins.shape:
-        raise StructureError(f"arm_pins: must have shape {structure.pins.shape}, got {pose.shape}")
+        raise StructureError(Problem(
+            "arm_pins", f"must have shape {structure.pins.shape}, got {pose.shape}", Code.VALUE))
     shown = [c for c, on in ((structure.source, source), (structure.target, target))
              if on and c is not None]
     sets = [pose.reshape(-1, 2)] + [c.points for c in shown]

@@ -8,7 +8,7 @@ import numpy as np
 
 from .drawing import STYLE, path_data, svg_document
 from ..core.kinematics.simulate import Deployment
-from ..errors import StructureError
+from ..errors import Code, Problem, StructureError
 
 __all__ = ["nice_ticks", "deflection_series", "deflection_svg"]
 
@@ -46,7 +46,8 @@ def deflection_series(deployment: Deployment) -> dict:
     """
     d = np.asarray(deployment.deflections, float)
     if d.ndim != 2 or d.shape[0] != np.asarray(deployment.times).shape[0]:
-        raise StructureError("deployment: deflections must have one row per simulated time")
+        raise StructureError(Problem(
+            "deployment", "deflections must have one row per simulated time", Code.VALUE))
     d_max = d.max(axis=1) if d.shape[1] else np.zeros(d.shape[0])
     return {"t": np.asarray(deployment.times, float), "d_max": d_max,
             "energy": (d ** 2).sum(axis=1), "D_max": deployment.D_max,
