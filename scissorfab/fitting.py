@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .acceptance import COVER_BAR, SHAPE_BAR
-from .errors import TopologyError
+from .errors import Code, Problem, TopologyError
 
 if TYPE_CHECKING:
     from .core.construction.topology import Construction
@@ -188,8 +188,9 @@ def fit_scale(scale: float) -> float:
     return round_scale_up(scale * FIT_SAFETY)
 
 
-def size_advice(design, fit: UnitFit) -> str:
-    """One line: why the design's parts cannot be made at its drawn size, and what would.
+def size_advice(design, fit: UnitFit) -> Problem:
+    """One line: why the design's parts cannot be made at its drawn size, and what would
+    (a :class:`~.errors.Problem` of the design file, :attr:`~.errors.Code.PART_FIT`).
 
     The scale is given as the ``scale`` keys to set (the shapes' own ``scale`` times the
     factor); smaller printed parts are offered when some fit at the drawn size.
@@ -197,14 +198,14 @@ def size_advice(design, fit: UnitFit) -> str:
     from .fab.sizing import measure_size_need, smaller_parts, smallest_parts
 
     need = fit.need
-    where = design.path or "<design>"
+    where = str(design.path or "<design>")
     p = design.fabrication
-    head = (f"{where}: [source] and [target] are too small for the "
+    head = (f"[source] and [target] are too small for the "
             f"{p.arm_width:g} mm arms on {p.pin_diameter:g} mm pins of [fabrication]: "
             f"{need.limit}")
     if need.scale == float("inf"):
-        return (head + "; no scale separates them (their centre lines cross): change the "
-                "shapes or [topology] u0")
+        return Problem("", head + "; no scale separates them (their centre lines cross): "
+                       "change the shapes or [topology] u0", Code.PART_FIT, where=where)
     s = fit_scale(need.scale)
     src, tgt = design.scales
     keys = (f"set scale = {src * s:g} in [source] and [target]" if src == tgt else
@@ -227,7 +228,7 @@ def size_advice(design, fit: UnitFit) -> str:
         c = fit.construction
         line += (f" ({len(fit.tried)} unit sizes tried; this is for "
                  f"u0 = {c.u0:.4g} mm at ratio {c.u0 / c.u1:g}: {c.structure.n_units} units)")
-    return line
+    return Problem("", line, Code.PART_FIT, where=where)
 
 
 def scale_design(design, factor: float):

@@ -19,8 +19,8 @@ from scissorfab.core.model.structure import Arm, ScissorUnit
 from scissorfab.core.model.units import generalised_unit, parallel_unit
 from scissorfab.core.optimisation.optimize import optimize
 from scissorfab.core.optimisation.straighten import fit_straight_arms
-from scissorfab.errors import (Code, DesignError, Problem, ScissorfabError, StructureError,
-                               TopologyError)
+from scissorfab.errors import (Code, DesignError, Problem, ScissorfabError, SizeError,
+                               StructureError, TopologyError)
 
 CORE = Path(errors.__file__).resolve().parent / "core"
 LINE = Curve(np.array([[0.0, 0.0], [300.0, 0.0]]), False)
@@ -118,3 +118,43 @@ def test_the_scan_finds_a_raise_with_a_line():
                      'def g():\n    raise ValueError("x: y")\n'
                      'def h(t):\n    raise StructureError(Problem("t", f"bad {t}"))\n')
     assert _line_raises(tree) == [2, 4]
+
+
+SMALL = """
+[source]
+closed = true
+points = [[0, 0], [30, 0], [30, 30], [0, 30]]
+
+[target]
+closed = true
+points = [[35, -35], [70, 0], [35, 35], [0, 0]]
+"""
+
+
+def test_a_design_too_small_for_its_parts_is_a_part_fit_of_its_file(tmp_path):
+    from scissorfab.pipeline import design_structure
+
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL)
+    with pytest.raises(SizeError) as info:
+        design_structure(path, optimize=False, require_parts=True)
+    p = info.value.problems[0]
+    assert (p.code, p.key, p.where) == (Code.PART_FIT, "", str(path))
+    assert p.rule.startswith("[source] and [target] are too small for the ")
+    assert str(info.value) == f"{path}: {p.rule}"
+
+
+def test_a_file_that_cannot_be_read_is_a_file_problem_placed_in_it(tmp_path):
+    from scissorfab.io.structure_file import read_structure
+
+    missing, folder, text = tmp_path / "none.json", tmp_path / "dir.json", tmp_path / "x.json"
+    folder.mkdir()
+    text.write_bytes(b"\xff\xfe{")
+    for path, rule in ((missing, "file not found"),
+                       (folder, "is a folder, not a structure file"),
+                       (text, "cannot be read (not UTF-8 text at byte 0)")):
+        with pytest.raises(StructureError) as info:
+            read_structure(path)
+        p = info.value.problems[0]
+        assert (p.code, p.key, p.where, p.rule) == (Code.FILE, "", str(path), rule)
+        assert str(info.value) == f"{path}: {rule}"
