@@ -107,7 +107,7 @@ def falls_back_to_line_chain(design_structure):
 
     @functools.wraps(design_structure)
     def run(design, **options):
-        from .errors import BuildError, TopologyError
+        from .errors import BuildError, Problem, TopologyError
         from .io.design_file import load_design
 
         design = load_design(design)
@@ -115,6 +115,7 @@ def falls_back_to_line_chain(design_structure):
             return design_structure(design, **options)
         except BuildError as exc:
             chain, refused = as_line_chain(design), str(exc)
+            first = exc.problems[0] if exc.problems[0] == refused else Problem("", refused)
             if chain is None:
                 raise
         # a construction handed in is the refused design's, not the chain's
@@ -122,8 +123,10 @@ def falls_back_to_line_chain(design_structure):
         try:
             outcome = design_structure(chain, **options)
         except (BuildError, TopologyError) as also:
-            raise BuildError(f"{refused}; as a line chain ([topology] method = "
-                             f"\"line-chain\") it is not built either: {also}") from None
+            # the first refusal, with the chain's after it
+            raise BuildError(first.restated(rule=f"{first.rule}; as a line chain ([topology] "
+                                            f"method = \"line-chain\") it is not built "
+                                            f"either: {also}")) from None
         note = (f"the paper's construction gives this open pair no straight arms "
                 f"({refused}); built as a line chain ([topology] method = \"line-chain\") "
                 "instead")

@@ -158,3 +158,27 @@ def test_a_file_that_cannot_be_read_is_a_file_problem_placed_in_it(tmp_path):
         p = info.value.problems[0]
         assert (p.code, p.key, p.where, p.rule) == (Code.FILE, "", str(path), rule)
         assert str(info.value) == f"{path}: {rule}"
+
+
+def test_a_line_chain_that_is_refused_too_keeps_the_first_refusal_first():
+    from scissorfab.errors import BuildError
+    from scissorfab.io.design_file import parse_design
+    from scissorfab.line_chains import falls_back_to_line_chain
+
+    design = parse_design("[source]\nclosed = false\npoints = [[0, 0], [300, 0]]\n"
+                          "[target]\nclosed = false\n"
+                          "points = [[0, 0], [250, 150], [500, 0], [750, 150]]\n"
+                          "[optimize]\nstraight_arms = true\n")
+    tried = []
+
+    def refuse(d, **options):
+        tried.append(d.topology.get("method"))
+        raise BuildError(Problem("", f"refused {len(tried)}", Code.DEPLOYMENT, where="chair"))
+
+    with pytest.raises(BuildError) as info:
+        falls_back_to_line_chain(refuse)(design)
+    assert tried[1] == "line-chain"
+    p = info.value.problems[0]
+    assert (p.code, p.key, p.where) == (Code.DEPLOYMENT, "", "chair")
+    assert str(info.value) == ('chair: refused 1; as a line chain ([topology] method = '
+                               '"line-chain") it is not built either: chair: refused 2')
