@@ -182,3 +182,16 @@ def test_a_line_chain_that_is_refused_too_keeps_the_first_refusal_first():
     assert (p.code, p.key, p.where) == (Code.DEPLOYMENT, "", "chair")
     assert str(info.value) == ('chair: refused 1; as a line chain ([topology] method = '
                                '"line-chain") it is not built either: chair: refused 2')
+
+
+def test_an_svg_the_design_names_that_is_missing_is_a_file_problem_of_its_key(tmp_path):
+    from scissorfab.io.design_file import read_design
+
+    path = tmp_path / "drawn.toml"
+    path.write_text('[source]\nsvg = "nowhere.svg"\n'
+                    "[target]\nclosed = true\npoints = [[0, 0], [40, 0], [40, 40], [0, 40]]\n")
+    with pytest.raises(DesignError) as info:
+        read_design(path)
+    p = info.value.problems[0]
+    assert (p.code, p.key, p.where) == (Code.FILE, "source.svg", str(path))
+    assert p.rule.startswith("no such file ") and "nowhere.svg" in p.rule

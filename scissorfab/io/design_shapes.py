@@ -310,5 +310,5 @@ def _svg_curve(audit: Audit, pre: str, table: dict, base: Path | None):
     try:
         return read_svg_curve(file, tolerance=tol, element_id=element_id, subpath=subpath)
     except SVGError as exc:
-        audit.add(pre + exc.key, str(exc))
+        audit.add(pre + exc.key, str(exc), exc.code or Code.VALUE)
     return None

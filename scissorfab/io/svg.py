@@ -58,10 +58,11 @@ _PARSE_PPI = PX_PER_INCH / (25.4 * 0.0393701)
 
 
 class SVGError(DesignError):
-    """An SVG cannot give a curve. ``key`` names the design key at fault."""
+    """An SVG cannot give a curve. ``key`` names the design key at fault; a message that
+    is not a :class:`~scissorfab.errors.Problem` is a sentence about the file, of ``code``."""
 
-    def __init__(self, message: str, *, key: str = "svg"):
-        super().__init__(message)
+    def __init__(self, message: str, *, key: str = "svg", code: Code = Code.VALUE):
+        super().__init__(message if isinstance(message, Problem) else Problem("", message, code))
         self.key = key
 
 
@@ -84,7 +85,8 @@ def check_expansion(data: bytes, name: str) -> None:
     root = ET.fromstring(data)
     elements = list(root.iter())
     if len(elements) > MAX_ELEMENTS:
-        raise SVGError(f"{name} has {len(elements):,} elements, more than {MAX_ELEMENTS:,}")
+        raise SVGError(f"{name} has {len(elements):,} elements, more than {MAX_ELEMENTS:,}",
+                       code=Code.FILE)
     for e in elements:
         transform = e.get("transform")
         if transform is not None and not _finite_transform(transform):
@@ -363,7 +365,7 @@ def _svg_bytes(path: Path, name: str) -> bytes:
         path.stat()
     except (OSError, ValueError):  # missing, a name too long, or with a NUL in it
         raise SVGError(f"no such file {name} (svg paths are relative to the design "
-                       "file)") from None
+                       "file)", code=Code.FILE) from None
     return read_input_bytes(path, what="SVG file", error=SVGError)
 
 
@@ -380,7 +382,7 @@ def _element_pieces(data: bytes, *, name: str, element_id: str | None, tol_px: f
         svg = se.SVG.parse(io.BytesIO(data), reify=False, ppi=_PARSE_PPI)
         if not isinstance(svg, se.SVG):
             raise SVGError(f"{name} is not an SVG file (its root element is "
-                           f"<{_tag(svg)}>, not <svg>)")
+                           f"<{_tag(svg)}>, not <svg>)", code=Code.FILE)
         element = _select(svg, name, element_id, se)
         label = f"<{_tag(element)}>" + (f" {element.id!r}" if getattr(element, "id", None)
                                         else "")
@@ -388,17 +390,18 @@ def _element_pieces(data: bytes, *, name: str, element_id: str | None, tol_px: f
             with np.errstate(all="ignore"):
                 pieces = _page_pieces(element, tol_px, se)
         except SVGError as exc:
-            raise SVGError(f"{label} in {name}: {exc}", key=exc.key) from None
+            raise SVGError(f"{label} in {name}: {exc}", key=exc.key,
+                           code=exc.code or Code.VALUE) from None
     except SVGError:
         raise
     except ParseError as exc:
-        raise SVGError(f"{name} is not a readable SVG file ({exc})") from None
+        raise SVGError(f"{name} is not a readable SVG file ({exc})", code=Code.FILE) from None
     except RecursionError:
         raise SVGError(f"{name} is not a readable SVG file (groups nested too deep, or a "
-                       "<use> that refers to itself)") from None
+                       "<use> that refers to itself)", code=Code.FILE) from None
     except _LIBRARY_ERRORS as exc:
         raise SVGError(f"{name} is not a readable SVG file "
-                       f"({exc.__class__.__name__}: {exc})") from None
+                       f"({exc.__class__.__name__}: {exc})", code=Code.FILE) from None
     return label, pieces
 
 
@@ -412,12 +415,13 @@ def _one_subpath(pieces: list, *, label: str, name: str, element_id: str | None,
                        key="svg_id" if element_id else "svg")
     pieces = [(p, c) for p, c in pieces if np.ptp(p, axis=0).max() > 0]
     if not pieces:
-        raise SVGError(f"{label} in {name} draws nothing", key="svg_id" if element_id else "svg")
+        raise SVGError(f"{label} in {name} draws nothing", key="svg_id" if element_id else "svg",
+                       code=Code.SHAPE)
     if subpath is None:
         if len(pieces) > 1:
             raise SVGError(f"{label} in {name} has {len(pieces)} subpaths (separate pieces); "
                            f"a shape must be one curve: choose one with svg_subpath = 0 to "
-                           f"{len(pieces) - 1}, or give one path with svg_id")
+                           f"{len(pieces) - 1}, or give one path with svg_id", code=Code.SHAPE)
         subpath = 0
     elif subpath >= len(pieces):
         raise SVGError(f"{label} in {name} has {len(pieces)} subpath"
