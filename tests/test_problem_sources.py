@@ -195,3 +195,14 @@ def test_an_svg_the_design_names_that_is_missing_is_a_file_problem_of_its_key(tm
     p = info.value.problems[0]
     assert (p.code, p.key, p.where) == (Code.FILE, "source.svg", str(path))
     assert p.rule.startswith("no such file ") and "nowhere.svg" in p.rule
+
+
+@pytest.mark.parametrize("values", ["1979-05-27,2", "[1, 12:00:00]", "{ at = 1979-05-27 }"])
+def test_a_swept_date_is_refused_by_its_flag_not_when_the_candidate_is_written(values):
+    from scissorfab.sweep import parse_vary
+
+    with pytest.raises(DesignError) as info:
+        parse_vary(f"topology.u0={values}")
+    p = info.value.problems[0]
+    assert (p.code, p.key) == (Code.VALUE, f"--vary topology.u0={values}")
+    assert p.rule.endswith("is or holds a date or time, which no design key takes")

@@ -11,6 +11,7 @@ comma-separated list of TOML values (``2,2.5,3``, ``"print","wood"``, or one TOM
 from __future__ import annotations
 
 import copy
+import datetime
 import difflib
 import hashlib
 import math
@@ -114,14 +115,28 @@ def _check_key(key: str, flag: str) -> None:
         raise DesignError(Problem(flag, f"[{table}] has no key {name!r}{hint}", Code.UNKNOWN_KEY))
 
 
+def _holds_time(value) -> bool:
+    """Whether a TOML value is or holds a date or time (no design key takes one)."""
+    if isinstance(value, (datetime.date, datetime.time)):
+        return True
+    if isinstance(value, dict):
+        value = list(value.values())
+    return isinstance(value, list) and any(map(_holds_time, value))
+
+
 def _toml_value(text: str, flag: str):
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         if text and all(c.isalnum() or c in "-_" for c in text):
             return text                     # a bare word: a string such as print or wood
         raise DesignError(Problem(flag, f"{text!r} is not a TOML value (quote strings, write "
                                         "numbers as 2.5, arrays as [1, 2])", Code.VALUE)) from None
+    if _holds_time(value):
+        # refused here: a candidate's design file could not be written with it
+        raise DesignError(Problem(flag, f"{text!r} is or holds a date or time, which no "
+                                        "design key takes", Code.VALUE))
+    return value
 
 
 def parse_vary(spec: str) -> Vary:
