@@ -48,7 +48,8 @@ class Code(str, Enum):
     INDEX = "index"                     # an arm or pin reference out of range, or malformed
     LINKAGE = "linkage"                 # arms that do not join into units or one structure
     BEAM = "beam"                       # a beam too short to carry its holes
-    PART_FIT = "part-fit"               # a part larger than the plate or sheet it is laid on
+    PART_FIT = "part-fit"               # a part larger than the plate or sheet it is laid on,
+                                        # or than the drawn size leaves room for
     BENT_ARM = "bent-arm"               # an arm that must be straight is bent
     LOCKED = "locked"                   # a pose the solver cannot move from (singular, no minimum)
     FILE = "file"                       # a file or folder missing, unreadable, not to be written
