@@ -48,8 +48,15 @@ class Code(str, Enum):
     INDEX = "index"                     # an arm or pin reference out of range, or malformed
     LINKAGE = "linkage"                 # arms that do not join into units or one structure
     BEAM = "beam"                       # a beam too short to carry its holes
-    PART_FIT = "part-fit"               # a part larger than the plate or sheet it is laid on
+    PART_FIT = "part-fit"               # a part larger than the plate or sheet it is laid on,
+                                        # or than the drawn size leaves room for
     BENT_ARM = "bent-arm"               # an arm that must be straight is bent
+    LOCKED = "locked"                   # a pose the solver cannot move from (singular, no minimum)
+    FILE = "file"                       # a file or folder missing, unreadable, not to be written
+    KERNEL = "kernel"                   # a geometric kernel failed on a valid input
+    SERVICE = "service"                 # a program or server the run needs is missing or mute
+    DEPLOYMENT = "deployment"           # a structure that does not deploy onto its shapes
+    COLLISION = "collision"             # parts that collide while the structure deploys
 
 
 #: A key as problems name it: a design key, a table entry or an indexed part.

@@ -39,7 +39,7 @@ def construct_line_chain_design(design):
     from .core.construction.line_chain import construct_line_chain, source_polyline
     from .core.model.metrics import coverage, shape_error
     from .core.construction.topology import Construction
-    from .errors import TopologyError
+    from .errors import Code, Problem, TopologyError
 
     top = design.topology
     edges = np.linalg.norm(np.diff(design.target.points, axis=0), axis=1)
@@ -53,18 +53,19 @@ def construct_line_chain_design(design):
     line = float(np.linalg.norm(np.diff(src, axis=0), axis=1).sum())
     if units * spacing > line:
         # refused up front: the solve would only find it out (its Jacobian grows as units^2)
-        raise TopologyError(
-            f"{where}: topology.units_per_edge: {units} units whose envelope pins stand at "
-            f"least {spacing:g} mm apart ({LINE_CHAIN_SPACING:g} x fabrication.arm_width) "
-            + (f"need a source line of {units * spacing:g} mm, it is {line:.4g} mm"
-               if len(src) == 2 else f"need a source polyline {units * spacing:g} mm long "
-               f"(along the curve), it is {line:.4g} mm"))
+        need = (f"need a source line of {units * spacing:g} mm, it is {line:.4g} mm"
+                if len(src) == 2 else f"need a source polyline {units * spacing:g} mm long "
+                f"(along the curve), it is {line:.4g} mm")
+        raise TopologyError(Problem(
+            "topology.units_per_edge", f"{units} units whose envelope pins stand at least "
+            f"{spacing:g} mm apart ({LINE_CHAIN_SPACING:g} x fabrication.arm_width) {need}",
+            Code.SOURCE_EDGE, where=str(where)))
     chain = construct_line_chain(design.source, design.target, u0=u0, u1=u1, per_edge=per,
                                  min_line=spacing, min_pitch=spacing)
     if not chain.success:
-        raise TopologyError(f"{where}: topology.method: the line chain is not solved: "
-                            f"{chain.message}: change [topology] u0, ratio or "
-                            "units_per_edge")
+        raise TopologyError(Problem(
+            "topology.method", f"the line chain is not solved: {chain.message}: change "
+            "[topology] u0, ratio or units_per_edge", Code.DEPLOYMENT, where=str(where)))
     s = chain.structure
     counts = np.bincount(s.topology.arm_segment[::2])
     quality = {"E_shape_t0": shape_error(s, s.pins, s.source),
@@ -106,7 +107,7 @@ def falls_back_to_line_chain(design_structure):
 
     @functools.wraps(design_structure)
     def run(design, **options):
-        from .errors import BuildError, TopologyError
+        from .errors import BuildError, Problem, TopologyError
         from .io.design_file import load_design
 
         design = load_design(design)
@@ -114,6 +115,7 @@ def falls_back_to_line_chain(design_structure):
             return design_structure(design, **options)
         except BuildError as exc:
             chain, refused = as_line_chain(design), str(exc)
+            first = exc.problems[0] if exc.problems[0] == refused else Problem("", refused)
             if chain is None:
                 raise
         # a construction handed in is the refused design's, not the chain's
@@ -121,8 +123,10 @@ def falls_back_to_line_chain(design_structure):
         try:
             outcome = design_structure(chain, **options)
         except (BuildError, TopologyError) as also:
-            raise BuildError(f"{refused}; as a line chain ([topology] method = "
-                             f"\"line-chain\") it is not built either: {also}") from None
+            # the first refusal, with the chain's after it
+            raise BuildError(first.restated(rule=f"{first.rule}; as a line chain ([topology] "
+                                            f"method = \"line-chain\") it is not built "
+                                            f"either: {also}")) from None
         note = (f"the paper's construction gives this open pair no straight arms "
                 f"({refused}); built as a line chain ([topology] method = \"line-chain\") "
                 "instead")
