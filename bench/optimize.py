@@ -13,13 +13,17 @@ Sections (each can be run alone):
   fast method: time for the fast method to reach the baseline's final E, and the ratio.
 * ``scaling``  time per outer iteration of the fast method for bent rings of 25 ... 1,000
   units, and the fitted exponent.
+* ``spread``   (not run by default) each closed design optimised ``--spread-runs`` times,
+  from input poses moved by ``--spread-size`` mm (below the pose solver's own step
+  tolerance): the spread of E_shape and of the time that one run's figures are a draw from.
 
 Every figure is printed with issue #19's goal for it (duck -> bird <= 5 s, every closed
 design <= 10 s, >= 100 x the paper's method, linear scaling); ``--json PATH`` also writes
 the figures as JSON, so that runs can be compared.
 
-    python bench/optimize.py [designs ring70 paper scaling] [--paper-units 24]
+    python bench/optimize.py [designs ring70 paper scaling spread] [--paper-units 24]
         [--paper-iterations 20] [--scaling-iterations 6] [--scaling-units 25,...,1000]
+        [--spread-runs 6] [--spread-size 1e-10]
         [--only NAME] [--json PATH]
 """
 
@@ -74,12 +78,12 @@ def row_text(label, row) -> str:
             f"D_max {f(row.D_max)}  E_shape {f(row.E_shape)}  E_conn {f(row.E_conn)}")
 
 
-def section_designs(args) -> None:
+def closed_designs(args):
+    """``(name, structure, optimize options, separation options, construction ms)`` of
+    every closed design in designs/ (``--only`` filters), set up as the pipeline does."""
     from scissorfab.io.design_file import read_design
     from scissorfab.pipeline import construct_design, optimizer_separation
 
-    print("== closed designs: topology, then optimize (fast), dense check over 1,001 samples")
-    summary = []
     for path in sorted((ROOT / "designs").glob("*.toml")):
         if args.only and args.only not in path.stem:
             continue
@@ -95,13 +99,20 @@ def section_designs(args) -> None:
         # as scissorfab.pipeline passes them: same-layer beams an arm width + play apart,
         # none when the arms cannot carry their holes
         spacing = {} if args.separation == "none" else optimizer_separation(design, structure)
+        yield path.stem, structure, opts, spacing, topo_ms
+
+
+def section_designs(args) -> None:
+    print("== closed designs: topology, then optimize (fast), dense check over 1,001 samples")
+    summary = []
+    for stem, structure, opts, spacing, topo_ms in closed_designs(args):
         t0 = time.perf_counter()
         result = optimize(structure, **opts, **spacing)
         wall = time.perf_counter() - t0
         before = replace(result.before, time_ms=topo_ms)
         after = result.after
         goal = 1e-4 * after.L_max_arm
-        print(f"{path.stem}: {structure.n_units} units, min beam "
+        print(f"{stem}: {structure.n_units} units, min beam "
               f"{default_min_beam(structure):.2f} mm, options {opts}, {spacing or 'no separation'}")
         print(row_text("topology", before))
         print(row_text("optimized", after))
@@ -109,10 +120,10 @@ def section_designs(args) -> None:
               f"{'yes' if after.D_max <= goal else 'NO'};  E_shape {after.E_shape:.4f} <= "
               f"{before.E_shape:.4f}: {'yes' if after.E_shape <= before.E_shape else 'NO'};  "
               f"valid {result.valid};  status {result.status}: {result.message}")
-        limit = DUCK_BIRD_GOAL_S if path.stem == "duck-bird" else DESIGN_GOAL_S
+        limit = DUCK_BIRD_GOAL_S if stem == "duck-bird" else DESIGN_GOAL_S
         print(f"  wall time {wall:.2f} s (goal <= {limit:g} s: "
               f"{'met' if wall <= limit else 'NOT met'})")
-        summary.append((path.stem, structure.n_units, after.L_max_arm, before.D_max,
+        summary.append((stem, structure.n_units, after.L_max_arm, before.D_max,
                         after.D_max, goal, before.E_shape, after.E_shape, wall,
                         result.iterations, result.status, limit,
                         bool(wall <= limit and after.D_max <= goal
@@ -205,13 +216,47 @@ def section_scaling(args) -> None:
     return {"scaling": {"rows": rows, "exponent": exponent}}
 
 
+def section_spread(args) -> None:
+    """The same optimisation from input poses that differ below the pose solver's own
+    step tolerance (every offset moved by ``--spread-size`` mm, normally distributed):
+    how far one run's figures are from another's that is as correct."""
+    from scissorfab.core.optimisation.table2 import measure
+
+    size, runs = args.spread_size, args.spread_runs
+    print(f"== spread: {runs} runs per design, input poses moved by {size:g} mm "
+          "(the pose solver's step tolerance is 1e-11 of the length scale)")
+    out = []
+    for stem, structure, opts, spacing, _ in closed_designs(args):
+        before, dep = measure(structure, samples=opts.get("samples", 100),
+                              weight=opts.get("weight", 1e-3))
+        rows = []
+        for seed in range(runs):
+            noise = np.random.default_rng(seed).standard_normal(dep.offsets.shape)
+            moved = replace(dep, offsets=dep.offsets + (size if seed else 0.0) * noise)
+            t0 = time.perf_counter()
+            r = optimize(structure, **opts, **spacing, measured=(before, moved))
+            rows.append({"seconds": time.perf_counter() - t0, "iterations": r.iterations,
+                         "E_shape": r.after.E_shape, "D_max": r.after.D_max,
+                         "valid": bool(r.valid)})
+            print(f"  {stem:<17} run {seed} ({'as given' if not seed else 'moved'}): "
+                  f"{rows[-1]['seconds']:6.1f} s {r.iterations:4d} its  E_shape "
+                  f"{r.after.E_shape:.4f}  D_max {r.after.D_max:.2e}  valid {r.valid}")
+        e = np.array([r["E_shape"] for r in rows])
+        t = np.array([r["seconds"] for r in rows])
+        print(f"  {stem:<17} E_shape {e.min():.4f} / {np.median(e):.4f} / {e.max():.4f}, "
+              f"s {t.min():.1f} / {np.median(t):.1f} / {t.max():.1f} (min / median / max)")
+        out.append({"design": stem, "runs": rows})
+    return {"spread": out}
+
+
 SECTIONS = {"designs": section_designs, "ring70": section_ring70, "paper": section_paper,
-            "scaling": section_scaling}
+            "scaling": section_scaling, "spread": section_spread}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("sections", nargs="*", default=list(SECTIONS), choices=list(SECTIONS))
+    ap.add_argument("sections", nargs="*", default=[k for k in SECTIONS if k != "spread"],
+                    choices=list(SECTIONS))
     ap.add_argument("--paper-units", type=int, default=24)
     ap.add_argument("--paper-iterations", type=int, default=20)
     ap.add_argument("--scaling-iterations", type=int, default=6)
@@ -220,6 +265,10 @@ def main() -> None:
     ap.add_argument("--only", default="", help="run only designs whose name contains this")
     ap.add_argument("--separation", choices=("pipeline", "none"), default="pipeline",
                     help="designs: separation as scissorfab.pipeline passes it, or none")
+    ap.add_argument("--spread-runs", type=int, default=6,
+                    help="spread: runs per design (the first from the poses as given)")
+    ap.add_argument("--spread-size", type=float, default=1e-10,
+                    help="spread: how far (mm) the other runs' input poses are moved")
     ap.add_argument("--json", default=None, help="also write the figures here as JSON")
     args = ap.parse_args()
     figures = {}

@@ -31,9 +31,9 @@ CHAIN = {"u0": 200.0, "u1": 80.0}
 OURS = {name for name in errors.__all__
         if isinstance(getattr(errors, name), type)
         and issubclass(getattr(errors, name), ScissorfabError)}
-#: Core files that still raise with a line, each with the count of such raises it holds:
-#: an allowance that is no longer needed fails the scan, so that it is removed.
-STILL_LINES = {"kinematics/pose_model.py": 3}
+#: Core files that still raise with a line, each with the count of such raises it holds
+#: (none): an allowance that is no longer needed fails the scan, so that it is removed.
+STILL_LINES: dict = {}
 
 
 def _raised(call):

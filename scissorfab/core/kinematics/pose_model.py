@@ -36,7 +36,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components, reverse_cuthill_mckee
 
-from ...errors import StructureError
+from ...errors import Code, Problem, StructureError
 from ..model.geometry import cross2, rotate
 from ..model.structure import Structure
 
@@ -116,7 +116,7 @@ class PoseModel:
 
     def __init__(self, structure: Structure, *, pivot: str = "centroid"):
         if pivot not in PIVOTS:
-            raise StructureError(f"pivot: must be one of {PIVOTS}, got {pivot!r}")
+            raise StructureError(Problem("pivot", f"must be one of {PIVOTS}, got {pivot!r}"))
         top = structure.topology
         pins = structure.pins
         n_arms = top.n_arms
@@ -124,14 +124,16 @@ class PoseModel:
         self.n_arms = n_arms
         conn = top.connections
         if conn.shape[0] == 0:
-            raise StructureError("connections: a structure needs at least one connection")
+            raise StructureError(Problem("connections", "a structure needs at least one "
+                                         "connection", Code.LINKAGE))
         arms = conn // 3
         graph = sp.coo_matrix((np.ones(len(conn)), (arms[:, 0], arms[:, 1])),
                               shape=(n_arms, n_arms))
         n_parts, labels = connected_components(graph, directed=False)
         if n_parts > 1:
             lone = int(np.flatnonzero(labels != labels[top.anchor[0] // 3])[0])
-            raise StructureError(f"connections: arm {lone} is not connected to the anchor arms")
+            raise StructureError(Problem("connections", f"arm {lone} is not connected to the "
+                                         "anchor arms", Code.LINKAGE))
         ka, kb = (int(p) // 3 for p in top.anchor)
         self.anchor_arms = (ka, kb)
         centroid = pins.mean(axis=1)
