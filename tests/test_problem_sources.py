@@ -120,15 +120,8 @@ def test_the_scan_finds_a_raise_with_a_line():
     assert _line_raises(tree) == [2, 4]
 
 
-SMALL = """
-[source]
-closed = true
-points = [[0, 0], [30, 0], [30, 30], [0, 30]]
-
-[target]
-closed = true
-points = [[35, -35], [70, 0], [35, 35], [0, 0]]
-"""
+#: A pair too small for the default printed parts (a shared fixture).
+SMALL = (Path(__file__).parent / "fixtures" / "too-small.toml").read_text()
 
 
 def test_a_design_too_small_for_its_parts_is_a_part_fit_of_its_file(tmp_path):

@@ -17,15 +17,8 @@ from scissorfab.fitting import scale_design
 from scissorfab.io.design_file import parse_design
 from scissorfab.pipeline import construct_and_fit
 
-SMALL = """
-[source]
-closed = true
-points = [[0, 0], [30, 0], [30, 30], [0, 30]]
-
-[target]
-closed = true
-points = [[35, -35], [70, 0], [35, 35], [0, 0]]
-"""
+#: A pair too small for the default printed parts (a shared fixture).
+SMALL = (Path(__file__).parent / "fixtures" / "too-small.toml").read_text()
 
 
 def test_round_scale_up_keeps_two_figures_and_never_rounds_down():
