@@ -3,10 +3,11 @@
 Sources 80-200 mm across, targets 2-3x larger; open and closed; equal and different
 vertex counts; the default ``[fabrication]`` (print). Each pair is built with
 ``scissorfab build`` (no slicing) as drawn, which may choose a line chain or smaller
-printed parts to build it at that size (it says so: the "how" column); a pair refused as
-too small for its parts is then built with ``--fit``. Every built structure is read back from its ``structure.json``
-and simulated again over 1,001 samples (closed: D_max against 1e-4 x the longest arm;
-open: exact). Prints one row per pair and asserts nothing; ``--json PATH`` writes the rows.
+printed parts to build it at that size (the build's ``sizing``: the "how" column); a pair
+refused as too small for its parts is then built with ``--fit``. Every built structure is
+read back from its ``structure.json`` and simulated again over 1,001 samples (closed:
+D_max against 1e-4 x the longest arm; open: exact). Prints one row per pair and asserts
+nothing; ``--json PATH`` writes the rows.
 
     python bench/desk_pairs.py [--only NAME ...] [--json desk.json] [--keep DIR]
 """
@@ -91,11 +92,6 @@ def _resimulate(folder: Path) -> dict:
     return {"resim_D_max": d, "resim_ok": bool(ok), "longest_arm": longest}
 
 
-#: How the build's notes begin when it built a pair at its drawn size otherwise than as
-#: constructed: as a line chain, or with smaller parts (scissorfab.fitting).
-DRAWN_NOTES = ("the paper's construction's printed parts overlap", "the default ")
-
-
 def measure_pair(name, spec, work: Path) -> dict:
     path = work / f"{name}.toml"
     path.write_text(_toml(name, *spec))
@@ -114,7 +110,8 @@ def measure_pair(name, spec, work: Path) -> dict:
         try:
             result = build(design, out=work / name, slice_plates=False, pictures=False,
                            fit=True)
-            row["fit"] = next((w for w in result.warnings if w.startswith("--fit")), "")
+            row["fit"] = (str(result.outcome.messages[0]) if result.sizing == "scaled"
+                          else "")
         except ScissorfabError as err2:
             row.update(built=False, error=str(err2), seconds=time.perf_counter() - clock)
             return row
@@ -123,11 +120,12 @@ def measure_pair(name, spec, work: Path) -> dict:
                    seconds=time.perf_counter() - clock)
         return row
     m = result.metrics
-    how = next((w for w in result.warnings if w.startswith(DRAWN_NOTES)), "")
-    if how.startswith(DRAWN_NOTES[0]):
+    if result.sizing == "line chain":
         row["how"] = "line chain"
-    elif how:
-        row["how"] = how.split("built with ")[1].split(" in [fabrication]")[0]
+    elif result.sizing == "smaller parts":
+        parts = result.structure.fabrication
+        row["how"] = (f"{parts['arm_width']:g} mm arms on {parts['pin_diameter']:g} mm "
+                      "pins")
     row.update(built=True, seconds=time.perf_counter() - clock, units=m.get("units"),
                collisions=m.get("collisions"), D_max=m.get("D_max"),
                E_shape=m.get("E_shape"), parts=result.bom.n_distinct_arms)

@@ -94,9 +94,9 @@ def fit_as_drawn(design, *, smaller: bool = True):
        construction with the largest smaller printed parts that fit
        (:func:`.fitting.fit_smaller_parts`).
 
-    Returns ``(design, note, (construction, fit))`` as :func:`fit_to_parts`: the note is
-    "" when the design is built as it is (whose parts may then still overlap: the build
-    refuses it, or scales it with ``--fit``).
+    Returns ``(design, note, (construction, fit))`` as :func:`fit_to_parts`: the note (a
+    :class:`.fitting.SizingNote`) is "" when the design is built as it is (whose parts
+    may then still overlap: the build refuses it, or scales it with ``--fit``).
     """
     from .fitting import fit_line_chain, fit_smaller_parts
 
@@ -128,7 +128,7 @@ def fit_to_parts(design, *, say=None):
         When no scale makes the parts fit (centre lines that cross).
     """
     from .errors import SizeError
-    from .fitting import fit_scale, scale_design, size_advice
+    from .fitting import SizingNote, fit_scale, scale_design, size_advice
 
     design = load_design(design)
     drawn, note, (con, fit) = fit_as_drawn(design, smaller=False)
@@ -147,7 +147,8 @@ def fit_to_parts(design, *, say=None):
             src, tgt = scaled.scales
             keys = (f"scale = {src:g} in [source] and [target]" if src == tgt else
                     f"scale = {src:g} in [source], {tgt:g} in [target]")
-            note = (f"--fit: built at {factor:g}x the drawn size ({keys}), the least at "
-                    f"which the parts fit: as drawn, {first.need.limit}")
+            note = SizingNote(f"--fit: built at {factor:g}x the drawn size ({keys}), the "
+                              f"least at which the parts fit: as drawn, {first.need.limit}",
+                              "scaled")
             return scaled, note, (con, fit)
     raise SizeError(size_advice(design, first))

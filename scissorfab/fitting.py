@@ -28,7 +28,31 @@ if TYPE_CHECKING:
 
 __all__ = ["UNIT_STEPS", "RATIOS", "FIT_SAFETY", "LINE_CHAIN_TRIES", "PART_KEYS", "UnitFit",
            "fit_units", "fit_line_chain", "fit_smaller_parts", "measure_construction",
-           "scale_design", "size_advice", "fit_scale"]
+           "scale_design", "size_advice", "fit_scale", "SizingNote", "SIZINGS"]
+
+#: How a printed design was made buildable at a size its parts fit: as it is, as a line
+#: chain, with smaller printed parts (both at the drawn size), or scaled up (``--fit``).
+SIZINGS = ("as drawn", "line chain", "smaller parts", "scaled")
+
+
+class SizingNote(str):
+    """The build's note on how a design was sized, which reads as its sentence.
+
+    A ``str`` (the report's notes hold it as text); ``how`` says the same as one of
+    :data:`SIZINGS`, for callers to act on.
+    """
+
+    how: str
+
+    def __new__(cls, text: str, how: str):
+        if how not in SIZINGS:
+            raise ValueError(f"how: must be one of {SIZINGS}, got {how!r}")
+        obj = super().__new__(cls, text)
+        obj.how = how
+        return obj
+
+    def __reduce__(self):
+        return (SizingNote, (str(self), self.how))
 
 #: Unit sizes tried, as multiples of the construction's default u0, while the default's
 #: parts overlap (:func:`fit_units` says which of them is kept).
@@ -282,7 +306,7 @@ def fit_line_chain(design, fit: UnitFit):
 
     Returns
     -------
-    (Design, UnitFit, str) or None
+    (Design, UnitFit, SizingNote) or None
         The design with ``[topology] method = "line-chain"`` (and the units per edge and
         u0 found), its fit, and a note saying why.
     """
@@ -306,10 +330,11 @@ def fit_line_chain(design, fit: UnitFit):
         if need.deploys and need.fits:
             keys = (f"units_per_edge = {per}" + ("" if u0 is None else f", u0 = {u0:.4g}")
                     + f", ratio = {ratio:g}")
-            note = (f"the paper's construction's printed parts overlap at the drawn size "
-                    f"({fit.need.limit}); built as a line chain of {con.structure.n_units} "
-                    f"straight units instead ([topology] method = \"line-chain\", {keys}), "
-                    "whose parts clear")
+            note = SizingNote(
+                f"the paper's construction's printed parts overlap at the drawn size "
+                f"({fit.need.limit}); built as a line chain of {con.structure.n_units} "
+                f"straight units instead ([topology] method = \"line-chain\", {keys}), "
+                "whose parts clear", "line chain")
             return chain, UnitFit(con, need, options=((con, need),)), note
     return None
 
@@ -325,7 +350,7 @@ def fit_smaller_parts(design, fit: UnitFit):
 
     Returns
     -------
-    (Design, UnitFit, str) or None
+    (Design, UnitFit, SizingNote) or None
         The design with the smaller parts in its ``[fabrication]``, its fit and a note
         naming the keys.
     """
@@ -352,9 +377,10 @@ def fit_smaller_parts(design, fit: UnitFit):
     else:
         keys = {k: getattr(least, k) for k in ("pin_diameter", "head_diameter", "arm_width")}
     named = ", ".join(f"{k} = {v:g}" for k, v in keys.items())
-    note = (f"the default {p.arm_width:g} mm arms on {p.pin_diameter:g} mm pins do not "
-            f"fit at the drawn size ({fit.need.limit}); built with {named} in "
-            f"[fabrication] (set the part sizes to keep others, or run scissorfab "
-            f"build --fit to keep the defaults at {fit_scale(fit.need.scale):g}x this "
-            "size)")
+    note = SizingNote(
+        f"the default {p.arm_width:g} mm arms on {p.pin_diameter:g} mm pins do not "
+        f"fit at the drawn size ({fit.need.limit}); built with {named} in "
+        f"[fabrication] (set the part sizes to keep others, or run scissorfab "
+        f"build --fit to keep the defaults at {fit_scale(fit.need.scale):g}x this "
+        "size)", "smaller parts")
     return small, found, note

@@ -28,6 +28,7 @@ from .construction import (construct_and_fit, construct_design,  # noqa: F401
                            default_design_path, fit_as_drawn, fit_to_parts)
 from .construction import load_design as _load
 from .designing import DesignOutcome, design_structure, optimizer_separation
+from .fitting import SizingNote
 from .making import make_outputs, named
 
 __all__ = ["DesignOutcome", "Result", "BuildError", "construct_design", "design_structure",
@@ -52,6 +53,10 @@ class Result:
     fabrication : object
         The print or wood result (``PrintResult`` or list of paths).
     bom : BomResult
+    sizing : str
+        How the design was sized for its parts, one of :data:`.fitting.SIZINGS`: "as
+        drawn", at its drawn size as a "line chain" or with "smaller parts", or "scaled"
+        (``fit``).
     """
 
     name: str
@@ -63,6 +68,7 @@ class Result:
     fabrication: object = None
     bom: object = None
     warnings: tuple = field(default_factory=tuple)
+    sizing: str = "as drawn"
 
 
 def build(design=None, *, out=None, process: str | None = None, optimize: bool = True,
@@ -119,9 +125,12 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
         design, fitted, constructed = fit_as_drawn(design)
     outcome = design_structure(design, optimize=optimize, progress=progress,
                                require_parts=not allow_collisions, constructed=constructed)
+    sizing = fitted.how if isinstance(fitted, SizingNote) else "as drawn"
+    report = dict(outcome.report, sizing=sizing)
     if fitted:
-        report = dict(outcome.report, messages=[fitted] + list(outcome.report["messages"]))
-        outcome = replace(outcome, messages=(fitted,) + tuple(outcome.messages), report=report)
+        report["messages"] = [fitted] + list(outcome.report["messages"])
+        outcome = replace(outcome, messages=(fitted,) + tuple(outcome.messages))
+    outcome = replace(outcome, report=report)
     # Everything is made in a staging folder beside out_dir and moved in at the end, so an
     # interrupted or failed build leaves the previous outputs as they were.
     with staging_folder(out_dir) as stage:
@@ -136,7 +145,7 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
     metrics["collisions"] = collisions
     return Result(name=design.name, out_dir=out_dir, structure=structure, outcome=outcome,
                   metrics=metrics, paths=tuple(dict.fromkeys(paths)), fabrication=fab_result,
-                  bom=bom, warnings=tuple(warnings))
+                  bom=bom, warnings=tuple(warnings), sizing=sizing)
 
 
 def check_build_folder(design, out=None) -> Path:

@@ -49,6 +49,7 @@ def test_default_build_writes_every_output(default_build, capsys):
     assert clearance["collisions"] == []
     report = json.loads((out / "report.json").read_text())
     assert report["topology"]["units"] == s.n_units
+    assert report["sizing"] == "as drawn"        # the default design's parts fit as drawn
     # The file says which geometry was made, and the metrics are that geometry's.
     built = report[{"topology": "topology", "optimized": "optimized"}[report["built"]]]
     assert s.metrics["D_max"] == built["D_max"]

@@ -119,6 +119,7 @@ def test_fit_builds_the_pair_at_the_offered_scale(tmp_path, capsys):
     report = json.loads((out / "report.json").read_text())
     fitted = [n for n in report["notes"] if n.startswith("--fit: built at")]
     assert fitted, report["notes"]
+    assert report["sizing"] == "scaled"
     assert json.loads((out / "clearance.json").read_text())["collisions"] == []
     factor = float(fitted[0].split("built at ")[1].split("x")[0])
     structure = json.loads((out / "structure.json").read_text())
@@ -224,6 +225,7 @@ def test_an_open_pair_too_small_for_the_construction_builds_as_a_line_chain():
     assert chain_fit.need.fits and chain_fit.need.deploys
     assert con.structure.n_units < fit.construction.structure.n_units / 3
     assert "line chain" in note and fit.need.limit in note
+    assert note.how == "line chain"                          # said in parts, too
     # a design that chose its own unit size keeps the paper's construction
     own = parse_design(LINE_TO_ARC + "\n[topology]\nu0 = 7.5\n")
     kept, note, _ = fit_as_drawn(own)
@@ -261,7 +263,7 @@ def test_a_print_left_to_default_parts_gets_the_largest_smaller_parts_that_fit()
                for m in con.messages)
     for key in ("arm_width", "pin_diameter"):
         assert f"{key} = {getattr(p, key):g}" in note
-    assert "--fit" in note
+    assert "--fit" in note and note.how == "smaller parts"
     given = parse_design(SQUARE_TO_DIAMOND + "\n[fabrication]\narm_width = 6\n")
     kept, note, (_, fit) = fit_as_drawn(given)
     assert kept.fabrication == given.fabrication and note == "" and fit.need.overlaps
