@@ -33,10 +33,13 @@ from hypothesis import HealthCheck, Phase, given, seed, settings  # noqa: E402
 from fuzzing import design_text, designs, run_case  # noqa: E402
 
 
-def _reason(message: str) -> str:
-    """A refusal without its design and numbers, so that alike ones count together."""
-    rule = message.split(": ", 1)[1] if message.startswith(("/", "fuzz: ")) else message
-    return re.sub(r"-?\d+(\.\d+)?(e[-+]?\d+)?", "#", rule)[:110]
+def _reason(outcome) -> str:
+    """A refusal by its code, key and rule without numbers, so that alike ones count
+    together; another outcome by its detail."""
+    p = outcome.problem
+    rule = re.sub(r"-?\d+(\.\d+)?(e[-+]?\d+)?", "#", p.rule if p is not None
+                  else outcome.detail)
+    return (f"{p.code.value}: {p.key}: {rule}" if p is not None else rule)[:110]
 
 
 def _path(folder: Path, k: int) -> Path:
@@ -78,7 +81,7 @@ def main(argv=None) -> int:
             slowest[:] = [took, design.describe()]
         counts[outcome.kind] += 1
         if outcome.kind.startswith("refused"):
-            reasons[_reason(outcome.detail)] += 1
+            reasons[_reason(outcome)] += 1
         kinds[("closed" if design.source_closed else "open") + "->"
               + ("closed" if design.target_closed else "open")
               + (" +opt" if design.optimize else "")] += 1

@@ -98,6 +98,8 @@ class Outcome:
     kind: str
     detail: str = ""
     failure: str | None = None
+    #: the first problem of a refusal (a :class:`scissorfab.errors.Problem`)
+    problem: object = None
 
     @property
     def ok(self) -> bool:
@@ -287,7 +289,7 @@ def _run_case(d: FuzzDesign, folder: Path, samples: int) -> Outcome:
         if not msg.startswith((f"{design_path}: ", "fuzz: ")):
             return Outcome(f"FAIL: {type(exc).__name__} names no design", msg,
                            failure=f"{type(exc).__name__} that names no design: {msg!r}")
-        return Outcome(f"refused: {type(exc).__name__}", msg)
+        return Outcome(f"refused: {type(exc).__name__}", msg, problem=exc.problems[0])
     except Exception as exc:  # noqa: BLE001 - any other exception is the failure we look for
         return Outcome(f"FAIL: {type(exc).__name__}", str(exc),
                        failure="unhandled exception:\n" + traceback.format_exc())
