@@ -37,9 +37,11 @@ def _reason(outcome) -> str:
     """A refusal by its code, key and rule without numbers, so that alike ones count
     together; another outcome by its detail."""
     p = outcome.problem
-    rule = re.sub(r"-?\d+(\.\d+)?(e[-+]?\d+)?", "#", p.rule if p is not None
-                  else outcome.detail)
-    return (f"{p.code.value}: {p.key}: {rule}" if p is not None else rule)[:110]
+    parts = [p.code.value, p.key, p.rule] if p is not None else [outcome.detail]
+    # numbers out of the key too: a joint unit refused at matched vertex 3 and one at 7
+    # are the same refusal
+    text = ": ".join(re.sub(r"-?\d+(\.\d+)?(e[-+]?\d+)?", "#", x) for x in parts if x)
+    return text[:110]
 
 
 def _path(folder: Path, k: int) -> Path:

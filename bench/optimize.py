@@ -14,8 +14,9 @@ Sections (each can be run alone):
 * ``scaling``  time per outer iteration of the fast method for bent rings of 25 ... 1,000
   units, and the fitted exponent.
 * ``spread``   (not run by default) each closed design optimised ``--spread-runs`` times,
-  from input poses moved by ``--spread-size`` mm (below the pose solver's own step
-  tolerance): the spread of E_shape and of the time that one run's figures are a draw from.
+  from input poses moved by normally distributed offsets of standard deviation
+  ``--spread-size`` mm (about the pose solver's own step tolerance): the spread of E_shape
+  and of the time that one run's figures are a draw from.
 
 Every figure is printed with issue #19's goal for it (duck -> bird <= 5 s, every closed
 design <= 10 s, >= 100 x the paper's method, linear scaling); ``--json PATH`` also writes
@@ -81,6 +82,7 @@ def row_text(label, row) -> str:
 def closed_designs(args):
     """``(name, structure, optimize options, separation options, construction ms)`` of
     every closed design in designs/ (``--only`` filters), set up as the pipeline does."""
+    from scissorfab.construction import fit_as_drawn
     from scissorfab.io.design_file import read_design
     from scissorfab.pipeline import construct_design, optimizer_separation
 
@@ -91,7 +93,12 @@ def closed_designs(args):
         if not (design.source.closed and design.target.closed):
             continue
         t0 = time.perf_counter()
-        built = construct_design(design)  # as the pipeline: fabrication-aware unit size
+        # as the build: the unit size for the parts, and a print whose parts overlap at
+        # the drawn size made with smaller ones
+        if design.fabrication.process == "print":
+            design, _, (built, _) = fit_as_drawn(design)
+        else:
+            built = construct_design(design)
         topo_ms = 1e3 * (time.perf_counter() - t0)
         structure = built.structure.with_records(fabrication=design.fabrication.to_dict())
         # the build's own keys (shape sharing after the optimiser) are not optimize()'s
@@ -217,14 +224,14 @@ def section_scaling(args) -> None:
 
 
 def section_spread(args) -> None:
-    """The same optimisation from input poses that differ below the pose solver's own
-    step tolerance (every offset moved by ``--spread-size`` mm, normally distributed):
-    how far one run's figures are from another's that is as correct."""
+    """The same optimisation from input poses that differ by about the pose solver's own
+    step tolerance (every offset moved by a normal deviate of standard deviation
+    ``--spread-size`` mm): how far one run's figures are from another's as correct."""
     from scissorfab.core.optimisation.table2 import measure
 
     size, runs = args.spread_size, args.spread_runs
-    print(f"== spread: {runs} runs per design, input poses moved by {size:g} mm "
-          "(the pose solver's step tolerance is 1e-11 of the length scale)")
+    print(f"== spread: {runs} runs per design, input poses moved by normal deviates of "
+          f"{size:g} mm (the pose solver's step tolerance is 1e-11 of the length scale)")
     out = []
     for stem, structure, opts, spacing, _ in closed_designs(args):
         before, dep = measure(structure, samples=opts.get("samples", 100),
@@ -255,8 +262,8 @@ SECTIONS = {"designs": section_designs, "ring70": section_ring70, "paper": secti
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("sections", nargs="*", default=[k for k in SECTIONS if k != "spread"],
-                    choices=list(SECTIONS))
+    ap.add_argument("sections", nargs="*", choices=list(SECTIONS),
+                    help="default: every section but spread")
     ap.add_argument("--paper-units", type=int, default=24)
     ap.add_argument("--paper-iterations", type=int, default=20)
     ap.add_argument("--scaling-iterations", type=int, default=6)
@@ -268,11 +275,11 @@ def main() -> None:
     ap.add_argument("--spread-runs", type=int, default=6,
                     help="spread: runs per design (the first from the poses as given)")
     ap.add_argument("--spread-size", type=float, default=1e-10,
-                    help="spread: how far (mm) the other runs' input poses are moved")
+                    help="spread: standard deviation (mm) of the other runs' input pose moves")
     ap.add_argument("--json", default=None, help="also write the figures here as JSON")
     args = ap.parse_args()
     figures = {}
-    for name in args.sections or list(SECTIONS):
+    for name in args.sections or [k for k in SECTIONS if k != "spread"]:
         figures.update(SECTIONS[name](args) or {})
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=1) + "\n")

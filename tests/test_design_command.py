@@ -49,6 +49,8 @@ def test_design_makes_the_structure_the_build_makes_of_a_desk_size_print(tmp_pat
     assert s.n_units == report["units"] == 6 and built.topology["method"] == "line-chain"
     assert report["messages"][0] == note
     assert "printed parts overlap at the drawn size" in note and "line chain" in note
+    # the report beside the structure says so in parts, as the build's does
+    assert json.loads((tmp_path / "report.json").read_text())["sizing"] == "line chain"
 
 
 @pytest.mark.slow

@@ -59,6 +59,13 @@ def _progress(stage, info=None):
         print(f"{stage}{': ' + detail if detail else ''}", file=sys.stderr, flush=True)
 
 
+def _sizing(note) -> str:
+    """How the design was sized for its parts, as ``build``'s report says it."""
+    from ..fitting import SizingNote
+
+    return note.how if isinstance(note, SizingNote) else "as drawn"
+
+
 def _check_outputs(args, design) -> tuple:
     """The structure file and the report beside it, both checked before any work."""
     from ..errors import Code, Problem
@@ -107,7 +114,8 @@ def run(args) -> int:
     with staging_folder(folder / "scissorfab-design") as stage:
         files = [write_structure(structure, stage / out.name),
                  write_text(stage / report_path.name,
-                            json.dumps(outcome.report, indent=1, default=float) + "\n")]
+                            json.dumps(dict(outcome.report, sizing=_sizing(fitted)),
+                                       indent=1, default=float) + "\n")]
         move_in(stage, folder, files, manifest=False)
     m = dict(structure.metrics)
     report = {"design": design.name, "output": str(out), "report": str(report_path),
