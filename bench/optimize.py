@@ -262,8 +262,10 @@ SECTIONS = {"designs": section_designs, "ring70": section_ring70, "paper": secti
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("sections", nargs="*", choices=list(SECTIONS),
-                    help="default: every section but spread")
+    # (no choices=: Python 3.11's argparse checks an empty list of positionals against
+    # them and refuses it)
+    ap.add_argument("sections", nargs="*", metavar="SECTION",
+                    help=f"of {', '.join(SECTIONS)}; default: every section but spread")
     ap.add_argument("--paper-units", type=int, default=24)
     ap.add_argument("--paper-iterations", type=int, default=20)
     ap.add_argument("--scaling-iterations", type=int, default=6)
@@ -278,6 +280,9 @@ def main() -> None:
                     help="spread: standard deviation (mm) of the other runs' input pose moves")
     ap.add_argument("--json", default=None, help="also write the figures here as JSON")
     args = ap.parse_args()
+    unknown = [name for name in args.sections if name not in SECTIONS]
+    if unknown:
+        ap.error(f"sections: {', '.join(unknown)} not among {', '.join(SECTIONS)}")
     figures = {}
     for name in args.sections or [k for k in SECTIONS if k != "spread"]:
         figures.update(SECTIONS[name](args) or {})
