@@ -323,5 +323,21 @@ def test_a_cut_list_written_twice_with_source_date_epoch_is_the_same_bytes(tmp_p
     assert a == b
     now = write(tmp_path / "c", "3", False)
     assert now != a
-    # the fixed metadata are ezdxf's (2000-01-01), only while this file is written
+    # ezdxf's fixed metadata only while this file is written
     assert not ezdxf.options.write_fixed_meta_data_for_testing
+    # the header's dates are the epoch's, local and UTC; without it, the UTC ones are now
+    # too (ezdxf's template has them in 2019)
+    from datetime import datetime, timezone
+
+    from ezdxf.tools import juliandate
+
+    def dates(path):
+        # read from the text: loading the file with ezdxf sets $TDCREATE to its own now
+        lines = path.read_text().split("ENDSEC", 1)[0].splitlines()
+        return [float(lines[lines.index(k) + 2])
+                for k in ("$TDCREATE", "$TDUPDATE", "$TDUCREATE", "$TDUUPDATE")]
+
+    epoch = juliandate(datetime.fromtimestamp(1700000000, timezone.utc).replace(tzinfo=None))
+    assert dates(tmp_path / "a" / "cutlist.dxf") == pytest.approx([epoch] * 4, abs=1e-9)
+    today = juliandate(datetime.now(timezone.utc).replace(tzinfo=None))
+    assert dates(tmp_path / "c" / "cutlist.dxf")[2:] == pytest.approx([today] * 2, abs=0.01)

@@ -9,8 +9,10 @@ are offset outward and holes inward by kerf / 2 so the finished part has its nom
 from __future__ import annotations
 
 import os
+import re
 
 from dataclasses import dataclass
+from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
@@ -289,8 +291,9 @@ def _save_reproducibly(doc, path) -> None:
 
     The CLASSES section is written in a fixed order (ezdxf's follows string hashing). With
     ``SOURCE_DATE_EPOCH`` (reproducible-builds.org), ezdxf's fixed metadata replace the
-    times of creation and writing and the random version GUIDs: the dates read
-    2000-01-01, as ezdxf writes them for reproducible output.
+    random version GUIDs, and the header's four dates (created and updated, local and UTC)
+    are the epoch's; without it they are the time of writing (ezdxf leaves the two UTC
+    ones at its template's 2019 date).
     """
     import ezdxf
     from ezdxf.document import CONST_MARKER_STRING, CREATED_BY_EZDXF
@@ -307,3 +310,35 @@ def _save_reproducibly(doc, path) -> None:
         doc.saveas(path)
     finally:
         ezdxf.options.write_fixed_meta_data_for_testing = before
+    if fixed:
+        # a reproducible build has no time zone: its epoch is every date
+        epoch = datetime.fromtimestamp(int(os.environ["SOURCE_DATE_EPOCH"].strip()),
+                                       timezone.utc)
+        _date_header(Path(path), local=epoch, utc=epoch)
+    else:
+        _date_header(Path(path), local=None, utc=datetime.now(timezone.utc))
+
+
+#: The header's dates, each a Julian date (group code 40) on the line after its name:
+#: $TDCREATE and $TDUPDATE in local time, $TDUCREATE and $TDUUPDATE in UTC.
+_DATES = re.compile(rb"(\$TD(U?)(?:CREATE|UPDATE)\r?\n *40\r?\n)[^\r\n]*")
+
+
+def _date_header(path: Path, *, local, utc) -> None:
+    """Write the dates ``local`` and ``utc`` (datetimes, None to keep ezdxf's) into the
+    header of the saved file ``path``."""
+    from ezdxf.tools import juliandate
+
+    def julian(when):
+        return repr(float(juliandate(when.replace(tzinfo=None)))).encode()
+
+    values = {b"": None if local is None else julian(local),
+              b"U": None if utc is None else julian(utc)}
+
+    def put(m):
+        value = values[m.group(2)]
+        return m.group(0) if value is None else m.group(1) + value
+
+    data = path.read_bytes()
+    head, sep, rest = data.partition(b"ENDSEC")
+    path.write_bytes(_DATES.sub(put, head) + sep + rest)
