@@ -28,7 +28,7 @@ if TYPE_CHECKING:
 
 __all__ = ["UNIT_STEPS", "RATIOS", "FIT_SAFETY", "LINE_CHAIN_TRIES", "PART_KEYS", "UnitFit",
            "fit_units", "fit_line_chain", "fit_smaller_parts", "measure_construction",
-           "scale_design", "size_advice", "fit_scale", "SizingNote", "SIZINGS"]
+           "scale_design", "size_advice", "fit_scale", "SizingNote", "SIZINGS", "sizing_of"]
 
 #: How a printed design was made buildable at a size its parts fit: as it is, as a line
 #: chain, with smaller printed parts (both at the drawn size), or scaled up (``--fit``).
@@ -53,6 +53,12 @@ class SizingNote(str):
 
     def __reduce__(self):
         return (SizingNote, (str(self), self.how))
+
+
+def sizing_of(note) -> str:
+    """The :data:`SIZINGS` entry of a sizing step's note ("" when the design was built as
+    it is, which is "as drawn")."""
+    return note.how if isinstance(note, SizingNote) else "as drawn"
 
 #: Unit sizes tried, as multiples of the construction's default u0, while the default's
 #: parts overlap (:func:`fit_units` says which of them is kept).

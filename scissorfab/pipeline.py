@@ -28,7 +28,7 @@ from .construction import (construct_and_fit, construct_design,  # noqa: F401
                            default_design_path, fit_as_drawn, fit_to_parts)
 from .construction import load_design as _load
 from .designing import DesignOutcome, design_structure, optimizer_separation
-from .fitting import SizingNote
+from .fitting import sizing_of
 from .making import make_outputs, named
 
 __all__ = ["DesignOutcome", "Result", "BuildError", "construct_design", "design_structure",
@@ -68,7 +68,11 @@ class Result:
     fabrication: object = None
     bom: object = None
     warnings: tuple = field(default_factory=tuple)
-    sizing: str = "as drawn"
+
+    @property
+    def sizing(self) -> str:
+        """How the design was sized for its parts (``report.json``'s ``sizing``)."""
+        return self.outcome.report["sizing"]
 
 
 def build(design=None, *, out=None, process: str | None = None, optimize: bool = True,
@@ -125,8 +129,7 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
         design, fitted, constructed = fit_as_drawn(design)
     outcome = design_structure(design, optimize=optimize, progress=progress,
                                require_parts=not allow_collisions, constructed=constructed)
-    sizing = fitted.how if isinstance(fitted, SizingNote) else "as drawn"
-    report = dict(outcome.report, sizing=sizing)
+    report = dict(outcome.report, sizing=sizing_of(fitted))
     if fitted:
         report["messages"] = [fitted] + list(outcome.report["messages"])
         outcome = replace(outcome, messages=(fitted,) + tuple(outcome.messages))
@@ -145,7 +148,7 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
     metrics["collisions"] = collisions
     return Result(name=design.name, out_dir=out_dir, structure=structure, outcome=outcome,
                   metrics=metrics, paths=tuple(dict.fromkeys(paths)), fabrication=fab_result,
-                  bom=bom, warnings=tuple(warnings), sizing=sizing)
+                  bom=bom, warnings=tuple(warnings))
 
 
 def check_build_folder(design, out=None) -> Path:

@@ -59,13 +59,6 @@ def _progress(stage, info=None):
         print(f"{stage}{': ' + detail if detail else ''}", file=sys.stderr, flush=True)
 
 
-def _sizing(note) -> str:
-    """How the design was sized for its parts, as ``build``'s report says it."""
-    from ..fitting import SizingNote
-
-    return note.how if isinstance(note, SizingNote) else "as drawn"
-
-
 def _check_outputs(args, design) -> tuple:
     """The structure file and the report beside it, both checked before any work."""
     from ..errors import Code, Problem
@@ -87,6 +80,7 @@ def run(args) -> int:
     from ..io.staging import move_in, staging_folder
     from ..atomic import write_text
     from ..io.structure_file import write_structure
+    from ..fitting import sizing_of
     from ..pipeline import design_structure, fit_as_drawn
     from .limits import check_samples
 
@@ -114,7 +108,7 @@ def run(args) -> int:
     with staging_folder(folder / "scissorfab-design") as stage:
         files = [write_structure(structure, stage / out.name),
                  write_text(stage / report_path.name,
-                            json.dumps(dict(outcome.report, sizing=_sizing(fitted)),
+                            json.dumps(dict(outcome.report, sizing=sizing_of(fitted)),
                                        indent=1, default=float) + "\n")]
         move_in(stage, folder, files, manifest=False)
     m = dict(structure.metrics)
