@@ -57,6 +57,8 @@ class Code(str, Enum):
     SERVICE = "service"                 # a program or server the run needs is missing or mute
     DEPLOYMENT = "deployment"           # a structure that does not deploy onto its shapes
     COLLISION = "collision"             # parts that collide while the structure deploys
+    SYNTAX = "syntax"                   # a file that its format's parser cannot read
+    JOINT = "joint"                     # a joint that the chosen layers cannot make
 
 
 #: A key as problems name it: a design key, a table entry or an indexed part.

@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from scissorfab.core.model import shapes
 from scissorfab.core.model.geometry import Curve, point_polyline_distance
-from scissorfab.errors import DesignError
+from scissorfab.errors import Code, DesignError
 from scissorfab.fab.params import FabricationParams
 from scissorfab.io.design_file import (MAX_VERTICES, OPTIMIZE_KEYS, PRIMITIVES, TOPOLOGY_KEYS,
                                        parse_design, read_design)
@@ -388,6 +388,7 @@ def test_unknown_keys_suggest_the_nearest_known_key(where, key, suggestion):
 def test_toml_syntax_error_gives_the_line():
     e = refuse("[source]\n" + SQUARE + "closed false\n[target]\n" + BIG_SQUARE)
     assert str(e).startswith("<design>: line 4, column 8: TOML syntax error: ")
+    assert [p.code for p in e.problems] == [Code.SYNTAX]
 
 
 @pytest.mark.parametrize("literal", ["nan", "inf", "-inf", "+nan"])

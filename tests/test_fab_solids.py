@@ -11,7 +11,7 @@ from hypothesis import given, settings, strategies as st
 
 from scissorfab.core.model.examples import hoberman_ring, lazy_tong
 from scissorfab.core.model.structure import Arm, Topology
-from scissorfab.errors import FabricationError
+from scissorfab.errors import Code, FabricationError
 from scissorfab.fab.clearance import segment_distances
 from scissorfab.fab.coupon import coupon_parts
 from scissorfab.fab.mesh_export import to_trimesh
@@ -182,6 +182,7 @@ def test_a_joint_of_two_top_arms_and_a_pin_in_two_joints_are_reported():
     assert not plan.ok
     assert any(f"J{k + 1:03d}" in p and "two top-layer arms" in p for p in plan.problems)
     assert any(p.startswith(f"pin {ids[4]}.o is in 2 joints") for p in plan.problems)
+    assert {p.code for p in plan.problems} == {Code.JOINT}
     assert plan.bottom[k] == -1
 
 

@@ -34,6 +34,7 @@ import numpy as np
 
 from ..core.model.structure import PIN_NAMES, Structure
 from ..core.model.tolerance import TOL
+from ..errors import Code, Problem
 from .hardware import (COUNTERSINK, M3_HEAD, M3_LENGTHS, M3_NUT_HEIGHT, M3_THIN_NUT,
                        M3_WASHER_OD, M3_WASHER_THICKNESS, NUT_POCKET, NUT_SEAT, SCREWS,
                        SPACER_OD, select_hardware, stock_length)
@@ -66,8 +67,9 @@ class PinPlan:
         Joint position at t = 0: the mean of the two pins it joins (mm).
     names : tuple of str, length C
         The pins joined, for messages: ``"S01U01A1.r-S01U02A2.l"``.
-    problems : tuple of str
-        Joints that a two-layer build cannot make.
+    problems : tuple of Problem
+        Joints that a two-layer build cannot make (``Code.JOINT``; the joint is named in
+        the rule, which is the whole line).
     kind : str
         ``"printed"``, ``"snap"``, ``"m3"`` or ``"m2"``.
     zones : ndarray, shape (Z, 3)
@@ -167,16 +169,17 @@ def plan_pins(structure: Structure, params: FabricationParams) -> PinPlan:
     problems = []
     for k in np.flatnonzero(~mixed):
         same = "top" if side[k, 0] == 1 else "bottom"
-        problems.append(f"joint {ids[k]} ({names[k]}) joins two {same}-layer arms; a pin "
-                        f"through two layers needs one top and one bottom arm")
+        problems.append(Problem("", f"joint {ids[k]} ({names[k]}) joins two {same}-layer "
+                                    "arms; a pin through two layers needs one top and one "
+                                    "bottom arm", Code.JOINT))
     t_arm = np.where(mixed, t_arm, np.where(side[:, 0] == 1, t_arm, -1))
     b_arm = np.where(mixed, b_arm, np.where(side[:, 0] == 2, b_arm, -1))
     used, counts = np.unique(conn.reshape(-1), return_counts=True)
     for pin in used[counts > 1]:
         which = [ids[k] for k in np.flatnonzero((conn == pin).any(axis=1))]
-        problems.append(f"pin {top.ids[pin // 3]}.{PIN_NAMES[pin % 3]} is in "
-                        f"{len(which)} joints ({', '.join(which)}); a two-layer joint "
-                        f"holds exactly two arms")
+        problems.append(Problem("", f"pin {top.ids[pin // 3]}.{PIN_NAMES[pin % 3]} is in "
+                                    f"{len(which)} joints ({', '.join(which)}); a two-layer "
+                                    "joint holds exactly two arms", Code.JOINT))
     flat = structure.pin_positions
     positions = (flat[conn[:, 0]] + flat[conn[:, 1]]) / 2
     zones, screw = _zones(params)

@@ -236,9 +236,13 @@ def _fabrication(audit: Audit, table):
 
 
 def _syntax_error(audit: Audit, exc, text: str) -> None:
+    # Before Python 3.14 tomllib names the place only inside its message (3.14 adds
+    # ``msg``, ``lineno`` and ``colno``), so there the place is read from the text.
     msg = str(exc)
     m = re.search(r"\s*\(at line (\d+), column (\d+)\)\s*$", msg)
-    if m:
+    if getattr(exc, "msg", None) and getattr(exc, "lineno", None):
+        where, msg = f"line {exc.lineno}, column {exc.colno}", str(exc.msg)
+    elif m:
         where, msg = f"line {m[1]}, column {m[2]}", msg[: m.start()]
     elif msg.endswith("(at end of document)"):
         where = f"line {max(1, len(text.splitlines()))}, end of file"
@@ -248,7 +252,7 @@ def _syntax_error(audit: Audit, exc, text: str) -> None:
     msg = msg[:1].lower() + msg[1:]
     if msg.startswith("cannot overwrite a value") or msg.startswith("cannot declare"):
         msg += " (a key or table is given twice)"
-    audit.add(where, f"TOML syntax error: {msg}")
+    audit.add(where, f"TOML syntax error: {msg}", Code.SYNTAX)
 
 
 def parse_design(text: str, *, path: Path | None = None) -> Design:
@@ -276,7 +280,8 @@ def parse_design(text: str, *, path: Path | None = None) -> Design:
         _syntax_error(audit, exc, text)
         audit.raise_if_any()
     except RecursionError:
-        audit.add("(file)", "TOML syntax error: arrays or tables nested too deep to read")
+        audit.add("(file)", "TOML syntax error: arrays or tables nested too deep to read",
+                  Code.SYNTAX)
         audit.raise_if_any()
     unknown_keys(audit, "", data, TOP_KEYS, " at the top level",
                  elsewhere="shape keys go under [source] or [target]", other=SHAPE_KEYS)

@@ -14,8 +14,8 @@ from ..core.model.structure import Structure
 from ..core.model.tolerance import TOL
 from ..errors import Code, Problem, StructureError
 
-__all__ = ["FIG13_TIMES", "all_poses", "with_envelope_curves", "deployment_svg", "gif_times",
-           "deployment_gif"]
+__all__ = ["FIG13_TIMES", "all_poses", "check_deployment", "with_envelope_curves",
+           "deployment_svg", "gif_times", "deployment_gif"]
 
 FIG13_TIMES = (0.0, 0.25, 0.5, 0.75, 1.0)
 
@@ -44,7 +44,9 @@ def with_envelope_curves(structure: Structure, deployment: Deployment) -> Struct
                    target=structure.target or Curve(first[1], structure.closed))
 
 
-def _check(structure: Structure, deployment: Deployment) -> None:
+def check_deployment(structure: Structure, deployment: Deployment) -> None:
+    """Refuse a deployment that is not of ``structure`` or holds no time
+    (:class:`StructureError`): every drawing and the viewer start here."""
     if deployment.angles.shape[1:] != (structure.n_arms,):
         raise StructureError(Problem(
             "deployment", f"simulated {deployment.angles.shape[1]} arms, "
@@ -86,7 +88,7 @@ def deployment_svg(structure: Structure, deployment: Deployment, *, times=FIG13_
     str
         An SVG document.
     """
-    _check(structure, deployment)
+    check_deployment(structure, deployment)
     times = [float(t) for t in times]
     if not times or any(not 0.0 <= t <= 1.0 for t in times):
         raise StructureError(Problem("times", "need at least one time, each in [0, 1]", Code.VALUE))
@@ -213,7 +215,7 @@ def deployment_gif(structure: Structure, deployment: Deployment, *, frames: int 
     """
     from PIL import Image, ImageDraw, ImageFont
 
-    _check(structure, deployment)
+    check_deployment(structure, deployment)
     if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)) or frames < 2:
         raise StructureError(Problem(
             "frames", f"must be an integer of at least 2, got {frames!r}", Code.VALUE))

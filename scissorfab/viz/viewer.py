@@ -17,8 +17,7 @@ import numpy as np
 from .drawing import arm_entries, structure_bounds
 from ..core.kinematics.simulate import Deployment
 from ..core.model.structure import Structure
-from ..errors import Code, Problem, StructureError
-from .deployment import all_poses
+from .deployment import all_poses, check_deployment
 
 __all__ = ["viewer_data", "viewer_html"]
 
@@ -44,12 +43,7 @@ def viewer_data(structure: Structure, deployment: Deployment, *, title: str = ""
     Angles are rounded to 1e-7 rad and lengths to 1e-4 mm, which moves no pin by more
     than about 1e-4 mm on a metre-sized structure.
     """
-    if deployment.angles.shape[1:] != (structure.n_arms,):
-        raise StructureError(Problem(
-            "deployment", f"simulated {deployment.angles.shape[1]} arms, "
-                          f"the structure has {structure.n_arms}", Code.VALUE))
-    if deployment.times.size == 0:
-        raise StructureError(Problem("deployment", "holds no simulated time", Code.VALUE))
+    check_deployment(structure, deployment)
     top = structure.topology
     d = np.asarray(deployment.deflections, float)
     lo, hi = structure_bounds(structure, all_poses(structure, deployment))
