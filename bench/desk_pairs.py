@@ -82,13 +82,15 @@ def _across(points) -> float:
 
 def _resimulate(folder: Path) -> dict:
     from scissorfab.core.kinematics.simulate import simulate
+    from scissorfab.core.optimisation.validity import closure_bar
     from scissorfab.io.structure_file import read_structure
 
     s = read_structure(folder / "structure.json")
     dep = simulate(s, samples=1001)
-    longest = float(np.asarray(s.beam_lengths).sum(axis=1).max())
+    longest = s.max_arm_length
     d = float(dep.deflections.max())
-    ok = dep.success and (d <= 1e-4 * longest if s.closed else d <= 1e-6)
+    # closed: the optimiser's closure bar; open: exact (the 1e-6 mm)
+    ok = dep.success and (d <= closure_bar(s) if s.closed else d <= 1e-6)
     return {"resim_D_max": d, "resim_ok": bool(ok), "longest_arm": longest}
 
 

@@ -41,6 +41,7 @@ import numpy as np
 from scissorfab.core.model.examples import hoberman_pins, hoberman_ring
 from scissorfab.core.model.geometry import Curve
 from scissorfab.core.optimisation.optimize import default_min_beam, optimize
+from scissorfab.core.optimisation.validity import CLOSED_DEFLECTION
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Issue #19's goals: duck -> bird optimised in 5 s, every closed design in 10 s, and the
@@ -118,7 +119,7 @@ def section_designs(args) -> None:
         wall = time.perf_counter() - t0
         before = replace(result.before, time_ms=topo_ms)
         after = result.after
-        goal = 1e-4 * after.L_max_arm
+        goal = CLOSED_DEFLECTION * after.L_max_arm
         print(f"{stem}: {structure.n_units} units, min beam "
               f"{default_min_beam(structure):.2f} mm, options {opts}, {spacing or 'no separation'}")
         print(row_text("topology", before))

@@ -12,8 +12,10 @@ import scissorfab.core.optimisation.optimize as optimize_module
 from scissorfab.core.model.examples import hoberman_pins, hoberman_ring, lazy_tong, lazy_tong_pins
 from scissorfab.core.model.geometry import Curve
 from scissorfab.core.optimisation.objective import DeploymentObjective
-from scissorfab.core.optimisation.optimize import (deflection_rounding, measure, never_worse_problems,
-                                      optimize, table2_report)
+from scissorfab.core.optimisation.optimize import (deflection_rounding, measure,
+                                                   never_worse_problems, optimize,
+                                                   table2_report)
+from scissorfab.core.optimisation.validity import closure_bar
 from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.errors import DesignError
 
@@ -106,7 +108,7 @@ def test_optimised_closed_ring_is_confirmed_by_the_plain_simulator():
     assert result.valid and result.status in (0, 1)
     check = simulate(result.structure, samples=1001)
     assert check.success and not check.locks
-    target = 1e-4 * result.structure.max_arm_length
+    target = closure_bar(result.structure)
     assert check.D_max <= target < result.before.D_max
     assert result.after.D_max == pytest.approx(check.D_max, rel=1e-6, abs=1e-9)
     assert result.after.E_shape < result.before.E_shape

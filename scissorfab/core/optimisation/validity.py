@@ -15,11 +15,16 @@ from ..model.structure import Structure
 from ..model.tolerance import TOL
 
 __all__ = ["problems", "ends", "envelope", "envelope_limits", "envelope_exceeds", "EnvelopeGuard",
-           "OPEN_DEFLECTION", "deflection_rounding", "distinct_digits"]
+           "OPEN_DEFLECTION", "CLOSED_DEFLECTION", "closure_bar", "deflection_rounding",
+           "distinct_digits"]
 
 # An open structure deflects only by solver rounding: above this (relative to L_max^arm)
 # something is wrong.
 OPEN_DEFLECTION = 1e-9
+# A closed structure closes when its largest connection deflection over the deployment is
+# at most this fraction of its longest arm: 3.5 um on a 35 mm arm, far inside any pin's
+# play, so the parts fold as simulated.
+CLOSED_DEFLECTION = 1e-4
 # The optimised envelope may not leave the shapes by more than a fixed bar (fractions of
 # each shape's bounding-box diagonal: Eq. 13 mean distance, coverage distance), or by more
 # than the input already does: the shape term is weighted by lambda only, and on a soft
@@ -34,6 +39,14 @@ def deflection_rounding(structure: Structure) -> float:
     The optimiser's never-worse rule uses it too: without it an open structure's 2e-9 mm
     "is worse than" its input's 9e-10 mm."""
     return 0.0 if structure.closed else OPEN_DEFLECTION * structure.max_arm_length
+
+
+def closure_bar(structure: Structure) -> float:
+    """The D_max (mm) at or under which ``structure`` closes over its deployment:
+    CLOSED_DEFLECTION x L_max^arm for a closed structure, the solver rounding
+    (:func:`deflection_rounding`'s OPEN_DEFLECTION x L_max^arm) for an open one."""
+    rel = CLOSED_DEFLECTION if structure.closed else OPEN_DEFLECTION
+    return rel * structure.max_arm_length
 
 
 def problems(structure: Structure, row, dep, *, floor: np.ndarray,
