@@ -22,7 +22,8 @@ import pytest
 from builds import ROOT, STEP_TIME, file_bytes, reference_build, run_build
 
 pytestmark = [pytest.mark.slow,
-              pytest.mark.skipif(not hasattr(os, "fork"), reason="builds run in POSIX subprocesses")]
+              pytest.mark.skipif(not hasattr(os, "fork"),
+                                 reason="builds run in POSIX subprocesses")]
 
 
 def _without_timings(value):

@@ -60,7 +60,8 @@ def _bulge_area(vertices) -> float:
     chord = np.linalg.norm(q - p, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         r = np.where(b != 0, chord / (2 * np.abs(np.sin(theta / 2))), 0.0)
-    return float(area + np.sum(np.sign(theta) * r ** 2 / 2 * (np.abs(theta) - np.sin(np.abs(theta)))))
+    segments = np.sign(theta) * r ** 2 / 2 * (np.abs(theta) - np.sin(np.abs(theta)))
+    return float(area + np.sum(segments))
 
 
 @pytest.mark.parametrize("name", ["lazy tong", "straight ring"])
@@ -124,7 +125,7 @@ def test_square_ends_give_rectangles_reaching_half_a_width_past_the_end_holes(tm
     params = _params(kerf=0.2, square_ends=True)
     _, doc, plan = _write(tmp_path, structure, params)
     g = params.arm_width + params.kerf
-    for k, e in enumerate(_on(doc, "CUT")):
+    for e in _on(doc, "CUT"):
         v = e.get_points("xyb")
         assert len(v) == 4 and all(b == 0 for *_, b in v)
     for k in range(structure.n_arms):

@@ -115,4 +115,4 @@ def test_the_star_shelf_builds_on_four_layers_with_no_option(tmp_path):
         assert "A1 (upper of a pair)" in (out / picture).read_text()
     md = (out / "cutlist.md").read_text()
     assert "## Layers and seats (4 layers)" in md
-    assert f"for an M3 thin nut" in md and "| S01U01A1 | P1 | 2 |" in md
+    assert "for an M3 thin nut" in md and "| S01U01A1 | P1 | 2 |" in md

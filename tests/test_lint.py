@@ -21,7 +21,7 @@ def _run(*args: str) -> subprocess.CompletedProcess:
 
 
 def test_ruff_finds_nothing():
-    done = _run("ruff", "check", "--no-cache", "scissorfab")
+    done = _run("ruff", "check", "--no-cache", "scissorfab", "bench", "designs/tools", "tests")
     assert done.returncode == 0, done.stdout + done.stderr
 
 

@@ -6,7 +6,8 @@ import numpy as np
 
 from scissorfab.core.kinematics.batch_poses import LOOSE
 from scissorfab.core.optimisation.fast_method import _Model
-from scissorfab.core.optimisation.objective import DeploymentObjective, LeastSquaresModel, initial_poses
+from scissorfab.core.optimisation.objective import (DeploymentObjective, LeastSquaresModel,
+                                                    initial_poses)
 from scissorfab.core.kinematics.simulate import simulate
 from test_optimize import perturbed_ring
 
@@ -73,9 +74,9 @@ def test_the_envelope_guard_decides_as_the_full_check_does(monkeypatch):
         for size in (1e-4, 1e-4, 1e-3, 1e-2, 1e-1, 1.0):
             moved = tuple(p + size * rng.standard_normal(p.shape) for p in ends)
             answers.append(envelope_exceeds(ring, moved, limits))
-            calls = []
+            calls: list = []
             monkeypatch.setattr(validity, "envelope",
-                                lambda *a: calls.append(1) or envelope(*a))
+                                lambda *a, calls=calls: calls.append(1) or envelope(*a))
             assert guard.exceeds(moved) == answers[-1]
             monkeypatch.setattr(validity, "envelope", envelope)
             measured.append(bool(calls))

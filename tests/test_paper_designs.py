@@ -153,7 +153,8 @@ def test_every_printed_paper_design_is_checked():
 @pytest.mark.parametrize("path", PRINTED, ids=lambda p: p.stem)
 def test_paper_design_fabrication_is_printable(path):
     """Settings a resin or FDM printer makes: arms and pins not thinner than print,
-    hole play in docs/paper-notes.md's range (SLA 0.1-0.2 mm on the diameter, FDM 0.2-0.3 per side)."""
+    hole play in docs/paper-notes.md's range (SLA 0.1-0.2 mm on the diameter, FDM 0.2-0.3 per
+    side)."""
     fab = read_design(path).fabrication
     assert fab.arm_width >= 3.0 and fab.pin_diameter >= 2.0 and fab.thickness >= 2.0
     assert 0.05 <= fab.hole_clearance <= 0.3

@@ -68,7 +68,8 @@ def test_joint_unit_top_side_at_t1_is_eq9_as_corrected():
     u0, u1, e0, t0, t1 = 10.0, 5.0, 8.0, 0.6, -0.4
     sol = solve_joint_units(u0, u1, np.array([e0]), np.array([t0]), np.array([t1]))
     d2 = (u0 * math.cos(t0 / 2)) ** 2 + (e0 - u0 * math.sin(t0 / 2)) ** 2      # Eq. 8
-    e1 = math.sqrt(d2 - (u1 * math.cos(t1 / 2)) ** 2) + u1 * math.sin(t1 / 2)  # docs/paper-notes.md §2
+    # docs/paper-notes.md §2
+    e1 = math.sqrt(d2 - (u1 * math.cos(t1 / 2)) ** 2) + u1 * math.sin(t1 / 2)
     assert sol.ok[0] and math.isclose(sol.e1[0], e1, rel_tol=1e-12)
     assert math.isclose(sol.d[0], math.sqrt(d2), rel_tol=1e-12)
 

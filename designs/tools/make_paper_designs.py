@@ -196,14 +196,15 @@ corner to the car's lower rear corner, every corner of both kept.""",
 
 # Figs. 13-14 print on a resin (SLA / material-jetting) printer, as the paper's Fig. 14 did:
 # 4.2 mm wide, 3 mm thick arms on 2 mm printed pins (0.1 mm play per side, 0.2 mm on the
-# diameter: docs/paper-notes.md's SLA range), 0.4 mm above the least arm a 2.2 mm hole with 0.8 mm walls
-# allows. SIZING makes the shapes large enough that these arms clear (MARGIN).
+# diameter: docs/paper-notes.md's SLA range), 0.4 mm above the least arm a 2.2 mm hole with
+# 0.8 mm walls allows. SIZING makes the shapes large enough that these arms clear (MARGIN).
 PRINT = {"process": "print", "arm_width": 4.2, "thickness": 3.0, "pin_diameter": 2.0,
          "hole_clearance": 0.1, "head_diameter": 3.4, "material": "SLA resin",
          "density": 1.15}
 
 # 20 x 6 mm birch plywood strips; the project's wood hardware is M3 screws with lock nuts
-# (a 3.4 mm hole: 0.2 mm play per side), kerf of 6 mm ply (docs/paper-notes.md), a 1220 x 610 mm sheet.
+# (a 3.4 mm hole: 0.2 mm play per side), kerf of 6 mm ply (docs/paper-notes.md), a
+# 1220 x 610 mm sheet.
 WOOD = {"process": "wood", "arm_width": 20.0, "thickness": 6.0, "pin_kind": "m3",
         "pin_diameter": 3.0, "hole_clearance": 0.2, "kerf": 0.25,
         "material": "birch plywood 6 mm", "density": 0.68, "sheet": [1220.0, 610.0]}
