@@ -1,7 +1,7 @@
 """Whole builds in a subprocess, shared by tests/test_determinism.py and tests/test_interrupt.py.
 
 The design is tests/fixtures/square-ring.toml, built with ``--no-optimize
---allow-collisions``: a closed structure of 24 units that goes through every stage
+--allow-collisions --no-slice``: a closed structure of 24 units that goes through every stage
 (topology, dense simulation, print fabrication with STEP, BOM, pictures) in seconds.
 :func:`reference_build` builds it once per test session and hands out the folder. Every
 build here sets ``SOURCE_DATE_EPOCH``, the time a STEP header records.
@@ -21,7 +21,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 DESIGN = ROOT / "tests" / "fixtures" / "square-ring.toml"
-BUILD_ARGS = ("--no-optimize", "--allow-collisions")
+# --no-slice: the print-time estimate is PrusaSlicer's, not ours, and it is not the same
+# from run to run (5h 37m 2s, then 5h 37m 4s, for one plate.3mf), so the files compared
+# here leave it out; tests/test_printer.py covers the slicer.
+BUILD_ARGS = ("--no-optimize", "--allow-collisions", "--no-slice")
 
 
 def build_command(out: Path) -> list:

@@ -1,0 +1,95 @@
+"""Golden digests: a change that should leave the outputs alone (a refactor, a move) must
+leave every byte of them alone.
+
+``tests/fixtures/golden/digests.json`` records the SHA-256 of
+
+* the structure file every ``designs/*.toml`` constructs to (``scissorfab design
+  --no-optimize``: the construction, the sizing for its parts, the line chains), and
+* every file of the whole build of ``tests/fixtures/square-ring.toml`` that
+  ``tests/builds.py`` makes (structure, meshes, 3MF, STEP, PDF, BOM, pictures, report;
+  report.json without its measured times).
+
+A change that means to alter them regenerates the file and says why in its commit::
+
+    python tests/test_golden_outputs.py --write
+
+The optimised outputs of the shipped designs take minutes to build, so they are compared
+outside the suite: ``python designs/tools/output_digests.py`` (before and after a change,
+then ``--compare``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from builds import ROOT, reference_build  # noqa: E402
+from design_tools import load_tool  # noqa: E402
+
+GOLDEN = ROOT / "tests" / "fixtures" / "golden" / "digests.json"
+DESIGNS = sorted((ROOT / "designs").glob("*.toml"))
+REGENERATE = "python tests/test_golden_outputs.py --write"
+
+pytestmark = pytest.mark.slow
+
+
+def constructed_digest(path: Path) -> str:
+    """SHA-256 of the structure file that ``path`` constructs to, unoptimised."""
+    from scissorfab.io.design_file import read_design
+    from scissorfab.pipeline import design_structure
+    from scissorfab.structure_json import dumps_structure
+
+    outcome = design_structure(read_design(path), optimize=False)
+    return hashlib.sha256(dumps_structure(outcome.structure).encode()).hexdigest()
+
+
+def build_digests(folder: Path) -> dict:
+    """SHA-256 of every file under ``folder`` (report.json without measured times)."""
+    digest = load_tool("output_digests").file_digest
+    return {str(p.relative_to(folder)): digest(p)
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def golden() -> dict:
+    return json.loads(GOLDEN.read_text())
+
+
+def test_every_shipped_design_is_recorded(golden):
+    assert sorted(golden["constructed"]) == [p.stem for p in DESIGNS]
+
+
+@pytest.mark.parametrize("path", DESIGNS, ids=lambda p: p.stem)
+def test_a_shipped_design_constructs_to_its_recorded_structure(path, golden):
+    assert constructed_digest(path) == golden["constructed"][path.stem], \
+        f"{path.name} constructs to another structure; if that is meant: {REGENERATE}"
+
+
+def test_the_fixture_build_writes_its_recorded_files(golden):
+    got, want = build_digests(reference_build()), golden["fixture_build"]
+    assert sorted(got) == sorted(want)
+    changed = [name for name in want if got[name] != want[name]]
+    assert changed == [], f"these outputs changed; if that is meant: {REGENERATE}"
+
+
+def main() -> int:
+    if sys.argv[1:] != ["--write"]:
+        print(f"usage: {REGENERATE}")
+        return 2
+    record = {"constructed": {p.stem: constructed_digest(p) for p in DESIGNS},
+              "fixture_build": build_digests(reference_build())}
+    GOLDEN.parent.mkdir(parents=True, exist_ok=True)
+    GOLDEN.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {GOLDEN.relative_to(ROOT)}: {len(record['constructed'])} designs, "
+          f"{len(record['fixture_build'])} files of the fixture build")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
