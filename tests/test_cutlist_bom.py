@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scissorfab.core.construction.assembly import assemble
+from scissorfab.core.model.assembly import assemble
 from scissorfab.core.model.examples import hoberman_ring, lazy_tong
 from scissorfab.errors import FabricationError
 from scissorfab.fab.bom import arm_areas, write_bom

@@ -368,3 +368,22 @@ def test_the_pictures_do_not_import_the_fabrication_layer():
     found = {m: sorted(d for d in deps if _inside(d, "scissorfab.fab"))
              for m, deps in _import_graph().items() if _inside(m, "scissorfab.viz")}
     assert {m: d for m, d in found.items() if d} == {}
+
+
+#: The core's stages in the paper's order, each allowed to import only those before it
+#: (optimisation §6-7 needs no construction: it starts from any structure).
+CORE_STAGES = {"model": set(), "kinematics": {"model"}, "construction": {"model", "kinematics"},
+               "optimisation": {"model", "kinematics"}}
+
+
+def test_each_stage_of_the_core_imports_only_the_stages_before_it():
+    def stage(module):
+        parts = module.split(".")
+        return parts[2] if len(parts) > 2 and parts[:2] == ["scissorfab", "core"] else None
+
+    assert sorted(p.name for p in (ROOT / "scissorfab" / "core").iterdir()
+                  if p.is_dir() and (p / "__init__.py").exists()) == sorted(CORE_STAGES)
+    found = {m: sorted({stage(d) for d in deps if stage(d) not in (None, stage(m))}
+                       - CORE_STAGES[stage(m)])
+             for m, deps in _import_graph().items() if stage(m) in CORE_STAGES}
+    assert {m: d for m, d in found.items() if d} == {}

@@ -83,7 +83,7 @@ def test_anchor_motion_is_as_formats_states():
 
 
 def test_anchor_direction_turns_the_shorter_way():
-    from scissorfab.core.construction.assembly import assemble
+    from scissorfab.core.model.assembly import assemble
 
     tong = lazy_tong(2)
     # Rotate the t = 1 anchor by 350 degrees: the shorter way is -10 degrees.

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from scissorfab.core.construction.assembly import assemble
+from scissorfab.core.model.assembly import assemble
 from scissorfab.core.model.geometry import cross2
 from scissorfab.core.construction.line_chain import normals, pivots
 from scissorfab.core.optimisation.separation import SameLayerPairs, deployed_pins, segment_distance

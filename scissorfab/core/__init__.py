@@ -5,7 +5,7 @@ Nothing here does file I/O, prints, imports a CAD package or anything of scissor
 the core and :mod:`scissorfab.errors`.
 """
 
-from .construction.assembly import arm_id, assemble, chain_topology
+from .model.assembly import arm_id, assemble, chain_topology
 from .model.geometry import Curve, point_polyline_distance
 from .kinematics.kinematics import PoseProblem, anchor_placement
 from .kinematics.simulate import Deployment, Lock, PoseSolution, SolverOptions, simulate, solve_pose

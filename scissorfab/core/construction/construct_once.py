@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import Code, Problem, TopologyError
-from .assembly import assemble
+from ..model.assembly import assemble
 from ..model.geometry import Curve
 from .joint_units import joint_health, joint_unit_pins, solve_joint_units
 from .layout import MatchedPair, layout

@@ -32,7 +32,7 @@ from scipy.optimize import least_squares
 from scipy.sparse import lil_matrix
 
 from ...errors import Code, Problem, TopologyError
-from .assembly import assemble
+from ..model.assembly import assemble
 from ..model.geometry import Curve, cross2
 from ..model.structure import Structure
 from ..model.tolerance import TOL

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import Code, Problem, StructureError
-from ..construction.assembly import assemble
+from .assembly import assemble
 from .geometry import cross2
 from .structure import ScissorUnit, Structure
 

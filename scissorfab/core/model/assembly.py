@@ -13,8 +13,8 @@ from typing import Sequence
 import numpy as np
 
 from ...errors import Code, Problem, StructureError
-from ..model.geometry import Curve
-from ..model.structure import Structure, Topology
+from .geometry import Curve
+from .structure import Structure, Topology
 
 __all__ = ["assemble", "chain_topology", "arm_id"]
 
