@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .acceptance import COVER_BAR, SHAPE_BAR
+from .core.model.tolerance import TOL
 from .errors import Code, Problem, TopologyError
 
 if TYPE_CHECKING:
@@ -131,7 +132,7 @@ def _candidates(design, con, ratio, steps):
         if q["shape_ratio"] > SHAPE_BAR or q["coverage_ratio"] > COVER_BAR:
             tried.append(f"{where} (misses the envelope bar)")
             break       # the envelope only gets farther from the curves with larger units
-        if bigger.target_scale > con.target_scale * (1 + 1e-9):
+        if bigger.target_scale > con.target_scale * (1 + TOL.relative):
             tried.append(f"{where} (scales the target)")
             continue
         got = measure_construction(design, bigger)

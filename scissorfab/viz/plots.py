@@ -8,6 +8,7 @@ import numpy as np
 
 from .drawing import STYLE, path_data, svg_document
 from ..core.kinematics.simulate import Deployment
+from ..core.model.tolerance import TOL
 from ..errors import Code, Problem, StructureError
 
 __all__ = ["nice_ticks", "deflection_series", "deflection_svg"]
@@ -25,13 +26,14 @@ def nice_ticks(lo: float, hi: float, *, count: int = 5) -> np.ndarray:
     if not hi > lo:
         hi = lo + max(abs(lo), 1.0)
     raw = (hi - lo) / max(count, 1)
-    # the 1e-9 factors below absorb float round-off in lo / step, not a geometric tolerance
+    # TOL.relative below absorbs float round-off in raw and lo / step (fractions of a step),
+    # not a geometric tolerance
     power = 10.0 ** np.floor(np.log10(raw))
-    step = power * next(m for m in (1, 2, 2.5, 5, 10) if m * power >= raw * (1 - 1e-9))
-    first = np.floor(lo / step + 1e-9) * step
-    last = np.ceil(hi / step - 1e-9) * step
+    step = power * next(m for m in (1, 2, 2.5, 5, 10) if m * power >= raw * (1 - TOL.relative))
+    first = np.floor(lo / step + TOL.relative) * step
+    last = np.ceil(hi / step - TOL.relative) * step
     ticks = first + step * np.arange(int(round((last - first) / step)) + 1)
-    return np.where(np.abs(ticks) < 1e-9 * step, 0.0, ticks)
+    return np.where(np.abs(ticks) < TOL.relative * step, 0.0, ticks)
 
 
 def deflection_series(deployment: Deployment) -> dict:

@@ -21,6 +21,11 @@ class Tolerance:
         An arm whose r pin lies within this distance of the line l–o is straight (mm).
     constraint : float
         Relative tolerance when checking a unit type's defining equation.
+    relative : float
+        Relative slack of a comparison against a bar or a limit (``x <= bar * (1 +
+        relative)``, ``x < floor * (1 - relative)``): a figure recomputed in another order
+        of operations differs from the one it was compared with by float round-off, which
+        must not turn an equal value into a break of the rule.
     solver_step : float
         Pose solver stops when the scaled step is below this (mm).
     solver_cost : float
@@ -36,6 +41,7 @@ class Tolerance:
     zero_edge: float = 1e-6
     straight: float = 1e-9
     constraint: float = 1e-9
+    relative: float = 1e-9
     solver_step: float = 1e-11
     solver_cost: float = 1e-15
     max_rotation_step: float = 0.25

@@ -38,6 +38,7 @@ from ..kinematics.simulate import Deployment
 from .straighten import fit_straight_arms
 from ..model.parts import hole_diameter, least_beam
 from ..model.structure import Structure
+from ..model.tolerance import TOL
 from .table2 import (DENSE_SAMPLES, Table2Row, measure, measure_times, never_worse_problems,
                      table2_report)
 from .tied import ShapeTie, TiedObjective
@@ -124,7 +125,7 @@ def _contacts(result: OptimizeResult, contact) -> int:
     dep = result.deployment
     pins = deployed_pins(result.structure.pins, dep.angles, dep.offsets)
     _, dist = SameLayerPairs(result.structure.topology).distances(pins, float(contact))
-    return int((dist < float(contact) * (1 - 1e-9)).sum())
+    return int((dist < float(contact) * (1 - TOL.relative)).sum())
 
 
 def _better_start(fitted: OptimizeResult, kept: OptimizeResult, contact) -> OptimizeResult:

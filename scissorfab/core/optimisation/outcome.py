@@ -169,10 +169,10 @@ class Prepared:
 
     # E_shape at t = 0 and 1 is the dense one; the sampled D_max is at most the dense.
     def shape_ok(self, e_shape: float) -> bool:
-        return self.straight or e_shape <= self.reference.E_shape * (1 + 1e-9) + TOL.length
+        return self.straight or e_shape <= self.reference.E_shape * (1 + TOL.relative) + TOL.length
 
     def closure_ok(self, d_max: float) -> bool:
-        return d_max <= max(self.reference.D_max, self.rounding) * (1 + 1e-9) + TOL.length
+        return d_max <= max(self.reference.D_max, self.rounding) * (1 + TOL.relative) + TOL.length
 
     def no_worse(self, e_shape: float, d_max: float) -> bool:
         return self.shape_ok(e_shape) and self.closure_ok(d_max)

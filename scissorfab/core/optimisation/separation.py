@@ -324,7 +324,7 @@ class SeparationRule:
     def violations(self, pins: np.ndarray):
         """Pairs (P, 2) closer than allowed at ``pins`` (S, A, 3, 2), and their distances."""
         pairs, dist = self.pairs.distances(pins, self.separation)
-        bad = dist < self.floors(pairs) * (1 - 1e-9) - TOL.length
+        bad = dist < self.floors(pairs) * (1 - TOL.relative) - TOL.length
         return pairs[bad], dist[bad]
 
     def approach(self, pins: np.ndarray, margin: float, near: tuple | None = None):

@@ -73,7 +73,7 @@ class Spacing:
             if b is batch:
                 return out
         a, floor = self.rule.approach(batch.pins, self.margin, self._candidates(batch.pins))
-        bad = bool(np.any(a.dist < floor * (1 - 1e-9) - TOL.length))
+        bad = bool(np.any(a.dist < floor * (1 - TOL.relative) - TOL.length))
         f = np.maximum(self._threshold(a.pairs, floor) - a.dist, 0.0)
         keep = f > 0
         a = type(a)(*(x[keep] for x in (a.pairs, a.sample, a.pins, a.weights, a.dist)))

@@ -28,6 +28,7 @@ from scipy.optimize import least_squares
 from ...errors import Code, Problem, StructureError
 from ..model.geometry import cross2, perp
 from ..model.structure import Structure
+from ..model.tolerance import TOL
 
 __all__ = ["StraightFit", "fit_straight_arms"]
 
@@ -137,7 +138,7 @@ def fit_straight_arms(structure: Structure, end_pins: tuple, *, floor) -> Straig
             r = [got[t][k] - goal[t][k] for t in (0, 1) for k in (0, 1)]
             return np.concatenate(r + [_FLAT_WEIGHT * np.minimum(heights - held, 0.0)])
 
-        sol = least_squares(residual, np.maximum(x0, lo * (1 + 1e-9)), bounds=(lo, np.inf),
+        sol = least_squares(residual, np.maximum(x0, lo * (1 + TOL.relative)), bounds=(lo, np.inf),
                             x_scale="jac")
         beams[a1], beams[a2] = sol.x[:2], sol.x[2:]
         got, _ = _reach(left, sol.x, sides)

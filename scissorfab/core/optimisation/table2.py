@@ -130,7 +130,7 @@ def never_worse_problems(row: Table2Row, reference: Table2Row, *,
         new, old = getattr(row, name), getattr(reference, name)
         if name == "D_max":
             old = max(old, rounding)
-        if math.isfinite(old) and not new <= old * (1 + 1e-9) + TOL.length:
+        if math.isfinite(old) and not new <= old * (1 + TOL.relative) + TOL.length:
             a, b = distinct_digits(new, old)
             p.append(f"{name} {a} mm is worse than the input's {b} mm")
     return p

@@ -67,7 +67,7 @@ def problems(structure: Structure, row, dep, *, floor: np.ndarray,
         p.append(first + more)
     elif not dep.success:
         p.append(dep.message)
-    short = structure.beam_lengths < floor * (1 - 1e-9)
+    short = structure.beam_lengths < floor * (1 - TOL.relative)
     if short.any():
         k = int(np.argwhere(short)[0, 0])
         p.append(f"beam lengths: {int(short.sum())} beams are shorter than allowed (arm "
@@ -131,7 +131,7 @@ def envelope_problems(structure: Structure, dep, limits: dict) -> list:
     p = []
     for (end, what), value in envelope(structure, ends(structure, dep)).items():
         limit = limits.get((end, what))
-        if limit is not None and value > limit * (1 + 1e-9):
+        if limit is not None and value > limit * (1 + TOL.relative):
             p.append(f"the envelope leaves the {'target' if end else 'source'} at t = {end}: "
                      f"{what} {value:.2%} of its diagonal (allowed {limit:.2%})")
     return p
@@ -140,7 +140,7 @@ def envelope_problems(structure: Structure, dep, limits: dict) -> list:
 def envelope_exceeds(structure: Structure, end_pins, limits: dict) -> bool:
     """Whether world pins (A, 3, 2) at t = 0 and t = 1 (``end_pins``) leave the shapes by
     more than ``limits`` allows: the check of :func:`envelope_problems` on given poses."""
-    return any(value > limits.get(key, np.inf) * (1 + 1e-9)
+    return any(value > limits.get(key, np.inf) * (1 + TOL.relative)
                for key, value in envelope(structure, end_pins).items())
 
 
@@ -179,7 +179,7 @@ class EnvelopeGuard:
             return False
         figures = envelope(self.structure, end_pins)
         self._measured = (points, figures)
-        return any(value > self.limits.get(key, np.inf) * (1 + 1e-9)
+        return any(value > self.limits.get(key, np.inf) * (1 + TOL.relative)
                    for key, value in figures.items())
 
     def _within(self, points, measured, figures) -> bool:
@@ -193,7 +193,7 @@ class EnvelopeGuard:
             if curve is None:
                 return False
             bound = value + delta / curve.diagonal + slack
-            if bound > self.limits.get((end, what), np.inf) * (1 + 1e-9):
+            if bound > self.limits.get((end, what), np.inf) * (1 + TOL.relative):
                 return False
         return True
 
