@@ -8,6 +8,7 @@ structure file's ``metrics``.
 
 from __future__ import annotations
 
+from .core.model.bars import ENVELOPE_COVERAGE, ENVELOPE_SHAPE, EXACT_DEFLECTION
 from .core.optimisation.optimize import DENSE_SAMPLES
 from .errors import BuildError, Code, Problem
 
@@ -16,7 +17,7 @@ __all__ = ["SHAPE_BAR", "COVER_BAR", "STRAIGHT_SHAPE_BAR", "STRAIGHT_COVER_BAR",
            "structure_metrics"]
 
 #: The envelope bar (E_shape and coverage distance, fractions of each shape's diagonal).
-SHAPE_BAR, COVER_BAR = 0.02, 0.05
+SHAPE_BAR, COVER_BAR = ENVELOPE_SHAPE, ENVELOPE_COVERAGE
 #: The same for straight arms (§7), which trade the fit for flat stock (the line -> chair
 #: ends 0.7 % and 6.3 % of its target's diagonal off); far beyond these the structure
 #: deploys into another shape (a lazy tong where a star was asked for).
@@ -48,7 +49,7 @@ def check_coarse_grids(design, structure) -> None:
 
 #: The end-deflection bar: the constructed structure, driven only by its anchor, reproduces its
 #: constructed states to this connection deflection at t = 0 and t = 1 (mm).
-END_DEFLECTION = 1e-6
+END_DEFLECTION = EXACT_DEFLECTION
 
 
 def check_ends(design, dep, *, optimised: bool) -> None:

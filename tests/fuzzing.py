@@ -41,6 +41,7 @@ import numpy as np
 from hypothesis import assume
 from hypothesis import strategies as st
 
+from scissorfab.core.model.bars import ENVELOPE_COVERAGE, ENVELOPE_SHAPE, EXACT_DEFLECTION
 from scissorfab.core.model.geometry import curve_problems
 from scissorfab.core.model.metrics import coverage, shape_error
 from scissorfab.core.kinematics.simulate import simulate
@@ -51,12 +52,8 @@ from scissorfab.pipeline import design_structure
 from strategies import place_curve
 
 __all__ = ["FuzzDesign", "Outcome", "designs", "curves", "run_case", "design_text",
-           "BAR_DEFLECTION", "BAR_SHAPE", "BAR_COVERAGE", "RESIMULATE_SAMPLES"]
+           "RESIMULATE_SAMPLES"]
 
-#: Issue 3's bar.
-BAR_DEFLECTION = 1e-6      # mm, connection deflection at both ends (every t when open)
-BAR_SHAPE = 0.02           # E_shape (Eq. 13) / bounding-box diagonal, both states
-BAR_COVERAGE = 0.05        # coverage distance / bounding-box diagonal, both states
 #: Issue 4's target for optimised closed structures, as a fraction of the longest arm.
 OPTIMISED_ENDS = 1e-4
 #: Relative slack between the reported D_max and the re-simulated one.
@@ -214,22 +211,22 @@ def _bar(structure, samples: int, *, optimised: bool, reported: float):
         return problems, math.inf
     last = len(dep.times) - 1
     d0, d1 = float(dep.deflections[0].max()), float(dep.deflections[last].max())
-    if not (optimised and structure.closed) and not (d0 <= BAR_DEFLECTION
-                                                     and d1 <= BAR_DEFLECTION):
+    if not (optimised and structure.closed) and not (d0 <= EXACT_DEFLECTION
+                                                     and d1 <= EXACT_DEFLECTION):
         problems.append(f"deflection at the ends {d0:.3g} / {d1:.3g} mm")
-    if not structure.closed and not dep.D_max <= BAR_DEFLECTION:
+    if not structure.closed and not dep.D_max <= EXACT_DEFLECTION:
         problems.append(f"open structure deflects by {dep.D_max:.3g} mm at t = {dep.D_max_t:.3g}")
     # Solves from different starting poses agree to round-off, far below the bar.
-    if not dep.D_max <= reported * (1 + REPORT_SLACK) + 0.1 * BAR_DEFLECTION:
+    if not dep.D_max <= reported * (1 + REPORT_SLACK) + 0.1 * EXACT_DEFLECTION:
         problems.append(f"D_max {dep.D_max:.6g} mm over {samples} samples, but the pipeline "
                         f"reported {reported:.6g} mm over its denser grid")
     for k, curve, name in ((0, structure.source, "t = 0"), (last, structure.target, "t = 1")):
         pins = dep.arm_pins(structure.pins, k)
         e = shape_error(structure, pins, curve) / curve.diagonal
         c = coverage(structure, pins, curve) / curve.diagonal
-        if not e <= BAR_SHAPE:
+        if not e <= ENVELOPE_SHAPE:
             problems.append(f"E_shape at {name} is {e:.2%} of the diagonal")
-        if not c <= BAR_COVERAGE:
+        if not c <= ENVELOPE_COVERAGE:
             problems.append(f"coverage at {name} is {c:.2%} of the diagonal")
     return problems, max(d0, d1)
 
@@ -309,7 +306,7 @@ def _run_case(d: FuzzDesign, folder: Path, samples: int) -> Outcome:
                                + "; ".join(problems))
     if not optimised:
         return Outcome("ok", f"{written.n_units} units")
-    closure = ("ends within 1e-6 mm" if ends <= BAR_DEFLECTION else
+    closure = ("ends within 1e-6 mm" if ends <= EXACT_DEFLECTION else
                "ends within 1e-4 x arm" if ends <= OPTIMISED_ENDS * written.max_arm_length
                else "ends above 1e-4 x arm")
     kind = f"ok (optimised, status {result.status}, {closure})" if written.closed else \

@@ -10,11 +10,13 @@ import pytest
 
 import scissorfab.core.optimisation.optimize as optimize_module
 from scissorfab.core.model.examples import hoberman_pins, hoberman_ring, lazy_tong, lazy_tong_pins
+from scissorfab.core.model.bars import ENVELOPE_COVERAGE
 from scissorfab.core.model.geometry import Curve
 from scissorfab.core.optimisation.objective import DeploymentObjective
 from scissorfab.core.optimisation.optimize import (deflection_rounding, measure,
                                                    never_worse_problems, optimize,
                                                    table2_report)
+from scissorfab.core.model.tolerance import TOL
 from scissorfab.core.optimisation.validity import closure_bar
 from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.errors import DesignError
@@ -404,19 +406,32 @@ def test_steps_that_leave_the_shape_are_refused():
     design = read_design(Path(__file__).parent / "fixtures" / "fuzz-open-coverage.toml")
     structure = construct_design(design).structure
     source = structure.source
-    assert coverage(structure, structure.pins, source) <= 0.05 * source.diagonal
+    assert coverage(structure, structure.pins, source) <= ENVELOPE_COVERAGE * source.diagonal
     res = optimize(structure, samples=20, max_iterations=3)
     assert res.valid and res.status in (0, 1)
     assert res.iterations >= 1 and res.after.E_shape < res.before.E_shape
     out = res.structure
-    assert coverage(out, out.pins, source) <= 0.05 * source.diagonal * (1 + 1e-9)
+    assert coverage(out, out.pins, source) <= (ENVELOPE_COVERAGE * source.diagonal
+                                               * (1 + TOL.relative))
     check = simulate(out, samples=1001)
     end = check.arm_pins(out.pins, len(check.times) - 1)
     target = out.target
     assert coverage(out, end, target) <= max(
-        0.05 * target.diagonal,
+        ENVELOPE_COVERAGE * target.diagonal,
         coverage(structure, simulate(structure, samples=1001).arm_pins(structure.pins, 1000),
-                 target)) * (1 + 1e-9)
+                 target)) * (1 + TOL.relative)
+
+
+def test_the_optimiser_and_the_build_hold_the_envelope_to_one_bar():
+    from scissorfab.acceptance import COVER_BAR, SHAPE_BAR
+    from scissorfab.core.optimisation.validity import envelope_limits
+
+    # an input well inside the bar may worsen up to the build's own bar, and no further
+    inside = {(end, what): 0.001 for end in (0, 1) for what in ("E_shape", "coverage")}
+    assert envelope_limits(inside) == {(end, what): SHAPE_BAR if what == "E_shape" else COVER_BAR
+                                       for end, what in inside}
+    # an input already outside it may not get worse than it is
+    assert envelope_limits({(1, "coverage"): 3 * COVER_BAR}) == {(1, "coverage"): 3 * COVER_BAR}
 
 
 def _closest_same_layer(structure, samples=1001):

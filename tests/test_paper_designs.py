@@ -17,6 +17,7 @@ import pytest
 
 from scissorfab.core.construction.correspondence import correspond
 from scissorfab.core.model.geometry import curve_problems
+from scissorfab.core.model.bars import ENVELOPE_COVERAGE, ENVELOPE_SHAPE, EXACT_DEFLECTION
 from scissorfab.core.model.metrics import coverage, shape_error
 from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.core.construction.topology import construct
@@ -28,9 +29,6 @@ from design_tools import load_tool
 ROOT = Path(__file__).resolve().parent.parent
 DESIGNS = ROOT / "designs"
 ALL = sorted(DESIGNS.glob("*.toml"))
-# Issue 3's bar, as fractions of the shape's bounding-box diagonal.
-SHAPE_BAR, COVER_BAR = 0.02, 0.05
-EXACT = 1e-6  # mm: open structures deploy with no deflection
 
 
 GENERATOR = load_tool("make_paper_designs")
@@ -115,14 +113,15 @@ def _deploy_and_check(path, *, exact: bool):
     assert dep.success
     last = len(dep.times) - 1
     # Both constructed states close (issue 3's bar), whatever happens in between.
-    assert dep.deflections[0].max() <= EXACT and dep.deflections[last].max() <= EXACT
-    assert np.abs(dep.arm_pins(s.pins, 0) - s.pins).max() <= EXACT
+    assert dep.deflections[0].max() <= EXACT_DEFLECTION
+    assert dep.deflections[last].max() <= EXACT_DEFLECTION
+    assert np.abs(dep.arm_pins(s.pins, 0) - s.pins).max() <= EXACT_DEFLECTION
     if exact:
-        assert dep.D_max <= EXACT
+        assert dep.D_max <= EXACT_DEFLECTION
     for k, curve in ((0, c.source), (last, c.target)):
         pins = dep.arm_pins(s.pins, k)
-        assert shape_error(s, pins, curve) <= SHAPE_BAR * curve.diagonal
-        assert coverage(s, pins, curve) <= COVER_BAR * curve.diagonal
+        assert shape_error(s, pins, curve) <= ENVELOPE_SHAPE * curve.diagonal
+        assert coverage(s, pins, curve) <= ENVELOPE_COVERAGE * curve.diagonal
 
 
 OPEN = [p for p in ALL if not (read_design(p).source.closed and read_design(p).target.closed)]

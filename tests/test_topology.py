@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from scissorfab.core.model import shapes
+from scissorfab.core.model.bars import EXACT_DEFLECTION
 from scissorfab.core.model.geometry import Curve, cross2
 from scissorfab.core.construction.joint_units import joint_unit_pins, solve_joint_units
 from scissorfab.core.model.metrics import coverage, e_shape, shape_error
@@ -18,8 +19,6 @@ from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.core.construction.topology import construct
 from scissorfab.core.model.units import unit_kinds
 from scissorfab.errors import TopologyError
-
-EXACT = 1e-6   # mm
 
 
 def _dims(p):
@@ -116,7 +115,7 @@ def test_transition_units_solve_eq10_and_deploy_as_parallel_units(n_ideal):
 def _deploys_exactly(con, samples=41):
     dep = simulate(con.structure, samples=samples)
     assert dep.success and not dep.locks, dep.message
-    assert dep.D_max <= EXACT
+    assert dep.D_max <= EXACT_DEFLECTION
     p1 = dep.arm_pins(con.structure.pins, len(dep.times) - 1)
     assert np.abs(p1 - con.pins_t1).max() < 1e-6
     return dep
@@ -171,7 +170,8 @@ def test_closed_reflex_and_concave_change_closes_at_both_ends():
     assert (np.sign(th0) * np.sign(th1) < 0).any()
     dep = simulate(con.structure, samples=21)
     assert not dep.locks, dep.message
-    assert dep.deflections[0].max() <= EXACT and dep.deflections[-1].max() <= EXACT
+    assert dep.deflections[0].max() <= EXACT_DEFLECTION
+    assert dep.deflections[-1].max() <= EXACT_DEFLECTION
 
 
 def test_structure_layout_anchor_layers_and_envelope_order():
@@ -200,7 +200,7 @@ def test_too_small_target_is_scaled_to_the_smallest_feasible_size():
     assert any("scaled by" in m for m in con.messages)
     assert np.all(con.target.edge_lengths > con.source.edge_lengths)
     dep = simulate(con.structure, samples=21)
-    assert dep.deflections[-1].max() <= EXACT
+    assert dep.deflections[-1].max() <= EXACT_DEFLECTION
     # smallest for these unit lines: a touch smaller is refused, a touch larger needs none
     opts = {"u0": 5.0, "e0": 5.0, "side": "right"}
     scale = construct(src, small, **opts).target_scale

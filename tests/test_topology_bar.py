@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
+from scissorfab.core.model.bars import ENVELOPE_COVERAGE, ENVELOPE_SHAPE, EXACT_DEFLECTION
 from scissorfab.core.model.metrics import coverage, shape_error
 from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.core.construction.topology import construct
@@ -34,9 +35,6 @@ from strategies import shape_pairs
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ("line-arc", "zigzag-wave", "hook-open", "square-circle", "triangle-hexagon",
             "blob-star")
-EXACT = 1e-6            # mm
-SHAPE_BAR = 0.02        # of the bounding-box diagonal
-COVER_BAR = 0.05
 RANDOM_EXAMPLES = int(os.environ.get("SCISSORFAB_BAR_EXAMPLES", "8"))
 
 
@@ -48,7 +46,7 @@ def pin_tolerance(structure) -> float:
     long chain's far end can sit a little off while every joint closes. A wrong branch
     would be millimetres off.
     """
-    return EXACT + 1e-12 * structure.target.diagonal * structure.n_units ** 2
+    return EXACT_DEFLECTION + 1e-12 * structure.target.diagonal * structure.n_units ** 2
 
 
 def assert_bar(con, *, samples: int) -> dict:
@@ -57,19 +55,19 @@ def assert_bar(con, *, samples: int) -> dict:
     assert dep.times[-1] == 1.0 and not dep.locks, dep.message
     k1 = len(dep.times) - 1
     d0, d1 = dep.deflections[0].max(), dep.deflections[k1].max()
-    assert d0 <= EXACT and d1 <= EXACT, (d0, d1)
+    assert d0 <= EXACT_DEFLECTION and d1 <= EXACT_DEFLECTION, (d0, d1)
     p0, p1 = dep.arm_pins(s.pins, 0), dep.arm_pins(s.pins, k1)
-    assert np.abs(p0 - s.pins).max() <= EXACT
+    assert np.abs(p0 - s.pins).max() <= EXACT_DEFLECTION
     assert np.abs(p1 - con.pins_t1).max() <= pin_tolerance(s)
     if not s.closed:
-        assert dep.D_max <= EXACT, dep.D_max
+        assert dep.D_max <= EXACT_DEFLECTION, dep.D_max
     out = {"D_max": dep.D_max}
     for t, pins, curve in ((0, p0, s.source), (1, p1, s.target)):
         diag = curve.diagonal
         e = shape_error(s, pins, curve)
         c = coverage(s, pins, curve)
-        assert e <= SHAPE_BAR * diag, f"E_shape at t = {t}: {e:.4g} mm of {diag:.4g}"
-        assert c <= COVER_BAR * diag, f"coverage at t = {t}: {c:.4g} mm of {diag:.4g}"
+        assert e <= ENVELOPE_SHAPE * diag, f"E_shape at t = {t}: {e:.4g} mm of {diag:.4g}"
+        assert c <= ENVELOPE_COVERAGE * diag, f"coverage at t = {t}: {c:.4g} mm of {diag:.4g}"
         out[f"E{t}"], out[f"C{t}"] = e / diag, c / diag
     return out
 

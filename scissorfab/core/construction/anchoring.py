@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from ..kinematics.simulate import simulate
+from ..model.bars import EXACT_DEFLECTION
 from ..model.structure import Structure
 
 __all__ = ["AnchorCheck", "check_anchor", "choose_anchor", "spread_order", "ANCHOR_TRIES",
@@ -23,8 +24,9 @@ __all__ = ["AnchorCheck", "check_anchor", "choose_anchor", "spread_order", "ANCH
 #: Anchors tried per structure, and samples of each deployment check.
 ANCHOR_TRIES = 6
 ANCHOR_CHECK_SAMPLES = 21
-#: Largest deflection (mm) at t = 1 for the deployment to count as reaching the target.
-CLOSURE = 1e-6
+#: Largest deflection (mm) at t = 1 for the deployment to count as reaching the target:
+#: the exact-closure bar.
+CLOSURE = EXACT_DEFLECTION
 
 
 @dataclass(frozen=True, slots=True)

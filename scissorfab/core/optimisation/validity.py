@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model.bars import ENVELOPE_COVERAGE, ENVELOPE_SHAPE
 from ..model.metrics import COVERAGE_SLACK, coverage, shape_error
 from .separation import deployed_pins
 from ..model.structure import Structure
@@ -16,7 +17,7 @@ from ..model.tolerance import TOL
 
 __all__ = ["problems", "ends", "envelope", "envelope_limits", "envelope_exceeds", "EnvelopeGuard",
            "OPEN_DEFLECTION", "CLOSED_DEFLECTION", "closure_bar", "deflection_rounding",
-           "distinct_digits"]
+           "distinct_digits", "ENVELOPE_SHAPE", "ENVELOPE_COVERAGE"]
 
 # An open structure deflects only by solver rounding: above this (relative to L_max^arm)
 # something is wrong.
@@ -25,12 +26,10 @@ OPEN_DEFLECTION = 1e-9
 # at most this fraction of its longest arm: 3.5 um on a 35 mm arm, far inside any pin's
 # play, so the parts fold as simulated.
 CLOSED_DEFLECTION = 1e-4
-# The optimised envelope may not leave the shapes by more than a fixed bar (fractions of
-# each shape's bounding-box diagonal: Eq. 13 mean distance, coverage distance), or by more
-# than the input already does: the shape term is weighted by lambda only, and on a soft
-# structure the closure term alone can pull an open end's pins off the curve.
-ENVELOPE_SHAPE = 0.02
-ENVELOPE_COVERAGE = 0.05
+# The optimised envelope may not leave the shapes by more than the envelope bar
+# (ENVELOPE_SHAPE, ENVELOPE_COVERAGE of :mod:`..model.bars`), or by more than the input
+# already does: the shape term is weighted by lambda only, and on a soft structure the
+# closure term alone can pull an open end's pins off the curve.
 
 
 def deflection_rounding(structure: Structure) -> float:
