@@ -24,3 +24,9 @@ def test_the_optimisers_floor_is_the_fabrication_checks_shortest_beam(pin, clear
     assert params.beam_problems(np.array([[floor, 10.0], [10.0, floor]]), ids) == []
     short = params.beam_problems(np.array([[floor - 0.01, 10.0], [10.0, 10.0]]), ids)
     assert len(short) == 1 and short[0].code.value == "beam" and "arm A" in short[0]
+
+
+def test_without_a_fabrication_record_the_floor_is_the_default_parts():
+    ring = hoberman_ring()
+    assert not ring.fabrication
+    assert default_min_beam(ring) == least_beam(FabricationParams().hole_diameter)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
+from ..core.model.parts import HOLE_CLEARANCE, PIN_DIAMETER
 from ..errors import Code, FabricationError, Problem, summary
 from .hardware import COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET, SCREWS
 from .printers import CUSTOM, DEFAULT_PLATE, PRINTERS
@@ -84,8 +85,8 @@ class FabricationParams:
     process: str = "print"
     arm_width: float = 6.0 * MM
     thickness: float = 3.0 * MM
-    pin_diameter: float = 3.0 * MM
-    hole_clearance: float = 0.25 * MM
+    pin_diameter: float = PIN_DIAMETER
+    hole_clearance: float = HOLE_CLEARANCE
     layer_gap: float = 0.3 * MM
     pin_kind: str = "printed"
     printer: str = CUSTOM

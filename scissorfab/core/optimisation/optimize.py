@@ -36,7 +36,7 @@ from .paper_baseline import run_paper
 from .separation import SameLayerPairs, SeparationRule, deployed_pins
 from ..kinematics.simulate import Deployment
 from .straighten import fit_straight_arms
-from ..model.parts import hole_diameter, least_beam
+from ..model.parts import HOLE_CLEARANCE, PIN_DIAMETER, hole_diameter, least_beam
 from ..model.structure import Structure
 from ..model.tolerance import TOL
 from .table2 import (DENSE_SAMPLES, Table2Row, measure, measure_times, never_worse_problems,
@@ -68,8 +68,8 @@ def default_min_beam(structure: Structure) -> float:
     ``hole_clearance``), else the fabrication defaults (3 mm pin, 0.25 mm clearance).
     """
     fab = structure.fabrication
-    pin = float(fab.get("pin_diameter", 3.0))
-    clearance = float(fab.get("hole_clearance", 0.25))
+    pin = float(fab.get("pin_diameter", PIN_DIAMETER))
+    clearance = float(fab.get("hole_clearance", HOLE_CLEARANCE))
     return least_beam(hole_diameter(pin, clearance))
 
 
