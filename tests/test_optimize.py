@@ -295,7 +295,7 @@ def test_beams_stay_above_the_minimum():
     shortest = float(ring.beam_lengths.min())
     result = optimize(ring, min_beam=shortest, samples=20)
     assert result.valid
-    assert result.structure.beam_lengths.min() >= shortest * (1 - 1e-9)
+    assert result.structure.beam_lengths.min() >= shortest * (1 - TOL.relative)
 
 
 def test_progress_and_time_limit_report_honestly():
@@ -454,7 +454,7 @@ def test_separation_keeps_same_layer_arms_apart_where_the_free_optimum_would_not
     assert d_free < separation < d_input
     kept = optimize(ring, samples=20, separation=separation)
     assert kept.valid and kept.status in (0, 1)
-    assert _closest_same_layer(kept.structure) >= separation * (1 - 1e-9)
+    assert _closest_same_layer(kept.structure) >= separation * (1 - TOL.relative)
     # and it still improves on the input, though less than the free optimum (it stops where
     # the separation binds)
     assert kept.after.E_overall < 0.1 * kept.before.E_overall
@@ -531,7 +531,7 @@ def test_pairs_the_input_has_too_close_do_not_freeze_the_optimiser():
     assert kept.iterations > 3
     assert kept.after.E_overall < 0.1 * kept.before.E_overall
     assert kept.after.D_max < 0.1 * kept.before.D_max
-    assert _closest_same_layer(kept.structure) >= contact * (1 - 1e-9)
+    assert _closest_same_layer(kept.structure) >= contact * (1 - TOL.relative)
     # a pair the input has closer than the contact collides already: it is left out
     # (the clearance check's business), and the result says so
     loose = optimize(ring, samples=20, separation=separation, contact=d_input + 0.5,
