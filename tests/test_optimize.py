@@ -10,11 +10,13 @@ import pytest
 
 import scissorfab.core.optimisation.optimize as optimize_module
 from scissorfab.core.model.examples import hoberman_pins, hoberman_ring, lazy_tong, lazy_tong_pins
+from scissorfab.core.model.bars import ENVELOPE_COVERAGE
 from scissorfab.core.model.geometry import Curve
 from scissorfab.core.optimisation.objective import DeploymentObjective
 from scissorfab.core.optimisation.optimize import (deflection_rounding, measure,
                                                    never_worse_problems, optimize,
                                                    table2_report)
+from scissorfab.core.model.tolerance import TOL
 from scissorfab.core.optimisation.validity import closure_bar
 from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.errors import DesignError
@@ -293,7 +295,7 @@ def test_beams_stay_above_the_minimum():
     shortest = float(ring.beam_lengths.min())
     result = optimize(ring, min_beam=shortest, samples=20)
     assert result.valid
-    assert result.structure.beam_lengths.min() >= shortest * (1 - 1e-9)
+    assert result.structure.beam_lengths.min() >= shortest * (1 - TOL.relative)
 
 
 def test_progress_and_time_limit_report_honestly():
@@ -404,19 +406,32 @@ def test_steps_that_leave_the_shape_are_refused():
     design = read_design(Path(__file__).parent / "fixtures" / "fuzz-open-coverage.toml")
     structure = construct_design(design).structure
     source = structure.source
-    assert coverage(structure, structure.pins, source) <= 0.05 * source.diagonal
+    assert coverage(structure, structure.pins, source) <= ENVELOPE_COVERAGE * source.diagonal
     res = optimize(structure, samples=20, max_iterations=3)
     assert res.valid and res.status in (0, 1)
     assert res.iterations >= 1 and res.after.E_shape < res.before.E_shape
     out = res.structure
-    assert coverage(out, out.pins, source) <= 0.05 * source.diagonal * (1 + 1e-9)
+    assert coverage(out, out.pins, source) <= (ENVELOPE_COVERAGE * source.diagonal
+                                               * (1 + TOL.relative))
     check = simulate(out, samples=1001)
     end = check.arm_pins(out.pins, len(check.times) - 1)
     target = out.target
     assert coverage(out, end, target) <= max(
-        0.05 * target.diagonal,
+        ENVELOPE_COVERAGE * target.diagonal,
         coverage(structure, simulate(structure, samples=1001).arm_pins(structure.pins, 1000),
-                 target)) * (1 + 1e-9)
+                 target)) * (1 + TOL.relative)
+
+
+def test_the_optimiser_and_the_build_hold_the_envelope_to_one_bar():
+    from scissorfab.acceptance import COVER_BAR, SHAPE_BAR
+    from scissorfab.core.optimisation.validity import envelope_limits
+
+    # an input well inside the bar may worsen up to the build's own bar, and no further
+    inside = {(end, what): 0.001 for end in (0, 1) for what in ("E_shape", "coverage")}
+    assert envelope_limits(inside) == {(end, what): SHAPE_BAR if what == "E_shape" else COVER_BAR
+                                       for end, what in inside}
+    # an input already outside it may not get worse than it is
+    assert envelope_limits({(1, "coverage"): 3 * COVER_BAR}) == {(1, "coverage"): 3 * COVER_BAR}
 
 
 def _closest_same_layer(structure, samples=1001):
@@ -439,7 +454,7 @@ def test_separation_keeps_same_layer_arms_apart_where_the_free_optimum_would_not
     assert d_free < separation < d_input
     kept = optimize(ring, samples=20, separation=separation)
     assert kept.valid and kept.status in (0, 1)
-    assert _closest_same_layer(kept.structure) >= separation * (1 - 1e-9)
+    assert _closest_same_layer(kept.structure) >= separation * (1 - TOL.relative)
     # and it still improves on the input, though less than the free optimum (it stops where
     # the separation binds)
     assert kept.after.E_overall < 0.1 * kept.before.E_overall
@@ -516,7 +531,7 @@ def test_pairs_the_input_has_too_close_do_not_freeze_the_optimiser():
     assert kept.iterations > 3
     assert kept.after.E_overall < 0.1 * kept.before.E_overall
     assert kept.after.D_max < 0.1 * kept.before.D_max
-    assert _closest_same_layer(kept.structure) >= contact * (1 - 1e-9)
+    assert _closest_same_layer(kept.structure) >= contact * (1 - TOL.relative)
     # a pair the input has closer than the contact collides already: it is left out
     # (the clearance check's business), and the result says so
     loose = optimize(ring, samples=20, separation=separation, contact=d_input + 0.5,

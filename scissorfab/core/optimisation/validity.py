@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..model.bars import ENVELOPE_COVERAGE, ENVELOPE_SHAPE
 from ..model.metrics import COVERAGE_SLACK, coverage, shape_error
 from .separation import deployed_pins
 from ..model.structure import Structure
@@ -16,7 +17,7 @@ from ..model.tolerance import TOL
 
 __all__ = ["problems", "ends", "envelope", "envelope_limits", "envelope_exceeds", "EnvelopeGuard",
            "OPEN_DEFLECTION", "CLOSED_DEFLECTION", "closure_bar", "deflection_rounding",
-           "distinct_digits"]
+           "distinct_digits", "ENVELOPE_SHAPE", "ENVELOPE_COVERAGE"]
 
 # An open structure deflects only by solver rounding: above this (relative to L_max^arm)
 # something is wrong.
@@ -25,12 +26,10 @@ OPEN_DEFLECTION = 1e-9
 # at most this fraction of its longest arm: 3.5 um on a 35 mm arm, far inside any pin's
 # play, so the parts fold as simulated.
 CLOSED_DEFLECTION = 1e-4
-# The optimised envelope may not leave the shapes by more than a fixed bar (fractions of
-# each shape's bounding-box diagonal: Eq. 13 mean distance, coverage distance), or by more
-# than the input already does: the shape term is weighted by lambda only, and on a soft
-# structure the closure term alone can pull an open end's pins off the curve.
-ENVELOPE_SHAPE = 0.02
-ENVELOPE_COVERAGE = 0.05
+# The optimised envelope may not leave the shapes by more than the envelope bar
+# (ENVELOPE_SHAPE, ENVELOPE_COVERAGE of :mod:`..model.bars`), or by more than the input
+# already does: the shape term is weighted by lambda only, and on a soft structure the
+# closure term alone can pull an open end's pins off the curve.
 
 
 def deflection_rounding(structure: Structure) -> float:
@@ -67,7 +66,7 @@ def problems(structure: Structure, row, dep, *, floor: np.ndarray,
         p.append(first + more)
     elif not dep.success:
         p.append(dep.message)
-    short = structure.beam_lengths < floor * (1 - 1e-9)
+    short = structure.beam_lengths < floor * (1 - TOL.relative)
     if short.any():
         k = int(np.argwhere(short)[0, 0])
         p.append(f"beam lengths: {int(short.sum())} beams are shorter than allowed (arm "
@@ -131,7 +130,7 @@ def envelope_problems(structure: Structure, dep, limits: dict) -> list:
     p = []
     for (end, what), value in envelope(structure, ends(structure, dep)).items():
         limit = limits.get((end, what))
-        if limit is not None and value > limit * (1 + 1e-9):
+        if limit is not None and value > limit * (1 + TOL.relative):
             p.append(f"the envelope leaves the {'target' if end else 'source'} at t = {end}: "
                      f"{what} {value:.2%} of its diagonal (allowed {limit:.2%})")
     return p
@@ -140,7 +139,7 @@ def envelope_problems(structure: Structure, dep, limits: dict) -> list:
 def envelope_exceeds(structure: Structure, end_pins, limits: dict) -> bool:
     """Whether world pins (A, 3, 2) at t = 0 and t = 1 (``end_pins``) leave the shapes by
     more than ``limits`` allows: the check of :func:`envelope_problems` on given poses."""
-    return any(value > limits.get(key, np.inf) * (1 + 1e-9)
+    return any(value > limits.get(key, np.inf) * (1 + TOL.relative)
                for key, value in envelope(structure, end_pins).items())
 
 
@@ -179,7 +178,7 @@ class EnvelopeGuard:
             return False
         figures = envelope(self.structure, end_pins)
         self._measured = (points, figures)
-        return any(value > self.limits.get(key, np.inf) * (1 + 1e-9)
+        return any(value > self.limits.get(key, np.inf) * (1 + TOL.relative)
                    for key, value in figures.items())
 
     def _within(self, points, measured, figures) -> bool:
@@ -193,7 +192,7 @@ class EnvelopeGuard:
             if curve is None:
                 return False
             bound = value + delta / curve.diagonal + slack
-            if bound > self.limits.get((end, what), np.inf) * (1 + 1e-9):
+            if bound > self.limits.get((end, what), np.inf) * (1 + TOL.relative):
                 return False
         return True
 
