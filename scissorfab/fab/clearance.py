@@ -42,7 +42,7 @@ import manifold3d as m3d
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..core.model.geometry import rotation
+from ..core.model.geometry import perp, rotation
 from ..core.optimisation.separation import segment_distance
 from ..core.kinematics.simulate import Deployment, simulate
 from ..core.model.structure import Structure
@@ -411,7 +411,7 @@ def _footprint(pins, params: FabricationParams) -> m3d.CrossSection:
     rects = []
     for end in far:
         d = end - pins[1]
-        n = np.array([-d[1], d[0]]) * (w / max(float(np.hypot(*d)), TOL.length))
+        n = perp(d) * (w / max(float(np.hypot(*d)), TOL.length))
         rects.append(np.array([pins[1] - n, end - n, end + n, pins[1] + n]))
     outline = m3d.CrossSection(rects)
     holes = m3d.CrossSection([circle_points(p, params.hole_diameter / 2, outside=True)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.model.geometry import perp
 from ..errors import Code, FabricationError, Problem
 
 __all__ = ["CELL_WIDTH", "CELL_HEIGHT", "ADVANCE", "GLYPHS", "text_segments", "text_width",
@@ -118,7 +119,7 @@ def stroke_polygons(segments: np.ndarray, width: float) -> np.ndarray:
     # a dot (zero-length stroke) becomes a square
     d = np.where(n > 0, d / np.where(n > 0, n, 1.0), np.array([1.0, 0.0]))
     h = width / 2
-    u, v = d * h, np.stack([-d[:, 1], d[:, 0]], axis=1) * h
+    u, v = d * h, perp(d) * h
     return np.stack([a - u - v, b + u - v, b + u + v, a - u + v], axis=1)
 
 

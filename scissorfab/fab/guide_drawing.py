@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.model.geometry import perp
 from .pdf import PT, Circle, Clip, Line, Polygon, Polyline, Style, Text, text_width
 
 __all__ = ["TOP_COLOR", "BOTTOM_COLOR", "wrap", "flow_text", "chunk_extent", "draw_chunk",
@@ -169,7 +170,7 @@ def _place_labels(items_out, labels, beams, obstacles, box) -> None:
         anchor_runs, centre_runs = [], []
         for a, b in ((line[1], line[0]), (line[1], line[2])):
             along = np.asarray(b) - np.asarray(a)
-            normal = np.array([-along[1], along[0]]) / (float(np.hypot(*along)) or 1.0)
+            normal = perp(along) / (float(np.hypot(*along)) or 1.0)
             anchor = np.broadcast_to(np.asarray(a) + f * along, (len(LABEL_ALONG),
                                                                   len(LABEL_OFF), 2))
             anchor_runs.append(anchor.reshape(-1, 2))

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.model.geometry import perp
 from .font import CELL_HEIGHT, text_polygons, text_width
 from .params import FIT, MM, WALL, FabricationParams
 
@@ -223,7 +224,7 @@ def _clear_of_the_far_hole(pins, params: FabricationParams, along: float,
     far = r if np.hypot(*(l - o)) >= np.hypot(*(r - o)) else l     # as beam_room chose
     q = far - o
     u = float(q @ d) - (keep + span / 2)
-    v = float(q @ np.array([-d[1], d[0]]))
+    v = float(q @ perp(d))
     gap = math.hypot(max(abs(u) - along / 2, 0.0), max(abs(v) - across / 2, 0.0))
     return gap >= keep - FIT
 

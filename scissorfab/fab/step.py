@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_path
+from ..core.model.geometry import cross2, perp
 from ..core.model.structure import Structure
 from ..errors import Code, GeometryError, Problem
 from .hardware import SCREWS
@@ -29,10 +30,6 @@ __all__ = ["arm_outline_edges", "write_step"]
 
 def _unit(v):
     return v / np.hypot(*v)
-
-
-def _perp(v):
-    return np.array([-v[1], v[0]])
 
 
 def arm_outline_edges(pins, half_width: float):
@@ -52,14 +49,14 @@ def arm_outline_edges(pins, half_width: float):
     h = float(half_width)
     d1, d2 = _unit(l - o), _unit(r - o)
     b1, b2 = np.hypot(*(l - o)), np.hypot(*(r - o))
-    cross = d1[0] * d2[1] - d1[1] * d2[0]
+    cross = cross2(d1, d2)
     turn = math.pi - math.atan2(abs(cross), float(d1 @ d2))   # pi - phi
     if h * turn < 1e-6:                     # straight: one slot from l to r
-        n = _perp(_unit(r - l))
+        n = perp(_unit(r - l))
         return [("line", l + h * n, r + h * n), ("arc", r + h * n, r + h * _unit(r - l), r - h * n),
                 ("line", r - h * n, l - h * n), ("arc", l - h * n, l - h * _unit(r - l), l + h * n)]
     s = 1.0 if cross > 0 else -1.0
-    n1, n2 = s * _perp(d1), -s * _perp(d2)  # towards the inside of the bend
+    n1, n2 = s * perp(d1), -s * perp(d2)  # towards the inside of the bend
     q = o + h * (n1 + n2) / (1.0 + n1 @ n2)
     if (q - o) @ d1 >= b1 or (q - o) @ d2 >= b2:
         return None

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.geometry import cross2, perp
+
 __all__ = ["JointSolution", "REASONS", "solve_joint_units", "joint_health", "joint_unit_pins",
            "trapezoid_frame"]
 
@@ -121,12 +123,12 @@ def solve_joint_units(u0, u1, e0, theta0, theta1) -> JointSolution:
     a0, m0 = axis_in_chord_frame(e0, u0, s0, c0)
     a1, m1 = axis_in_chord_frame(e1, u1, s1, c1)
     # a0 + z0 m0 = a1 + z1 m1
-    det = -(m0[..., 0] * m1[..., 1] - m0[..., 1] * m1[..., 0])
+    det = -cross2(m0, m1)
     rhs = a1 - a0
     solvable = np.abs(det) > 1e-12
     det_safe = np.where(solvable, det, 1.0)
-    z0 = (rhs[..., 0] * (-m1[..., 1]) - rhs[..., 1] * (-m1[..., 0])) / det_safe
-    z1 = (m0[..., 0] * rhs[..., 1] - m0[..., 1] * rhs[..., 0]) / det_safe
+    z0 = cross2(rhs, -m1) / det_safe
+    z1 = cross2(m0, rhs) / det_safe
     hand0 = _handedness(e0, u0, theta0, z0)
     hand1 = _handedness(e1, u1, theta1, z1)
     keeps = (hand0 * hand1 > 0)
@@ -178,7 +180,7 @@ def trapezoid_frame(left_dir: np.ndarray, right_dir: np.ndarray):
     """
     m = left_dir + right_dir
     m = m / np.linalg.norm(m, axis=-1, keepdims=True)
-    t = np.stack([-m[..., 1], m[..., 0]], axis=-1)
+    t = perp(m)
     half = np.arctan2(np.einsum("...i,...i", left_dir, t), np.einsum("...i,...i", left_dir, m))
     return t, m, 2 * half
 

@@ -33,7 +33,7 @@ from scipy.sparse import lil_matrix
 
 from ...errors import Code, Problem, TopologyError
 from .assembly import assemble
-from ..model.geometry import Curve, cross2
+from ..model.geometry import Curve, cross2, perp
 from ..model.structure import Structure
 from ..model.tolerance import TOL
 
@@ -136,7 +136,7 @@ def normals(points: np.ndarray) -> np.ndarray:
         return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), TOL.length)
 
     t = np.diff(points, axis=-2)
-    n = unit(np.stack([-t[..., 1], t[..., 0]], -1))
+    n = unit(perp(t))
     return unit(np.concatenate([n[..., :1, :], n[..., :-1, :] + n[..., 1:, :],
                                 n[..., -1:, :]], axis=-2))
 

@@ -14,7 +14,7 @@ from typing import Mapping
 import numpy as np
 
 from ...errors import Code, Problem, StructureError
-from .geometry import Curve
+from .geometry import Curve, cross2
 
 __all__ = [
     "PIN_NAMES",
@@ -106,7 +106,7 @@ class Arm:
     def phi(self) -> float:
         """Unsigned angle between the beams at o, in [0, pi] (pi for a straight arm)."""
         a, b = self.l - self.o, self.r - self.o
-        return float(np.arctan2(abs(a[0] * b[1] - a[1] * b[0]), a @ b))
+        return float(np.arctan2(abs(cross2(a, b)), a @ b))
 
     @property
     def length(self) -> float:
@@ -120,7 +120,7 @@ class Arm:
         if n == 0.0:
             return True
         e = self.o - self.r
-        return abs(d[0] * e[1] - d[1] * e[0]) / n <= tol
+        return abs(cross2(d, e)) / n <= tol
 
 
 @dataclass(frozen=True, slots=True)

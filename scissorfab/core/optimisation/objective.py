@@ -30,7 +30,7 @@ import scipy.sparse as sp
 
 from ...errors import Code, Problem, StructureError
 from ..kinematics.batch_poses import BatchedPoses, PoseBatch
-from ..model.geometry import nearest_on_polyline, perp, rotate
+from ..model.geometry import cross2, nearest_on_polyline, perp, rotate
 from ..kinematics.simulate import simulate
 from ..model.structure import Structure
 
@@ -111,8 +111,7 @@ class DeploymentObjective(BatchedPoses):
         b_l, b_r = np.linalg.norm(dl, axis=1), np.linalg.norm(dr, axis=1)
         if self.straight:
             return np.stack([b_l, b_r], axis=1).reshape(-1)
-        psi = np.mod(np.arctan2(dl[:, 0] * dr[:, 1] - dl[:, 1] * dr[:, 0],
-                                (dl * dr).sum(axis=1)), 2 * np.pi)
+        psi = np.mod(np.arctan2(cross2(dl, dr), (dl * dr).sum(axis=1)), 2 * np.pi)
         return np.stack([b_l, b_r, psi * self.ell], axis=1).reshape(-1)
 
     def bounds(self, floor: np.ndarray):

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import Code, Problem, StructureError
+from ..model.geometry import cross2
 from ..model.tolerance import TOL
 
 __all__ = ["SharedShapes", "shape_coordinates", "share_shapes"]
@@ -72,7 +73,7 @@ def shape_coordinates(pins: np.ndarray) -> np.ndarray:
     pins = np.asarray(pins, dtype=float)
     a, c = pins[:, 0] - pins[:, 1], pins[:, 2] - pins[:, 1]
     b = np.column_stack([np.hypot(a[:, 0], a[:, 1]), np.hypot(c[:, 0], c[:, 1])])
-    phi = np.arctan2(np.abs(a[:, 0] * c[:, 1] - a[:, 1] * c[:, 0]), (a * c).sum(axis=1))
+    phi = np.arctan2(np.abs(cross2(a, c)), (a * c).sum(axis=1))
     return np.column_stack([b.min(axis=1), b.max(axis=1), (np.pi - phi) * b.max(axis=1)])
 
 
@@ -116,7 +117,7 @@ def _snapped_pins(pins: np.ndarray, shape: np.ndarray) -> np.ndarray:
     b_r = np.where(l_short, shape[:, 1], shape[:, 0])
     phi = np.pi - shape[:, 2] / shape[:, 1]
     a, c = pins[:, 0] - pins[:, 1], pins[:, 2] - pins[:, 1]
-    side = np.where(a[:, 0] * c[:, 1] - a[:, 1] * c[:, 0] < 0.0, -1.0, 1.0)
+    side = np.where(cross2(a, c) < 0.0, -1.0, 1.0)
     local = np.zeros_like(pins)
     local[:, 0, 0] = b_l
     local[:, 2, 0] = b_r * np.cos(phi)
@@ -124,7 +125,7 @@ def _snapped_pins(pins: np.ndarray, shape: np.ndarray) -> np.ndarray:
     # 2D Kabsch: the rotation that best maps the centred new pins onto the centred old ones.
     p = local - local.mean(axis=1, keepdims=True)
     q = pins - pins.mean(axis=1, keepdims=True)
-    cross = (p[..., 0] * q[..., 1] - p[..., 1] * q[..., 0]).sum(axis=1)
+    cross = cross2(p, q).sum(axis=1)
     dot = (p * q).sum(axis=(1, 2))
     turn = np.arctan2(cross, dot)
     cs, sn = np.cos(turn)[:, None], np.sin(turn)[:, None]
