@@ -39,7 +39,8 @@ from xml.etree.ElementTree import ParseError
 
 import numpy as np
 
-from ..core.model.geometry import Curve, douglas_peucker, segment_distances
+from ..core.model.geometry import (Curve, douglas_peucker, douglas_peucker_closed,
+                                   segment_distances)
 from ..errors import Code, DesignError, Problem
 from .input_files import read_input_bytes
 
@@ -232,14 +233,7 @@ def simplify_polyline(points: np.ndarray, closed: bool, eps: float) -> np.ndarra
         return pts
     if not closed:
         return pts[douglas_peucker(pts, eps)]
-    far = int(np.argmax(np.linalg.norm(pts - pts[0], axis=1)))
-    if far == 0:
-        return pts[:1]
-    ring = np.concatenate([pts, pts[:1]])
-    first = douglas_peucker(ring[: far + 1], eps)
-    second = far + douglas_peucker(ring[far:], eps)
-    kept = np.concatenate([first, second[1:-1]])
-    out = pts[kept]
+    out = pts[douglas_peucker_closed(pts, eps)]
     if len(out) > 3 and segment_distances(out[:1], out[-1], out[1])[0] <= eps:
         out = out[1:]
     return out

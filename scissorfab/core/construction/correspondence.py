@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import Code, Problem, TopologyError
-from ..model.geometry import Curve, cross2, douglas_peucker
+from ..model.geometry import Curve, cross2, douglas_peucker, douglas_peucker_closed
 from .matching import (Chain, allowed_block, block_costs, block_windows, make_chain, reorder,
                        turning_angles)
 
@@ -119,13 +119,11 @@ def simplify(curve: Curve, tolerance: float) -> tuple:
     if not curve.closed:
         kept = douglas_peucker(p, tolerance)
     else:
-        far = int(np.argmax(np.linalg.norm(p - p[0], axis=1)))
-        first = douglas_peucker(p[: far + 1], tolerance)
-        second = douglas_peucker(np.concatenate([p[far:], p[:1]]), tolerance)[1:-1] + far
-        kept = np.concatenate([first, second])
+        kept = douglas_peucker_closed(p, tolerance)
         if len(kept) < 3:
-            # A sliver: keep the vertex farthest from the chord 0-far as the third.
-            d = p[far] - p[0]
+            # A sliver: keep the vertex farthest from the chord 0-far as the third (kept is
+            # then the two split vertices, or vertex 0 alone when all coincide).
+            d = p[kept[-1]] - p[0]
             off = np.abs(cross2(p - p[0], np.broadcast_to(d, p.shape)))
             kept = np.unique(np.concatenate([kept, [int(np.argmax(off))]]))
     kept = np.sort(kept)

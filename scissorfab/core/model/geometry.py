@@ -18,6 +18,7 @@ __all__ = [
     "cross2",
     "segment_distances",
     "douglas_peucker",
+    "douglas_peucker_closed",
     "point_polyline_distance",
     "segments_intersect",
     "curve_problems",
@@ -65,6 +66,22 @@ def douglas_peucker(points: np.ndarray, tol: float) -> np.ndarray:
             keep[m] = True
             stack += [(i, m), (m, j)]
     return np.flatnonzero(keep)
+
+
+def douglas_peucker_closed(points: np.ndarray, tol: float) -> np.ndarray:
+    """Indices of the vertices (n, 2) of a closed polyline (first vertex not repeated) that
+    Douglas-Peucker keeps within ``tol``; ascending.
+
+    The loop is split at vertex 0 and the vertex farthest from it, and each half is
+    simplified as an open polyline, so both split vertices survive. All vertices at one
+    point keep only vertex 0.
+    """
+    far = int(np.argmax(np.linalg.norm(points - points[0], axis=1)))
+    if far == 0:
+        return np.array([0])
+    first = douglas_peucker(points[: far + 1], tol)
+    second = far + douglas_peucker(np.concatenate([points[far:], points[:1]]), tol)
+    return np.concatenate([first, second[1:-1]])
 
 
 def perp(v: np.ndarray) -> np.ndarray:
