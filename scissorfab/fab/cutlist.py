@@ -16,6 +16,7 @@ import numpy as np
 
 from ..atomic import write_text
 from ..core.model.structure import Structure
+from ..core.optimisation.sharing import greedy_clusters
 from ..errors import Code, FabricationError, Problem
 from .cells import compact_ids, csv_cell, md_cell
 from .params import MM, FabricationParams
@@ -125,29 +126,14 @@ def group_parts(structure: Structure, *, tol: float = GROUP_TOL) -> PartGroups:
         raise FabricationError(Problem(
             "tolerance", f"must be zero or a positive number of mm, got {tol!r}", Code.VALUE))
     sig = arm_signatures(structure.pins)
-    n = sig.shape[0]
-    order = np.lexsort(sig.T[::-1])
-    part_of = np.full(n, -1, dtype=np.int64)
-    reps: list = []
-    for k in order:
-        if part_of[k] >= 0:
-            continue
-        free = part_of < 0
-        near = free & np.all(np.abs(sig - sig[k]) <= tol, axis=1)
-        part_of[near] = len(reps)
-        reps.append(k)
-    # Number parts by their first arm in the file, so P1 is where assembly starts.
-    first = np.array([np.flatnonzero(part_of == g)[0] for g in range(len(reps))])
-    rank = np.empty(len(reps), dtype=np.int64)
-    rank[np.argsort(first, kind="stable")] = np.arange(len(reps))
-    part_of = rank[part_of]
+    # Parts are numbered by their first arm in the file, so P1 is where assembly starts.
+    part_of, reps = greedy_clusters(sig, tol)
     ids = structure.topology.ids
-    parts: list = [None] * len(reps)
+    parts = []
     for g, k in enumerate(reps):
-        members = np.flatnonzero(part_of == rank[g])
-        parts[rank[g]] = Part(name=f"P{rank[g] + 1}", arms=members,
-                              ids=tuple(ids[m] for m in members),
-                              beams=sig[k, :2].copy(), chord=float(sig[k, 2]))
+        members = np.flatnonzero(part_of == g)
+        parts.append(Part(name=f"P{g + 1}", arms=members, ids=tuple(ids[m] for m in members),
+                          beams=sig[k, :2].copy(), chord=float(sig[k, 2])))
     part_of.setflags(write=False)
     return PartGroups(parts=tuple(parts), part_of=part_of, tol=float(tol))
 

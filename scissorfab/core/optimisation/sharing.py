@@ -24,7 +24,7 @@ from ...errors import Code, Problem, StructureError
 from ..model.geometry import cross2
 from ..model.tolerance import TOL
 
-__all__ = ["SharedShapes", "shape_coordinates", "share_shapes"]
+__all__ = ["SharedShapes", "greedy_clusters", "shape_coordinates", "share_shapes"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,6 +77,51 @@ def shape_coordinates(pins: np.ndarray) -> np.ndarray:
     return np.column_stack([b.min(axis=1), b.max(axis=1), (np.pi - phi) * b.max(axis=1)])
 
 
+def greedy_clusters(coords: np.ndarray, tol: float, *, classes: np.ndarray | None = None
+                    ) -> tuple:
+    """Greedy groups of rows that agree within ``tol`` in every coordinate.
+
+    The lexicographically smallest free row opens a group and takes every free row (of
+    its class) within ``tol`` of it in each coordinate, so the result does not depend on
+    the order of the rows. Groups are then numbered by their first row, so that group 0
+    holds row 0 (where assembly starts).
+
+    Parameters
+    ----------
+    coords : ndarray, shape (n, c)
+    tol : float
+    classes : ndarray, shape (n,), optional
+        Rows of different classes never share a group; the class is the first sort key.
+
+    Returns
+    -------
+    labels : ndarray of int64, shape (n,)
+        Group of every row.
+    leaders : ndarray of int64, shape (g,)
+        The row that opened each group.
+    """
+    n = coords.shape[0]
+    keys = coords.T[::-1]
+    if classes is not None:
+        keys = np.vstack([keys, classes[None]])
+    order = np.lexsort(keys)
+    labels = np.full(n, -1, dtype=np.int64)
+    leaders: list = []
+    for k in order:
+        if labels[k] >= 0:
+            continue
+        near = labels < 0
+        if classes is not None:
+            near &= classes == classes[k]
+        near &= np.all(np.abs(coords - coords[k]) <= tol, axis=1)
+        labels[near] = len(leaders)
+        leaders.append(k)
+    first = np.array([np.flatnonzero(labels == g)[0] for g in range(len(leaders))])
+    rank = np.empty(len(leaders), dtype=np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(len(leaders))
+    return rank[labels], np.array(leaders, dtype=np.int64)[np.argsort(rank)]
+
+
 def _cluster(coords: np.ndarray, tol: float) -> tuple:
     """Greedy groups of shapes that agree within ``tol`` in every coordinate.
 
@@ -85,27 +130,16 @@ def _cluster(coords: np.ndarray, tol: float) -> tuple:
     coordinate changes by more than ``tol``. Straight and bent arms are never mixed, so a
     straight arm stays straight (wood needs it).
     """
-    n = coords.shape[0]
     straight = coords[:, 2] <= TOL.straight
-    order = np.lexsort(np.vstack([coords.T[::-1], straight[None]]))
-    labels = np.full(n, -1, dtype=np.int64)
+    labels, leaders = greedy_clusters(coords, tol, classes=straight)
     shapes: list = []
-    for k in order:
-        if labels[k] >= 0:
-            continue
-        near = ((labels < 0) & (straight == straight[k])
-                & np.all(np.abs(coords - coords[k]) <= tol, axis=1))
-        members = coords[near]
+    for g, k in enumerate(leaders):
+        members = coords[labels == g]
         centre = 0.5 * (members.min(axis=0) + members.max(axis=0))
         if straight[k]:
             centre[2] = 0.0
-        labels[near] = len(shapes)
         shapes.append(centre)
-    # Number the groups by their first arm, so that group 0 is where assembly starts.
-    first = np.array([np.flatnonzero(labels == g)[0] for g in range(len(shapes))])
-    rank = np.empty(len(shapes), dtype=np.int64)
-    rank[np.argsort(first, kind="stable")] = np.arange(len(shapes))
-    return rank[labels], np.asarray(shapes)[np.argsort(rank)]
+    return labels, np.asarray(shapes)
 
 
 def _snapped_pins(pins: np.ndarray, shape: np.ndarray) -> np.ndarray:
