@@ -23,8 +23,9 @@ from ..core.model.geometry import cross2
 from ..core.model.structure import Structure
 from .cells import compact_ids, csv_cell, md_cell
 from .cutlist import GROUP_TOL, group_parts
-from .hardware import (M3_THIN_NUT, NUT_POCKET, SCREWS, SPACER_OD, WASHERS_PER_JOINT,
-                       Hardware, select_hardware, stock_length)
+from .hardware import (COUNTERSUNK_SCREW, M3, M3_THIN_NUT, NUT_POCKET, SCREWS, SOCKET_SCREW,
+                       SPACER_ID, SPACER_OD, THIN_NUT, WASHERS_PER_JOINT, Hardware,
+                       select_hardware, stock_length)
 from .marks import plan_marks
 from .params import FabricationParams
 
@@ -283,16 +284,13 @@ def _joint_lines(structure, params, hw, n_joints: int) -> tuple:
         stacked, (n_screws, n_nuts, n_washers) = _stacked_hardware(structure, params)
         return stacked, (0, n_screws, n_nuts, n_washers)
     screws = SCREWS[hw.kind]
-    inner, outer, thick = screws.washer
     n_washers = WASHERS_PER_JOINT * n_joints
     return [
-        BomLine("screw", f"{screws.name} x {hw.screw_length:g} socket head cap screw, "
-                "ISO 4762", n_joints, "pcs",
+        BomLine("screw", screws.screw_label(hw.screw_length), n_joints, "pcs",
                 f"needs >= {hw.needed:g} mm: stack {hw.grip:g} + {WASHERS_PER_JOINT} "
-                f"washers {thick:g} + nut {screws.nut[1]:g}"),
-        BomLine("nut", f"{screws.name} {screws.nut_name}", n_joints, "pcs", screws.nut_note),
-        BomLine("washer", f"{screws.name} flat washer {inner:g} x {outer:g} x {thick:g}, "
-                f"{screws.washer_standard}", n_washers, "pcs",
+                f"washers {screws.washer[2]:g} + nut {screws.nut[1]:g}"),
+        BomLine("nut", screws.nut_label, n_joints, "pcs", screws.nut_note),
+        BomLine("washer", screws.washer_label, n_washers, "pcs",
                 f"{WASHERS_PER_JOINT} per joint"),
     ], (0, n_joints, n_joints, n_washers)
 
@@ -367,9 +365,8 @@ def _stacked_hardware(structure: Structure, params: FabricationParams):
     heads, nuts = np.array(plan.heads), np.array(plan.nuts)
     lengths = np.round(plan.screw_lengths, 1)
     lines = []
-    kinds = {"socket": ("socket head cap screw, ISO 4762", "head on the stack's top face"),
-             "countersunk": ("countersunk screw, ISO 10642",
-                             "head flush in a countersink of the upper arm")}
+    kinds = {"socket": (SOCKET_SCREW, "head on the stack's top face"),
+             "countersunk": (COUNTERSUNK_SCREW, "head flush in a countersink of the upper arm")}
     for head, (name, where) in kinds.items():
         for nut in ("lock", "thin"):
             mine = (heads == head) & (nuts == nut)
@@ -379,25 +376,26 @@ def _stacked_hardware(structure: Structure, params: FabricationParams):
                 end_note = ("through a lock nut under the stack" if nut == "lock" else
                             "ends inside the lower arm" if length == stock else
                             f"cut to {length:g} mm to end inside the lower arm")
-                lines.append(BomLine("screw", f"M3 x {stock:g} {name}", n, "pcs",
+                lines.append(BomLine("screw", M3.screw_label(stock, kind=name), n, "pcs",
                                      f"{where}; {end_note}"))
     socket = heads == "socket"
     n_lock = int(np.count_nonzero(nuts == "lock"))
     n_thin = int(np.count_nonzero(nuts == "thin"))
     if n_lock:
-        lines.append(BomLine("nut", "M3 nylon-insert lock nut, ISO 10511", n_lock, "pcs",
-                             "under the bottom layer; tighten until the joint turns freely"))
+        lines.append(BomLine("nut", M3.nut_label, n_lock, "pcs",
+                             f"under the bottom layer; {M3.nut_note}"))
     if n_thin:
-        lines.append(BomLine("nut", f"M3 thin nut, ISO 4035 ({M3_THIN_NUT[1]:g} mm)", n_thin,
+        lines.append(BomLine("nut", f"{M3.name} {THIN_NUT} ({M3_THIN_NUT[1]:g} mm)", n_thin,
                              "pcs", f"pressed into a {NUT_POCKET[0]:g} mm hex pocket, "
                              f"{NUT_POCKET[1]:g} mm deep, of the lower arm; medium threadlocker "
                              "on the screw, turned in until the joint turns freely"))
     n_washers = int(np.count_nonzero(socket)) + n_lock
-    lines.append(BomLine("washer", "M3 flat washer 3.2 x 7 x 0.5, ISO 7089", n_washers,
+    lines.append(BomLine("washer", M3.washer_label, n_washers,
                          "pcs", "under each socket head and each lock nut"))
     spacers = np.round(plan.spacers[plan.spacers > 0], 1)
     for length in np.unique(spacers):
-        lines.append(BomLine("spacer", f"M3 spacer sleeve 3.2 x {SPACER_OD:g} x {length:g} mm",
+        lines.append(BomLine("spacer", f"{M3.name} spacer sleeve {SPACER_ID:g} x {SPACER_OD:g} x "
+                                       f"{length:g} mm",
                              int(np.count_nonzero(spacers == length)), "pcs",
                              "between the two arms of a joint, through the layers between"))
     return lines, (len(plan.heads), len(plan.nuts), n_washers)

@@ -25,7 +25,8 @@ if TYPE_CHECKING:
 __all__ = ["ScrewSet", "M3", "M2", "SCREWS", "M2_LENGTHS", "M2_HEAD", "M2_NUT", "M2_WASHER",
            "M3_LENGTHS", "M3_HEAD", "M3_COUNTERSUNK_HEAD", "COUNTERSINK_CLEARANCE",
            "M3_NUT_FLATS", "M3_NUT_HEIGHT", "M3_THIN_NUT", "NUT_POCKET", "M3_WASHER_ID",
-           "M3_WASHER_OD", "M3_WASHER_THICKNESS", "WASHERS_PER_JOINT", "SPACER_OD",
+           "M3_WASHER_OD", "M3_WASHER_THICKNESS", "WASHERS_PER_JOINT", "SPACER_ID", "SPACER_OD",
+           "SOCKET_SCREW", "COUNTERSUNK_SCREW", "THIN_NUT",
            "NO_SEAT", "COUNTERSINK", "NUT_SEAT", "Hardware", "stock_length",
            "select_hardware"]
 
@@ -41,7 +42,11 @@ NUT_POCKET = (5.6 * MM, 2.0 * MM)             # hex pocket: across flats (a pres
 # ISO 7089 M3 washer, 3.2 x 7 x 0.5: inner and outer diameter, thickness.
 M3_WASHER_ID, M3_WASHER_OD, M3_WASHER_THICKNESS = 3.2 * MM, 7.0 * MM, 0.5 * MM
 WASHERS_PER_JOINT = 2          # one under the head, one under the nut
-SPACER_OD = 7.0 * MM           # M3 spacer sleeve between two arms a layer apart
+SPACER_ID, SPACER_OD = 3.2 * MM, 7.0 * MM   # M3 spacer sleeve between two arms a layer apart
+# The parts as the bill of materials names them, after the size ("M3 x 12 ...").
+SOCKET_SCREW = "socket head cap screw, ISO 4762"
+COUNTERSUNK_SCREW = "countersunk screw, ISO 10642"
+THIN_NUT = "thin nut, ISO 4035"
 
 # ISO 4762 M2 socket head cap screws, preferred lengths (mm), and their head.
 M2_LENGTHS = (3, 4, 5, 6, 8, 10, 12, 16, 20)
@@ -103,6 +108,21 @@ class ScrewSet:
     def stock_length(self, needed: float) -> float:
         """:func:`stock_length` of this size's screws."""
         return stock_length(needed, lengths=self.lengths, name=self.name)
+
+    @property
+    def nut_label(self) -> str:
+        """The nut with its size, as the bill of materials lists it."""
+        return f"{self.name} {self.nut_name}"
+
+    @property
+    def washer_label(self) -> str:
+        """The washer with its size and standard, as the bill of materials lists it."""
+        inner, outer, thick = self.washer
+        return f"{self.name} flat washer {inner:g} x {outer:g} x {thick:g}, {self.washer_standard}"
+
+    def screw_label(self, length: float, *, kind: str = SOCKET_SCREW) -> str:
+        """A screw of this size, ``length`` mm long, as the bill of materials lists it."""
+        return f"{self.name} x {length:g} {kind}"
 
 
 M3 = ScrewSet("M3", 3.0 * MM, M3_LENGTHS, M3_HEAD, (M3_NUT_FLATS, M3_NUT_HEIGHT),
