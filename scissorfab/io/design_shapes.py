@@ -19,13 +19,12 @@ from __future__ import annotations
 
 import difflib
 import math
-import re
 from pathlib import Path
 
 import numpy as np
 
 from ..core.model import shapes
-from ..core.model.geometry import Curve, cross2, curve_problems
+from ..core.model.geometry import Curve, cross2, curve_issue
 from ..core.model.tolerance import TOL
 from ..errors import Code, DesignError
 from .design_rules import (REQUIRED, WRONG, Audit, check_value, finite, is_number, show,
@@ -128,13 +127,12 @@ def _curve_rules(audit: Audit, key: str, pts: np.ndarray, closed: bool, note: st
             audit.add(key, f"vertices {i} and {j} are the same point{note}: the curve must "
                            "not touch itself")
             return False
-    problems = curve_problems(pts, closed, tol=TOL.zero_edge)
-    if not problems:
+    issue = curve_issue(pts, closed, tol=TOL.zero_edge)
+    if issue is None:
         return True
-    rule = problems[0]
-    m = re.match(r"edges (\d+) and (\d+) cross", rule)
-    if m:
-        i, j = int(m[1]), int(m[2])
+    rule = issue.message
+    if issue.edges is not None:
+        i, j = issue.edges
         q = np.roll(pts, -1, axis=0)
         u, v, w = q[i] - pts[i], q[j] - pts[j], pts[j] - pts[i]
         scale = float(np.linalg.norm(u) * (np.linalg.norm(v) + np.linalg.norm(w)))

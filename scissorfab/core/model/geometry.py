@@ -22,6 +22,8 @@ __all__ = [
     "point_polyline_distance",
     "segments_intersect",
     "curve_problems",
+    "curve_issue",
+    "CurveIssue",
 ]
 
 
@@ -154,30 +156,54 @@ class Curve:
         return np.concatenate(out)
 
 
-def curve_problems(points: np.ndarray, closed: bool, *, tol: float = TOL.zero_edge) -> list:
-    """Check a polyline: enough vertices, finite, no zero edge, no self-crossing."""
+@dataclass(frozen=True, slots=True)
+class CurveIssue:
+    """The first rule a polyline breaks (:func:`curve_issue`).
+
+    Attributes
+    ----------
+    message : str
+        The rule, as a short sentence.
+    edges : tuple of int or None
+        The two non-adjacent edges ``(i, j)``, ``i < j``, that touch or cross, when that
+        is the rule broken; else None.
+    """
+
+    message: str
+    edges: tuple[int, int] | None = None
+
+
+def curve_issue(points: np.ndarray, closed: bool, *,
+                tol: float = TOL.zero_edge) -> CurveIssue | None:
+    """The first rule a polyline breaks (enough vertices, finite, no zero edge, no
+    self-crossing, in that order), or None when it is a valid curve."""
     pts = np.asarray(points, dtype=float)
-    p = []
     need = 3 if closed else 2
     if pts.ndim != 2 or pts.shape[1:] != (2,):
-        return ["must be a list of [x, y] pairs"]
+        return CurveIssue("must be a list of [x, y] pairs")
     if len(pts) < need:
-        return [f"{'a closed' if closed else 'an open'} curve needs at least {need} vertices, "
-                f"got {len(pts)}"]
+        return CurveIssue(f"{'a closed' if closed else 'an open'} curve needs at least "
+                          f"{need} vertices, got {len(pts)}")
     if not np.all(np.isfinite(pts)):
-        return ["coordinates must be finite numbers (no NaN or infinity)"]
+        return CurveIssue("coordinates must be finite numbers (no NaN or infinity)")
     q = np.roll(pts, -1, axis=0) if closed else pts[1:]
     lengths = np.linalg.norm(q - pts[: len(q)], axis=1)
     bad = np.flatnonzero(lengths <= tol)
     if bad.size:
         k = int(bad[0])
-        p.append(f"edge {k} (vertex {k} to {(k + 1) % len(pts)}) has zero length: "
-                 "duplicated vertex")
-        return p
+        return CurveIssue(f"edge {k} (vertex {k} to {(k + 1) % len(pts)}) has zero length: "
+                          "duplicated vertex")
     hit = _first_crossing(pts[: len(q)], q, closed)
     if hit is not None:
-        p.append(f"edges {hit[0]} and {hit[1]} cross: the curve must be simple")
-    return p
+        return CurveIssue(f"edges {hit[0]} and {hit[1]} cross: the curve must be simple", hit)
+    return None
+
+
+def curve_problems(points: np.ndarray, closed: bool, *, tol: float = TOL.zero_edge) -> list:
+    """Check a polyline: enough vertices, finite, no zero edge, no self-crossing; the
+    first rule broken (:func:`curve_issue`) as a one-sentence list, empty when valid."""
+    issue = curve_issue(points, closed, tol=tol)
+    return [] if issue is None else [issue.message]
 
 
 def _first_crossing(a: np.ndarray, b: np.ndarray, closed: bool):
