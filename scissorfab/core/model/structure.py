@@ -120,7 +120,7 @@ class Arm:
         if n == 0.0:
             return True
         e = self.o - self.r
-        return abs(cross2(d, e)) / n <= tol
+        return bool(abs(cross2(d, e)) / n <= tol)
 
 
 @dataclass(frozen=True, slots=True)
