@@ -21,9 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import Code, Problem, StructureError
+from ..model.geometry import cross2
 from ..model.tolerance import TOL
 
-__all__ = ["SharedShapes", "shape_coordinates", "share_shapes"]
+__all__ = ["SharedShapes", "greedy_clusters", "shape_coordinates", "share_shapes"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,8 +73,53 @@ def shape_coordinates(pins: np.ndarray) -> np.ndarray:
     pins = np.asarray(pins, dtype=float)
     a, c = pins[:, 0] - pins[:, 1], pins[:, 2] - pins[:, 1]
     b = np.column_stack([np.hypot(a[:, 0], a[:, 1]), np.hypot(c[:, 0], c[:, 1])])
-    phi = np.arctan2(np.abs(a[:, 0] * c[:, 1] - a[:, 1] * c[:, 0]), (a * c).sum(axis=1))
+    phi = np.arctan2(np.abs(cross2(a, c)), (a * c).sum(axis=1))
     return np.column_stack([b.min(axis=1), b.max(axis=1), (np.pi - phi) * b.max(axis=1)])
+
+
+def greedy_clusters(coords: np.ndarray, tol: float, *, classes: np.ndarray | None = None
+                    ) -> tuple:
+    """Greedy groups of rows that agree within ``tol`` in every coordinate.
+
+    The lexicographically smallest free row opens a group and takes every free row (of
+    its class) within ``tol`` of it in each coordinate, so the result does not depend on
+    the order of the rows. Groups are then numbered by their first row, so that group 0
+    holds row 0 (where assembly starts).
+
+    Parameters
+    ----------
+    coords : ndarray, shape (n, c)
+    tol : float
+    classes : ndarray, shape (n,), optional
+        Rows of different classes never share a group; the class is the first sort key.
+
+    Returns
+    -------
+    labels : ndarray of int64, shape (n,)
+        Group of every row.
+    leaders : ndarray of int64, shape (g,)
+        The row that opened each group.
+    """
+    n = coords.shape[0]
+    keys = coords.T[::-1]
+    if classes is not None:
+        keys = np.vstack([keys, classes[None]])
+    order = np.lexsort(keys)
+    labels = np.full(n, -1, dtype=np.int64)
+    leaders: list = []
+    for k in order:
+        if labels[k] >= 0:
+            continue
+        near = labels < 0
+        if classes is not None:
+            near &= classes == classes[k]
+        near &= np.all(np.abs(coords - coords[k]) <= tol, axis=1)
+        labels[near] = len(leaders)
+        leaders.append(k)
+    first = np.array([np.flatnonzero(labels == g)[0] for g in range(len(leaders))])
+    rank = np.empty(len(leaders), dtype=np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(len(leaders))
+    return rank[labels], np.array(leaders, dtype=np.int64)[np.argsort(rank)]
 
 
 def _cluster(coords: np.ndarray, tol: float) -> tuple:
@@ -84,27 +130,16 @@ def _cluster(coords: np.ndarray, tol: float) -> tuple:
     coordinate changes by more than ``tol``. Straight and bent arms are never mixed, so a
     straight arm stays straight (wood needs it).
     """
-    n = coords.shape[0]
     straight = coords[:, 2] <= TOL.straight
-    order = np.lexsort(np.vstack([coords.T[::-1], straight[None]]))
-    labels = np.full(n, -1, dtype=np.int64)
+    labels, leaders = greedy_clusters(coords, tol, classes=straight)
     shapes: list = []
-    for k in order:
-        if labels[k] >= 0:
-            continue
-        near = ((labels < 0) & (straight == straight[k])
-                & np.all(np.abs(coords - coords[k]) <= tol, axis=1))
-        members = coords[near]
+    for g, k in enumerate(leaders):
+        members = coords[labels == g]
         centre = 0.5 * (members.min(axis=0) + members.max(axis=0))
         if straight[k]:
             centre[2] = 0.0
-        labels[near] = len(shapes)
         shapes.append(centre)
-    # Number the groups by their first arm, so that group 0 is where assembly starts.
-    first = np.array([np.flatnonzero(labels == g)[0] for g in range(len(shapes))])
-    rank = np.empty(len(shapes), dtype=np.int64)
-    rank[np.argsort(first, kind="stable")] = np.arange(len(shapes))
-    return rank[labels], np.asarray(shapes)[np.argsort(rank)]
+    return labels, np.asarray(shapes)
 
 
 def _snapped_pins(pins: np.ndarray, shape: np.ndarray) -> np.ndarray:
@@ -116,7 +151,7 @@ def _snapped_pins(pins: np.ndarray, shape: np.ndarray) -> np.ndarray:
     b_r = np.where(l_short, shape[:, 1], shape[:, 0])
     phi = np.pi - shape[:, 2] / shape[:, 1]
     a, c = pins[:, 0] - pins[:, 1], pins[:, 2] - pins[:, 1]
-    side = np.where(a[:, 0] * c[:, 1] - a[:, 1] * c[:, 0] < 0.0, -1.0, 1.0)
+    side = np.where(cross2(a, c) < 0.0, -1.0, 1.0)
     local = np.zeros_like(pins)
     local[:, 0, 0] = b_l
     local[:, 2, 0] = b_r * np.cos(phi)
@@ -124,7 +159,7 @@ def _snapped_pins(pins: np.ndarray, shape: np.ndarray) -> np.ndarray:
     # 2D Kabsch: the rotation that best maps the centred new pins onto the centred old ones.
     p = local - local.mean(axis=1, keepdims=True)
     q = pins - pins.mean(axis=1, keepdims=True)
-    cross = (p[..., 0] * q[..., 1] - p[..., 1] * q[..., 0]).sum(axis=1)
+    cross = cross2(p, q).sum(axis=1)
     dot = (p * q).sum(axis=(1, 2))
     turn = np.arctan2(cross, dot)
     cs, sn = np.cos(turn)[:, None], np.sin(turn)[:, None]
