@@ -12,10 +12,12 @@ every evaluation (:mod:`.paper_baseline`), kept only as a baseline to measure ag
 
 The steps are those of ``scipy.optimize.least_squares``: validate the options
 (:func:`_check_options`), prepare the objective and the rules (:func:`_prepare`), run one
-method of :data:`METHODS`, and select what is returned (:func:`.outcome.select_result`):
-every candidate is checked by the plain simulator over a dense grid, and a structure that
-locks, flips, jumps, has a beam below the minimum or (open) deflects is never returned as
-valid: the best valid structure is, with ``success = False`` and a message saying why.
+method of :data:`METHODS`, and select what is returned (:func:`.outcome.select_result`),
+one start at a time (:func:`_one_start`; ``start="auto"`` runs it from both straight starts
+and keeps the better, :func:`_both_starts`). Every candidate is checked by the plain
+simulator over a dense grid, and a structure that locks, flips, jumps, has a beam below the
+minimum or (open) deflects is never returned as valid: the best valid structure is, with
+``success = False`` and a message saying why.
 """
 
 from __future__ import annotations
@@ -205,11 +207,23 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     straight = bool(straight_arms)
     _check_start(start, straight=straight, closed=structure.closed, shapes=shapes,
                  optimizer=optimizer)
+    options: dict[str, Any] = dict(samples=samples, weight=weight, straight=straight,
+                                   optimizer=optimizer, max_iterations=max_iterations,
+                                   min_beam=min_beam, separation=separation, contact=contact)
     if start == "auto" and straight and not structure.closed:
-        return _both_starts(structure, samples=samples, weight=weight, optimizer=optimizer,
-                            max_iterations=max_iterations, time_limit=time_limit,
-                            min_beam=min_beam, progress=progress, separation=separation,
-                            contact=contact, measured=measured)
+        return _both_starts(structure, time_limit=time_limit, progress=progress,
+                            measured=measured, **options)
+    return _one_start(structure, start=start, shapes=shapes, time_limit=time_limit,
+                      progress=progress, measured=measured, **options)
+
+
+def _one_start(structure: Structure, *, samples: int, weight: float, straight: bool,
+               optimizer: str, max_iterations: int | None, time_limit: float | None,
+               min_beam: float | None, progress, separation: float | None,
+               contact: float | None, measured, start: str, shapes) -> OptimizeResult:
+    """One run of :func:`optimize` from one start, its options checked already: prepare
+    (:func:`_prepare`), run the method of :data:`METHODS`, select
+    (:func:`.outcome.select_result`)."""
     t_start = time.perf_counter()
     if max_iterations is None:
         max_iterations = 200 if optimizer == "fast" else 30
@@ -260,26 +274,27 @@ class _Recorder:
 
 def _both_starts(structure: Structure, *, time_limit, progress, measured, samples, weight,
                  **options) -> OptimizeResult:
-    """``start="auto"`` of an open straight structure: both straight starts, the better
-    returned (:func:`_better_start`), ``time_limit`` split between them."""
+    """``start="auto"`` of an open straight structure: :func:`_one_start` from both
+    straight starts, the better returned (:func:`_better_start`), ``time_limit`` split
+    between them."""
     if measured is None:
         measured = measure(structure, samples=samples, weight=weight)
-    both: dict[str, Any] = dict(options, samples=samples, weight=weight, straight_arms=True,
+    both: dict[str, Any] = dict(options, samples=samples, weight=weight, shapes=None,
                                 time_limit=None if time_limit is None else 0.5 * time_limit,
                                 progress=progress, measured=measured)
     dep_in = measured[1] if isinstance(measured, tuple) and len(measured) == 2 else None
     if isinstance(dep_in, Deployment) and dep_in.times[-1] != 1.0:
         # the chain to fit is the constructed one at t = 1, which it never reaches
-        kept = optimize(structure, start="kept", **both)
+        kept = _one_start(structure, start="kept", **both)
         return replace(kept, message=f"{kept.message}; straight start beam lengths "
                        f"kept (the input stops at t = {dep_in.times[-1]:.4g}, so "
                        "there is no chain at t = 1 to fit)")
-    fitted = optimize(structure, start="fitted", **both)
+    fitted = _one_start(structure, start="fitted", **both)
     if progress is not None:
         # numbered on from the fitted run, so that live lines never restart at 0
         offset = len(fitted.history.E)
         both["progress"] = lambda it, e, d: progress(offset + it, e, d)
-    kept = optimize(structure, start="kept", **both)
+    kept = _one_start(structure, start="kept", **both)
     contact = options.get("contact")
     return _better_start(fitted, kept, contact if contact is not None
                          else options.get("separation"))
