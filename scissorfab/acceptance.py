@@ -3,17 +3,23 @@
 ``design_structure`` (:mod:`.pipeline`) refuses, with a :class:`~.errors.BuildError`, a
 structure that reaches its shapes only on one time grid, that does not reach its own two
 states, or whose envelope misses a shape; and it records both ends of the deployment in the
-structure file's ``metrics``.
+structure file's ``metrics``. :func:`check_build` runs the gates on any structure, for
+tools and benchmarks, and says which pass instead of raising.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
 
 from .core.optimisation.optimize import DENSE_SAMPLES
 from .errors import BuildError, Code, Problem
 
 __all__ = ["SHAPE_BAR", "COVER_BAR", "STRAIGHT_SHAPE_BAR", "STRAIGHT_COVER_BAR", "COARSE_GRIDS",
-           "END_DEFLECTION", "check_coarse_grids", "check_ends", "check_envelope",
-           "structure_metrics"]
+           "END_DEFLECTION", "BuildCheck", "check_build", "check_coarse_grids", "check_ends",
+           "check_envelope", "structure_metrics"]
 
 #: The envelope bar (E_shape and coverage distance, fractions of each shape's diagonal).
 SHAPE_BAR, COVER_BAR = 0.02, 0.05
@@ -128,3 +134,125 @@ def structure_metrics(structure, row, dep, con) -> dict:
             "dense_samples": int(len(dep.times)), "target_scale": con.target_scale,
             "u0": con.u0, "u1": con.u1,
             "locks": [{"unit": lk.unit, "t": lk.t, "kind": lk.kind} for lk in dep.locks]}
+
+
+@dataclass(frozen=True, slots=True)
+class BuildCheck:
+    """The build's gates on one structure, as :func:`check_build` ran them.
+
+    The gates run in the build's order and stop at the first that fails, which is then
+    ``False``; the gates after it, and their figures, are None.
+
+    Attributes
+    ----------
+    deployment : Deployment
+        The simulation over ``times``.
+    times : ndarray, shape (K,)
+        The times checked: the clearance check's (:func:`.fab.clearance.sample_times`).
+    deploys : bool
+        It deploys from t = 0 to t = 1 at every one of ``times``, without a lock.
+    envelope : bool or None
+        At t = 0 and t = 1 the envelope's E_shape and coverage are within the envelope
+        bar (fractions of each shape's diagonal); True for a structure without shapes.
+    missed : tuple of int
+        The ends (0, 1) at which the envelope misses its shape.
+    clears : bool or None
+        No two parts collide over ``times`` (None without fabrication parameters).
+    E_shape, coverage : tuple of (float or None), shape (2,), or None
+        Eq. 14's E_shape and the coverage distance (mm) at t = 0 and t = 1 (None at an
+        end without its shape).
+    clearance : ClearanceResult or None
+        The clearance check (``min_gap``, ``collisions``, ``message``).
+    D_max : float
+        The largest connection deflection over ``times`` (mm).
+    closes : bool
+        ``D_max`` is at most the optimiser's closure bar
+        (:func:`.core.optimisation.validity.closure_bar`), closed; at most
+        :data:`END_DEFLECTION`, open (which deploys with D = 0 up to rounding).
+    """
+
+    deployment: Any
+    times: np.ndarray
+    deploys: bool
+    envelope: bool | None
+    missed: tuple
+    clears: bool | None
+    E_shape: tuple | None
+    coverage: tuple | None
+    clearance: Any
+    D_max: float
+    closes: bool
+
+    @property
+    def passed(self) -> bool:
+        """Every gate that ran passed (the deployment, the envelope, the clearance)."""
+        return self.deploys and self.envelope is not False and self.clears is not False
+
+
+def check_build(structure, params=None, *, samples: int = 51, straight: bool = False,
+                deployment=None) -> BuildCheck:
+    """Run the build's gates on a constructed (or any) structure, writing nothing.
+
+    Parameters
+    ----------
+    structure : Structure
+    params : FabricationParams, optional
+        The parts (a design's ``[fabrication]``); without them no clearance is checked.
+    samples : int
+        Interior times, t = 0 and t = 1 added, as the build's clearance check.
+    straight : bool
+        Straight arms (§7): the looser envelope bar.
+    deployment : Deployment, optional
+        The simulation over those times when the caller has it already.
+
+    Returns
+    -------
+    BuildCheck
+        The envelope gate is the fixed bar (:data:`SHAPE_BAR`, :data:`COVER_BAR`, or the
+        straight ones), without the allowance :func:`check_envelope` gives a construction
+        that misses its shapes by more.
+
+    Raises
+    ------
+    FabricationError
+        ``params`` that give no parts (from the clearance check).
+    """
+    from .core.kinematics.simulate import simulate
+    from .core.optimisation.validity import closure_bar
+    from .fab.clearance import check_clearance, sample_times
+
+    times = sample_times(samples)
+    dep = deployment if deployment is not None else simulate(structure, times=times)
+    bar = closure_bar(structure) if structure.closed else END_DEFLECTION
+    checked: dict[str, Any] = dict(
+        deployment=dep, times=times, D_max=dep.D_max, closes=bool(dep.D_max <= bar),
+        envelope=None, missed=(), clears=None, E_shape=None, coverage=None, clearance=None)
+    if dep.locks or not dep.success or len(dep.times) != len(times):
+        return BuildCheck(deploys=False, **checked)
+    figures = _end_figures(structure, dep)
+    bars = (STRAIGHT_SHAPE_BAR, STRAIGHT_COVER_BAR) if straight else (SHAPE_BAR, COVER_BAR)
+    missed = tuple(end for end, (e, c, diagonal) in enumerate(figures)
+                   if e is not None and (e > bars[0] * diagonal or c > bars[1] * diagonal))
+    checked.update(E_shape=tuple(f[0] for f in figures), coverage=tuple(f[1] for f in figures),
+                   envelope=not missed, missed=missed)
+    if missed or params is None:
+        return BuildCheck(deploys=True, **checked)
+    clearance = check_clearance(structure, params, times=times, deployment=dep)
+    checked.update(clearance=clearance, clears=not clearance.collisions)
+    return BuildCheck(deploys=True, **checked)
+
+
+def _end_figures(structure, dep) -> tuple:
+    """``(E_shape, coverage, diagonal)`` (mm) at t = 0 and at t = 1 (the last sample),
+    ``(None, None, None)`` at an end without its shape."""
+    from .core.model.metrics import coverage, shape_error
+
+    out: list[tuple] = []
+    for k, curve in ((0, structure.source), (len(dep.times) - 1, structure.target)):
+        if curve is None:
+            out.append((None, None, None))
+            continue
+        pins = dep.arm_pins(structure.pins, k)
+        out.append((shape_error(structure, pins, curve), coverage(structure, pins, curve),
+                    curve.diagonal))
+    return tuple(out)

@@ -20,7 +20,7 @@ from typing import Callable, Mapping
 
 # The bars live in .acceptance; the names stay importable from here for tools and tests.
 from .acceptance import (COARSE_GRIDS, COVER_BAR, END_DEFLECTION, SHAPE_BAR,  # noqa: F401
-                         STRAIGHT_COVER_BAR, STRAIGHT_SHAPE_BAR)
+                         STRAIGHT_COVER_BAR, STRAIGHT_SHAPE_BAR, BuildCheck, check_build)
 from .core.optimisation.optimize import DENSE_SAMPLES
 from .errors import BuildError, FabricationError
 from .io.staging import move_in, staging_folder
@@ -31,9 +31,9 @@ from .designing import DesignOutcome, design_structure, optimizer_separation
 from .fitting import sizing_of
 from .making import make_outputs, named
 
-__all__ = ["DesignOutcome", "Result", "BuildError", "construct_design", "design_structure",
-           "build", "check_build_folder", "default_design_path", "optimizer_separation",
-           "DENSE_SAMPLES"]
+__all__ = ["DesignOutcome", "Result", "BuildError", "BuildCheck", "construct_design",
+           "design_structure", "build", "check_build", "check_build_folder",
+           "default_design_path", "optimizer_separation", "DENSE_SAMPLES"]
 
 
 @dataclass(frozen=True, slots=True)
