@@ -1,7 +1,8 @@
 """Benchmark: 3D-print fabrication of a 100-unit ring (issue #19's goal).
 
 Prints the time for every output (solids, clearance at 53 times, 3MF, STEP: goal <= 5 s)
-and for the clearance check over 53 sampled times alone, with the time of each stage
+and for the build's gates over 53 sampled times alone (``scissorfab.acceptance.check_build``:
+the deployment, and the clearance check), with the time of each stage
 (``step`` is the wait for the STEP export, which runs beside the other stages).
 
     python bench/fabricate.py [--units 100] [--samples 51] [--pin-kind printed|m3]
@@ -13,9 +14,10 @@ import argparse
 import tempfile
 import time
 
+from scissorfab.acceptance import check_build
 from scissorfab.core.model.examples import hoberman_ring
 from scissorfab.core.kinematics.simulate import simulate
-from scissorfab.fab.clearance import check_clearance, sample_times
+from scissorfab.fab.clearance import sample_times
 from scissorfab.fab.params import FabricationParams
 from scissorfab.fab.print_job import fabricate_print
 
@@ -35,8 +37,13 @@ def main() -> None:
     t0 = time.perf_counter()
     dep = simulate(structure, times=times)
     t1 = time.perf_counter()
-    result = check_clearance(structure, params, times=times, deployment=dep)
+    gates = check_build(structure, params, samples=args.samples, deployment=dep)
     t2 = time.perf_counter()
+    result = gates.clearance
+    if result is None:
+        print(f"the ring fails the build's gates before the clearance check: deploys "
+              f"{gates.deploys}, envelope {gates.envelope}; {dep.message}")
+        return
     print(f"clearance check, {len(times)} samples: {t2 - t0:.2f} s "
           f"(simulate {t1 - t0:.2f} s, check {t2 - t1:.2f} s); "
           f"{result.pairs_tested} piece pairs in the narrow phase; {result.message}")

@@ -2,8 +2,8 @@
 
 Used by ``make_paper_designs.py --check`` and ``--search``. Unlike the rest of the tools
 this needs the scissorfab package: :func:`evaluate` checks the constructed structure
-(topology construction, a simulation at the 53 times the build's clearance check uses,
-the envelope bar, ``check_clearance`` with the design's ``[fabrication]``), and
+(topology construction, then the build's gates with the design's ``[fabrication]``:
+``scissorfab.acceptance.check_build``), and
 :func:`search` builds every candidate as ``scissorfab build`` does, on Dask, through
 :mod:`scissorfab.sweep`.
 """
@@ -27,18 +27,16 @@ FEASIBLE_MARGIN = 0.1
 GRID = {"scale": (1.0, 1.25, 1.5, 1.75), "shrink": (0.4, 0.5, 0.6, 0.7),
         "u0": (0.3, 0.4, 0.5, 0.6, 0.8), "e0": (0.15, 0.2, 0.3, 0.4)}
 
-# Issue 3's envelope bar, as fractions of each shape's bounding-box diagonal.
-SHAPE_BAR, COVER_BAR = 0.02, 0.05
-
 
 def evaluate(text: str) -> dict:
     """Build a design (TOML text) as ``scissorfab build`` does and say whether it passes.
 
     A design passes when it constructs with its own ``[topology]`` keys, the target needs
-    no scaling, the structure deploys from t = 0 to 1 without a lock, meets issue 3's bar
-    in both states, and (print designs) its arms print with its own ``[fabrication]`` and
-    clear each other by ``MARGIN`` over the deployment (``check_clearance``, the check
-    ``build`` makes, at the same 53 times).
+    no scaling, and the constructed structure passes the build's gates
+    (:func:`scissorfab.acceptance.check_build` at the 53 times of the build's clearance
+    check): it deploys from t = 0 to 1 without a lock, its envelope meets the envelope bar
+    in both states, and (print designs) its arms print with its own ``[fabrication]``
+    without a collision, and clear each other by ``MARGIN`` over the deployment.
 
     Returns a dict: ``ok``, ``why`` (the first rule broken), ``units``, ``L_max``,
     ``min_gap``, ``E_shape`` (t = 0 plus t = 1, mm), ``collisions`` and
@@ -48,12 +46,10 @@ def evaluate(text: str) -> dict:
     A wood design is built from the optimiser's straight arms, so that structure's slats
     must clear instead (:func:`_evaluate_wood`).
     """
+    from scissorfab.acceptance import check_build
     from scissorfab.core.model.geometry import Curve
-    from scissorfab.core.model.metrics import coverage, shape_error
-    from scissorfab.core.kinematics.simulate import simulate
     from scissorfab.core.construction.topology import construct
     from scissorfab.errors import ScissorfabError
-    from scissorfab.fab.clearance import check_clearance, sample_times
     from scissorfab.io.design_file import parse_design
     from scissorfab.pipeline import construct_design
 
@@ -71,30 +67,25 @@ def evaluate(text: str) -> dict:
     if con.target_scale != 1.0:
         row["why"] = f"target scaled by {con.target_scale:.4g}"
         return row
-    times = sample_times(51)
-    dep = simulate(s, times=times)
-    if dep.locks or not dep.success or len(dep.times) != len(times):
-        row["why"] = f"deployment: {dep.message}"
+    gates = check_build(s, samples=51)
+    if not gates.deploys:
+        row["why"] = f"deployment: {gates.deployment.message}"
         return row
-    errors = 0.0
-    for k, curve in ((0, s.source), (len(times) - 1, s.target)):
-        pins = dep.arm_pins(s.pins, k)
-        e = shape_error(s, pins, curve)
-        errors += e
-        if e > SHAPE_BAR * curve.diagonal or coverage(s, pins, curve) > COVER_BAR * curve.diagonal:
-            row["why"] = f"envelope bar missed at t = {times[k]:g}"
-            return row
-    row["E_shape"] = errors
+    if gates.missed:
+        row["why"] = f"envelope bar missed at t = {gates.missed[0]:g}"
+        return row
+    row["E_shape"] = 0.0 + gates.E_shape[0] + gates.E_shape[1]
     if design.fabrication.process == "wood":
         return _evaluate_wood(design, row)
     if design.fabrication.process == "print":
         try:
-            clear = check_clearance(s, design.fabrication, times=times, deployment=dep)
+            gates = check_build(s, design.fabrication, samples=51, deployment=gates.deployment)
         except ScissorfabError as exc:
             row["why"] = f"fabrication: {exc}"
             return row
+        clear = gates.clearance
         row.update(collisions=len(clear.collisions), min_gap=clear.min_gap)
-        if clear.collisions:
+        if not gates.clears:
             row["why"] = f"collisions: {clear.message}"
             return row
         if clear.min_gap is not None and clear.min_gap < MARGIN:
