@@ -9,7 +9,8 @@ layers and with four, for the default printed parts and for
 finer unit grid of ``fitting.fit_smaller_parts``).
 
 Four layers are accepted by ``FabricationParams`` only for wood with M3 hardware, so this
-script lifts that rule while it measures, and tries three kinds of joint in the stack:
+script lifts that rule while it measures (``fab.params.any_process_layers``), and tries
+three kinds of joint in the stack (``fab.pins.stacked_joints_made_by``):
 
 * ``m3``: the wooden stack's hardware (``fab.pins``): washers and socket heads on the
   outer faces, 7 mm spacer sleeves through the layers a joint spans;
@@ -47,10 +48,10 @@ from desk_pairs import _toml, pairs  # noqa: E402
 
 from scissorfab import fitting  # noqa: E402
 from scissorfab.construction import construct_and_fit  # noqa: E402
-from scissorfab.fab import params as fab_params  # noqa: E402
-from scissorfab.fab import pins as fab_pins  # noqa: E402
 from scissorfab.fab.hardware import SCREWS  # noqa: E402
 from scissorfab.fab.layers import layer_bottoms  # noqa: E402
+from scissorfab.fab.params import any_process_layers  # noqa: E402
+from scissorfab.fab.pins import stacked_joints_made_by  # noqa: E402
 from scissorfab.fab.sizes import WALL  # noqa: E402
 from scissorfab.fab.sizing import smallest_parts  # noqa: E402
 from scissorfab.io.design_file import read_design  # noqa: E402
@@ -62,8 +63,8 @@ README_SMALLEST = ('name = "readme-smallest"\n\n[source]\nclosed = true\n'
 
 
 def _printed_stack(width: str):
-    """A stand-in for ``fab.pins._stacked_joints``: printed joints, or (``bound``) joints
-    of no width."""
+    """Joints of the stack for ``fab.pins.stacked_joints_made_by``: printed joints, or
+    (``bound``) joints of no width."""
 
     def stacked(layer, params):
         bottoms, t, top = layer_bottoms(params), params.thickness, params.layers - 1
@@ -96,20 +97,11 @@ def _printed_stack(width: str):
 def four_layer_prints(joints: str):
     """Lift the rule that four layers are wood with M3 hardware; with ``joints`` other
     than ``m3``, put printed (or no-width) joints in the stack."""
-    cls = fab_params.FabricationParams
-    rule, stacked = cls._material_layer_problems, fab_pins._stacked_joints
-
-    def lifted(self):
-        return [] if self.layers == 4 else rule(self)
-
-    cls._material_layer_problems = lifted
-    if joints != "m3":
-        fab_pins._stacked_joints = _printed_stack(joints)
-    try:
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(any_process_layers(4))
+        if joints != "m3":
+            stack.enter_context(stacked_joints_made_by(_printed_stack(joints)))
         yield
-    finally:
-        cls._material_layer_problems = rule
-        fab_pins._stacked_joints = stacked
 
 
 def _designs(only, work: Path) -> dict:

@@ -1,4 +1,5 @@
-"""The build's gates as one call (``acceptance.check_build``)."""
+"""The build's gates as one call (``acceptance.check_build``) and the public hooks a
+study of four-layer prints uses instead of patching the package."""
 
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ from scissorfab.core.model.examples import lazy_tong
 from scissorfab.core.optimisation.validity import closure_bar
 from scissorfab.errors import FabricationError
 from scissorfab.fab.clearance import check_clearance, sample_times
+from scissorfab.fab.params import FabricationParams, any_process_layers
+from scissorfab.fab.pins import plan_pins, stacked_joints_made_by
 from scissorfab.io.design_file import parse_design, read_design
 from scissorfab.pipeline import check_build, construct_design
 
@@ -83,3 +86,38 @@ def test_bad_parts_are_an_error_not_a_failed_gate():
     design = parse_design(SMALL)
     with pytest.raises(FabricationError, match="fabrication.pin_diameter"):
         check_build(_constructed(design), replace(design.fabrication, pin_diameter=5.8))
+
+
+def test_four_printed_layers_are_accepted_only_inside_the_study_block():
+    four = FabricationParams(layers=4)
+    assert [p.key for p in four.problems()] == ["layers"]
+    with any_process_layers(4):
+        assert four.problems() == []
+        four.check()
+        # a bad material is still refused
+        assert [p.key for p in replace(four, material="").problems()] == ["material"]
+    assert [p.key for p in four.problems()] == ["layers"]
+
+
+def test_the_stacked_joints_come_from_the_study_maker_inside_its_block():
+    tong = lazy_tong(4)
+    wood4 = FabricationParams(process="wood", pin_kind="m3", arm_width=12.0, thickness=6.0,
+                              layers=4)
+    made = []
+
+    def make(layer, params):
+        made.append(layer.copy())
+        c = len(layer)
+        zones = np.zeros((c, 1, 3))
+        zones[:, 0] = [0.0, params.stack_height, 0.5]
+        return zones, ("printed",) * c, ("printed",) * c, np.full(c, np.nan), np.zeros(c)
+
+    hardware = plan_pins(tong, wood4)
+    with stacked_joints_made_by(make):
+        studied = plan_pins(tong, wood4)
+    after = plan_pins(tong, wood4)
+    assert len(made) == 1
+    np.testing.assert_array_equal(made[0], studied.layers)
+    assert studied.heads == ("printed",) * len(studied.ids)
+    assert "socket" in hardware.heads and after.heads == hardware.heads
+    np.testing.assert_array_equal(after.joint_zones, hardware.joint_zones)

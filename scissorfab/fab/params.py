@@ -6,8 +6,10 @@ what it is.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import asdict, dataclass, fields
+from typing import Iterator
 
 from ..errors import Code, FabricationError, Problem, summary
 from .hardware import COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET, SCREWS
@@ -15,7 +17,8 @@ from .printers import CUSTOM, DEFAULT_PLATE, PRINTERS
 from .sizes import FIT, MM, WALL, hole_diameter, least_beam
 from .snap import snap_problems
 
-__all__ = ["MM", "WALL", "FIT", "FabricationParams", "PROCESSES", "PIN_KINDS"]
+__all__ = ["MM", "WALL", "FIT", "FabricationParams", "PROCESSES", "PIN_KINDS",
+           "any_process_layers"]
 
 PROCESSES = ("print", "wood")
 PIN_KINDS = ("printed", "snap", "m3", "m2")
@@ -173,13 +176,19 @@ class FabricationParams:
                 or self.layers not in LAYER_COUNTS):
             p.append(Problem("layers", f"must be one of {', '.join(map(str, LAYER_COUNTS))}, "
                                        f"got {self.layers!r}"))
-        elif self.layers != 2 and (self.process != "wood" or self.pin_kind != "m3"):
-            p.append(Problem("layers", f"{self.layers} layers are built from wood with M3 "
-                                       f"hardware (process \"wood\", pin_kind \"m3\"), got "
-                                       f"process {self.process!r} and pin_kind {self.pin_kind!r}"))
-        elif self.layers != 2 and _number(self.thickness) and _number(self.arm_width):
-            p += self._seat_problems()
+        elif self.layers != 2 and self.layers not in _STUDIED_LAYERS:
+            p += self._stack_problems()
         return p
+
+    def _stack_problems(self) -> list:
+        """More than two layers: wood with M3 hardware, seated flush in the arms."""
+        if self.process != "wood" or self.pin_kind != "m3":
+            return [Problem("layers", f"{self.layers} layers are built from wood with M3 "
+                                      f"hardware (process \"wood\", pin_kind \"m3\"), got "
+                                      f"process {self.process!r} and pin_kind {self.pin_kind!r}")]
+        if _number(self.thickness) and _number(self.arm_width):
+            return self._seat_problems()
+        return []
 
     def _combination_problems(self) -> list:
         p = []
@@ -319,6 +328,32 @@ class FabricationParams:
         d = asdict(self)
         d["plate"], d["sheet"] = list(self.plate), list(self.sheet)
         return d
+
+
+#: Layer counts whose stack rules are lifted (:func:`any_process_layers`); empty in a build.
+_STUDIED_LAYERS: frozenset = frozenset()
+
+
+@contextlib.contextmanager
+def any_process_layers(*layers: int) -> Iterator[None]:
+    """Within the block, parameters with one of ``layers`` layers (of
+    :data:`LAYER_COUNTS`) are accepted for every process and pin kind, not only for wood
+    with M3 hardware, and without the rules of its flush seats.
+
+    For studies of what more layers would give (``bench/four_layers.py``); what they
+    measure cannot be built, and nothing of the build enters this block. Not thread-safe:
+    the rule is lifted for the whole process while the block runs.
+
+    >>> with any_process_layers(4):                       # doctest: +SKIP
+    ...     FabricationParams(layers=4).check()
+    """
+    global _STUDIED_LAYERS
+    before = _STUDIED_LAYERS
+    _STUDIED_LAYERS = before | frozenset(layers)
+    try:
+        yield
+    finally:
+        _STUDIED_LAYERS = before
 
 
 def _number(v) -> bool:

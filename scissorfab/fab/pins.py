@@ -26,8 +26,10 @@ the longest stock length that does, cut shorter only when it would hold less tha
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
+from typing import Callable, Iterator
 
 import manifold3d as m3d
 import numpy as np
@@ -44,7 +46,7 @@ from .snap import SnapGeometry, snap_geometry, snap_print_frame
 from .solids import Part, checked, circle_points, circle_segments, translation
 
 __all__ = ["MIN_ENGAGED", "PinPlan", "plan_pins", "flush_features", "pin_solids",
-           "snap_pin_solid", "joint_parts"]
+           "snap_pin_solid", "joint_parts", "stacked_joints_made_by"]
 
 MIN_ENGAGED = 1.0 * MM                # least thread of a flush screw in its thin nut
 TIP_CHAMFER = 0.3 * MM                # eases the pin into the cap
@@ -192,9 +194,40 @@ def plan_pins(structure: Structure, params: FabricationParams) -> PinPlan:
         lengths = np.full(c, np.nan if screw is None else screw)
         joint = (np.broadcast_to(zones, (c,) + zones.shape), *hw, lengths, np.zeros(c))
     else:
-        joint = _stacked_joints(layer, params)
+        joint = (_stack_maker or _stacked_joints)(layer, params)
     return PinPlan(ids, arms, t_arm, b_arm, positions, names, tuple(problems),
                    params.pin_kind, zones, screw, layer, *joint)
+
+
+#: What makes the joints of a stack of more than two layers (:func:`stacked_joints_made_by`);
+#: None in a build: the M3 hardware of :func:`_stacked_joints`.
+_stack_maker: Callable[[np.ndarray, FabricationParams], tuple] | None = None
+
+
+@contextlib.contextmanager
+def stacked_joints_made_by(make: Callable[[np.ndarray, FabricationParams], tuple]
+                           ) -> Iterator[None]:
+    """Within the block, :func:`plan_pins` makes the joints of a stack of more than two
+    layers with ``make`` instead of the wooden stack's M3 hardware.
+
+    For studies of other joints in the stack (``bench/four_layers.py``); nothing of the
+    build enters this block. Not thread-safe: it holds for the whole process while the
+    block runs.
+
+    Parameters
+    ----------
+    make : callable
+        ``make(layer, params)`` with ``layer`` the two layers of every joint (ndarray of
+        int, shape (C, 2), lower first), returning the tuple ``(joint_zones, heads, nuts,
+        screw_lengths, spacers)`` of :class:`PinPlan`'s attributes of those names.
+    """
+    global _stack_maker
+    before = _stack_maker
+    _stack_maker = make
+    try:
+        yield
+    finally:
+        _stack_maker = before
 
 
 def _stacked_joints(layer: np.ndarray, params: FabricationParams) -> tuple:
