@@ -5,8 +5,9 @@ vertex counts; the default ``[fabrication]`` (print). Each pair is built with
 ``scissorfab build`` (no slicing) as drawn, which may choose a line chain or smaller
 printed parts to build it at that size (the build's ``sizing``: the "how" column); a pair
 refused as too small for its parts is then built with ``--fit``. Every built structure is
-read back from its ``structure.json`` and simulated again over 1,001 samples (closed:
-D_max against 1e-4 x the longest arm; open: exact). Prints one row per pair and asserts
+read back from its ``structure.json`` and simulated again over 1,001 samples
+(``scissorfab.acceptance.check_build``; closed: D_max against the closure bar, 1e-4 x the
+longest arm; open: the build's 1e-6 mm end deflection). Prints one row per pair and asserts
 nothing; ``--json PATH`` writes the rows.
 
     python bench/desk_pairs.py [--only NAME ...] [--json desk.json] [--keep DIR]
@@ -68,7 +69,8 @@ def pairs() -> dict:
     }
 
 
-def _toml(name, src, src_closed, tgt, tgt_closed) -> str:
+def pair_toml(name, src, src_closed, tgt, tgt_closed) -> str:
+    """The design file of one pair of :func:`pairs` (default ``[fabrication]``)."""
     def pts(p):
         return "[" + ", ".join(f"[{a:.3f}, {b:.3f}]" for a, b in p) + "]"
     return (f'name = "{name}"\n\n[source]\nclosed = {str(src_closed).lower()}\n'
@@ -81,22 +83,21 @@ def _across(points) -> float:
 
 
 def _resimulate(folder: Path) -> dict:
-    from scissorfab.core.kinematics.simulate import simulate
-    from scissorfab.core.optimisation.validity import closure_bar
+    """The built structure simulated again at 1,001 times (``check_build``, without the
+    parts): it closes by the optimiser's closure bar (closed) or the build's end
+    deflection (open, which deploys with D = 0 up to rounding)."""
+    from scissorfab.acceptance import check_build
     from scissorfab.io.structure_file import read_structure
 
     s = read_structure(folder / "structure.json")
-    dep = simulate(s, samples=1001)
-    longest = s.max_arm_length
-    d = float(dep.deflections.max())
-    # closed: the optimiser's closure bar; open: exact (the issue's 1e-6 mm)
-    ok = dep.success and (d <= closure_bar(s) if s.closed else d <= 1e-6)
-    return {"resim_D_max": d, "resim_ok": bool(ok), "longest_arm": longest}
+    gates = check_build(s, samples=999)
+    ok = gates.deployment.success and gates.closes
+    return {"resim_D_max": gates.D_max, "resim_ok": bool(ok), "longest_arm": s.max_arm_length}
 
 
 def measure_pair(name, spec, work: Path) -> dict:
     path = work / f"{name}.toml"
-    path.write_text(_toml(name, *spec))
+    path.write_text(pair_toml(name, *spec))
     design = read_design(path)
     row = {"pair": name, "source_across": _across(spec[0]), "target_across": _across(spec[2]),
            "closed": spec[1], "vertices": f"{len(spec[0])}->{len(spec[2])}"}

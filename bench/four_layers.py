@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from desk_pairs import _toml, pairs  # noqa: E402
+from desk_pairs import pair_toml, pairs  # noqa: E402
 
 from scissorfab import fitting  # noqa: E402
 from scissorfab.construction import construct_and_fit  # noqa: E402
@@ -106,7 +106,7 @@ def four_layer_prints(joints: str):
 
 def _designs(only, work: Path) -> dict:
     specs = pairs()
-    texts = {name: _toml(name, *specs[name]) for name in CLOSED}
+    texts = {name: pair_toml(name, *specs[name]) for name in CLOSED}
     texts["readme-smallest"] = README_SMALLEST
     out = {}
     for name, text in texts.items():
