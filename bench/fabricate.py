@@ -19,7 +19,7 @@ from scissorfab.core.model.examples import hoberman_ring
 from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.fab.clearance import sample_times
 from scissorfab.fab.params import FabricationParams
-from scissorfab.fab.print_job import fabricate_print
+from scissorfab.fab.printed.print_job import fabricate_print
 
 
 def main() -> None:

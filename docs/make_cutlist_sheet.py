@@ -17,7 +17,7 @@ import tempfile
 from pathlib import Path
 
 from scissorfab.fab.params import FabricationParams
-from scissorfab.fab.wood import write_wood_outputs
+from scissorfab.fab.wood.wood import write_wood_outputs
 from scissorfab.atomic import write_bytes
 from scissorfab.io.structure_file import read_structure
 

@@ -38,7 +38,7 @@ def make_outputs(design, outcome, out_dir: Path, *, samples, allow_collisions, p
     warnings = list(outcome.messages) + list(made.warnings)
     estimate = []
     if slice_plates:
-        from .fab.slicer import slice_for_bom
+        from .fab.printed.slicer import slice_for_bom
 
         estimate = slice_for_bom(paths, params, progress=lambda n: say("slice", {"plate": n}))
     bom = write_bom(structure, params, out_dir, name=design.name, pin_volume=made.pin_volume,
@@ -86,7 +86,7 @@ def _built(outcome) -> str:
 
 def _make_wood(design, outcome, out_dir: Path, *, samples, allow_collisions, say) -> _Made:
     """Cut list, DXF and the clearance report of a wooden structure."""
-    from .fab.wood import check_wood_clearance, write_wood_outputs
+    from .fab.wood.wood import check_wood_clearance, write_wood_outputs
 
     params, structure = design.fabrication, outcome.structure
     # Wooden slats of one layer that overlap cannot fold either: the print check.
@@ -107,7 +107,7 @@ def _make_wood(design, outcome, out_dir: Path, *, samples, allow_collisions, say
 def _make_print(design, outcome, out_dir: Path, *, samples, allow_collisions, say) -> _Made:
     """Printed solids, plates, STEP and the clearance report; the constructed geometry
     when the optimised one collides and it clears."""
-    from .fab.print_job import fabricate_print
+    from .fab.printed.print_job import fabricate_print
 
     params = design.fabrication
     structure, deployment, built = outcome.structure, outcome.deployment, _built(outcome)

@@ -98,7 +98,7 @@ def build(design=None, *, out=None, process: str | None = None, optimize: bool =
         Write deployment.svg/.gif, deflection.svg and viewer.html.
     slice_plates : bool
         Slice the plates with PrusaSlicer, when installed, for the BOM's print time and
-        filament (:mod:`scissorfab.fab.slicer`; seconds to minutes a plate).
+        filament (:mod:`scissorfab.fab.printed.slicer`; seconds to minutes a plate).
     fit : bool
         Build a printed design whose parts cannot be made at its drawn size at the least
         scale at which they can (:func:`fit_to_parts`), and say so in the warnings.

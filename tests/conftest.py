@@ -17,6 +17,6 @@ def repo_root() -> Path:
 
 def pytest_configure(config):
     # Slicing the plates for the BOM's print estimate takes seconds to minutes a build
-    # (scissorfab.fab.slicer); builds in tests, and the commands they run, skip it. The
+    # (scissorfab.fab.printed.slicer); builds in tests, and the commands they run, skip it. The
     # tests of the estimate name the program themselves.
     os.environ["SCISSORFAB_SLICER"] = ""

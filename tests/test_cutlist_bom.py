@@ -17,7 +17,7 @@ from scissorfab.fab.bom import arm_areas, write_bom
 from scissorfab.fab.cutlist import arm_signatures, group_parts, write_cutlist
 from scissorfab.fab.hardware import M3_LENGTHS
 from scissorfab.fab.params import FabricationParams
-from scissorfab.fab.wood import write_wood_outputs
+from scissorfab.fab.wood.wood import write_wood_outputs
 from scissorfab.io.structure_file import read_structure
 
 WOOD = dict(process="wood", material="birch plywood", density=0.68)
@@ -303,7 +303,7 @@ def test_the_thickness_is_said_once_and_a_cut_list_of_distinct_arms_says_so(tmp_
     from scissorfab.core.model.examples import lazy_tong
     from scissorfab.fab.cutlist import group_parts
     from scissorfab.fab.params import FabricationParams
-    from scissorfab.fab.wood import write_wood_outputs
+    from scissorfab.fab.wood.wood import write_wood_outputs
 
     params = FabricationParams(process="wood", material="birch plywood 6 mm", thickness=6.0,
                                arm_width=20.0, pin_diameter=6.0, head_diameter=9.0)

@@ -16,9 +16,9 @@ from hypothesis import strategies as st
 
 from scissorfab.core.model.examples import hoberman_ring, lazy_tong
 from scissorfab.errors import FabricationError
-from scissorfab.fab.nesting import nest_rectangles
+from scissorfab.fab.wood.nesting import nest_rectangles
 from scissorfab.fab.params import FabricationParams
-from scissorfab.fab.wood import plan_wood, write_wood_outputs
+from scissorfab.fab.wood.wood import plan_wood, write_wood_outputs
 
 WOOD = dict(process="wood", material="birch plywood", density=0.68)
 
@@ -299,7 +299,7 @@ _WRITE_CUT_LIST = """
 import sys
 from scissorfab.core.model.examples import lazy_tong
 from scissorfab.fab.params import FabricationParams
-from scissorfab.fab.wood import write_wood_outputs
+from scissorfab.fab.wood.wood import write_wood_outputs
 params = FabricationParams(process="wood", material="birch plywood", density=0.68)
 write_wood_outputs(lazy_tong(6), params, sys.argv[1], name="test")
 """

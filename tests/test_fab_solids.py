@@ -13,8 +13,8 @@ from scissorfab.core.model.examples import hoberman_ring, lazy_tong
 from scissorfab.core.model.structure import Arm, Topology
 from scissorfab.errors import Code, FabricationError
 from scissorfab.fab.clearance import segment_distances
-from scissorfab.fab.coupon import coupon_parts
-from scissorfab.fab.mesh_export import to_trimesh
+from scissorfab.fab.printed.coupon import coupon_parts
+from scissorfab.fab.printed.mesh_export import to_trimesh
 from scissorfab.fab.params import FabricationParams
 from scissorfab.fab.pins import joint_parts, pin_solids, plan_pins
 from scissorfab.fab.solids import arm_solid, build_arms, circle_segments

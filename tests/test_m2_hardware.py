@@ -18,7 +18,7 @@ from scissorfab.fab.clearance import check_clearance
 from scissorfab.fab.hardware import M2, M2_LENGTHS, select_hardware
 from scissorfab.fab.params import FabricationParams
 from scissorfab.fab.pins import joint_parts, pin_solids, plan_pins
-from scissorfab.fab.print_job import fabricate_print
+from scissorfab.fab.printed.print_job import fabricate_print
 from scissorfab.fab.sizing import CLEAR_MARGIN, measure_size_need
 
 M2_PRINT = FabricationParams.from_mapping({"pin_kind": "m2", "arm_width": 4.1})

@@ -19,7 +19,7 @@ from scissorfab.fab.marks import (BAR_WIDTH, DOT, MIN_MARK_HEIGHT, Mark, choose_
                                   code_counts, mark_polygons, plan_marks)
 from scissorfab.fab.params import WALL, FabricationParams
 from scissorfab.fab.solids import (arm_footprint, build_arms, marked_arm, unmarked_warnings)
-from scissorfab.fab.wood import write_wood_outputs
+from scissorfab.fab.wood.wood import write_wood_outputs
 from test_cutlist_bom import tapered_tong
 
 PRINT = FabricationParams()

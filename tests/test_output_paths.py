@@ -142,7 +142,7 @@ def _tong_structure(tmp_path) -> Path:
 
 def test_fabricate_stages_its_outputs_so_a_failure_leaves_the_old_ones(tmp_path, capsys,
                                                                      monkeypatch):
-    import scissorfab.fab.print_job as print_job
+    import scissorfab.fab.printed.print_job as print_job
 
     path = _tong_structure(tmp_path)
     out = tmp_path / "out"

@@ -17,7 +17,7 @@ import trimesh
 from scissorfab.cli import main
 from scissorfab.core.model.examples import hoberman_ring, lazy_tong
 from scissorfab.fab.params import FabricationParams
-from scissorfab.fab.print_job import fabricate_print
+from scissorfab.fab.printed.print_job import fabricate_print
 from scissorfab.io.structure_file import read_structure, write_structure
 
 COLLIDING = dict(half=30.0, lines=(58.5, 59.8))   # see test_clearance: wide arms collide
@@ -248,7 +248,7 @@ def test_step_arms_have_the_volume_of_the_printed_arms(tmp_path):
     from scissorfab.core.model.structure import Arm, ScissorUnit
     from scissorfab.fab.pins import plan_pins
     from scissorfab.fab.solids import arm_solid
-    from scissorfab.fab.step import arm_outline_edges, write_step
+    from scissorfab.fab.printed.step import arm_outline_edges, write_step
 
     # a 150 degree bend (plain outline) and a 15 degree one (the slots are united)
     unit = ScissorUnit(Arm.from_beams(30, np.radians(150), 30, heading=0.3),
@@ -269,7 +269,7 @@ def test_step_arms_have_the_volume_of_the_printed_arms(tmp_path):
 
 def test_layout_keeps_parts_apart_on_the_plate_and_refuses_a_part_too_big():
     from scissorfab.errors import FabricationError
-    from scissorfab.fab.layout import EDGE, lay_out
+    from scissorfab.fab.printed.layout import EDGE, lay_out
 
     rng = np.random.default_rng(3)
     outlines, dims = [], []
@@ -312,11 +312,11 @@ def test_the_step_written_beside_the_rest_is_the_one_written_in_turn(tong, tmp_p
               "from scissorfab.fab.params import FabricationParams\n"
               f"s = read_structure({str(tmp_path / 's.json')!r})\n"
               "p = FabricationParams.from_mapping(dict(s.fabrication))\n")
-    beside = common + ("from scissorfab.fab.print_job import fabricate_print\n"
+    beside = common + ("from scissorfab.fab.printed.print_job import fabricate_print\n"
                        f"assert fabricate_print(s, p, {str(tmp_path / 'fab')!r}, "
                        "samples=11).success\n")
     in_turn = common + ("from scissorfab.fab.pins import plan_pins\n"
-                        "from scissorfab.fab.step import write_step\n"
+                        "from scissorfab.fab.printed.step import write_step\n"
                         f"write_step(s, p, plan_pins(s, p), {str(tmp_path / 'turn.step')!r})\n")
     env = dict(os.environ, SOURCE_DATE_EPOCH="1700000000")
     for code in (beside, in_turn):
@@ -329,7 +329,8 @@ def test_the_step_written_beside_the_rest_is_the_one_written_in_turn(tong, tmp_p
 
 
 def test_fabrication_modules_leave_build123d_unimported_until_step():
-    code = ("import sys, scissorfab.fab.print_job, scissorfab.fab.coupon, scissorfab.cli.fabricate;"
+    code = ("import sys, scissorfab.fab.printed.print_job, scissorfab.fab.printed.coupon, "
+            "scissorfab.cli.fabricate;"
             "print('build123d' in sys.modules, 'OCP' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)

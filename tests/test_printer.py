@@ -17,11 +17,11 @@ from scissorfab.cli import main
 from scissorfab.core.model.examples import lazy_tong
 from scissorfab.errors import DesignError, FabricationError
 from scissorfab.fab.bom import write_bom
-from scissorfab.fab.mesh_export import PRUSASLICER_CONFIG
+from scissorfab.fab.printed.mesh_export import PRUSASLICER_CONFIG
 from scissorfab.fab.params import FabricationParams
-from scissorfab.fab.print_job import fabricate_print
+from scissorfab.fab.printed.print_job import fabricate_print
 from scissorfab.fab.printers import PRINTERS, filament_for
-from scissorfab.fab.slicer import (SLICER_ENV, PlateEstimate, PrintEstimate, estimate_lines,
+from scissorfab.fab.printed.slicer import (SLICER_ENV, PlateEstimate, PrintEstimate, estimate_lines,
                                    estimate_plates, parse_duration, parse_gcode_estimate,
                                    project_config, slice_for_bom)
 from scissorfab.io.design_file import parse_design

@@ -15,9 +15,9 @@ from scissorfab.core.model.examples import hoberman_ring
 from scissorfab.core.model.geometry import Curve
 from scissorfab.core.construction.topology import construct
 from scissorfab.errors import Code, DesignError, FabricationError, Problem, TopologyError
-from scissorfab.fab.layout import check_plate
+from scissorfab.fab.printed.layout import check_plate
 from scissorfab.fab.params import FabricationParams
-from scissorfab.fab.wood import check_straight
+from scissorfab.fab.wood.wood import check_straight
 from scissorfab.io.design_file import parse_design
 from scissorfab.io.svg import SVGError
 

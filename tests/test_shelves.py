@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from scissorfab.fab.layout import EDGE, lay_out
-from scissorfab.fab.nesting import nest_rectangles
+from scissorfab.fab.printed.layout import EDGE, lay_out
+from scissorfab.fab.wood.nesting import nest_rectangles
 from scissorfab.fab.shelves import pack_shelves
 
 

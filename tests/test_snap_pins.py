@@ -13,10 +13,10 @@ from scissorfab.core.model.examples import hoberman_ring, lazy_tong
 from scissorfab.errors import FabricationError
 from scissorfab.fab.bom import write_bom
 from scissorfab.fab.clearance import check_clearance
-from scissorfab.fab.coupon import NOTCH, coupon_parts, write_coupon
+from scissorfab.fab.printed.coupon import NOTCH, coupon_parts, write_coupon
 from scissorfab.fab.params import WALL, FabricationParams
 from scissorfab.fab.pins import pin_solids, plan_pins, snap_pin_solid
-from scissorfab.fab.print_job import fabricate_print
+from scissorfab.fab.printed.print_job import fabricate_print
 from scissorfab.fab.snap import (SNAP_MIN_DIAMETER, SNAP_PLAY, SNAP_STRAIN_MAX, SNAP_WALL_MAX,
                                  snap_geometry, snap_print_frame, snap_slot)
 

@@ -38,7 +38,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..fab.coupon import write_coupon
+    from ..fab.printed.coupon import write_coupon
     from ..fab.params import FabricationParams
 
     record = {}

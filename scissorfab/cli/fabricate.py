@@ -104,11 +104,11 @@ def _check_before_simulating(structure, params, path, flags) -> None:
     parameters, every arm against the plate (print) or the sheet (wood)."""
     try:
         if params.process == "wood":
-            from ..fab.wood import plan_wood
+            from ..fab.wood.wood import plan_wood
 
             plan_wood(structure, params)
         else:
-            from ..fab.layout import check_plate
+            from ..fab.printed.layout import check_plate
             from ..fab.solids import check_structure
 
             check_structure(structure, params)
@@ -160,7 +160,7 @@ def run(args) -> int:
     # failed run leaves the folder's earlier outputs as they were.
     with staging_folder(out) as stage:
         if params.process == "wood":
-            from ..fab.wood import check_wood_clearance, write_wood_outputs
+            from ..fab.wood.wood import check_wood_clearance, write_wood_outputs
 
             try:
                 checked = check_wood_clearance(structure, params, stage, samples=args.samples,
@@ -179,7 +179,7 @@ def run(args) -> int:
             lines = [f"{args.structure}: {structure.n_arms} arms, wood"]
             lines += [f"  warning     {w}" for w in checked.warnings]
         else:
-            from ..fab.print_job import fabricate_print
+            from ..fab.printed.print_job import fabricate_print
 
             result = fabricate_print(structure, params, stage,
                                      allow_collisions=args.allow_collisions,
@@ -195,7 +195,7 @@ def run(args) -> int:
                           else None)
         from ..fab.bom import write_bom
         from ..fab.guide import write_assembly_guide
-        from ..fab.slicer import slice_for_bom
+        from ..fab.printed.slicer import slice_for_bom
 
         estimate = [] if args.no_slice else slice_for_bom(
             files, params, progress=lambda n: print(f"  slicing {n}", file=sys.stderr))

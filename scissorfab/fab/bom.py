@@ -232,7 +232,7 @@ def make_bom(structure: Structure, params: FabricationParams, *, name: str = "sc
         :func:`printed_pin_volume`. Printed pins enter the material total.
     extra_lines : sequence of BomLine
         Rows added at the end, such as the slicer's print estimate
-        (:func:`scissorfab.fab.slicer.estimate_lines`).
+        (:func:`scissorfab.fab.printed.slicer.estimate_lines`).
     """
     params.check()
     conn = structure.topology.connections
@@ -300,7 +300,7 @@ def _stock_lines(structure, params, tol: float) -> tuple:
     and None for a print."""
     if params.process != "wood":
         return [], None, None
-    from .wood import plan_wood
+    from .wood.wood import plan_wood
 
     plan = plan_wood(structure, params, tol=tol)
     stock = float((plan.frames.span + params.arm_width + params.kerf).sum())

@@ -16,14 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_path
-from ..core.model.geometry import cross2, perp
-from ..core.model.structure import Structure
-from ..errors import Code, GeometryError, Problem
-from .hardware import SCREWS
-from .params import FabricationParams
-from .pins import PinPlan
-from .snap import snap_geometry
+from ...atomic import atomic_path
+from ...core.model.geometry import cross2, perp
+from ...core.model.structure import Structure
+from ...errors import Code, GeometryError, Problem
+from ..hardware import SCREWS
+from ..params import FabricationParams
+from ..pins import PinPlan
+from ..snap import snap_geometry
 
 __all__ = ["arm_outline_edges", "write_step"]
 

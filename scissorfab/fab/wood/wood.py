@@ -12,16 +12,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..core.model.geometry import cross2
-from ..core.model.structure import Structure
-from ..errors import Code, FabricationError, Problem
-from .cutlist import GROUP_TOL, PartGroups, group_parts, write_cutlist
+from ...core.model.geometry import cross2
+from ...core.model.structure import Structure
+from ...errors import Code, FabricationError, Problem
+from ..cutlist import GROUP_TOL, PartGroups, group_parts, write_cutlist
 from .dxf import BarFrames, bar_frames, part_size, write_dxf
 from .nesting import SheetLayout, nest_rectangles
-from .params import MM, FabricationParams
+from ..params import MM, FabricationParams
 
 if TYPE_CHECKING:
-    from .clearance import ClearanceResult
+    from ..clearance import ClearanceResult
 
 __all__ = ["STRAIGHT_TOL", "WoodPlan", "WoodClearance", "bent_arms", "check_straight",
            "plan_wood", "check_wood_clearance", "write_wood_outputs"]
@@ -129,10 +129,10 @@ def check_wood_clearance(structure: Structure, params: FabricationParams, out_di
     """
     import json
 
-    from ..core.kinematics.simulate import simulate
-    from ..atomic import write_text
-    from .clearance import RATIO_WARNING, check_clearance, clearance_report, sample_times
-    from .pins import plan_pins
+    from ...core.kinematics.simulate import simulate
+    from ...atomic import write_text
+    from ..clearance import RATIO_WARNING, check_clearance, clearance_report, sample_times
+    from ..pins import plan_pins
 
     params.check()
     check_straight(structure)
@@ -187,10 +187,10 @@ def write_wood_outputs(structure: Structure, params: FabricationParams, out_dir,
 def _layer_notes(structure: Structure, params: FabricationParams, parts: list):
     """Seats of every arm (:func:`.pins.flush_features`) and the cut list's section on
     layers and seats, one row per arm (arms of one part may differ in their seats)."""
-    from ..core.model.structure import PIN_NAMES
-    from .layers import arm_layers
-    from .hardware import COUNTERSINK, NUT_POCKET, NUT_SEAT
-    from .pins import flush_features, plan_pins
+    from ...core.model.structure import PIN_NAMES
+    from ..layers import arm_layers
+    from ..hardware import COUNTERSINK, NUT_POCKET, NUT_SEAT
+    from ..pins import flush_features, plan_pins
 
     seats = flush_features(structure, plan_pins(structure, params), params)
     layer = arm_layers(structure, params.layers)

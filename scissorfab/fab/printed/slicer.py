@@ -22,8 +22,8 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-from .params import FabricationParams
-from .printers import FILAMENTS, filament_for, printer_named
+from ..params import FabricationParams
+from ..printers import FILAMENTS, filament_for, printer_named
 
 __all__ = ["LAYER_HEIGHT", "SLICER_ENV", "TIMEOUT", "PlateEstimate", "PrintEstimate",
            "material_warning", "project_config", "find_slicer", "parse_gcode_estimate",
@@ -326,7 +326,7 @@ def estimate_lines(estimate: PrintEstimate, params: FabricationParams, *,
     n_plates : int
         Plates written, so that the rows say which were not sliced.
     """
-    from .bom import BomLine
+    from ..bom import BomLine
 
     lines = []
     filament, _ = filament_for(params.material)

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from ..errors import Code, FabricationError, Problem
-from .params import FIT, MM
-from .shelves import pack_shelves
+from ...errors import Code, FabricationError, Problem
+from ..params import FIT, MM
+from ..shelves import pack_shelves
 
 __all__ = ["EDGE", "PlateLayout", "min_area_rotation", "lay_out", "check_plate"]
 

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.model.geometry import rotation
-from ..errors import Code, FabricationError, Problem
-from .params import MM
-from .shelves import pack_shelves
+from ...core.model.geometry import rotation
+from ...errors import Code, FabricationError, Problem
+from ..params import MM
+from ..shelves import pack_shelves
 
 __all__ = ["SHEET_GAP", "SheetLayout", "nest_rectangles"]
 

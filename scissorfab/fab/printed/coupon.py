@@ -24,14 +24,14 @@ from pathlib import Path
 import manifold3d as m3d
 import numpy as np
 
-from ..errors import Code, FabricationError, Problem
-from .font import CELL_HEIGHT, text_polygons, text_width
+from ...errors import Code, FabricationError, Problem
+from ..font import CELL_HEIGHT, text_polygons, text_width
 from .layout import lay_out
 from .mesh_export import threemf_bytes, to_trimesh
-from .params import MM, WALL, FabricationParams
-from .pins import pin_solids, snap_pin_solid
-from .snap import snap_geometry, snap_print_frame
-from .solids import (SIMPLIFY, TEXT_STROKE, Part, capsule_points, checked, circle_points,
+from ..params import MM, WALL, FabricationParams
+from ..pins import pin_solids, snap_pin_solid
+from ..snap import snap_geometry, snap_print_frame
+from ..solids import (SIMPLIFY, TEXT_STROKE, Part, capsule_points, checked, circle_points,
                      pocketed_prism, translation)
 
 __all__ = ["COUPON_STEP", "NOTCH", "CouponResult", "coupon_clearances", "coupon_parts",
@@ -163,7 +163,7 @@ def write_coupon(params: FabricationParams, out_dir, *, steps: int = 5,
     """Write ``coupon.3mf`` (one named object per part) and ``coupon.stl``."""
     import trimesh
 
-    from ..atomic import write_bytes
+    from ...atomic import write_bytes
     from .slicer import project_config
 
     parts = coupon_parts(params, steps=steps, step=step)

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_path
-from ..errors import Code, GeometryError, Problem
-from .params import MM, FabricationParams
+from ...atomic import atomic_path
+from ...errors import Code, GeometryError, Problem
+from ..params import MM, FabricationParams
 
 __all__ = ["LAYERS", "BarFrames", "bar_frames", "part_size", "bar_outline", "hole_radius",
            "write_dxf"]
@@ -160,7 +160,7 @@ def _new_document(*, has_seats: bool):
     :data:`SEAT_LAYERS` when ``has_seats``)."""
     import ezdxf
 
-    from .hardware import NUT_POCKET
+    from ..hardware import NUT_POCKET
 
     doc = ezdxf.new("R2010", setup=True)
     doc.units = ezdxf.units.MM
@@ -173,9 +173,9 @@ def _new_document(*, has_seats: bool):
 
 def _seat_entities(msp, centre: np.ndarray, seat: int, angle_deg: float) -> None:
     """The outer circle of a flush-hardware seat at one pin (nothing for a plain pin)."""
-    from .hardware import (COUNTERSINK, COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET,
+    from ..hardware import (COUNTERSINK, COUNTERSINK_CLEARANCE, M3_COUNTERSUNK_HEAD, NUT_POCKET,
                            NUT_SEAT)
-    from .solids import circle_points
+    from ..solids import circle_points
 
     if seat == COUNTERSINK:
         radius = (M3_COUNTERSUNK_HEAD[0] + COUNTERSINK_CLEARANCE) / 2
@@ -258,7 +258,7 @@ def write_dxf(path, *, pins: np.ndarray, ids, parts, layout, params: Fabrication
     ids, parts : sequence of str, length A
         Every arm's id and the cut-list part it belongs to (engraved on it).
     layout : SheetLayout
-        From :func:`scissorfab.fab.nesting.nest_rectangles` on :func:`part_size`.
+        From :func:`scissorfab.fab.wood.nesting.nest_rectangles` on :func:`part_size`.
     title : str
         First line of every sheet's title.
     seats : ndarray of int, shape (A, 3), optional

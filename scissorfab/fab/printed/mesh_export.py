@@ -4,8 +4,9 @@ A 3MF holds one named object per part, in millimetres; an STL is one mesh of eve
 (slicers split it back into its shells). PrusaSlicer 2.5 has one bed per project, so
 when the parts need several plates the first is ``plate.3mf`` / ``plate.stl`` and the
 others ``plate-2.3mf`` / ``plate-2.stl`` and so on. Each 3MF can carry PrusaSlicer's
-project settings (``Metadata/Slic3r_PE.config``, :func:`scissorfab.fab.slicer.project_config`):
-its bed, nozzle and filament, so that it opens, and slices, ready to print.
+project settings (``Metadata/Slic3r_PE.config``,
+:func:`scissorfab.fab.printed.slicer.project_config`): its bed, nozzle and filament, so that
+it opens, and slices, ready to print.
 """
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from ..atomic import write_bytes
-from ..errors import Code, GeometryError, Problem
+from ...atomic import write_bytes
+from ...errors import Code, GeometryError, Problem
 from .layout import PlateLayout
 
 __all__ = ["PRUSASLICER_CONFIG", "to_trimesh", "plate_names", "write_plates",

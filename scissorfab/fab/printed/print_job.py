@@ -21,18 +21,18 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from ..atomic import write_text
-from ..core.kinematics.simulate import simulate
-from ..core.model.structure import Structure
-from ..structure_json import write_structure
-from .clearance import (RATIO_WARNING, ClearanceResult, check_clearance, clearance_report,
+from ...atomic import write_text
+from ...core.kinematics.simulate import simulate
+from ...core.model.structure import Structure
+from ...structure_json import write_structure
+from ..clearance import (RATIO_WARNING, ClearanceResult, check_clearance, clearance_report,
                         deflection_ratio, sample_times)
 from .layout import PlateLayout, lay_out
 from .mesh_export import write_assembly_stl, write_plates
-from .params import FabricationParams
-from .pins import PinPlan, joint_parts, plan_pins
+from ..params import FabricationParams
+from ..pins import PinPlan, joint_parts, plan_pins
 from .slicer import material_warning, project_config
-from .solids import build_arms, check_structure, unmarked_warnings
+from ..solids import build_arms, check_structure, unmarked_warnings
 from .step import write_step
 
 __all__ = ["PrintResult", "fabricate_print"]

@@ -1,0 +1,1 @@
+"""Woodwork: straight slats cut from sheets (DXF cut list, nesting)."""
