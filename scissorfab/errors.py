@@ -171,6 +171,12 @@ class ScissorfabError(Exception):
         # alone is one problem
         self.problems = tuple(map(Problem.from_line, problems or (message,)))
 
+    def __reduce__(self):
+        # pickled (to and from the build's worker processes) and copied as it is: its
+        # problems as they were built, not read again from its message, and without
+        # calling the constructor, whose signature a subclass may change
+        return (_rebuilt, (type(self), self.args, dict(self.__dict__)))
+
     @property
     def code(self) -> Code | None:
         """The :class:`Code` of the first problem, when it has one."""
@@ -188,6 +194,14 @@ class ScissorfabError(Exception):
         out.args = (f"{where}: {self}",)
         out.problems = tuple(located(p, where) for p in self.problems)
         return out
+
+
+def _rebuilt(cls, args, state):
+    """An error of class ``cls`` with ``args`` and attributes ``state``, unconstructed."""
+    out = BaseException.__new__(cls, *args)
+    out.args = args
+    out.__dict__.update(state)
+    return out
 
 
 class DesignError(ScissorfabError, ValueError):

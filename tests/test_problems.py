@@ -179,3 +179,29 @@ def test_problems_and_errors_survive_pickling_and_copying():
         assert type(again) is type(exc) and str(again) == str(exc)
         assert again.problems == exc.problems and again.code == exc.code
         assert copy.deepcopy(exc).problems == exc.problems
+
+
+def test_a_copied_or_pickled_error_keeps_the_problems_it_was_built_with(monkeypatch):
+    """Copies and pickles are not built again from the message (which would read the key
+    "a" and the code VALUE from it here), and a subclass with its own constructor comes
+    back too."""
+    import copy
+    import pickle
+
+    from scissorfab.errors import BuildError
+    from scissorfab.io.svg import SVGError
+
+    built = Problem("fabrication.arm_width", "too narrow", Code.PART_FIT)
+    exc = BuildError("a: b", [built])
+    svg = SVGError("no path with that id", key="svg_id", code=Code.MISSING)
+
+    def no_reading(cls, line, code=Code.VALUE):
+        raise AssertionError(f"read again from its line: {line!r}")
+
+    monkeypatch.setattr(Problem, "from_line", classmethod(no_reading))
+    for again in (pickle.loads(pickle.dumps(exc)), copy.copy(exc), exc.located("d.toml")):
+        assert [(p.key, p.code) for p in again.problems] == [("fabrication.arm_width",
+                                                               Code.PART_FIT)]
+    again = pickle.loads(pickle.dumps(svg))
+    assert (type(again), str(again), again.key, again.code) == (SVGError, str(svg), "svg_id",
+                                                                Code.MISSING)
