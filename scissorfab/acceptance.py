@@ -14,7 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from .core.model.bars import ENVELOPE_COVERAGE, ENVELOPE_SHAPE, EXACT_DEFLECTION
+from .core.model.bars import (ENVELOPE_COVERAGE, ENVELOPE_SHAPE, ENVELOPE_SLACK,
+                              EXACT_DEFLECTION)
 from .core.optimisation.optimize import DENSE_SAMPLES
 from .errors import BuildError, Code, Problem
 
@@ -99,7 +100,7 @@ def check_envelope(design, structure, metrics, quality, *, straight: bool) -> No
         for what, bar in zip(("E_shape", "coverage"), bars):
             value = metrics[f"{what}_t{end}"]
             allowed = max(bar * curve.diagonal, quality.get(f"{what}_t{end}", 0.0))
-            if value > allowed * (1 + 1e-6):
+            if value > allowed * (1 + ENVELOPE_SLACK):
                 why = ("; with straight arms it deploys into another shape): set "
                        f"{chain}[optimize] straight_arms = false or change the shapes"
                        if straight else
