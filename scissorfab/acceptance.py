@@ -140,10 +140,10 @@ def structure_metrics(structure, row, dep, con) -> dict:
 
 @dataclass(frozen=True, slots=True)
 class BuildCheck:
-    """The build's gates on one structure, as :func:`check_build` ran them.
+    """The gates of :func:`check_build` on one structure.
 
-    The gates run in the build's order and stop at the first that fails, which is then
-    ``False``; the gates after it, and their figures, are None.
+    The gates run in order and stop at the first that fails, which is then ``False``; the
+    gates after it, and their figures, are None.
 
     Attributes
     ----------
@@ -161,14 +161,14 @@ class BuildCheck:
     clears : bool or None
         No two parts collide over ``times`` (None without fabrication parameters).
     E_shape, coverage : tuple of (float or None), shape (2,), or None
-        Eq. 14's E_shape and the coverage distance (mm) at t = 0 and t = 1 (None at an
-        end without its shape).
+        The Eq. 13 mean distance D(S, P) and the coverage distance (mm) at t = 0 and
+        t = 1 (None at an end without its shape).
     clearance : ClearanceResult or None
         The clearance check (``min_gap``, ``collisions``, ``message``).
     D_max : float
         The largest connection deflection over ``times`` (mm).
     closes : bool
-        ``D_max`` is at most the optimiser's closure bar
+        ``D_max`` is at most the closure bar
         (:func:`.core.optimisation.validity.closure_bar`), closed; at most
         :data:`END_DEFLECTION`, open (which deploys with D = 0 up to rounding).
     """
@@ -193,7 +193,15 @@ class BuildCheck:
 
 def check_build(structure, params=None, *, samples: int = 51, straight: bool = False,
                 deployment=None) -> BuildCheck:
-    """Run the build's gates on a constructed (or any) structure, writing nothing.
+    """The gates of a build that need no design file, on any structure, writing nothing.
+
+    They are the deployment over the clearance check's times, the fixed envelope bar at
+    t = 0 and t = 1, and the clearance of the parts. The build holds a designed structure
+    to more than this: its deployment on the dense grid and on the coarse grids
+    (:func:`check_coarse_grids`), its own two states (:func:`check_ends`), and the envelope
+    bar or its construction's fit, whichever is looser, up to ``ENVELOPE_SLACK``
+    (:func:`check_envelope`). So a structure that passes here may still be refused there,
+    and the strict bar here may refuse one the build would accept.
 
     Parameters
     ----------
@@ -217,7 +225,8 @@ def check_build(structure, params=None, *, samples: int = 51, straight: bool = F
     Raises
     ------
     FabricationError
-        ``params`` that give no parts (from the clearance check).
+        ``params`` that give no parts, or ``samples`` that is not a count of times (from
+        the clearance check).
     """
     from .core.kinematics.simulate import simulate
     from .core.optimisation.validity import closure_bar

@@ -13,6 +13,10 @@ A change that means to alter them regenerates the file and says why in its commi
 
     python tests/test_golden_outputs.py --write
 
+The digests hold only for the versions of the libraries that make the outputs, which the
+file records: under others (a new numpy, another OpenCASCADE) the comparison is skipped,
+and says which differ, since their rounding is not ours to keep.
+
 The optimised outputs of the shipped designs take minutes to build, so they are compared
 outside the suite: ``python designs/tools/output_digests.py`` (before and after a change,
 then ``--compare``).
@@ -21,7 +25,9 @@ then ``--compare``).
 from __future__ import annotations
 
 import hashlib
+import importlib.metadata as metadata
 import json
+import platform
 import sys
 from pathlib import Path
 
@@ -35,6 +41,9 @@ from design_tools import load_tool  # noqa: E402
 GOLDEN = ROOT / "tests" / "fixtures" / "golden" / "digests.json"
 DESIGNS = sorted((ROOT / "designs").glob("*.toml"))
 REGENERATE = "python tests/test_golden_outputs.py --write"
+#: The distributions whose arithmetic or file writing the digested outputs depend on.
+MAKERS = ("numpy", "scipy", "manifold3d", "trimesh", "build123d", "cadquery-ocp-novtk",
+          "ezdxf", "pillow", "svgelements", "lxml")
 
 pytestmark = pytest.mark.slow
 
@@ -49,6 +58,16 @@ def constructed_digest(path: Path) -> str:
     return hashlib.sha256(dumps_structure(outcome.structure).encode()).hexdigest()
 
 
+def versions() -> dict:
+    """The Python and the MAKERS versions installed (None for one that is not)."""
+    def version(name):
+        try:
+            return metadata.version(name)
+        except metadata.PackageNotFoundError:
+            return None
+    return {"python": platform.python_version(), **{n: version(n) for n in MAKERS}}
+
+
 def build_digests(folder: Path) -> dict:
     """SHA-256 of every file under ``folder`` (report.json without measured times)."""
     digest = load_tool("output_digests").file_digest
@@ -58,7 +77,13 @@ def build_digests(folder: Path) -> dict:
 
 @pytest.fixture(scope="module")
 def golden() -> dict:
-    return json.loads(GOLDEN.read_text())
+    record = json.loads(GOLDEN.read_text())
+    here = versions()
+    other = {k: (v, here.get(k)) for k, v in record["versions"].items() if here.get(k) != v}
+    if other:
+        pytest.skip("digests recorded with other versions (recorded, installed): "
+                    + ", ".join(f"{k} {a} / {b}" for k, (a, b) in sorted(other.items())))
+    return record
 
 
 def test_every_shipped_design_is_recorded(golden):
@@ -82,7 +107,8 @@ def main() -> int:
     if sys.argv[1:] != ["--write"]:
         print(f"usage: {REGENERATE}")
         return 2
-    record = {"constructed": {p.stem: constructed_digest(p) for p in DESIGNS},
+    record = {"versions": versions(),
+              "constructed": {p.stem: constructed_digest(p) for p in DESIGNS},
               "fixture_build": build_digests(reference_build())}
     GOLDEN.parent.mkdir(parents=True, exist_ok=True)
     GOLDEN.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")

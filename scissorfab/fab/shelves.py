@@ -6,10 +6,10 @@ second axis, ``gap`` apart, and a shelf that does not fit opens the next bin. Th
 says which shelf a rectangle may join:
 
 ``"next-fit"``
-    only the last shelf opened (build plates, :func:`.layout.lay_out`);
+    only the last shelf opened (build plates, :func:`.printed.layout.lay_out`);
 ``"first-fit"``
     the first shelf, in the order they were opened, with room for it (stock sheets,
-    :func:`.nesting.nest_rectangles`: first-fit decreasing).
+    :func:`.wood.nesting.nest_rectangles`: first-fit decreasing).
 
 A shelf's cursor stands after its last rectangle (first-fit) or after the gap that follows
 it (next-fit). The two round differently in the last bit of a position; each policy keeps

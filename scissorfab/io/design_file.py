@@ -236,13 +236,11 @@ def _fabrication(audit: Audit, table):
 
 
 def _syntax_error(audit: Audit, exc, text: str) -> None:
-    # Before Python 3.14 tomllib names the place only inside its message (3.14 adds
-    # ``msg``, ``lineno`` and ``colno``), so there the place is read from the text.
+    # tomllib names the place only at the end of its message (Python 3.14 also gives it
+    # as attributes, but the message keeps the same form), so it is read from there.
     msg = str(exc)
     m = re.search(r"\s*\(at line (\d+), column (\d+)\)\s*$", msg)
-    if getattr(exc, "msg", None) and getattr(exc, "lineno", None):
-        where, msg = f"line {exc.lineno}, column {exc.colno}", str(exc.msg)
-    elif m:
+    if m:
         where, msg = f"line {m[1]}, column {m[2]}", msg[: m.start()]
     elif msg.endswith("(at end of document)"):
         where = f"line {max(1, len(text.splitlines()))}, end of file"

@@ -9,7 +9,8 @@ __all__ = ["Tolerance", "TOL"]
 
 @dataclass(frozen=True, slots=True)
 class Tolerance:
-    """Tolerances shared by the core, all in millimetres or radians.
+    """Tolerances shared by the core: lengths in millimetres, angles in radians, and
+    relative ones without a unit.
 
     Attributes
     ----------
@@ -21,11 +22,6 @@ class Tolerance:
         An arm whose r pin lies within this distance of the line l–o is straight (mm).
     constraint : float
         Relative tolerance when checking a unit type's defining equation.
-    relative : float
-        Relative slack of a comparison against a bar or a limit (``x <= bar * (1 +
-        relative)``, ``x < floor * (1 - relative)``): a figure recomputed in another order
-        of operations differs from the one it was compared with by float round-off, which
-        must not turn an equal value into a break of the rule.
     solver_step : float
         Pose solver stops when the scaled step is below this (mm).
     solver_cost : float
@@ -35,17 +31,22 @@ class Tolerance:
         subdivided (rad): larger turns suggest a jump to another branch.
     min_time_step : float
         Smallest deployment time step the branch guard subdivides to.
+    relative : float
+        Relative slack of a comparison against a bar or a limit (``x <= bar * (1 +
+        relative)``, ``x < floor * (1 - relative)``): a figure recomputed in another order
+        of operations differs from the one it was compared with by float round-off, which
+        must not turn an equal value into a break of the rule.
     """
 
     length: float = 1e-9
     zero_edge: float = 1e-6
     straight: float = 1e-9
     constraint: float = 1e-9
-    relative: float = 1e-9
     solver_step: float = 1e-11
     solver_cost: float = 1e-15
     max_rotation_step: float = 0.25
     min_time_step: float = 1e-6
+    relative: float = 1e-9
 
 
 TOL = Tolerance()

@@ -3,7 +3,7 @@
 Each part is turned about z so that its smallest bounding rectangle is axis-aligned and
 lies long side along x, then the rectangles go in rows (shelves), tallest first, each
 ``spacing`` from its neighbours and ``EDGE`` from the plate's edges; a new row starts when
-the row is full and a new plate when the plate is (:func:`.shelves.pack_shelves`,
+the row is full and a new plate when the plate is (:func:`..shelves.pack_shelves`,
 next-fit). Rectangles that do not overlap hold parts that do not overlap.
 """
 

@@ -31,7 +31,7 @@ LAYERS = {
     "ENGRAVE": (5, "score: part labels and grain arrows"),
     "ANNOTATION": (8, "sheet border and title: never cut"),
 }
-#: Added when joints are set flush (four wooden layers, :func:`.pins.flush_features`).
+#: Added when joints are set flush (four wooden layers, :func:`..pins.flush_features`).
 SEAT_LAYERS = {
     "COUNTERSINK": (6, "countersink 90 deg for an M3 countersunk head, on the engraved face"),
     "NUT_POCKET": (4, "hex pocket {0:g} mm across flats, {1:g} mm deep, for an M3 thin nut "

@@ -1,5 +1,5 @@
 """Lay rectangular parts out on stock sheets: shelves filled first-fit decreasing
-(:func:`.shelves.pack_shelves`).
+(:func:`..shelves.pack_shelves`).
 
 Straight arms are bars, so their bounding rectangles are the parts to place. Each part's
 long side runs along a shelf; with ``grain`` the shelves run along the sheet's x axis

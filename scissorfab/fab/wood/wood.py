@@ -185,7 +185,7 @@ def write_wood_outputs(structure: Structure, params: FabricationParams, out_dir,
 
 
 def _layer_notes(structure: Structure, params: FabricationParams, parts: list):
-    """Seats of every arm (:func:`.pins.flush_features`) and the cut list's section on
+    """Seats of every arm (:func:`..pins.flush_features`) and the cut list's section on
     layers and seats, one row per arm (arms of one part may differ in their seats)."""
     from ...core.model.structure import PIN_NAMES
     from ..layers import arm_layers
