@@ -29,10 +29,10 @@ def test_closed_douglas_peucker_of_one_repeated_point_keeps_vertex_zero():
     assert douglas_peucker_closed(np.zeros((5, 2)), 0.1).tolist() == [0]
 
 
-def test_correspondence_simplify_uses_the_same_split():
+def test_the_correspondence_keeps_the_corners_and_its_start_and_names_them():
     out, kept = simplify(Curve(SQUARE, True), 1e-6)
-    assert kept.tolist() == douglas_peucker_closed(SQUARE, 1e-6).tolist()
-    assert np.array_equal(out.points, SQUARE[kept])
+    assert kept.tolist() == [0, 1, 3, 5, 7]
+    assert out.closed and np.array_equal(out.points, SQUARE[[0, 1, 3, 5, 7]])
 
 
 def test_a_self_crossing_curve_names_its_edges_in_the_record_and_the_message():
