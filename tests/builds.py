@@ -43,8 +43,15 @@ SOURCE_DATE_EPOCH = "1700000000"      # 2023-11-14T22:13:20 UTC
 STEP_TIME = "2023-11-14T22:13:20"
 
 
+#: One BLAS thread: a multi-threaded BLAS sums in another order, and the line chains'
+#: least-squares solves then end in other last bits (wave-line constructs to another
+#: structure file with two OpenBLAS threads than with one).
+ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
 def _env(hash_seed: str) -> dict:
-    return dict(os.environ, PYTHONHASHSEED=hash_seed, SOURCE_DATE_EPOCH=SOURCE_DATE_EPOCH)
+    return dict(os.environ, PYTHONHASHSEED=hash_seed, SOURCE_DATE_EPOCH=SOURCE_DATE_EPOCH,
+                **ONE_THREAD)
 
 
 def start_build(out: Path, *, hash_seed: str = "0", stderr=subprocess.PIPE) -> subprocess.Popen:

@@ -13,9 +13,11 @@ A change that means to alter them regenerates the file and says why in its commi
 
     python tests/test_golden_outputs.py --write
 
-The digests hold only for the versions of the libraries that make the outputs, which the
-file records: under others (a new numpy, another OpenCASCADE) the comparison is skipped,
-and says which differ, since their rounding is not ours to keep.
+Both are made with one BLAS thread (``builds.ONE_THREAD``): with more, a multi-threaded
+BLAS sums in another order and a line chain's solves end in other last bits. The digests
+hold only for the versions of the libraries that make the outputs, which the file
+records: under others (a new numpy, another OpenCASCADE) the comparison is skipped, and
+says which differ, since their rounding is not ours to keep.
 
 The optimised outputs of the shipped designs take minutes to build, so they are compared
 outside the suite: ``python designs/tools/output_digests.py`` (before and after a change,
@@ -27,7 +29,9 @@ from __future__ import annotations
 import hashlib
 import importlib.metadata as metadata
 import json
+import os
 import platform
+import subprocess
 import sys
 from pathlib import Path
 
@@ -35,7 +39,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from builds import ROOT, reference_build  # noqa: E402
+from builds import ONE_THREAD, ROOT, reference_build  # noqa: E402
 from design_tools import load_tool  # noqa: E402
 
 GOLDEN = ROOT / "tests" / "fixtures" / "golden" / "digests.json"
@@ -56,6 +60,17 @@ def constructed_digest(path: Path) -> str:
 
     outcome = design_structure(read_design(path), optimize=False)
     return hashlib.sha256(dumps_structure(outcome.structure).encode()).hexdigest()
+
+
+def constructed_digests() -> dict:
+    """Every shipped design's :func:`constructed_digest`, computed in a process with one
+    BLAS thread (as the fixture build is: ``builds.ONE_THREAD``)."""
+    done = subprocess.run([sys.executable, __file__, "--constructed"], cwd=ROOT,
+                          env=dict(os.environ, **ONE_THREAD), capture_output=True, text=True,
+                          timeout=1800)
+    if done.returncode != 0:
+        raise AssertionError(f"the constructions failed:\n{done.stderr}")
+    return json.loads(done.stdout)
 
 
 def versions() -> dict:
@@ -90,9 +105,14 @@ def test_every_shipped_design_is_recorded(golden):
     assert sorted(golden["constructed"]) == [p.stem for p in DESIGNS]
 
 
+@pytest.fixture(scope="module")
+def constructed(golden) -> dict:
+    return constructed_digests()
+
+
 @pytest.mark.parametrize("path", DESIGNS, ids=lambda p: p.stem)
-def test_a_shipped_design_constructs_to_its_recorded_structure(path, golden):
-    assert constructed_digest(path) == golden["constructed"][path.stem], \
+def test_a_shipped_design_constructs_to_its_recorded_structure(path, golden, constructed):
+    assert constructed[path.stem] == golden["constructed"][path.stem], \
         f"{path.name} constructs to another structure; if that is meant: {REGENERATE}"
 
 
@@ -104,11 +124,14 @@ def test_the_fixture_build_writes_its_recorded_files(golden):
 
 
 def main() -> int:
+    if sys.argv[1:] == ["--constructed"]:
+        print(json.dumps({p.stem: constructed_digest(p) for p in DESIGNS}))
+        return 0
     if sys.argv[1:] != ["--write"]:
         print(f"usage: {REGENERATE}")
         return 2
     record = {"versions": versions(),
-              "constructed": {p.stem: constructed_digest(p) for p in DESIGNS},
+              "constructed": constructed_digests(),
               "fixture_build": build_digests(reference_build())}
     GOLDEN.parent.mkdir(parents=True, exist_ok=True)
     GOLDEN.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
