@@ -12,7 +12,7 @@ from scissorfab.core.optimisation.optimize import measure, optimize
 from scissorfab.core.optimisation.sharing import shape_coordinates, share_shapes
 from scissorfab.core.kinematics.simulate import simulate
 from scissorfab.core.optimisation.tied import ShapeTie, TiedObjective
-from scissorfab.errors import DesignError, StructureError
+from scissorfab.errors import Code, DesignError, StructureError
 from test_optimize import _edge_midpoint_polygon, _polished, perturbed_ring
 
 
@@ -119,6 +119,20 @@ def test_shared_shapes_need_the_fast_optimizer():
     ring = perturbed_ring(8, amplitude=0.3, radii=(40.0, 45.0))
     with pytest.raises(DesignError, match="optimize.shapes"):
         optimize(ring, shapes=np.zeros(ring.n_arms, dtype=int), optimizer="paper")
+
+
+def test_shared_shapes_of_an_open_straight_structure_need_the_kept_start():
+    # "auto" would also try the fitted start, which changes every beam: it used to drop
+    # the shapes silently and return an untied result
+    from scissorfab.core.model.examples import lazy_tong
+
+    tong = lazy_tong(6)
+    shapes = np.zeros(tong.n_arms, dtype=int)
+    with pytest.raises(DesignError, match="optimize.shapes: .*start='kept'") as info:
+        optimize(tong, straight_arms=True, shapes=shapes)
+    assert info.value.code == Code.VALUE
+    with pytest.raises(DesignError, match="optimize.shapes"):
+        optimize(tong, straight_arms=True, shapes=shapes, start="auto")
 
 
 def _design(**optimize_keys):

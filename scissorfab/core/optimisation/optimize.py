@@ -253,6 +253,13 @@ def _check_start(start, *, straight: bool, closed: bool, shapes, optimizer: str)
     if shapes is not None and optimizer != "fast":
         raise DesignError(Problem(
             "optimize.shapes", "shared shapes need the 'fast' optimizer", Code.VALUE))
+    if shapes is not None and start == "auto" and straight and not closed:
+        # "auto" would try the fitted start too, whose beams are not the groups' shapes;
+        # it used to drop the shapes without a word
+        raise DesignError(Problem(
+            "optimize.shapes", "shared shapes of an open structure with straight arms need "
+                               "start='kept' (the fitted start changes every beam)",
+            Code.VALUE))
 
 
 class _Recorder:
@@ -280,6 +287,7 @@ def _both_starts(structure: Structure, *, time_limit, progress, measured, sample
     between them."""
     if measured is None:
         measured = measure(structure, samples=samples, weight=weight)
+    # no shapes: _check_start refuses shared shapes with both starts
     both: dict[str, Any] = dict(options, samples=samples, weight=weight, shapes=None,
                                 time_limit=None if time_limit is None else 0.5 * time_limit,
                                 progress=progress, measured=measured)
