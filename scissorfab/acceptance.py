@@ -118,20 +118,16 @@ def check_envelope(design, structure, metrics, quality, *, straight: bool) -> No
 
 def structure_metrics(structure, row, dep, con) -> dict:
     """The structure file's ``metrics``: Table 2 figures plus both ends of the deployment."""
-    from .core.model.metrics import coverage, shape_error
-
     last = len(dep.times) - 1
     reached = bool(dep.times[last] == 1.0)
-    pins0 = dep.arm_pins(structure.pins, 0)
-    pins1 = dep.arm_pins(structure.pins, last) if reached else None
+    (e0, c0), end1 = _end_figures(structure, dep)
+    e1, c1 = end1 if end1 is not None else (None, None)
     return {"D_max": row.D_max, "D_max_t": dep.D_max_t, "E_shape": row.E_shape,
-            "E_shape_t0": shape_error(structure, pins0, structure.source),
-            "E_shape_t1": shape_error(structure, pins1, structure.target) if reached else None,
+            "E_shape_t0": e0, "E_shape_t1": e1,
             "E_conn": row.E_conn, "E_overall": row.E_overall,
             "D_t0": float(dep.deflections[0].max()),
             "D_t1": float(dep.deflections[last].max()) if reached else None,
-            "coverage_t0": coverage(structure, pins0, structure.source),
-            "coverage_t1": coverage(structure, pins1, structure.target) if reached else None,
+            "coverage_t0": c0, "coverage_t1": c1,
             "L_max_arm": row.L_max_arm, "units": structure.n_units, "arms": structure.n_arms,
             "dense_samples": int(len(dep.times)), "target_scale": con.target_scale,
             "u0": con.u0, "u1": con.u1,
@@ -241,10 +237,13 @@ def check_build(structure, params=None, *, samples: int = 51, straight: bool = F
     if dep.locks or not dep.success or len(dep.times) != len(times):
         return BuildCheck(deploys=False, **checked)
     figures = _end_figures(structure, dep)
+    curves = (structure.source, structure.target)
     bars = (STRAIGHT_SHAPE_BAR, STRAIGHT_COVER_BAR) if straight else (SHAPE_BAR, COVER_BAR)
-    missed = tuple(end for end, (e, c, diagonal) in enumerate(figures)
-                   if e is not None and (e > bars[0] * diagonal or c > bars[1] * diagonal))
-    checked.update(E_shape=tuple(f[0] for f in figures), coverage=tuple(f[1] for f in figures),
+    missed = tuple(end for end, (f, curve) in enumerate(zip(figures, curves))
+                   if f is not None and (f[0] > bars[0] * curve.diagonal
+                                         or f[1] > bars[1] * curve.diagonal))
+    checked.update(E_shape=tuple(None if f is None else f[0] for f in figures),
+                   coverage=tuple(None if f is None else f[1] for f in figures),
                    envelope=not missed, missed=missed)
     if missed or params is None:
         return BuildCheck(deploys=True, **checked)
@@ -254,16 +253,15 @@ def check_build(structure, params=None, *, samples: int = 51, straight: bool = F
 
 
 def _end_figures(structure, dep) -> tuple:
-    """``(E_shape, coverage, diagonal)`` (mm) at t = 0 and at t = 1 (the last sample),
-    ``(None, None, None)`` at an end without its shape."""
+    """``(E_shape, coverage)`` (mm) of the envelope at t = 0 and at t = 1 (the last sample,
+    when the deployment reached it): None at an end without its shape or not reached."""
     from .core.model.metrics import coverage, shape_error
 
-    out: list[tuple] = []
-    for k, curve in ((0, structure.source), (len(dep.times) - 1, structure.target)):
-        if curve is None:
-            out.append((None, None, None))
+    out: list = []
+    for end, curve in enumerate((structure.source, structure.target)):
+        if curve is None or (end == 1 and dep.times[-1] != 1.0):
+            out.append(None)
             continue
-        pins = dep.arm_pins(structure.pins, k)
-        out.append((shape_error(structure, pins, curve), coverage(structure, pins, curve),
-                    curve.diagonal))
+        pins = dep.arm_pins(structure.pins, 0 if end == 0 else len(dep.times) - 1)
+        out.append((shape_error(structure, pins, curve), coverage(structure, pins, curve)))
     return tuple(out)

@@ -9,9 +9,18 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
+from datetime import datetime, timezone
 from pathlib import Path
 
-__all__ = ["atomic_path", "write_text", "write_bytes"]
+__all__ = ["atomic_path", "write_text", "write_bytes", "source_date"]
+
+
+def source_date() -> datetime | None:
+    """The time a reproducible build writes into its files: ``SOURCE_DATE_EPOCH``
+    (reproducible-builds.org, whole seconds since 1970) as a UTC datetime, or None when it
+    is not set, and files record the time of writing."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    return datetime.fromtimestamp(int(epoch), tz=timezone.utc) if epoch.isdigit() else None
 
 
 @contextlib.contextmanager

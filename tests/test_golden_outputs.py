@@ -85,9 +85,7 @@ def versions() -> dict:
 
 def build_digests(folder: Path) -> dict:
     """SHA-256 of every file under ``folder`` (report.json without measured times)."""
-    digest = load_tool("output_digests").file_digest
-    return {str(p.relative_to(folder)): digest(p)
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+    return load_tool("output_digests").folder_digests(folder)
 
 
 @pytest.fixture(scope="module")

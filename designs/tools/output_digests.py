@@ -46,6 +46,12 @@ def file_digest(path: Path) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+def folder_digests(folder: Path) -> dict:
+    """:func:`file_digest` of every file under ``folder``, by its path inside it."""
+    return {str(p.relative_to(folder)): file_digest(p)
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
 def build_digests(design: Path, work: Path) -> dict:
     out = work / design.stem
     env = dict(os.environ, PYTHONHASHSEED="0", SOURCE_DATE_EPOCH=SOURCE_DATE_EPOCH,
@@ -58,8 +64,7 @@ def build_digests(design: Path, work: Path) -> dict:
     if done.returncode != 0:
         row["line"] = done.stderr.strip().splitlines()[-1] if done.stderr.strip() else ""
         return row
-    row["files"] = {str(p.relative_to(out)): file_digest(p)
-                    for p in sorted(out.rglob("*")) if p.is_file()}
+    row["files"] = folder_digests(out)
     return row
 
 

@@ -67,22 +67,23 @@ def evaluate(text: str) -> dict:
     if con.target_scale != 1.0:
         row["why"] = f"target scaled by {con.target_scale:.4g}"
         return row
-    gates = check_build(s, samples=51)
+    printed = design.fabrication.process == "print"
+    try:
+        # the parts' own errors come only after the deployment and the envelope pass
+        gates = check_build(s, design.fabrication if printed else None, samples=51)
+    except ScissorfabError as exc:
+        row["why"] = f"fabrication: {exc}"
+        return row
     if not gates.deploys:
         row["why"] = f"deployment: {gates.deployment.message}"
         return row
     if gates.missed:
         row["why"] = f"envelope bar missed at t = {gates.missed[0]:g}"
         return row
-    row["E_shape"] = 0.0 + gates.E_shape[0] + gates.E_shape[1]
+    row["E_shape"] = gates.E_shape[0] + gates.E_shape[1]
     if design.fabrication.process == "wood":
         return _evaluate_wood(design, row)
-    if design.fabrication.process == "print":
-        try:
-            gates = check_build(s, design.fabrication, samples=51, deployment=gates.deployment)
-        except ScissorfabError as exc:
-            row["why"] = f"fabrication: {exc}"
-            return row
+    if printed:
         clear = gates.clearance
         row.update(collisions=len(clear.collisions), min_gap=clear.min_gap)
         if not gates.clears:

@@ -10,13 +10,11 @@ from __future__ import annotations
 
 import copy
 import math
-import os
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
-from ...atomic import atomic_path
+from ...atomic import atomic_path, source_date
 from ...core.model.geometry import cross2, perp
 from ...core.model.structure import Structure
 from ...errors import Code, GeometryError, Problem
@@ -198,7 +196,5 @@ def write_step(structure: Structure, params: FabricationParams, plan: PinPlan, p
 def _timestamp() -> str | None:
     """The header's time: ``SOURCE_DATE_EPOCH`` when set (reproducible-builds.org), so that
     a build can be repeated byte for byte; else None, the time of writing."""
-    epoch = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
-    if not epoch.isdigit():
-        return None
-    return datetime.fromtimestamp(int(epoch), tz=timezone.utc).strftime("%Y-%m-%dT%H:%M:%S")
+    epoch = source_date()
+    return None if epoch is None else epoch.strftime("%Y-%m-%dT%H:%M:%S")

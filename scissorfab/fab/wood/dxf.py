@@ -8,16 +8,14 @@ are offset outward and holes inward by kerf / 2 so the finished part has its nom
 
 from __future__ import annotations
 
-import os
 import re
-
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
-from ...atomic import atomic_path
+from ...atomic import atomic_path, source_date
 from ...errors import Code, GeometryError, Problem
 from ..params import MM, FabricationParams
 
@@ -300,7 +298,8 @@ def _save_reproducibly(doc, path) -> None:
 
     doc.classes.add_required_classes(doc.dxfversion)
     doc.classes.classes = dict(sorted(doc.classes.classes.items()))
-    fixed = os.environ.get("SOURCE_DATE_EPOCH", "").strip().isdigit()
+    epoch = source_date()
+    fixed = epoch is not None
     if fixed:
         # the time of ezdxf.new() is kept as metadata too
         doc.ezdxf_metadata()[CREATED_BY_EZDXF] = CONST_MARKER_STRING
@@ -312,8 +311,6 @@ def _save_reproducibly(doc, path) -> None:
         ezdxf.options.write_fixed_meta_data_for_testing = before
     if fixed:
         # a reproducible build has no time zone: its epoch is every date
-        epoch = datetime.fromtimestamp(int(os.environ["SOURCE_DATE_EPOCH"].strip()),
-                                       timezone.utc)
         _date_header(Path(path), local=epoch, utc=epoch)
     else:
         _date_header(Path(path), local=None, utc=datetime.now(timezone.utc))
