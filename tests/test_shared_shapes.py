@@ -247,7 +247,9 @@ def test_the_construction_shapes_are_kept_when_the_slack_allows_them(default_unt
     """The optimiser makes every arm of the default design different; the construction's
     few shapes, tied and optimised from the constructed geometry, close the ring as well
     and fit worse. With the default slack they are refused, and the note says which
-    part_slack keeps them; with that slack they are kept."""
+    part_slack keeps them; with that slack they are kept. (A part_tolerance of 1 um
+    shares nothing else, so the construction's shapes are the only try: at the default
+    tolerance, shapes shared within 0.5 mm may fit well enough and be kept first.)"""
     from scissorfab.part_sharing import share_parts
     from scissorfab.pipeline import optimizer_separation
 
@@ -257,7 +259,7 @@ def test_the_construction_shapes_are_kept_when_the_slack_allows_them(default_unt
 
     def share(slack):
         d = replace(design, optimize={**design.optimize, "part_slack": slack,
-                                      "part_fit": None})
+                                      "part_fit": None, "part_tolerance": 1e-3})
         return share_parts(d, out.structure, out.optimization.after, out.deployment,
                            optimize_options=options, constructed=con.structure)
 

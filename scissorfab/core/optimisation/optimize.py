@@ -31,6 +31,7 @@ import numpy as np
 
 from ...errors import Code, DesignError, Problem
 from . import OPTIMIZERS
+from .coarse import coarse_batch, coarse_stride, full_batch, needs_full_grid
 from .fast_method import _fast
 from .objective import TIME_DIGITS, DeploymentObjective, initial_poses, layout_of
 from .outcome import History, OptimizeResult, Prepared, Run, select_result
@@ -235,7 +236,7 @@ def _one_start(structure: Structure, *, samples: int, weight: float, straight: b
                         min_beam=default_min_beam(structure) if min_beam is None
                         else float(min_beam),
                         separation=separation, contact=contact)
-    record = _Recorder(t_start, progress)
+    record = _Recorder(t_start, progress, samples)
     run = METHODS[optimizer](prepared, max_iterations=max_iterations, deadline=deadline,
                              record=record)
     return select_result(prepared, run, optimizer=optimizer, history=record.history(),
@@ -263,21 +264,22 @@ def _check_start(start, *, straight: bool, closed: bool, shapes, optimizer: str)
 
 
 class _Recorder:
-    """``record(iteration, E, D_max)`` of a method: the :class:`History` as it grows, each
-    entry passed on to ``progress``."""
+    """``record(iteration, E, D_max, samples=K)`` of a method: the :class:`History` as it
+    grows, each entry passed on to ``progress``."""
 
-    def __init__(self, t_start: float, progress):
-        self._t0, self._progress = t_start, progress
+    def __init__(self, t_start: float, progress, samples: int):
+        self._t0, self._progress, self._samples = t_start, progress, samples
         self._rows: list = []
 
-    def __call__(self, it, e, d) -> None:
-        self._rows.append((float(e), float(d), 1e3 * (time.perf_counter() - self._t0)))
+    def __call__(self, it, e, d, *, samples: int | None = None) -> None:
+        self._rows.append((float(e), float(d), 1e3 * (time.perf_counter() - self._t0),
+                           self._samples if samples is None else samples))
         if self._progress is not None:
             self._progress(int(it), float(e), float(d))
 
     def history(self) -> History:
-        rows = np.array(self._rows, dtype=float).reshape(-1, 3)
-        return History(rows[:, 0], rows[:, 1], rows[:, 2])
+        rows = np.array(self._rows, dtype=float).reshape(-1, 4)
+        return History(rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3].astype(np.int64))
 
 
 def _both_starts(structure: Structure, *, time_limit, progress, measured, samples, weight,
@@ -386,13 +388,33 @@ def _prepare(structure: Structure, measured, *, samples: int, weight: float, str
 
 
 def _run_fast(p: Prepared, *, max_iterations: int, deadline: float, record) -> Run:
-    """The fast method (:mod:`.fast_method`)."""
+    """The fast method (:mod:`.fast_method`): on the coarse grid first (:mod:`.coarse`),
+    then on all K + 1 samples from where it ended when its optimum does not close on
+    them; the history's first entries are then on the coarse grid."""
+    stride = coarse_stride(p.samples, closed=p.structure.closed)
+    x, batch, done = p.x0, p.batch, 0
     path: list = []
+    if stride > 1 and max_iterations > 0:
+        obj = DeploymentObjective(p.structure, samples=p.samples // stride, weight=p.weight,
+                                  straight_arms=p.straight, smoothing=p.obj.smoothing)
+        c_obj = obj if p.fast_obj is p.obj else TiedObjective(obj, p.fast_obj.tie)
+        x_c, b_c, done, converged, reason = _fast(
+            c_obj, p.x0, coarse_batch(p.batch, stride), p.lo, p.hi,
+            max_iterations=max_iterations, deadline=deadline,
+            record=lambda it, e, d: record(it, e, d, samples=p.samples // stride),
+            rule=p.rule, limits=p.limits, path=path, excess=p.excess)
+        full = (full_batch(p.fast_obj, x_c, b_c, stride, p.batch) if done else None)
+        if (done == 0 or full is None or not needs_full_grid(p, full)
+                or done >= max_iterations or time.perf_counter() > deadline):
+            return Run(done, converged, reason, p.structure.with_pins(b_c.pins[0]), path)
+        x, batch = x_c, full
     _, batch, iterations, converged, reason = _fast(
-        p.fast_obj, p.x0, p.batch, p.lo, p.hi, max_iterations=max_iterations,
-        deadline=deadline, record=record, rule=p.rule, limits=p.limits, path=path,
-        excess=p.excess)
-    return Run(iterations, converged, reason, p.structure.with_pins(batch.pins[0]), path)
+        p.fast_obj, x, batch, p.lo, p.hi, max_iterations=max_iterations - done,
+        deadline=deadline, record=record if not done else
+        (lambda it, e, d: record(done + it, e, d) if it else None),
+        rule=p.rule, limits=p.limits, path=path, excess=p.excess)
+    return Run(done + iterations, converged, reason, p.structure.with_pins(batch.pins[0]),
+               path)
 
 
 def _run_paper(p: Prepared, *, max_iterations: int, deadline: float, record) -> Run:

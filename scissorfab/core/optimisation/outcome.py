@@ -37,14 +37,18 @@ class History:
     E : ndarray, shape (n,)
         Objective (smooth E_shape) after every iteration.
     D_max : ndarray, shape (n,)
-        Largest deflection over the K + 1 samples (mm).
+        Largest deflection over the samples (mm).
     time_ms : ndarray, shape (n,)
         Wall time since the start.
+    samples : ndarray of int, shape (n,)
+        The grid each entry's E and D_max are over: K, or the coarse grid's intervals
+        (:mod:`.coarse`) for the entries of the fast method's coarse run.
     """
 
     E: np.ndarray
     D_max: np.ndarray
     time_ms: np.ndarray
+    samples: np.ndarray
 
 
 @dataclass(frozen=True, slots=True)

@@ -120,6 +120,11 @@ class TiedObjective:
     def __getattr__(self, name):
         return getattr(self._obj, name)
 
+    @property
+    def tie(self) -> ShapeTie:
+        """The shared shapes' map."""
+        return self._tie
+
     def least_squares_model(self, h, batch):
         lsq = self._obj.least_squares_model(self._tie.expand(h), batch)
         tied = replace(lsq, jac=lsq.jac @ self._tie.matrix)
