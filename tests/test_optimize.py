@@ -599,3 +599,27 @@ def test_a_worse_result_is_never_said_to_be_worse_than_the_same_number():
     assert distinct_digits(2.5, 1.25) == ("2.5", "1.25")
     a, b = distinct_digits(1.0 + 1e-12, 1.0)
     assert a != b and float(a) > float(b)
+
+
+def test_the_dense_grid_search_by_blocks_finds_the_pairs_of_one_search_per_sample():
+    """The block search (a tree per ten samples, then exact distances only where the arms'
+    motion in the block can bring a pair within reach) loses no beam pair."""
+    from scissorfab.core.optimisation.separation import SameLayerPairs
+
+    ring = perturbed_ring(12)
+    dep = simulate(ring, samples=301)
+    pins = deployed_pins_of(ring, dep)
+    pairs = SameLayerPairs(ring.topology)
+    assert len(pins) > pairs.chunk
+    for reach in (12.0, 20.0, 50.0):
+        blocks = pairs.near(pins, reach)
+        each = [pairs._near(pins[k: k + 1], reach, k) for k in range(len(pins))]
+        one = tuple(np.concatenate(col) for col in zip(*each))
+        assert len(one[0]) > 0
+        key = lambda near: set(zip(*(near[i].tolist() for i in range(5))))  # noqa: E731
+        assert key(blocks) == key(one)
+        # and the same distances
+        a = pairs.reduce(blocks)
+        b = pairs.reduce(one)
+        np.testing.assert_array_equal(a.pairs, b.pairs)
+        np.testing.assert_allclose(a.dist, b.dist, rtol=0, atol=1e-12)

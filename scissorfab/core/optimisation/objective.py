@@ -42,6 +42,8 @@ TIME_DIGITS = 12
 
 # Fixed pseudo-random probe vectors span the deflection space of a closed chain.
 _PROBE_SEED = 20150504
+# Per-sample pose Hessians kept by DeploymentObjective._sample_hessian.
+_HESSIANS = 16
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,6 +104,8 @@ class DeploymentObjective(BatchedPoses):
                           + np.arange(self.n_per_arm)[None])
         # predict_poses' factor of the pose Hessian at the latest (batch, g)
         self._prediction: tuple | None = None
+        # _sample_hessian's latest (batch, k, v, dv, result)
+        self._hessians: list = []
 
     # -- geometry ------------------------------------------------------------------------
     def initial_geometry(self, pins: np.ndarray | None = None) -> np.ndarray:
@@ -383,15 +387,19 @@ class DeploymentObjective(BatchedPoses):
             out[rows] = (size[:, None] * part).reshape(len(rows), n_m, -1).sum(axis=1)
         return out
 
-    def pin_rows(self, v, dv, batch: PoseBatch, k: int, ea: np.ndarray, ep: np.ndarray,
-                 direction: np.ndarray) -> np.ndarray:
-        """Total derivatives d(u_r . w_r)/dg of world pins ``ep`` (R,) of arms ``ea`` (R,)
-        at sample k along unit vectors ``direction`` (R, 2); (R, n_geo).
+    def _sample_hessian(self, v, dv, batch: PoseBatch, k: int):
+        """``(factor, H_xg, theta)`` of the pose optimality of sample k at ``batch`` for
+        arm-frame pins ``v`` (their derivatives ``dv``): the banded factor of the exact
+        pose Hessian, the sparse mixed Hessian and the arm angles.
 
-        Implicit differentiation of the pose optimality, dx/dg = -H^-1 H_xg with the exact
-        Hessian of 0.5 |D|^2, applied by one adjoint solve per row; H_xg is assembled as
-        a sparse matrix so a row costs O(connections).
+        Kept for the latest few (batch, k): the envelope rows, the separation's hinge and
+        look-ahead rows and the entering pairs of one iteration are mostly at the same
+        samples (two thirds of blob-star's factorisations repeated one already made).
         """
+        for entry in self._hessians:
+            if (entry[0] is batch and entry[1] == k and np.array_equal(entry[2], v)
+                    and np.array_equal(entry[3], dv)):
+                return entry[4]
         idx = np.array([k])
         x = batch.x[k: k + 1]
         res, wi, wj = self._residual(v, x, idx)
@@ -414,7 +422,20 @@ class DeploymentObjective(BatchedPoses):
                 "structure", "the pose Hessian is not positive definite "
                              "(the pose is not a minimum of D^T D)", Code.LOCKED))
         theta = x[0, : self.n_arms] / self.rho
-        h_xg = self._mixed_hessian(res[0], wi[0], wj[0], dv, theta)
+        out = (factor, self._mixed_hessian(res[0], wi[0], wj[0], dv, theta), theta)
+        self._hessians = [(batch, k, v.copy(), dv.copy(), out)] + self._hessians[:_HESSIANS - 1]
+        return out
+
+    def pin_rows(self, v, dv, batch: PoseBatch, k: int, ea: np.ndarray, ep: np.ndarray,
+                 direction: np.ndarray) -> np.ndarray:
+        """Total derivatives d(u_r . w_r)/dg of world pins ``ep`` (R,) of arms ``ea`` (R,)
+        at sample k along unit vectors ``direction`` (R, 2); (R, n_geo).
+
+        Implicit differentiation of the pose optimality, dx/dg = -H^-1 H_xg with the exact
+        Hessian of 0.5 |D|^2, applied by one adjoint solve per row; H_xg is assembled as
+        a sparse matrix so a row costs O(connections).
+        """
+        factor, h_xg, theta = self._sample_hessian(v, dv, batch, k)
         n_rows = len(ea)
         w_rot = rotate(v[ea, ep], theta[ea])
         # b_r = (dw/dx)^T u_r: the rotation entry and, for free arms, the translation.

@@ -149,11 +149,19 @@ class SameLayerPairs:
         first = np.arange(0, n_s, size)
         mid = np.minimum(first + size // 2, n_s - 1)
         owner = np.repeat(np.arange(len(first)), np.diff(np.r_[first, n_s]))
-        motion = np.sqrt(((pins - pins[mid][owner]) ** 2).sum(-1)).max(axis=(1, 2))
+        # how far each arm's pins get from where they are at the block's middle sample
+        motion = np.maximum.reduceat(
+            np.sqrt(((pins - pins[mid][owner]) ** 2).sum(-1)).max(axis=2), first, axis=0)
         wide = reach + 2.0 * float(motion.max())
         parts = [self._near(pins[mid[i: i + self.chunk]], wide, i)
                  for i in range(0, len(mid), self.chunk)]
-        blk, ai, bi, aj, bj = (np.concatenate(col) for col in list(zip(*parts))[:5])
+        blk, ai, bi, aj, bj, d_mid = (np.concatenate(col) for col in list(zip(*parts))[:6])
+        # A beam's distance to another changes by at most the larger motion of each one's
+        # pins: pairs of arms that move little in their block and start far are out of
+        # reach at all its samples (most of them: the tree's reach is the worst block's).
+        bound = reach + motion[blk, ai] + motion[blk, aj]
+        close = d_mid <= bound * (1 + TOL.relative) + TOL.length
+        blk, ai, bi, aj, bj = (x[close] for x in (blk, ai, bi, aj, bj))
         lengths = np.diff(np.r_[first, n_s])[blk]
         k = np.repeat(first[blk], lengths) + (np.arange(lengths.sum())
                                               - np.repeat(np.cumsum(lengths) - lengths,
