@@ -2,12 +2,16 @@
 
 Sections (each can be run alone):
 
-* ``designs``  every closed design in ``designs/``: topology construction, then the fast
-  optimiser with the design's ``[optimize]`` options. Prints the Table 2 columns before
-  and after, whether D_max (dense, 1,001 samples) <= 1e-4 x L_max^arm and whether E_shape
-  is no worse than the topology's, and the wall time.
+* ``designs``  every closed design in ``designs/``: topology construction and its dense
+  measurement (which the build makes for its report before it optimises, and passes to
+  the optimiser), then the fast optimiser with the design's ``[optimize]`` options. Prints
+  the Table 2 columns before and after, whether D_max (dense, 1,001 samples) <= 1e-4 x
+  L_max^arm and whether E_shape is no worse than the topology's, and the optimiser's wall
+  time.
 * ``ring70``   wall time of a closed structure of 70 units (a Hoberman ring bent by a smooth
   deformation, so that it no longer closes while it deploys).
+* ``ring1000`` a closed structure of 1,000 units (the bent ring) optimised whole: wall
+  time against the goal of 60 s.
 * ``paper``    the same closed structure of ``--paper-units`` units optimised by
   ``optimizer="paper"`` (finite-difference BFGS, ``--paper-iterations`` cap) and by the
   fast method: time for the fast method to reach the baseline's final E, and the ratio.
@@ -19,10 +23,10 @@ Sections (each can be run alone):
   and of the time that one run's figures are a draw from.
 
 Every figure is printed with issue #19's goal for it (duck -> bird <= 5 s, every closed
-design <= 10 s, >= 100 x the paper's method, linear scaling); ``--json PATH`` also writes
+design <= 10 s, 1,000 units <= 60 s, >= 100 x the paper's method, linear scaling); ``--json PATH`` also writes
 the figures as JSON, so that runs can be compared.
 
-    python bench/optimize.py [designs ring70 paper scaling spread] [--paper-units 24]
+    python bench/optimize.py [designs ring70 ring1000 paper scaling spread] [--paper-units 24]
         [--paper-iterations 20] [--scaling-iterations 6] [--scaling-units 25,...,1000]
         [--spread-runs 6] [--spread-size 1e-10]
         [--only NAME] [--json PATH]
@@ -44,10 +48,12 @@ from scissorfab.core.optimisation.optimize import default_min_beam, optimize
 from scissorfab.core.optimisation.validity import CLOSED_DEFLECTION
 
 ROOT = Path(__file__).resolve().parent.parent
-#: Issue #19's goals: duck -> bird optimised in 5 s, every closed design in 10 s, and the
-#: paper's final E reached at least 100 x sooner than the paper's method reaches it.
+#: Issue #19's goals: duck -> bird optimised in 5 s, every closed design in 10 s, a closed
+#: structure of 1,000 units in 60 s, and the paper's final E reached at least 100 x sooner
+#: than the paper's method reaches it.
 DUCK_BIRD_GOAL_S = 5.0
 DESIGN_GOAL_S = 10.0
+LARGE_UNITS, LARGE_GOAL_S = 1000, 60.0
 SPEEDUP_GOAL = 100.0
 SHARING_KEYS = ("part_tolerance", "part_slack", "part_play", "part_fit")
 
@@ -111,11 +117,18 @@ def closed_designs(args):
 
 
 def section_designs(args) -> None:
-    print("== closed designs: topology, then optimize (fast), dense check over 1,001 samples")
+    from scissorfab.core.optimisation.table2 import measure
+
+    print("== closed designs: topology (and its dense measurement, as the build makes it), "
+          "then optimize (fast), dense check over 1,001 samples")
     summary = []
     for stem, structure, opts, spacing, topo_ms in closed_designs(args):
         t0 = time.perf_counter()
-        result = optimize(structure, **opts, **spacing)
+        measured = measure(structure, samples=opts.get("samples", 100),
+                           weight=opts.get("weight", 1e-3))
+        topo_ms += 1e3 * (time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        result = optimize(structure, **opts, **spacing, measured=measured)
         wall = time.perf_counter() - t0
         before = replace(result.before, time_ms=topo_ms)
         after = result.after
@@ -163,6 +176,25 @@ def section_ring70(args) -> None:
     return {"ring70": {"seconds": wall, "D_max": result.after.D_max,
                        "iterations": result.iterations, "status": result.status,
                        "goal_seconds": DUCK_BIRD_GOAL_S}}
+
+
+def section_ring1000(args) -> None:
+    print(f"== closed structure of {LARGE_UNITS} units (bent Hoberman ring), fast optimiser")
+    ring = bent_ring(LARGE_UNITS)
+    t0 = time.perf_counter()
+    result = optimize(ring)
+    wall = time.perf_counter() - t0
+    goal = CLOSED_DEFLECTION * result.after.L_max_arm
+    print(row_text("input", result.before))
+    print(row_text("optimized", result.after))
+    print(f"  D_max {result.after.D_max:.3e} <= 1e-4 L_max = {goal:.3e}: "
+          f"{'yes' if result.after.D_max <= goal else 'NO'};  status {result.status}: "
+          f"{result.message}")
+    print(f"  wall time {wall:.2f} s (goal <= {LARGE_GOAL_S:g} s: "
+          f"{'met' if wall <= LARGE_GOAL_S and result.after.D_max <= goal else 'NOT met'})")
+    return {"ring1000": {"units": LARGE_UNITS, "seconds": wall, "D_max": result.after.D_max,
+                         "D_max_goal": goal, "iterations": result.iterations,
+                         "status": result.status, "goal_seconds": LARGE_GOAL_S}}
 
 
 def _time_to_reach(history, value):
@@ -257,7 +289,8 @@ def section_spread(args) -> None:
     return {"spread": out}
 
 
-SECTIONS = {"designs": section_designs, "ring70": section_ring70, "paper": section_paper,
+SECTIONS = {"designs": section_designs, "ring70": section_ring70,
+            "ring1000": section_ring1000, "paper": section_paper,
             "scaling": section_scaling, "spread": section_spread}
 
 
