@@ -162,7 +162,9 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
     structure : Structure
         Its ``source`` and ``target`` curves give E_shape (0 without them).
     samples : int
-        K: the objective samples t_k = k / K, k = 0..K (paper: 100).
+        K: the objective samples t_k = k / K, k = 0..K (paper: 100). The fast method runs
+        a closed structure on a coarse subset of them first, and on all only when its
+        optimum does not close within the bar on them (:mod:`.coarse`).
     weight : float
         λ of Eq. 15 (paper: 0.001).
     straight_arms : bool
@@ -177,8 +179,9 @@ def optimize(structure: Structure, *, samples: int = 100, weight: float = 1e-3,
         Shortest beam (mm), default :func:`default_min_beam`; one the input has shorter is
         never shortened.
     progress : callable, optional
-        ``progress(iteration, E, D_max)`` after every iteration (D_max over the K + 1
-        samples); with two straight starts, the kept run's numbered on from the fitted.
+        ``progress(iteration, E, D_max)`` after every iteration (E and D_max over the
+        samples the iteration ran on: see ``History.samples``); with two straight starts,
+        the kept run's numbered on from the fitted.
     separation : float, optional
         Least distance (mm) between the centre-line beams of same-layer arms not joined,
         at every sample (arm width plus gap): hinge rows of the model, and a refusal of
