@@ -23,8 +23,8 @@ Sections (each can be run alone):
   and of the time that one run's figures are a draw from.
 
 Every figure is printed with issue #19's goal for it (duck -> bird <= 5 s, every closed
-design <= 10 s, 1,000 units <= 60 s, >= 100 x the paper's method, linear scaling); ``--json PATH`` also writes
-the figures as JSON, so that runs can be compared.
+design <= 10 s, 1,000 units <= 60 s, >= 100 x the paper's method, linear scaling);
+``--json PATH`` also writes the figures as JSON, so that runs can be compared.
 
     python bench/optimize.py [designs ring70 ring1000 paper scaling spread] [--paper-units 24]
         [--paper-iterations 20] [--scaling-iterations 6] [--scaling-units 25,...,1000]
