@@ -14,9 +14,11 @@ Sections (each can be run alone):
   time against the goal of 60 s.
 * ``paper``    the same closed structure of ``--paper-units`` units optimised by
   ``optimizer="paper"`` (finite-difference BFGS, ``--paper-iterations`` cap) and by the
-  fast method: time for the fast method to reach the baseline's final E, and the ratio.
+  fast method, both on the objective of the fast method's coarse grid (K = 25): time for
+  the fast method to reach the baseline's final E, and the ratio.
 * ``scaling``  time per outer iteration of the fast method for bent rings of 25 ... 1,000
-  units, and the fitted exponent.
+  units (iterations of the coarse grid, where a closed structure's run spends them),
+  and the fitted exponent.
 * ``spread``   (not run by default) each closed design optimised ``--spread-runs`` times,
   from input poses moved by normally distributed offsets of standard deviation
   ``--spread-size`` mm (about the pose solver's own step tolerance): the spread of E_shape
@@ -44,6 +46,7 @@ import numpy as np
 
 from scissorfab.core.model.examples import hoberman_pins, hoberman_ring
 from scissorfab.core.model.geometry import Curve
+from scissorfab.core.optimisation.coarse import coarse_stride
 from scissorfab.core.optimisation.optimize import default_min_beam, optimize
 from scissorfab.core.optimisation.validity import CLOSED_DEFLECTION
 
@@ -204,11 +207,15 @@ def _time_to_reach(history, value):
 
 def section_paper(args) -> None:
     n = args.paper_units
+    # the fast method optimises a closed structure on its coarse grid (and needs no full
+    # grid here): both methods on that objective, so that their E compare
+    samples = 100 // coarse_stride(100, closed=True)
     print(f"== fast vs paper (finite-difference BFGS, cap {args.paper_iterations} "
-          f"iterations) on a bent ring of {n} units")
+          f"iterations) on a bent ring of {n} units, both on K = {samples}")
     ring = bent_ring(n)
-    paper = optimize(ring, optimizer="paper", max_iterations=args.paper_iterations)
-    fast = optimize(ring)
+    paper = optimize(ring, optimizer="paper", max_iterations=args.paper_iterations,
+                     samples=samples)
+    fast = optimize(ring, samples=samples)
     e_paper = float(paper.history.E[-1])
     t_paper = float(paper.history.time_ms[-1])
     t_fast = _time_to_reach(fast.history, e_paper)

@@ -16,9 +16,9 @@ from test_optimize import perturbed_ring
 
 @pytest.mark.parametrize("samples, stride", [(100, 4), (50, 2), (200, 8), (60, 2),
                                              (30, 1), (24, 1), (2, 1)])
-def test_the_coarse_grid_keeps_both_ends_and_at_least_25_intervals(samples, stride):
+def test_the_coarse_grid_is_the_sparsest_that_keeps_both_ends_and_25_intervals(samples,
+                                                                                 stride):
     assert coarse.coarse_stride(samples, closed=True) == stride
-    assert samples % stride == 0 and (stride == 1 or samples // stride >= 25)
 
 
 def test_open_structures_keep_every_sample():
@@ -79,20 +79,103 @@ def test_the_full_grid_runs_when_the_coarse_optimum_does_not_close_on_it(monkeyp
 
 
 def test_the_full_grid_is_needed_above_the_closure_bar_or_the_inputs_deflection():
+    ring = perturbed_ring(12)
+
     class Prepared:
         def __init__(self, structure, reference):
-            self.structure, self._ref = structure, reference
+            self.structure, self._ref, self.rule = structure, reference, None
 
         def closure_ok(self, d):
             return d <= self._ref
 
     class Batch:
         def __init__(self, d):
-            self.D_max = d
+            self.D_max, self.pins = d, ring.pins[None]
 
-    ring = perturbed_ring(12)
     bar = closure_bar(ring)
     assert not coarse.needs_full_grid(Prepared(ring, 1.0), Batch(0.5 * bar))
     assert coarse.needs_full_grid(Prepared(ring, 1.0), Batch(2.0 * bar))
     # an input that closes better than the bar may not be made worse
     assert coarse.needs_full_grid(Prepared(ring, 0.1 * bar), Batch(0.5 * bar))
+
+
+def test_a_coarse_optimum_that_must_go_on_but_is_out_of_time_is_not_converged(monkeypatch):
+    ring = perturbed_ring(12)
+    import scissorfab.core.optimisation.optimize as om
+
+    monkeypatch.setattr(om, "needs_full_grid", lambda prepared, batch: True)
+    real_fast = om._fast
+
+    def coarse_then_late(*args, **kw):
+        out = real_fast(*args, **kw)
+        monkeypatch.setattr(om.time, "perf_counter", lambda: float("inf"))
+        return out
+
+    monkeypatch.setattr(om, "_fast", coarse_then_late)
+    result = optimize(ring, max_iterations=40, time_limit=1e6)
+    assert not result.success and result.status != 0
+    assert "time limit reached" in result.message
+    assert set(np.unique(result.history.samples)) == {25}
+
+
+def test_coarse_poses_that_cannot_be_carried_to_every_sample_leave_it_to_the_full_grid(
+        monkeypatch):
+    ring = perturbed_ring(12)
+    monkeypatch.setattr("scissorfab.core.optimisation.optimize.full_batch",
+                        lambda *args: None)
+    result = optimize(ring, max_iterations=40)
+    h = result.history
+    assert result.valid and 100 in set(h.samples.tolist())
+    assert len(h.E) == result.iterations + 1
+    check = simulate(result.structure, samples=1001)
+    assert check.D_max <= closure_bar(result.structure)
+
+
+def test_beams_too_close_between_the_coarse_samples_send_the_run_to_the_full_grid():
+    class Rule:
+        def __init__(self, bad):
+            self.bad = bad
+
+        def violations(self, pins):
+            return (np.zeros((1 if self.bad else 0, 2), dtype=int), np.zeros(0))
+
+    class Prepared:
+        def __init__(self, structure, rule):
+            self.structure, self.rule = structure, rule
+
+        def closure_ok(self, d):
+            return True
+
+    class Batch:
+        def __init__(self, pins):
+            self.D_max, self.pins = 0.0, pins
+
+    ring = perturbed_ring(12)
+    pins = ring.pins[None]
+    assert not coarse.needs_full_grid(Prepared(ring, None), Batch(pins))
+    assert not coarse.needs_full_grid(Prepared(ring, Rule(False)), Batch(pins))
+    assert coarse.needs_full_grid(Prepared(ring, Rule(True)), Batch(pins))
+
+
+def test_the_kept_pose_hessians_give_the_rows_of_a_fresh_factorisation():
+    ring = perturbed_ring(12)
+    obj = DeploymentObjective(ring, samples=100, weight=1e-3, straight_arms=False,
+                              smoothing=0.1)
+    g = obj.initial_geometry()
+    batch = initial_poses(obj, g, ring)
+    v, dv = obj.local_pins(g)
+    ea, ep = obj.env_arm[:7], obj.env_pin[:7]
+    direction = np.tile([0.6, 0.8], (7, 1))
+    first = obj.pin_rows(v, dv, batch, 0, ea, ep, direction)
+    again = obj.pin_rows(v, dv, batch, 0, ea, ep, direction)       # from the kept one
+    obj._hessians = []
+    fresh = obj.pin_rows(v, dv, batch, 0, ea, ep, direction)
+    np.testing.assert_array_equal(again, fresh)
+    np.testing.assert_array_equal(first, fresh)
+    # another geometry at the same batch and sample is not served the kept one
+    g2 = g * (1 + 1e-3)
+    v2, dv2 = obj.local_pins(g2)
+    moved = obj.pin_rows(v2, dv2, batch, 0, ea, ep, direction)
+    obj._hessians = []
+    np.testing.assert_array_equal(moved, obj.pin_rows(v2, dv2, batch, 0, ea, ep, direction))
+    assert not np.array_equal(moved, fresh)

@@ -115,9 +115,11 @@ def test_optimised_closed_ring_is_confirmed_by_the_plain_simulator():
     assert result.after.D_max == pytest.approx(check.D_max, rel=1e-6, abs=1e-9)
     assert result.after.E_shape < result.before.E_shape
     assert result.after.E_overall < result.before.E_overall
-    # the history starts at the input and ends at the result, decreasing
-    assert np.all(np.diff(result.history.E) < 0)
-    assert len(result.history.E) == result.iterations + 1
+    # the history starts at the input and ends at the result, decreasing on each grid
+    h = result.history
+    for grid in np.unique(h.samples):
+        assert np.all(np.diff(h.E[h.samples == grid]) < 0)
+    assert len(h.E) == result.iterations + 1
 
 
 def test_straight_arm_mode_keeps_every_arm_exactly_straight():

@@ -5,9 +5,12 @@ quarter of the paper's K = 100 samples already holds the closure over the dense 
 every shipped closed design the optimum of the 26-sample objective met the closure bar
 (1e-4 x L_max^arm) over 1,001 samples, at 1.5-2 times less per iteration (the pose solves
 and the reduced model are per sample). So the fast method runs on the coarse grid first,
-and goes on over all K + 1 samples only when the coarse optimum does not close on them
-(:func:`needs_full_grid`). The result is judged over the dense grid either way
-(:func:`.outcome.select_result`).
+and goes on over all K + 1 samples only when the coarse optimum does not close on them, or
+brings same-layer beams too close between the coarse samples (:func:`needs_full_grid`).
+A coarse run that cannot step, or whose poses over all samples cannot be solved from its
+own, leaves the run to the full grid from the start; one that runs out of time or
+iterations before the full grid it needs ends unconverged. The result is judged over the
+dense grid either way (:func:`.outcome.select_result`).
 """
 
 from __future__ import annotations
@@ -64,9 +67,13 @@ def full_batch(obj, g: np.ndarray, coarse: PoseBatch, stride: int, ref: PoseBatc
 
 
 def needs_full_grid(prepared, batch: PoseBatch) -> bool:
-    """Whether the coarse optimum with poses ``batch`` (all samples) leaves the closure
-    to the full grid: D_max over the samples above the closure bar, or worse than the
-    input's (:meth:`.outcome.Prepared.closure_ok`)."""
+    """Whether the coarse optimum with poses ``batch`` (all samples) leaves work to the
+    full grid: D_max over the samples above the closure bar of its own arms, or worse
+    than the input's (:meth:`.outcome.Prepared.closure_ok`), or same-layer beams closer
+    than the separation rule allows at a sample the coarse run did not hold them at."""
     d_max = batch.D_max
-    bar = closure_bar(prepared.structure)
-    return d_max > bar * (1 + TOL.relative) or not prepared.closure_ok(d_max)
+    bar = closure_bar(prepared.structure.with_pins(batch.pins[0]))
+    if d_max > bar * (1 + TOL.relative) or not prepared.closure_ok(d_max):
+        return True
+    rule = prepared.rule
+    return rule is not None and len(rule.violations(batch.pins)[0]) > 0

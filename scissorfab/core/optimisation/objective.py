@@ -392,9 +392,10 @@ class DeploymentObjective(BatchedPoses):
         arm-frame pins ``v`` (their derivatives ``dv``): the banded factor of the exact
         pose Hessian, the sparse mixed Hessian and the arm angles.
 
-        Kept for the latest few (batch, k): the envelope rows, the separation's hinge and
-        look-ahead rows and the entering pairs of one iteration are mostly at the same
-        samples (two thirds of blob-star's factorisations repeated one already made).
+        Kept for the latest few samples of the latest batch: the envelope rows, the
+        separation's hinge and look-ahead rows and the entering pairs of one iteration
+        are mostly at the same samples (two thirds of blob-star's factorisations repeated
+        one already made).
         """
         for entry in self._hessians:
             if (entry[0] is batch and entry[1] == k and np.array_equal(entry[2], v)
@@ -423,7 +424,10 @@ class DeploymentObjective(BatchedPoses):
                              "(the pose is not a minimum of D^T D)", Code.LOCKED))
         theta = x[0, : self.n_arms] / self.rho
         out = (factor, self._mixed_hessian(res[0], wi[0], wj[0], dv, theta), theta)
-        self._hessians = [(batch, k, v.copy(), dv.copy(), out)] + self._hessians[:_HESSIANS - 1]
+        # only this batch's: the rows of an iteration are all at its iterate, and the
+        # entries of earlier ones would hold their poses (tens of MB at 1,000 units)
+        kept = [e for e in self._hessians if e[0] is batch][:_HESSIANS - 1]
+        self._hessians = [(batch, k, v.copy(), dv.copy(), out)] + kept
         return out
 
     def pin_rows(self, v, dv, batch: PoseBatch, k: int, ea: np.ndarray, ep: np.ndarray,

@@ -392,12 +392,15 @@ def _prepare(structure: Structure, measured, *, samples: int, weight: float, str
 
 def _run_fast(p: Prepared, *, max_iterations: int, deadline: float, record) -> Run:
     """The fast method (:mod:`.fast_method`): on the coarse grid first (:mod:`.coarse`),
-    then on all K + 1 samples from where it ended when its optimum does not close on
-    them; the history's first entries are then on the coarse grid."""
+    then on all K + 1 samples, from where it ended, when its optimum does not close (or
+    keep the separation) on them; the history's first entries are then on the coarse
+    grid. A coarse run that could not step, or whose poses on all samples fail, leaves
+    the whole run to the full grid from the start."""
     stride = coarse_stride(p.samples, closed=p.structure.closed)
-    x, batch, done = p.x0, p.batch, 0
-    path: list = []
-    if stride > 1 and max_iterations > 0:
+    x, batch, done, path = p.x0, p.batch, 0, []
+    coarse = stride > 1 and max_iterations > 0
+    if coarse:
+        c_path: list = []
         obj = DeploymentObjective(p.structure, samples=p.samples // stride, weight=p.weight,
                                   straight_arms=p.straight, smoothing=p.obj.smoothing)
         c_obj = obj if p.fast_obj is p.obj else TiedObjective(obj, p.fast_obj.tie)
@@ -405,15 +408,30 @@ def _run_fast(p: Prepared, *, max_iterations: int, deadline: float, record) -> R
             c_obj, p.x0, coarse_batch(p.batch, stride), p.lo, p.hi,
             max_iterations=max_iterations, deadline=deadline,
             record=lambda it, e, d: record(it, e, d, samples=p.samples // stride),
-            rule=p.rule, limits=p.limits, path=path, excess=p.excess)
-        full = (full_batch(p.fast_obj, x_c, b_c, stride, p.batch) if done else None)
-        if (done == 0 or full is None or not needs_full_grid(p, full)
-                or done >= max_iterations or time.perf_counter() > deadline):
-            return Run(done, converged, reason, p.structure.with_pins(b_c.pins[0]), path)
-        x, batch = x_c, full
+            rule=p.rule, limits=p.limits, path=c_path, excess=p.excess)
+        full = full_batch(p.fast_obj, x_c, b_c, stride, p.batch) if done else None
+        if full is not None and not needs_full_grid(p, full):
+            return Run(done, converged, reason, p.structure.with_pins(b_c.pins[0]), c_path)
+        out_of = ("time limit reached" if time.perf_counter() > deadline else
+                  "iteration limit reached" if done >= max_iterations else "")
+        if out_of:
+            # the full grid was needed (or its poses could not be had): not converged
+            return Run(done, False, out_of, p.structure.with_pins(b_c.pins[0]), c_path,
+                       unmoved=done == 0)
+        # entry j of the path stays iterate j; the coarse end, where the full run starts,
+        # is measured on all samples (the coarse entries before it keep their coarse E,
+        # a few per cent below the full grid's)
+        path = c_path
+        if full is not None:
+            e_full = p.fast_obj.value(full)
+            path = c_path[:-1] + [(full.pins[0].copy(), e_full["E"], e_full["E_shape"],
+                                   full.D_max)]
+            x, batch = x_c, full
+        # else: nothing to go on from, so the full grid from the start (the coarse
+        # iterations stay counted)
     _, batch, iterations, converged, reason = _fast(
         p.fast_obj, x, batch, p.lo, p.hi, max_iterations=max_iterations - done,
-        deadline=deadline, record=record if not done else
+        deadline=deadline, record=record if not coarse else
         (lambda it, e, d: record(done + it, e, d) if it else None),
         rule=p.rule, limits=p.limits, path=path, excess=p.excess)
     return Run(done + iterations, converged, reason, p.structure.with_pins(batch.pins[0]),

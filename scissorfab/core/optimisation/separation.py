@@ -149,7 +149,8 @@ class SameLayerPairs:
         first = np.arange(0, n_s, size)
         mid = np.minimum(first + size // 2, n_s - 1)
         owner = np.repeat(np.arange(len(first)), np.diff(np.r_[first, n_s]))
-        # how far each arm's pins get from where they are at the block's middle sample
+        # per block and arm, the largest pin motion from the middle sample: it bounds
+        # how far the arm's beams move within the block (the pruning below)
         motion = np.maximum.reduceat(
             np.sqrt(((pins - pins[mid][owner]) ** 2).sum(-1)).max(axis=2), first, axis=0)
         wide = reach + 2.0 * float(motion.max())
