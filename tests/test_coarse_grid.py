@@ -25,12 +25,17 @@ def test_open_structures_keep_every_sample():
     assert coarse.coarse_stride(100, closed=False) == 1
 
 
-def test_full_grid_poses_from_the_coarse_ones_are_those_of_a_fresh_solve():
+def _ring_poses():
+    """A bent 12-unit ring's objective on K = 100, its geometry and its solved poses."""
     ring = perturbed_ring(12)
     obj = DeploymentObjective(ring, samples=100, weight=1e-3, straight_arms=False,
                               smoothing=0.1)
     g = obj.initial_geometry()
-    full = initial_poses(obj, g, ring)
+    return obj, g, initial_poses(obj, g, ring)
+
+
+def test_full_grid_poses_from_the_coarse_ones_are_those_of_a_fresh_solve():
+    obj, g, full = _ring_poses()
     sub = coarse.coarse_batch(full, 4)
     assert len(sub.x) == 26
     np.testing.assert_array_equal(sub.pins[-1], full.pins[-1])
@@ -40,11 +45,7 @@ def test_full_grid_poses_from_the_coarse_ones_are_those_of_a_fresh_solve():
 
 
 def test_full_grid_poses_that_jump_away_from_the_interpolation_are_refused():
-    ring = perturbed_ring(12)
-    obj = DeploymentObjective(ring, samples=100, weight=1e-3, straight_arms=False,
-                              smoothing=0.1)
-    g = obj.initial_geometry()
-    full = initial_poses(obj, g, ring)
+    obj, g, full = _ring_poses()
     sub = coarse.coarse_batch(full, 4)
     x = sub.x.copy()
     x[10, 3] += 1.0 * obj.rho[3]    # one arm turned by a radian at one coarse sample
@@ -158,11 +159,7 @@ def test_beams_too_close_between_the_coarse_samples_send_the_run_to_the_full_gri
 
 
 def test_the_kept_pose_hessians_give_the_rows_of_a_fresh_factorisation():
-    ring = perturbed_ring(12)
-    obj = DeploymentObjective(ring, samples=100, weight=1e-3, straight_arms=False,
-                              smoothing=0.1)
-    g = obj.initial_geometry()
-    batch = initial_poses(obj, g, ring)
+    obj, g, batch = _ring_poses()
     v, dv = obj.local_pins(g)
     ea, ep = obj.env_arm[:7], obj.env_pin[:7]
     direction = np.tile([0.6, 0.8], (7, 1))
