@@ -165,25 +165,10 @@ def section_designs(args) -> None:
     return {"designs": [dict(zip(keys, row)) for row in summary]}
 
 
-def section_ring70(args) -> None:
-    print("== closed structure of 70 units (bent Hoberman ring), fast optimiser")
-    ring = bent_ring(70)
-    t0 = time.perf_counter()
-    result = optimize(ring)
-    wall = time.perf_counter() - t0
-    print(row_text("input", result.before))
-    print(row_text("optimized", result.after))
-    print(f"  status {result.status}: {result.message}")
-    print(f"  wall time {wall:.2f} s (goal <= {DUCK_BIRD_GOAL_S:g} s: "
-          f"{'met' if wall <= DUCK_BIRD_GOAL_S else 'NOT met'})")
-    return {"ring70": {"seconds": wall, "D_max": result.after.D_max,
-                       "iterations": result.iterations, "status": result.status,
-                       "goal_seconds": DUCK_BIRD_GOAL_S}}
-
-
-def section_ring1000(args) -> None:
-    print(f"== closed structure of {LARGE_UNITS} units (bent Hoberman ring), fast optimiser")
-    ring = bent_ring(LARGE_UNITS)
+def _ring_section(units: int, goal_s: float) -> dict:
+    """One bent ring of ``units`` optimised whole: its rows, closure and wall time."""
+    print(f"== closed structure of {units} units (bent Hoberman ring), fast optimiser")
+    ring = bent_ring(units)
     t0 = time.perf_counter()
     result = optimize(ring)
     wall = time.perf_counter() - t0
@@ -193,11 +178,19 @@ def section_ring1000(args) -> None:
     print(f"  D_max {result.after.D_max:.3e} <= 1e-4 L_max = {goal:.3e}: "
           f"{'yes' if result.after.D_max <= goal else 'NO'};  status {result.status}: "
           f"{result.message}")
-    print(f"  wall time {wall:.2f} s (goal <= {LARGE_GOAL_S:g} s: "
-          f"{'met' if wall <= LARGE_GOAL_S and result.after.D_max <= goal else 'NOT met'})")
-    return {"ring1000": {"units": LARGE_UNITS, "seconds": wall, "D_max": result.after.D_max,
-                         "D_max_goal": goal, "iterations": result.iterations,
-                         "status": result.status, "goal_seconds": LARGE_GOAL_S}}
+    print(f"  wall time {wall:.2f} s (goal <= {goal_s:g} s: "
+          f"{'met' if wall <= goal_s and result.after.D_max <= goal else 'NOT met'})")
+    return {"units": units, "seconds": wall, "D_max": result.after.D_max,
+            "D_max_goal": goal, "iterations": result.iterations, "status": result.status,
+            "goal_seconds": goal_s}
+
+
+def section_ring70(args) -> None:
+    return {"ring70": _ring_section(70, DUCK_BIRD_GOAL_S)}
+
+
+def section_ring1000(args) -> None:
+    return {"ring1000": _ring_section(LARGE_UNITS, LARGE_GOAL_S)}
 
 
 def _time_to_reach(history, value):

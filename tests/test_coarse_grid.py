@@ -165,7 +165,7 @@ def test_the_kept_pose_hessians_give_the_rows_of_a_fresh_factorisation():
     direction = np.tile([0.6, 0.8], (7, 1))
     first = obj.pin_rows(v, dv, batch, 0, ea, ep, direction)
     again = obj.pin_rows(v, dv, batch, 0, ea, ep, direction)       # from the kept one
-    obj._hessians = []
+    obj._hessians = (None, None, None, {})
     fresh = obj.pin_rows(v, dv, batch, 0, ea, ep, direction)
     np.testing.assert_array_equal(again, fresh)
     np.testing.assert_array_equal(first, fresh)
@@ -173,6 +173,6 @@ def test_the_kept_pose_hessians_give_the_rows_of_a_fresh_factorisation():
     g2 = g * (1 + 1e-3)
     v2, dv2 = obj.local_pins(g2)
     moved = obj.pin_rows(v2, dv2, batch, 0, ea, ep, direction)
-    obj._hessians = []
+    obj._hessians = (None, None, None, {})
     np.testing.assert_array_equal(moved, obj.pin_rows(v2, dv2, batch, 0, ea, ep, direction))
     assert not np.array_equal(moved, fresh)

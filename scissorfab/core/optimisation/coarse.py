@@ -19,6 +19,7 @@ import numpy as np
 
 from ..kinematics.batch_poses import PoseBatch
 from ..model.tolerance import TOL
+from .fast_method import departs
 from .validity import closure_bar
 
 __all__ = ["COARSE_INTERVALS", "coarse_stride", "coarse_batch", "full_batch", "needs_full_grid"]
@@ -57,13 +58,9 @@ def full_batch(obj, g: np.ndarray, coarse: PoseBatch, stride: int, ref: PoseBatc
     w = (k - lo * stride)[:, None] / stride
     start = (1 - w) * coarse.x[lo] + w * coarse.x[lo + 1]
     batch = obj.solve_poses(g, start)
-    turn = np.abs(batch.x[:, : obj.n_arms] - start[:, : obj.n_arms]) / obj.rho
-    ref_signs = obj.crossings(ref.pins[:1])[0]
-    flips = int((obj.crossings(ref.pins) != ref_signs).sum())
-    if (not batch.converged.all() or turn.max() > TOL.max_rotation_step
-            or int((obj.crossings(batch.pins) != ref_signs).sum()) > flips):
-        return None
-    return batch
+    signs = obj.crossings(ref.pins[:1])[0]
+    flips = int((obj.crossings(ref.pins) != signs).sum())
+    return None if departs(obj, batch, start, signs, flips) else batch
 
 
 def needs_full_grid(prepared, batch: PoseBatch) -> bool:

@@ -17,7 +17,7 @@ from .spacing import Spacing
 from ..model.tolerance import TOL
 from .validity import EnvelopeGuard
 
-__all__ = []
+__all__ = ["departs"]
 
 # Converged when E decreases by less than _FTOL (relative) in _PATIENCE iterations running:
 # the L1-like shape term then only creeps (IRLS converges linearly).
@@ -322,6 +322,16 @@ def _stop_reason(values: list, since_fit: int, excesses: list, small: int) -> st
     return ""
 
 
+def departs(obj, solved, start: np.ndarray, ref: np.ndarray, flips: int) -> bool:
+    """Whether poses ``solved`` (from ``start``, shape (S, n_vars)) fail: a sample that did
+    not converge, an arm that turned from its start by more than ``TOL.max_rotation_step``
+    (a jump to another branch), or more units than ``flips`` whose crossing signs differ
+    from ``ref``'s (the t = 0 signs)."""
+    turn = np.abs(solved.x[:, : obj.n_arms] - start[:, : obj.n_arms]) / obj.rho
+    return bool(not solved.converged.all() or turn.max() > TOL.max_rotation_step
+                or int((obj.crossings(solved.pins) != ref).sum()) > flips)
+
+
 def _trial(obj, g_try, batch, start, ref, flips, spacing=None, limits=None):
     """Poses for a trial geometry (from ``start``), or None when they fail, jump, flip
     another unit, bring same-layer arms closer than ``spacing``'s rule allows or leave the
@@ -348,9 +358,7 @@ def _trial(obj, g_try, batch, start, ref, flips, spacing=None, limits=None):
     # A jump to another branch is a departure from the first-order prediction, not a large
     # turn: near-mechanism modes of long chains turn arms by tenths of a radian, smoothly,
     # for geometry steps of hundredths of a mm.
-    turn = np.abs(trial.x[:, : obj.n_arms] - start[:, : obj.n_arms]) / obj.rho
-    if (not trial.converged.all() or turn.max() > TOL.max_rotation_step
-            or int((obj.crossings(trial.pins) != ref).sum()) > flips):
+    if departs(obj, trial, start, ref, flips):
         return None, None
     if spacing is not None and spacing.violated(trial):
         return None, trial

@@ -104,8 +104,8 @@ class DeploymentObjective(BatchedPoses):
                           + np.arange(self.n_per_arm)[None])
         # predict_poses' factor of the pose Hessian at the latest (batch, g)
         self._prediction: tuple | None = None
-        # _sample_hessian's latest (batch, k, v, dv, result)
-        self._hessians: list = []
+        # _sample_hessian's (batch, v, dv) and its results by sample
+        self._hessians: tuple = (None, None, None, {})
 
     # -- geometry ------------------------------------------------------------------------
     def initial_geometry(self, pins: np.ndarray | None = None) -> np.ndarray:
@@ -392,15 +392,19 @@ class DeploymentObjective(BatchedPoses):
         arm-frame pins ``v`` (their derivatives ``dv``): the banded factor of the exact
         pose Hessian, the sparse mixed Hessian and the arm angles.
 
-        Kept for the latest few samples of the latest batch: the envelope rows, the
-        separation's hinge and look-ahead rows and the entering pairs of one iteration
-        are mostly at the same samples (two thirds of blob-star's factorisations repeated
-        one already made).
+        Kept for the latest few samples of the latest batch and geometry: the envelope
+        rows, the separation's hinge and look-ahead rows and the entering pairs of one
+        iteration are mostly at the same samples (two thirds of blob-star's
+        factorisations repeated one already made).
         """
-        for entry in self._hessians:
-            if (entry[0] is batch and entry[1] == k and np.array_equal(entry[2], v)
-                    and np.array_equal(entry[3], dv)):
-                return entry[4]
+        at, v_at, dv_at, kept = self._hessians
+        if not (at is batch and np.array_equal(v_at, v) and np.array_equal(dv_at, dv)):
+            # another iterate: the rows of an iteration are all at its own, and the
+            # entries of earlier ones would hold their poses (tens of MB at 1,000 units)
+            kept = {}
+            self._hessians = (batch, v.copy(), dv.copy(), kept)
+        if k in kept:
+            return kept[k]
         idx = np.array([k])
         x = batch.x[k: k + 1]
         res, wi, wj = self._residual(v, x, idx)
@@ -424,10 +428,9 @@ class DeploymentObjective(BatchedPoses):
                              "(the pose is not a minimum of D^T D)", Code.LOCKED))
         theta = x[0, : self.n_arms] / self.rho
         out = (factor, self._mixed_hessian(res[0], wi[0], wj[0], dv, theta), theta)
-        # only this batch's: the rows of an iteration are all at its iterate, and the
-        # entries of earlier ones would hold their poses (tens of MB at 1,000 units)
-        kept = [e for e in self._hessians if e[0] is batch][:_HESSIANS - 1]
-        self._hessians = [(batch, k, v.copy(), dv.copy(), out)] + kept
+        if len(kept) >= _HESSIANS:
+            kept.pop(next(iter(kept)))
+        kept[k] = out
         return out
 
     def pin_rows(self, v, dv, batch: PoseBatch, k: int, ea: np.ndarray, ep: np.ndarray,
